@@ -1,0 +1,133 @@
+"""Position-only target velocity estimator, eq. (example_estimator) of the paper.
+
+Per axis, with measured target position x_d::
+
+    d/dt x_hat = -chi1 (x_hat - x_d) + v_hat
+    d/dt v_hat = -chi1 chi2 (x_hat - x_d)
+
+The error dynamics are linear with the Hurwitz matrix A = [[-chi1, 1],
+[-chi1 chi2, 0]], so for a constant-velocity target v_hat -> v_d exponentially.
+
+Discretization is exact for variable time steps: between two measurement
+stamps the target position is taken as the straight line joining the two
+measurements (first-order hold), and the linear ODE is integrated in closed
+form with a matrix exponential. For a constant-velocity target this is the
+continuous-time estimator sampled without any discretization error.
+
+The estimate handed to the controller is clamped to
+``estimate_limit_ratio * zeta`` in infinity norm (Assumption 2 asks
+|v_hat|_inf < zeta); the internal state is not clamped, so the linear error
+dynamics (and their convergence) are untouched.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+from scipy.linalg import expm
+
+from .errors import ConvoyInputError
+from .geometry import as_point
+from .params import ConvoyParams, validate
+
+
+@lru_cache(maxsize=256)
+def _transition(chi1: float, chi2: float, step_ns: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(Phi, Gamma0, Gamma1) of one first-order-hold step of ``step_ns`` nanoseconds.
+
+    z(t + h) = Phi z(t) + Gamma0 x_d(t) + Gamma1 * slope, with slope the
+    target velocity along the segment (m/s) and z = [x_hat, v_hat].
+    """
+    h = step_ns * 1e-9
+    augmented = np.zeros((4, 4))
+    augmented[0, 0], augmented[0, 1], augmented[0, 2] = -chi1, 1.0, chi1
+    augmented[1, 0], augmented[1, 2] = -chi1 * chi2, chi1 * chi2
+    augmented[2, 3] = 1.0
+    exponential = expm(augmented * h)
+    return exponential[:2, :2].copy(), exponential[:2, 2].copy(), exponential[:2, 3].copy()
+
+
+class TargetVelocityEstimator:
+    """One robot's estimator of the target velocity from stamped positions."""
+
+    def __init__(self, params: ConvoyParams) -> None:
+        self.params = validate(params)
+        self._state: np.ndarray | None = None        # (2, n): rows x_hat, v_hat
+        self._last_position: np.ndarray | None = None
+        self._last_stamp_ns: int | None = None
+        self._known_velocity: np.ndarray | None = None
+
+    @property
+    def initialized(self) -> bool:
+        return self._state is not None
+
+    @property
+    def last_stamp_ns(self) -> int | None:
+        """Stamp of the last accepted measurement, nanoseconds."""
+        return self._last_stamp_ns
+
+    @property
+    def last_position(self) -> np.ndarray | None:
+        """Last accepted target position, metres (a copy)."""
+        return None if self._last_position is None else self._last_position.copy()
+
+    def reset(self) -> None:
+        """Forget everything (e.g. after the target stream was lost)."""
+        self.__init__(self.params)  # type: ignore[misc]
+
+    def update(self, stamp_ns: int, position: object, known_velocity: object | None = None) -> bool:
+        """Feed one measurement; returns False (and changes nothing) if its stamp
+        is not newer than the last one (duplicate or out of order).
+
+        ``known_velocity`` (m/s), when given, is used as the estimate instead of
+        the observer's (the target publishes its velocity).
+        """
+        n = self.params.dimension
+        x_d = as_point(position, n, 'target position')
+        velocity = None if known_velocity is None else as_point(known_velocity, n, 'target velocity')
+        stamp_ns = int(stamp_ns)
+        if self._last_stamp_ns is not None and stamp_ns <= self._last_stamp_ns:
+            return False
+        if self._state is None:
+            self._state = np.vstack([x_d, np.zeros(n)])
+        else:
+            step_ns = stamp_ns - self._last_stamp_ns  # type: ignore[operator]
+            assert self._last_position is not None
+            slope = (x_d - self._last_position) / (step_ns * 1e-9)
+            phi, gamma0, gamma1 = _transition(self.params.chi1, self.params.chi2, step_ns)
+            self._state = (phi @ self._state + np.outer(gamma0, self._last_position)
+                           + np.outer(gamma1, slope))
+        self._last_position = x_d
+        self._last_stamp_ns = stamp_ns
+        self._known_velocity = velocity
+        return True
+
+    def raw_velocity(self) -> np.ndarray:
+        """The observer's unclamped v_hat (m/s); zeros before the first measurement."""
+        if self._state is None:
+            return np.zeros(self.params.dimension)
+        return self._state[1].copy()
+
+    def velocity(self) -> np.ndarray:
+        """The estimate for the controller: v_hat (or the known velocity), m/s,
+        clamped to |.|_inf <= estimate_limit_ratio * zeta."""
+        source = self._known_velocity if self._known_velocity is not None else self.raw_velocity()
+        limit = self.params.estimate_limit_ratio * self.params.input_limit
+        return np.clip(source, -limit, limit)
+
+    def position(self) -> np.ndarray:
+        """The observer's x_hat, metres."""
+        if self._state is None:
+            raise ConvoyInputError('no target measurement received yet')
+        return self._state[0].copy()
+
+    def predicted_target(self, stamp_ns: int) -> np.ndarray:
+        """Last measured target position moved on by v_hat to ``stamp_ns`` (metres).
+
+        Used when the control tick is later than the last measurement.
+        """
+        if self._last_position is None or self._last_stamp_ns is None:
+            raise ConvoyInputError('no target measurement received yet')
+        age_s = max(0, int(stamp_ns) - self._last_stamp_ns) * 1e-9
+        return self._last_position + self.velocity() * age_s

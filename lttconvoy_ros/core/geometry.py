@@ -1,0 +1,52 @@
+"""Small geometric helpers shared by the controller and the metrics."""
+
+from __future__ import annotations
+
+import numpy as np
+
+# Below this distance (metres) a direction between two points is undefined.
+COINCIDENT_M = 1e-9
+
+
+def as_points(values: object, dimension: int, what: str) -> np.ndarray:
+    """(K, dimension) float array copy of ``values``; raises ConvoyInputError if unusable."""
+    from .errors import ConvoyInputError
+
+    try:
+        array = np.array(values, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ConvoyInputError(f'{what}: not numeric ({exc})') from None
+    if array.size == 0:
+        return np.zeros((0, dimension))
+    if array.ndim == 1:
+        array = array.reshape(1, -1)
+    if array.ndim != 2 or array.shape[1] != dimension:
+        raise ConvoyInputError(
+            f'{what}: expected shape (K, {dimension}) in metres, got {array.shape}')
+    if not np.all(np.isfinite(array)):
+        raise ConvoyInputError(f'{what}: contains NaN or infinity: {array.tolist()}')
+    return array
+
+
+def as_point(values: object, dimension: int, what: str) -> np.ndarray:
+    """(dimension,) float array copy of ``values``; raises ConvoyInputError if unusable."""
+    from .errors import ConvoyInputError
+
+    points = as_points(values, dimension, what)
+    if points.shape[0] != 1:
+        raise ConvoyInputError(f'{what}: expected one point of dimension {dimension}')
+    return points[0]
+
+
+def unit_vectors(vectors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Norms (K,) and unit vectors (K, n) of rows; a zero row gets the first axis.
+
+    The first axis is an arbitrary but deterministic choice for an undefined
+    direction (two robots at the same point, a robot exactly on the target).
+    """
+    norms = np.linalg.norm(vectors, axis=1)
+    units = np.zeros_like(vectors)
+    ok = norms > COINCIDENT_M
+    units[ok] = vectors[ok] / norms[ok, None]
+    units[~ok, 0] = 1.0
+    return norms, units

@@ -1,0 +1,335 @@
+"""The paper's objectives (Definition definition_convoying1) as metrics.
+
+This is the only implementation: the simulator's summary, the node's
+diagnostics and the bag analysis all call it.
+
+Conventions. Positions are (N, n) arrays in metres (for unicycles, the
+NID look-ahead points, the points the controller actually steers).
+
+Spatial ordering s[1..N]:
+  * 2D: robots sorted anticlockwise by the angle of x_i - centroid, angles in
+    [0, 2 pi) measured from the +x axis, so s[1] is the robot with the smallest
+    angle (as in the paper's Fig. illustration_ordering).
+  * 3D: the same rule in the best-fit plane of the robots (the plane through
+    the centroid spanned by the two leading principal axes). The plane's first
+    axis is the leading principal axis with its largest component made
+    positive; the second completes a right-handed frame with the normal (the
+    least principal axis, oriented with a non-negative z component, else +x).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Sequence
+
+import numpy as np
+from scipy.spatial import ConvexHull, QhullError
+
+from .params import ConvoyParams
+
+
+def convoy_error(positions: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """e = centroid - target (n,), metres (Objective 1)."""
+    return np.mean(positions, axis=0) - target
+
+
+def _plane_axes(centred: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two orthonormal in-plane axes of the best-fit plane (3D ordering rule)."""
+    _, _, vt = np.linalg.svd(centred, full_matrices=True)
+    first, normal = vt[0], vt[-1]
+    if first[np.argmax(np.abs(first))] < 0:
+        first = -first
+    if normal[2] < -1e-12 or (abs(normal[2]) <= 1e-12 and normal[0] < 0):
+        normal = -normal
+    second = np.cross(normal, first)
+    return first, second
+
+
+def ordering_angles(positions: np.ndarray) -> np.ndarray:
+    """Angle (rad, [0, 2 pi)) of each robot around the centroid, per the ordering rule."""
+    centred = positions - positions.mean(axis=0)
+    if positions.shape[1] == 3:
+        first, second = _plane_axes(centred)
+        planar = np.stack([centred @ first, centred @ second], axis=1)
+    else:
+        planar = centred
+    return np.mod(np.arctan2(planar[:, 1], planar[:, 0]), 2 * math.pi)
+
+
+def spatial_ordering(positions: np.ndarray) -> list[int]:
+    """s[1..N] as 0-based robot indices, anticlockwise from the smallest angle."""
+    return [int(i) for i in np.argsort(ordering_angles(positions), kind='stable')]
+
+
+def canonical_cycle(ordering: Sequence[int]) -> tuple[int, ...]:
+    """The ordering as a cycle starting at its smallest index (rotation-invariant).
+
+    The paper's s[1] depends on which robot has the smallest angle, which
+    changes whenever the formation rotates; the cyclic order is what
+    Objective 2 asks to be steady.
+    """
+    ordering = list(ordering)
+    start = ordering.index(min(ordering))
+    return tuple(ordering[start:] + ordering[:start])
+
+
+def ordering_neighbour_distances(positions: np.ndarray, ordering: Sequence[int]) -> np.ndarray:
+    """|x_s[i] - x_s[i+1]| for i = 1..N (cyclic), metres."""
+    ordered = positions[list(ordering)]
+    return np.linalg.norm(ordered - np.roll(ordered, -1, axis=0), axis=1)
+
+
+def pairwise_distances(positions: np.ndarray) -> np.ndarray:
+    """(N, N) distances, metres, +inf on the diagonal."""
+    diff = positions[:, None, :] - positions[None, :, :]
+    distances = np.linalg.norm(diff, axis=2)
+    np.fill_diagonal(distances, math.inf)
+    return distances
+
+
+def min_inter_robot_distance(positions: np.ndarray) -> tuple[float, tuple[int, int]]:
+    """Smallest inter-robot distance (m) and the pair (i, j), i < j."""
+    if len(positions) < 2:
+        return math.inf, (-1, -1)
+    distances = pairwise_distances(positions)
+    flat = int(np.argmin(distances))
+    i, j = divmod(flat, len(positions))
+    return float(distances[i, j]), (min(i, j), max(i, j))
+
+
+def target_distances(positions: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """|x_i - x_d| per robot, metres."""
+    return np.linalg.norm(positions - target, axis=1)
+
+
+def hull_margin(positions: np.ndarray, target: np.ndarray) -> float:
+    """Signed distance (m) of the target inside the robots' convex hull.
+
+    Positive: strictly inside, by that distance to the nearest facet; zero: on
+    the boundary; negative: outside (minus the distance to the farthest-violated
+    facet plane). A degenerate hull (robots collinear in 2D, coplanar in 3D)
+    has no interior: the margin is minus the target's distance to the robots'
+    affine span (0 if it lies in it).
+    """
+    n = positions.shape[1]
+    if len(positions) >= n + 1:
+        try:
+            hull = ConvexHull(positions)
+        except QhullError:
+            hull = None
+        if hull is not None:
+            # equations: outward normal . x + offset <= 0 inside
+            signed = hull.equations[:, :n] @ target + hull.equations[:, n]
+            return float(-np.max(signed))
+    centroid = positions.mean(axis=0)
+    centred = positions - centroid
+    _, singular, vt = np.linalg.svd(centred, full_matrices=True)
+    rank = int(np.sum(singular > 1e-9))
+    basis = vt[:rank]
+    offset = target - centroid
+    residual = offset - basis.T @ (basis @ offset)
+    return -float(np.linalg.norm(residual))
+
+
+@dataclass(frozen=True)
+class Tolerances:
+    """Pass/fail thresholds. ``None`` fields are derived from the parameters."""
+
+    convoy_error_m: float | None = None
+    """Objective 1: final |e| <= this; default 0.05 r."""
+    hull_margin_m: float = 0.0
+    """Objective 1: final hull margin > this (target strictly inside)."""
+    collision_tolerance_m: float | None = None
+    """Objective 3: inter-robot distance >= r - this (discrete-time dip); default 0.001 r."""
+    target_keepout_m: float = 0.05
+    """Objective 3: no robot closer to the target than this ("no overlap")."""
+    steady_window_s: float | None = None
+    """Objective 2 is judged over the last this many seconds; default 20 % of the run."""
+    relative_speed_mps: float | None = None
+    """Objective 2(a): ordering neighbours' relative speed <= this; default 0.05 zeta."""
+    input_tolerance_mps: float = 1e-9
+    """Inputs within |u|_inf <= zeta + this."""
+
+    def resolved(self, params: ConvoyParams, duration_s: float) -> 'Tolerances':
+        r = params.collision_radius
+        return Tolerances(
+            convoy_error_m=0.05 * r if self.convoy_error_m is None else self.convoy_error_m,
+            hull_margin_m=self.hull_margin_m,
+            collision_tolerance_m=(0.001 * r if self.collision_tolerance_m is None
+                                   else self.collision_tolerance_m),
+            target_keepout_m=self.target_keepout_m,
+            steady_window_s=(0.2 * duration_s if self.steady_window_s is None
+                             else self.steady_window_s),
+            relative_speed_mps=(0.05 * params.input_limit if self.relative_speed_mps is None
+                                else self.relative_speed_mps),
+            input_tolerance_mps=self.input_tolerance_mps,
+        )
+
+
+@dataclass
+class Objective:
+    """One pass/fail check with the value measured and the threshold used."""
+
+    passed: bool
+    value: Any
+    threshold: str
+    description: str
+
+
+@dataclass
+class Evaluation:
+    """Everything :func:`evaluate` measures over a run."""
+
+    final_error: list[float]
+    final_error_norm: float
+    convergence_time_s: float | None
+    final_hull_margin: float
+    final_ordering: list[int]
+    ordering_steady: bool
+    final_ordering_distances: list[float]
+    max_relative_speed_mps: float
+    min_inter_robot_distance: float
+    min_inter_robot_pair: tuple[int, int]
+    min_inter_robot_time_s: float
+    min_target_distance: float
+    max_input_inf_norm: float | None
+    tolerances: Tolerances
+    objectives: dict[str, Objective] = field(default_factory=dict)
+
+    @property
+    def passed(self) -> bool:
+        return all(o.passed for o in self.objectives.values())
+
+    def to_dict(self, names: Sequence[str] | None = None) -> dict[str, Any]:
+        """JSON-ready; with ``names`` the robot indices become robot names."""
+        def name(i: int) -> Any:
+            return names[i] if names is not None else i
+
+        def finite(x: float | None) -> float | None:
+            return None if x is None or not math.isfinite(x) else float(x)
+
+        return {
+            'passed': self.passed,
+            'objectives': {k: {'passed': o.passed, 'value': o.value, 'threshold': o.threshold,
+                               'description': o.description}
+                           for k, o in self.objectives.items()},
+            'final_error_m': self.final_error,
+            'final_error_norm_m': self.final_error_norm,
+            'convergence_time_s': self.convergence_time_s,
+            'final_hull_margin_m': finite(self.final_hull_margin),
+            'final_ordering': [name(i) for i in self.final_ordering],
+            'ordering_steady': self.ordering_steady,
+            'final_ordering_distances_m': self.final_ordering_distances,
+            'max_relative_speed_mps': self.max_relative_speed_mps,
+            'min_inter_robot_distance_m': finite(self.min_inter_robot_distance),
+            'min_inter_robot_pair': [name(i) for i in self.min_inter_robot_pair],
+            'min_inter_robot_time_s': self.min_inter_robot_time_s,
+            'min_target_distance_m': finite(self.min_target_distance),
+            'max_input_inf_norm_mps': self.max_input_inf_norm,
+            'tolerances': {k: v for k, v in self.tolerances.__dict__.items()},
+        }
+
+
+def convergence_time(times: np.ndarray, error_norms: np.ndarray, tolerance: float) -> float | None:
+    """First time after which |e| stays <= tolerance to the end; None if it never does."""
+    outside = np.flatnonzero(error_norms > tolerance)
+    if len(outside) == 0:
+        return float(times[0])
+    last = int(outside[-1])
+    if last == len(times) - 1:
+        return None
+    return float(times[last + 1])
+
+
+def evaluate(times: np.ndarray, positions: np.ndarray, target: np.ndarray,
+             params: ConvoyParams, inputs: np.ndarray | None = None,
+             members: Sequence[int] | None = None,
+             tolerances: Tolerances | None = None) -> Evaluation:
+    """Judge a run against the three objectives.
+
+    times (T,) seconds; positions (T, N, n) metres; target (T, n) metres;
+    inputs (T, N, n) commanded u (m/s) or None; members: robots that count for
+    Objectives 1-2 at the end (e.g. the survivors of a breakdown; default all).
+    Objective 3 always covers every robot.
+    """
+    times = np.asarray(times, dtype=float)
+    positions = np.asarray(positions, dtype=float)
+    target = np.asarray(target, dtype=float)
+    duration = float(times[-1] - times[0]) if len(times) > 1 else 0.0
+    tol = (tolerances or Tolerances()).resolved(params, duration)
+    assert tol.convoy_error_m is not None and tol.collision_tolerance_m is not None
+    assert tol.steady_window_s is not None and tol.relative_speed_mps is not None
+    member_idx = list(range(positions.shape[1])) if members is None else list(members)
+    group = positions[:, member_idx, :]
+
+    errors = group.mean(axis=1) - target
+    error_norms = np.linalg.norm(errors, axis=1)
+    final_error = errors[-1]
+    t_conv = convergence_time(times, error_norms, tol.convoy_error_m)
+    margin = hull_margin(group[-1], target[-1])
+
+    window = times >= times[-1] - tol.steady_window_s
+    orderings = {canonical_cycle([member_idx[i] for i in spatial_ordering(group[k])])
+                 for k in np.flatnonzero(window)}
+    final_ordering = [member_idx[i] for i in spatial_ordering(group[-1])]
+    steady = len(orderings) == 1
+    local_final = [member_idx.index(i) for i in final_ordering]
+    ordering_distances = ordering_neighbour_distances(group[-1], local_final)
+    # Objective 2(a): relative velocity of ordering neighbours over the window.
+    max_rel_speed = 0.0
+    idx = np.flatnonzero(window)
+    if len(idx) >= 2:
+        ordered = group[idx][:, local_final, :]
+        relative = ordered - np.roll(ordered, -1, axis=1)
+        dt = np.diff(times[idx])
+        rates = np.diff(relative, axis=0) / np.maximum(dt, 1e-12)[:, None, None]
+        max_rel_speed = float(np.max(np.linalg.norm(rates, axis=2)))
+
+    min_d, pair, min_t = math.inf, (-1, -1), float(times[0])
+    for k in range(len(times)):
+        d, p = min_inter_robot_distance(positions[k])
+        if d < min_d:
+            min_d, pair, min_t = d, p, float(times[k])
+    min_target = float(np.min(np.linalg.norm(positions - target[:, None, :], axis=2)))
+    max_input = None if inputs is None else float(np.max(np.abs(inputs)))
+
+    r, big_r = params.collision_radius, params.sensing_radius
+    objectives = {
+        'objective_1_convex_hull_convoying': Objective(
+            passed=bool(error_norms[-1] <= tol.convoy_error_m and margin > tol.hull_margin_m),
+            value={'final_error_norm_m': float(error_norms[-1]), 'final_hull_margin_m': margin},
+            threshold=f'|e| <= {tol.convoy_error_m:.4g} m and hull margin > {tol.hull_margin_m:.4g} m',
+            description='centroid on the target, target strictly inside the hull'),
+        'objective_2_flexible_ordering': Objective(
+            passed=bool(steady and max_rel_speed <= tol.relative_speed_mps
+                        and np.all(ordering_distances >= r - tol.collision_tolerance_m)
+                        and np.all(ordering_distances < big_r)),
+            value={'steady': steady, 'max_relative_speed_mps': max_rel_speed,
+                   'ordering_distances_m': [float(x) for x in ordering_distances]},
+            threshold=(f'one cyclic ordering over the last {tol.steady_window_s:.4g} s, '
+                       f'relative speed <= {tol.relative_speed_mps:.4g} m/s, '
+                       f'r <= neighbour distance < R = {big_r:.4g} m'),
+            description='steady ordering, ordering neighbours between r and R'),
+        'objective_3_collision_overlap_avoidance': Objective(
+            passed=bool(min_d >= r - tol.collision_tolerance_m
+                        and min_target > tol.target_keepout_m),
+            value={'min_inter_robot_distance_m': min_d if math.isfinite(min_d) else None,
+                   'min_target_distance_m': min_target},
+            threshold=(f'inter-robot >= r - {tol.collision_tolerance_m:.4g} m '
+                       f'= {r - tol.collision_tolerance_m:.4g} m, '
+                       f'robot-target > {tol.target_keepout_m:.4g} m'),
+            description='no inter-robot collision, no robot on the target'),
+    }
+    if max_input is not None:
+        objectives['input_bound'] = Objective(
+            passed=bool(max_input <= params.input_limit + tol.input_tolerance_mps),
+            value=max_input, threshold=f'|u|_inf <= zeta = {params.input_limit:.4g} m/s',
+            description='every commanded velocity within the input limit')
+    return Evaluation(
+        final_error=[float(x) for x in final_error], final_error_norm=float(error_norms[-1]),
+        convergence_time_s=t_conv, final_hull_margin=margin, final_ordering=final_ordering,
+        ordering_steady=steady, final_ordering_distances=[float(x) for x in ordering_distances],
+        max_relative_speed_mps=max_rel_speed, min_inter_robot_distance=min_d,
+        min_inter_robot_pair=pair, min_inter_robot_time_s=min_t, min_target_distance=min_target,
+        max_input_inf_norm=max_input, tolerances=tol, objectives=objectives)

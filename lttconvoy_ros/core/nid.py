@@ -1,0 +1,104 @@
+"""Near-identity diffeomorphism (NID), Section 4.1 of the paper.
+
+A unicycle at (p, theta) is controlled through its look-ahead point
+q = p + l [cos theta, sin theta]. With v the forward speed and omega the yaw
+rate, q moves with::
+
+    q_dot = [cos theta, -l sin theta; sin theta, l cos theta] [v, omega]
+
+so a desired look-ahead velocity u is produced exactly by::
+
+    v     =  u_1 cos theta + u_2 sin theta
+    omega = (-u_1 sin theta + u_2 cos theta) / l
+
+The controller therefore works on q (the "controlled point") everywhere: the
+QP, the neighbours' positions and the metrics. Vehicle limits then turn (v,
+omega) into a command the vehicle can execute; a car-like base (Hunter 1.0)
+cannot turn on the spot, so |omega| <= |v| / R_min. Holonomic and aerial
+robots take u directly (:func:`holonomic_command`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import ConvoyParamError
+
+
+@dataclass(frozen=True)
+class VehicleLimits:
+    """What a base can execute: |v| <= max_speed (m/s), |omega| <= max_yaw_rate
+    (rad/s) and |omega| <= |v| / min_turning_radius (m; 0 = can turn on the spot)."""
+
+    max_speed: float = math.inf
+    max_yaw_rate: float = math.inf
+    min_turning_radius: float = 0.0
+
+    def __post_init__(self) -> None:
+        problems = []
+        if not (self.max_speed > 0):
+            problems.append(f'max_speed must be > 0 m/s, got {self.max_speed!r}')
+        if not (self.max_yaw_rate > 0):
+            problems.append(f'max_yaw_rate must be > 0 rad/s, got {self.max_yaw_rate!r}')
+        if not (self.min_turning_radius >= 0 and math.isfinite(self.min_turning_radius)):
+            problems.append('min_turning_radius must be a finite number >= 0 m, '
+                            f'got {self.min_turning_radius!r}')
+        if problems:
+            raise ConvoyParamError(problems)
+
+    @classmethod
+    def car_like(cls, wheelbase: float, max_steering_angle: float,
+                 max_speed: float = math.inf) -> 'VehicleLimits':
+        """Ackermann base: R_min = wheelbase / tan(max steering angle) (m, rad)."""
+        if not (wheelbase > 0 and 0 < max_steering_angle < math.pi / 2):
+            raise ConvoyParamError([
+                'a car-like base needs wheelbase > 0 m and 0 < max_steering_angle < pi/2 rad, '
+                f'got wheelbase={wheelbase!r}, max_steering_angle={max_steering_angle!r}'])
+        return cls(max_speed=max_speed, min_turning_radius=wheelbase / math.tan(max_steering_angle))
+
+
+# AgileX Hunter 1.0: wheelbase 0.65 m, steering limit about 0.444 rad.
+HUNTER_1 = VehicleLimits.car_like(wheelbase=0.65, max_steering_angle=0.444, max_speed=1.5)
+# AgileX Scout Mini: skid-steer, turns on the spot.
+SCOUT_MINI = VehicleLimits(max_speed=2.7, max_yaw_rate=2.0)
+
+
+def lookahead_point(position: np.ndarray, heading: float, lookahead: float) -> np.ndarray:
+    """The controlled point q = p + l [cos theta, sin theta] (metres)."""
+    return np.asarray(position, dtype=float)[:2] + lookahead * np.array(
+        [math.cos(heading), math.sin(heading)])
+
+
+def unicycle_command(u: np.ndarray, heading: float, lookahead: float) -> tuple[float, float]:
+    """(v m/s, omega rad/s) that move the look-ahead point with velocity u (m/s)."""
+    c, s = math.cos(heading), math.sin(heading)
+    v = float(u[0] * c + u[1] * s)
+    omega = float((-u[0] * s + u[1] * c) / lookahead)
+    return v, omega
+
+
+def lookahead_velocity(v: float, omega: float, heading: float, lookahead: float) -> np.ndarray:
+    """Inverse of :func:`unicycle_command`: the look-ahead point velocity (m/s)."""
+    c, s = math.cos(heading), math.sin(heading)
+    return np.array([v * c - lookahead * omega * s, v * s + lookahead * omega * c])
+
+
+def limit_command(v: float, omega: float, limits: VehicleLimits) -> tuple[float, float]:
+    """Saturate (v, omega) into what the vehicle can execute."""
+    v = float(np.clip(v, -limits.max_speed, limits.max_speed))
+    omega_max = limits.max_yaw_rate
+    if limits.min_turning_radius > 0:
+        omega_max = min(omega_max, abs(v) / limits.min_turning_radius)
+    return v, float(np.clip(omega, -omega_max, omega_max))
+
+
+def holonomic_command(u: np.ndarray, limits: VehicleLimits) -> np.ndarray:
+    """Pass-through for omnidirectional/aerial robots: u scaled into max_speed."""
+    u = np.asarray(u, dtype=float)
+    norm = float(np.linalg.norm(u))
+    if norm > limits.max_speed:
+        return u * (limits.max_speed / norm)
+    return u.copy()

@@ -1,0 +1,397 @@
+"""The per-robot control-barrier-function QP of the paper, solved with OSQP.
+
+For robot i with position x_i, target estimate (x_d, v_hat), neighbours x_j
+inside the sensing radius R and static obstacles (c_k, r_k), the decision
+variables are z = [u, delta] and the problem is eq. (constrain_convoying_problem)::
+
+    min   |u - v_hat|^2 + l delta^2
+    s.t.  a_i . (u - v_hat) + eta1 d_i - delta <= 0                 (b) target approach
+          -e_ij . (u - v_hat) + 2 zeta (r - d_ij) / eta2 <= 0       (c) per neighbour, d_ij <= R
+          -e_ik . (u - v_hat) + 2 zeta (r_k - d_ik) / eta2 <= 0     (Remark re_obstacle)
+          -zeta <= u <= zeta                                        (d)
+          delta >= 0
+
+with d_i = |x_i - x_d|, a_i = (x_i - x_d)/d_i, d_ij = |x_i - x_j|,
+e_ij = (x_i - x_j)/d_ij. The obstacle rows use (u - v_hat) exactly as the
+paper writes them (faithful mode).
+
+Solving. One OSQP workspace per robot, set up once with a fixed sparsity
+pattern (rows for up to ``neighbour_capacity`` neighbours; unused rows are
+zero with infinite bounds) and updated every step, warm-started. Settings are
+chosen for accuracy: tight tolerances, solution polishing (an exact active-set
+solve after ADMM), and adaptive rho updated on a fixed interval, because with
+osqp 1.1.3 the default time-based rule ran away on a few instances in a
+thousand. Every answer is checked before use: solver status, finiteness and
+every constraint to ``FEASIBILITY_TOL``.
+
+Fallback (a failed or infeasible solve, e.g. after a discrete-time dip below
+r). In order of preference:
+
+1. ``u = v_hat`` if it satisfies every hard constraint (c), obstacles and (d):
+   the paper's own feasible point (Remark re_feasibility), it moves with the target;
+2. otherwise move away from the violated barriers: the sum of their outward
+   unit normals, scaled so that |u|_inf = zeta;
+3. otherwise (the normals cancel) stop: u = 0.
+
+The result is flagged ``fallback=True`` with the reason. It is always finite
+and within the box.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+import osqp
+import scipy.sparse as sparse
+
+from .errors import ConvoyInputError
+from .geometry import as_point, as_points, unit_vectors
+from .params import ConvoyParams, validate
+
+# A constraint is satisfied if A z <= b + FEASIBILITY_TOL * max(1, |b|).
+FEASIBILITY_TOL = 1e-9
+# A constraint counts as active if it is within this of its bound (m/s).
+ACTIVE_TOL = 1e-7
+_INF = 1e30  # OSQP's infinity
+
+OSQP_SETTINGS = dict(
+    algebra='builtin',        # avoids re-probing the CUDA/MKL back-ends (~160 us per setup)
+    eps_abs=1e-9,
+    eps_rel=1e-9,
+    eps_prim_inf=1e-10,
+    eps_dual_inf=1e-10,
+    max_iter=20000,
+    polishing=True,
+    polish_refine_iter=10,
+    adaptive_rho_interval=25,  # fixed interval: the time-based default can run away
+    check_termination=5,
+    warm_starting=True,
+    verbose=False,
+)
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """A static spherical (3D) or circular (2D) obstacle: centre (m) and radius (m)."""
+
+    center: tuple[float, ...]
+    radius: float
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.radius) and self.radius > 0):
+            raise ConvoyInputError(f'obstacle radius must be a positive number of metres, '
+                                   f'got {self.radius!r}')
+        if not all(math.isfinite(c) for c in self.center):
+            raise ConvoyInputError(f'obstacle centre must be finite, got {self.center!r}')
+
+
+@dataclass(frozen=True)
+class StepResult:
+    """Outcome of one control step of one robot.
+
+    ``u`` is the commanded velocity of the controlled point (m/s, world frame),
+    always finite and with |u|_inf <= zeta. ``min_barrier`` is the smallest
+    h = distance - radius over the neighbours inside R and the obstacles
+    (metres; +inf when there are none). ``active`` names the constraints at
+    their bound: 'target', 'neighbour:<index>', 'obstacle:<index>',
+    'box:<axis>', where <index> indexes the neighbour list passed in.
+    """
+
+    u: np.ndarray
+    slack: float
+    fallback: bool
+    status: str
+    reason: str = ''
+    active: tuple[str, ...] = ()
+    min_barrier: float = math.inf
+    neighbours_in_range: tuple[int, ...] = ()
+    iterations: int = 0
+    solve_time_s: float = 0.0
+    max_violation: float = 0.0
+    """Largest constraint violation of the returned (u, slack), m/s; 0 when all hold."""
+
+
+@dataclass
+class ConstraintSet:
+    """Inequalities G z <= h over z = [u, delta], with a label per row."""
+
+    matrix: np.ndarray
+    upper: np.ndarray
+    labels: list[str] = field(default_factory=list)
+    min_barrier: float = math.inf
+    neighbours_in_range: tuple[int, ...] = ()
+
+
+def barrier_rows(params: ConvoyParams, position: np.ndarray, neighbours: np.ndarray,
+                 target: np.ndarray, velocity_estimate: np.ndarray,
+                 obstacles: Sequence[Obstacle]) -> ConstraintSet:
+    """The rows (b), (c) and the obstacle rows of the QP, as G z <= h.
+
+    Pure function of already-validated arrays; the box (d) and delta >= 0 are
+    not included (they are simple bounds).
+    """
+    n = params.dimension
+    zeta, eta1, eta2, r = params.input_limit, params.eta1, params.eta2, params.collision_radius
+    rows: list[np.ndarray] = []
+    upper: list[float] = []
+    labels: list[str] = []
+
+    d_target, a = unit_vectors((position - target)[None, :])
+    rows.append(np.concatenate([a[0], [-1.0]]))
+    upper.append(float(a[0] @ velocity_estimate - eta1 * d_target[0]))
+    labels.append('target')
+
+    min_barrier = math.inf
+    in_range: tuple[int, ...] = ()
+    if len(neighbours):
+        d, e = unit_vectors(position[None, :] - neighbours)
+        in_range = tuple(int(j) for j in np.flatnonzero(d <= params.sensing_radius))
+        for j in in_range:
+            rows.append(np.concatenate([-e[j], [0.0]]))
+            upper.append(float(-e[j] @ velocity_estimate - 2 * zeta * (r - d[j]) / eta2))
+            labels.append(f'neighbour:{j}')
+            min_barrier = min(min_barrier, float(d[j] - r))
+    for k, obstacle in enumerate(obstacles):
+        center = np.asarray(obstacle.center, dtype=float)
+        d_o, e_o = unit_vectors((position - center)[None, :])
+        rows.append(np.concatenate([-e_o[0], [0.0]]))
+        upper.append(float(-e_o[0] @ velocity_estimate
+                           - 2 * zeta * (obstacle.radius - d_o[0]) / eta2))
+        labels.append(f'obstacle:{k}')
+        min_barrier = min(min_barrier, float(d_o[0] - obstacle.radius))
+    return ConstraintSet(np.array(rows).reshape(-1, n + 1), np.array(upper), labels,
+                         min_barrier, in_range)
+
+
+def hard_violation(constraints: ConstraintSet, params: ConvoyParams,
+                   u: np.ndarray, slack: float) -> float:
+    """Largest violation (>= 0) of every constraint, box and slack sign included."""
+    z = np.concatenate([u, [slack]])
+    residual = constraints.matrix @ z - constraints.upper
+    scale = np.maximum(1.0, np.abs(constraints.upper))
+    worst = float(np.max(residual / scale, initial=0.0))
+    box = float(np.max(np.abs(u)) - params.input_limit) / max(1.0, params.input_limit)
+    return max(worst, box, -slack, 0.0)
+
+
+def fallback_command(constraints: ConstraintSet, params: ConvoyParams,
+                     velocity_estimate: np.ndarray) -> tuple[np.ndarray, str]:
+    """The documented fallback (module docstring): (u, which rule was used)."""
+    n = params.dimension
+    zeta = params.input_limit
+    hard = np.array([not label.startswith('target') for label in constraints.labels])
+    matrix = constraints.matrix[hard, :n]
+    upper = constraints.upper[hard]
+    candidate = np.clip(velocity_estimate, -zeta, zeta)
+    residual = matrix @ candidate - upper
+    if np.all(residual <= FEASIBILITY_TOL * np.maximum(1.0, np.abs(upper))):
+        return candidate, 'moving with the target estimate (u = v_hat)'
+    # Rows are -e . u <= ...; the outward normal of a violated barrier is e = -row.
+    outward = -matrix[residual > 0].sum(axis=0)
+    peak = float(np.max(np.abs(outward)))
+    if peak > 1e-12:
+        return outward * (zeta / peak), 'moving away from violated barriers'
+    return np.zeros(n), 'stopped (violated barriers cancel out)'
+
+
+class ConvoyController:
+    """One robot's QP controller; holds the OSQP workspace between steps.
+
+    >>> controller = ConvoyController(ConvoyParams())
+    >>> result = controller.step([0.0, 0.0], [[2.0, 0.0]], [0.0, 3.0], [0.0, 0.0])
+    >>> bool(abs(result.u).max() <= 0.2)
+    True
+    """
+
+    def __init__(self, params: ConvoyParams, obstacles: Sequence[Obstacle] = (),
+                 neighbour_capacity: int = 8) -> None:
+        self.params = validate(params)
+        self.obstacles = tuple(obstacles)
+        for obstacle in self.obstacles:
+            if len(obstacle.center) != params.dimension:
+                raise ConvoyInputError(
+                    f'obstacle centre {obstacle.center} has {len(obstacle.center)} coordinates, '
+                    f'the controller works in dimension {params.dimension}')
+        self._capacity = 0
+        self._solver: osqp.OSQP | None = None
+        self._build(max(1, int(neighbour_capacity)))
+
+    # -- workspace ---------------------------------------------------------------
+    def _build(self, capacity: int) -> None:
+        """(Re)create the OSQP workspace for up to ``capacity`` neighbours."""
+        n = self.params.dimension
+        self._capacity = capacity
+        barrier_count = 1 + capacity + len(self.obstacles)
+        self._barrier_count = barrier_count
+        rows_total = barrier_count + n + 1
+        mask = np.zeros((rows_total, n + 1), dtype=bool)
+        mask[:barrier_count, :n] = True
+        mask[0, n] = True                       # delta in the target row
+        mask[barrier_count:barrier_count + n, :n] = np.eye(n, dtype=bool)
+        mask[rows_total - 1, n] = True           # delta >= 0
+        self._mask_t = mask.T.copy()             # CSC data order = column-major
+        row_idx, col_idx = np.nonzero(mask)
+        order = np.lexsort((row_idx, col_idx))
+        self._a_full = np.zeros((rows_total, n + 1))
+        self._a_full[barrier_count:barrier_count + n, :n] = np.eye(n)
+        self._a_full[rows_total - 1, n] = 1.0
+        self._a_full[0, n] = -1.0
+        values = np.ones(len(row_idx))          # placeholder values, replaced each step
+        a_matrix = sparse.csc_matrix((values, (row_idx[order], col_idx[order])),
+                                     shape=(rows_total, n + 1))
+        self._lower = np.full(rows_total, -_INF)
+        self._upper = np.full(rows_total, _INF)
+        zeta = self.params.input_limit
+        self._lower[barrier_count:barrier_count + n] = -zeta
+        self._upper[barrier_count:barrier_count + n] = zeta
+        self._lower[rows_total - 1] = 0.0
+        p_diag = np.concatenate([np.full(n, 2.0), [2.0 * self.params.slack_weight]])
+        self._solver = osqp.OSQP(algebra='builtin')
+        settings = {k: v for k, v in OSQP_SETTINGS.items() if k != 'algebra'}
+        self._solver.setup(P=sparse.diags(p_diag, format='csc'), q=np.zeros(n + 1),
+                           A=a_matrix, l=self._lower, u=self._upper, **settings)
+
+    # -- control step ------------------------------------------------------------
+    def step(self, position: object, neighbours: object, target: object,
+             velocity_estimate: object) -> StepResult:
+        """Solve the QP for one robot.
+
+        position: (n,) own position, metres; neighbours: (K, n) other robots'
+        positions (any K; those beyond R are ignored, Lemma 1); target: (n,)
+        target position (or its estimate), metres; velocity_estimate: (n,)
+        v_hat, m/s. Raises ConvoyInputError on NaN/inf or wrong shapes.
+        """
+        n = self.params.dimension
+        x = as_point(position, n, 'own position')
+        others = as_points(neighbours, n, 'neighbour positions')
+        x_d = as_point(target, n, 'target position')
+        v_hat = as_point(velocity_estimate, n, 'target velocity estimate')
+        constraints = barrier_rows(self.params, x, others, x_d, v_hat, self.obstacles)
+        in_range = len(constraints.neighbours_in_range)
+        if in_range > self._capacity:
+            self._build(max(in_range, 2 * self._capacity))
+        start = time.perf_counter()
+        u, slack, status, iterations = self._solve(constraints, v_hat)
+        elapsed = time.perf_counter() - start
+        violation = hard_violation(constraints, self.params, u, slack) if status == 'solved' \
+            else math.inf
+        if status == 'solved' and violation <= FEASIBILITY_TOL:
+            return StepResult(u=u, slack=slack, fallback=False, status=status,
+                              active=self._active_labels(constraints, u, slack),
+                              min_barrier=constraints.min_barrier,
+                              neighbours_in_range=constraints.neighbours_in_range,
+                              iterations=iterations, solve_time_s=elapsed)
+        if status == 'solved':
+            status = 'constraint check failed'
+        u_fb, rule = fallback_command(constraints, self.params, v_hat)
+        # The slack that makes the target row hold for the fallback command.
+        target_row = constraints.matrix[0]
+        slack_fb = max(0.0, float(target_row[:n] @ u_fb - constraints.upper[0]))
+        return StepResult(u=u_fb, slack=slack_fb, fallback=True, status=status,
+                          reason=f'QP {status}; {rule}',
+                          active=(), min_barrier=constraints.min_barrier,
+                          neighbours_in_range=constraints.neighbours_in_range,
+                          iterations=iterations, solve_time_s=elapsed,
+                          max_violation=hard_violation(constraints, self.params, u_fb, slack_fb))
+
+    def _solve(self, constraints: ConstraintSet,
+               v_hat: np.ndarray) -> tuple[np.ndarray, float, str, int]:
+        n = self.params.dimension
+        barriers = self._barrier_count
+        neighbours = len(constraints.neighbours_in_range)
+        obstacles = len(self.obstacles)
+        a_full, upper = self._a_full, self._upper
+        # Fixed row layout: target, neighbour block (unused rows zero with an
+        # infinite bound), then the obstacles in their own rows.
+        a_full[:barriers, :] = 0.0
+        upper[:barriers] = _INF
+        a_full[:1 + neighbours] = constraints.matrix[:1 + neighbours]
+        upper[:1 + neighbours] = constraints.upper[:1 + neighbours]
+        if obstacles:
+            a_full[barriers - obstacles:barriers] = constraints.matrix[1 + neighbours:]
+            upper[barriers - obstacles:barriers] = constraints.upper[1 + neighbours:]
+        q = np.concatenate([-2.0 * v_hat, [0.0]])
+        assert self._solver is not None
+        self._solver.update(q=q, u=upper, Ax=a_full.T[self._mask_t])
+        result = self._solver.solve(raise_error=False)
+        status = str(result.info.status)
+        z = result.x
+        iterations = int(result.info.iter)
+        if z is None or not np.all(np.isfinite(z)):
+            return np.zeros(n), 0.0, status, iterations
+        z = np.asarray(z, dtype=float)
+        product = self._a_full @ z
+        scale = np.maximum(1.0, np.minimum(np.abs(self._upper), np.abs(self._lower)))
+        violation = float(np.max(np.maximum(product - self._upper, self._lower - product) / scale))
+        if status != 'solved' or violation > FEASIBILITY_TOL:
+            # OSQP's polish failed (typically a degenerate active set: a robot
+            # touching several neighbours, where polish may even report success
+            # with a residual of 1e-9) or ADMM stopped early: certify the
+            # optimum exactly from OSQP's active-set guess, or report failure.
+            refined = self._refine(z, np.asarray(result.y, dtype=float), q)
+            if refined is not None:
+                return np.array(refined[:n]), float(refined[n]), 'solved', iterations
+        if status != 'solved':
+            return np.zeros(n), 0.0, status, iterations
+        return np.array(z[:n]), float(z[n]), 'solved', iterations
+
+    def _refine(self, z: np.ndarray, y: np.ndarray, q: np.ndarray) -> np.ndarray | None:
+        """Exact solve on an active set taken from OSQP's duals.
+
+        The QP is strictly convex, so its unique optimum satisfies the KKT
+        conditions on some set of at most n + 1 linearly independent active
+        rows. The candidates are the rows OSQP marks active (non-zero dual);
+        subsets are tried largest first, keeping the rows with the largest
+        multipliers, and the first whose equality-constrained solution is
+        primal feasible with correctly signed multipliers is the exact optimum.
+        Returns None if no subset verifies (the caller then checks OSQP's own
+        answer and falls back if it is not good enough).
+        """
+        n_var = len(z)
+        a_full, lower, upper = self._a_full, self._lower, self._upper
+        p_diag = np.concatenate([np.full(n_var - 1, 2.0), [2.0 * self.params.slack_weight]])
+        scale = np.maximum(1.0, np.minimum(np.abs(upper), np.abs(lower)))
+        product = a_full @ z
+        tight_upper = upper - product <= 1e-4 * scale
+        tight_lower = product - lower <= 1e-4 * scale
+        # Which bound each candidate row would be held at: the dual's sign, or
+        # the tight side for rows OSQP left with a zero dual.
+        side_upper = np.where(np.abs(y) > 1e-9, y > 0, tight_upper)
+        candidates = [int(i) for i in np.argsort(-np.abs(y))
+                      if abs(y[i]) > 1e-9 or tight_upper[i] or tight_lower[i]]
+        for size in range(min(len(candidates), n_var), -1, -1):
+            for subset in itertools.combinations(candidates, size):
+                rows = a_full[list(subset)]
+                at_upper = side_upper[list(subset)]
+                bounds = np.where(at_upper, upper[list(subset)], lower[list(subset)])
+                kkt = np.zeros((n_var + size, n_var + size))
+                kkt[:n_var, :n_var] = np.diag(p_diag)
+                kkt[:n_var, n_var:] = rows.T
+                kkt[n_var:, :n_var] = rows
+                try:
+                    solution = np.linalg.solve(kkt, np.concatenate([-q, bounds]))
+                except np.linalg.LinAlgError:
+                    continue  # dependent rows: a smaller subset will do
+                z_new, multipliers = solution[:n_var], solution[n_var:]
+                if not np.all(np.where(at_upper, multipliers >= -1e-12, multipliers <= 1e-12)):
+                    continue
+                product = a_full @ z_new
+                if (np.all(product <= upper + 1e-12 * scale)
+                        and np.all(product >= lower - 1e-12 * scale)):
+                    return z_new
+        return None
+
+    def _active_labels(self, constraints: ConstraintSet, u: np.ndarray,
+                       slack: float) -> tuple[str, ...]:
+        z = np.concatenate([u, [slack]])
+        gap = constraints.upper - constraints.matrix @ z
+        active = [label for label, g in zip(constraints.labels, gap) if g <= ACTIVE_TOL]
+        zeta = self.params.input_limit
+        active += [f'box:{axis}' for axis in range(self.params.dimension)
+                   if abs(abs(u[axis]) - zeta) <= ACTIVE_TOL]
+        return tuple(active)

@@ -1,0 +1,298 @@
+"""Scenarios: a fleet, a target motion, obstacles, breakdowns and parameters.
+
+Built-in scenarios are YAML files in ``lttconvoy_ros/scenarios/`` and go
+through the same parser as user files (:func:`load_scenario_file`). Schema::
+
+    name: my_fleet
+    description: free text
+    duration_s: 60
+    params: {collision_radius: 1.5, input_limit: 0.2, dimension: 2, ...}  # ConvoyParams fields
+    robot_model: unicycle            # default for robots: single_integrator | unicycle | car_like
+    robots:                          # or random_start (below)
+      - {name: hunter, position: [0.5, 0.5], heading: 0.0, model: car_like}
+    random_start: {count: 3, seed: 0, half_width: 6.0, min_separation: 1.6}
+    target:
+      motion: line                   # static | line | circle
+      start: [1.0, 2.5]              # static, line: initial position (m)
+      velocity: [0.06, 0.0]          # line (m/s)
+      center: [6, 10, 0]             # circle: centre (m)
+      radius: 2.0                    # circle: radius (m)
+      angular_rate: 0.1              # circle: omega (rad/s), speed = radius * omega
+      start_angle: 3.14159           # circle: initial angle (rad)
+    obstacles: [{center: [2, 8, 0], radius: 1.2}]
+    breakdowns: [{robot: robot4, time_s: 0.5}]
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from importlib import resources
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+import yaml
+
+from .errors import ConvoyError, ScenarioError
+from .params import ConvoyParams, check_target_speed, from_mapping
+from .qp import Obstacle
+
+ROBOT_MODELS = ('single_integrator', 'unicycle', 'car_like')
+TARGET_MOTIONS = ('static', 'line', 'circle')
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """One robot: name, initial position (m), heading (rad, 2D) and motion model."""
+
+    name: str
+    position: tuple[float, ...]
+    heading: float = 0.0
+    model: str = 'single_integrator'
+
+
+@dataclass(frozen=True)
+class TargetMotion:
+    """The escorted target's path."""
+
+    motion: str = 'static'
+    start: tuple[float, ...] = (0.0, 0.0)
+    velocity: tuple[float, ...] = (0.0, 0.0)
+    center: tuple[float, ...] = (0.0, 0.0)
+    radius: float = 1.0
+    angular_rate: float = 0.0
+    start_angle: float = 0.0
+
+    def position(self, t: float) -> np.ndarray:
+        """Target position at time t (s), metres."""
+        if self.motion == 'circle':
+            angle = self.start_angle + self.angular_rate * t
+            offset = np.zeros(len(self.center))
+            offset[0], offset[1] = math.cos(angle), math.sin(angle)
+            return np.asarray(self.center, dtype=float) + self.radius * offset
+        start = np.asarray(self.start, dtype=float)
+        if self.motion == 'line':
+            return start + np.asarray(self.velocity, dtype=float) * t
+        return start
+
+    def velocity_at(self, t: float) -> np.ndarray:
+        """Target velocity at time t (s), m/s: for the circle the paper's
+        v_d = radius * omega [cos(theta + pi/2), sin(theta + pi/2), 0]."""
+        if self.motion == 'circle':
+            angle = self.start_angle + self.angular_rate * t
+            out = np.zeros(len(self.center))
+            out[0] = self.radius * self.angular_rate * math.cos(angle + math.pi / 2)
+            out[1] = self.radius * self.angular_rate * math.sin(angle + math.pi / 2)
+            return out
+        if self.motion == 'line':
+            return np.asarray(self.velocity, dtype=float)
+        return np.zeros(len(self.start))
+
+    def speed_bound_inf(self) -> float:
+        """Upper bound of |v_d|_inf over the whole path, m/s."""
+        if self.motion == 'circle':
+            return abs(self.radius * self.angular_rate)
+        if self.motion == 'line':
+            return float(np.max(np.abs(self.velocity)))
+        return 0.0
+
+
+@dataclass(frozen=True)
+class Breakdown:
+    """Robot ``robot`` stops for good at ``time_s`` seconds (stays where it is)."""
+
+    robot: str
+    time_s: float
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    params: ConvoyParams
+    robots: tuple[RobotSpec, ...]
+    target: TargetMotion
+    duration_s: float
+    obstacles: tuple[Obstacle, ...] = ()
+    breakdowns: tuple[Breakdown, ...] = ()
+    description: str = ''
+    random_start: Mapping[str, Any] | None = field(default=None, compare=False)
+
+    @property
+    def robot_names(self) -> list[str]:
+        return [robot.name for robot in self.robots]
+
+
+def _vector(value: Any, dimension: int, what: str) -> tuple[float, ...]:
+    try:
+        vector = tuple(float(x) for x in value)
+    except (TypeError, ValueError):
+        raise ScenarioError(f'{what}: expected a list of {dimension} numbers, got {value!r}') from None
+    if len(vector) != dimension or not all(math.isfinite(x) for x in vector):
+        raise ScenarioError(f'{what}: expected {dimension} finite numbers, got {value!r}')
+    return vector
+
+
+def _number(value: Any, what: str, positive: bool = False) -> float:
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ScenarioError(f'{what}: expected a number, got {value!r}') from None
+    if not math.isfinite(number) or (positive and number <= 0):
+        raise ScenarioError(f'{what}: expected a {"positive " if positive else ""}finite number, '
+                            f'got {value!r}')
+    return number
+
+
+def random_positions(count: int, center: np.ndarray, half_width: float, min_separation: float,
+                     seed: int, keepout: float = 0.0, max_tries: int = 100000) -> np.ndarray:
+    """``count`` points uniform in center +- half_width (m), pairwise > min_separation
+    and farther than ``keepout`` from the center; reproducible from ``seed``."""
+    rng = np.random.default_rng(seed)
+    points: list[np.ndarray] = []
+    for _ in range(max_tries):
+        candidate = center + rng.uniform(-half_width, half_width, size=len(center))
+        if np.linalg.norm(candidate - center) <= keepout:
+            continue
+        if all(np.linalg.norm(candidate - p) > min_separation for p in points):
+            points.append(candidate)
+            if len(points) == count:
+                return np.array(points)
+    raise ScenarioError(f'could not place {count} robots {min_separation} m apart in a box of '
+                        f'half-width {half_width} m: enlarge half_width or lower min_separation')
+
+
+KNOWN_KEYS = {'name', 'description', 'duration_s', 'params', 'robot_model', 'robots',
+              'random_start', 'target', 'obstacles', 'breakdowns'}
+
+
+def scenario_from_dict(data: Mapping[str, Any], seed: int | None = None) -> Scenario:
+    """Parse and validate a scenario mapping; ``seed`` overrides random_start.seed."""
+    if not isinstance(data, Mapping):
+        raise ScenarioError('a scenario must be a mapping (YAML dictionary)')
+    unknown = sorted(set(data) - KNOWN_KEYS)
+    if unknown:
+        raise ScenarioError(f'unknown scenario keys {unknown}; known: {sorted(KNOWN_KEYS)}')
+    name = str(data.get('name', 'unnamed'))
+    try:
+        params = from_mapping(data.get('params') or {})
+    except ConvoyError as exc:
+        raise ScenarioError(f'scenario {name}: {exc}') from None
+    n = params.dimension
+    duration = _number(data.get('duration_s', 60.0), 'duration_s', positive=True)
+
+    target_data = dict(data.get('target') or {'motion': 'static', 'start': [0.0] * n})
+    motion = target_data.get('motion', 'static')
+    if motion not in TARGET_MOTIONS:
+        raise ScenarioError(f'target.motion must be one of {TARGET_MOTIONS}, got {motion!r}')
+    if motion == 'circle':
+        target = TargetMotion(
+            motion='circle', center=_vector(target_data.get('center'), n, 'target.center'),
+            radius=_number(target_data.get('radius', 2.0), 'target.radius', positive=True),
+            angular_rate=_number(target_data.get('angular_rate', 0.1), 'target.angular_rate'),
+            start_angle=_number(target_data.get('start_angle', 0.0), 'target.start_angle'))
+    else:
+        velocity = target_data.get('velocity', [0.0] * n) if motion == 'line' else [0.0] * n
+        target = TargetMotion(motion=motion,
+                              start=_vector(target_data.get('start', [0.0] * n), n, 'target.start'),
+                              velocity=_vector(velocity, n, 'target.velocity'))
+    speed_problems = check_target_speed(params, target.speed_bound_inf())
+    if speed_problems:
+        raise ScenarioError(f'scenario {name}: {speed_problems[0]}')
+
+    default_model = data.get('robot_model', 'single_integrator')
+    robots: list[RobotSpec] = []
+    random_start = data.get('random_start')
+    if random_start is not None:
+        if data.get('robots'):
+            raise ScenarioError('give either robots or random_start, not both')
+        count = int(random_start.get('count', 3))
+        start_seed = int(seed if seed is not None else random_start.get('seed', 0))
+        positions = random_positions(
+            count, target.position(0.0), _number(random_start.get('half_width', 6.0),
+                                                 'random_start.half_width', positive=True),
+            _number(random_start.get('min_separation', 1.6), 'random_start.min_separation'),
+            seed=start_seed,
+            keepout=_number(random_start.get('target_keepout', 0.5), 'random_start.target_keepout'))
+        headings = np.random.default_rng(start_seed + 1).uniform(-math.pi, math.pi, count)
+        robots = [RobotSpec(f'robot{i + 1}', tuple(float(x) for x in p), float(h), default_model)
+                  for i, (p, h) in enumerate(zip(positions, headings))]
+        random_start = dict(random_start, seed=start_seed)
+    else:
+        for index, entry in enumerate(data.get('robots') or []):
+            if not isinstance(entry, Mapping):
+                raise ScenarioError(f'robots[{index}] must be a mapping')
+            robots.append(RobotSpec(
+                name=str(entry.get('name', f'robot{index + 1}')),
+                position=_vector(entry.get('position'), n, f'robots[{index}].position'),
+                heading=_number(entry.get('heading', 0.0), f'robots[{index}].heading'),
+                model=str(entry.get('model', default_model))))
+    if len(robots) < 1:
+        raise ScenarioError('a scenario needs at least one robot (the paper: N >= 3)')
+    names = [robot.name for robot in robots]
+    if len(set(names)) != len(names):
+        raise ScenarioError(f'robot names must be unique, got {names}')
+    for robot in robots:
+        if robot.model not in ROBOT_MODELS:
+            raise ScenarioError(f'robot {robot.name}: model must be one of {ROBOT_MODELS}, '
+                                f'got {robot.model!r}')
+        if robot.model != 'single_integrator' and n != 2:
+            raise ScenarioError(f'robot {robot.name}: {robot.model} robots need dimension 2')
+
+    obstacles = []
+    for index, entry in enumerate(data.get('obstacles') or []):
+        obstacles.append(Obstacle(_vector(entry.get('center'), n, f'obstacles[{index}].center'),
+                                  _number(entry.get('radius'), f'obstacles[{index}].radius',
+                                          positive=True)))
+    breakdowns = []
+    for index, entry in enumerate(data.get('breakdowns') or []):
+        robot = str(entry.get('robot'))
+        if robot not in names:
+            raise ScenarioError(f'breakdowns[{index}]: unknown robot {robot!r}; robots: {names}')
+        breakdowns.append(Breakdown(robot, _number(entry.get('time_s'), f'breakdowns[{index}].time_s')))
+    return Scenario(name=name, params=params, robots=tuple(robots), target=target,
+                    duration_s=duration, obstacles=tuple(obstacles), breakdowns=tuple(breakdowns),
+                    description=str(data.get('description', '')), random_start=random_start)
+
+
+def load_scenario_file(path: str | Path, seed: int | None = None) -> Scenario:
+    """Read a scenario YAML file (see the module docstring for the schema)."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ScenarioError(f'cannot read scenario file {path}: {exc.strerror}') from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ScenarioError(f'{path} is not valid YAML: {exc}') from None
+    return scenario_from_dict(data, seed=seed)
+
+
+def builtin_names() -> list[str]:
+    """Names of the built-in scenarios."""
+    folder = resources.files('lttconvoy_ros') / 'scenarios'
+    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith('.yaml'))
+
+
+def load_builtin(name: str, seed: int | None = None) -> Scenario:
+    """A built-in scenario by name (:func:`builtin_names`)."""
+    names = builtin_names()
+    if name not in names:
+        raise ScenarioError(f'unknown scenario {name!r}; built-in scenarios: {", ".join(names)}')
+    resource = resources.files('lttconvoy_ros') / 'scenarios' / f'{name}.yaml'
+    return scenario_from_dict(yaml.safe_load(resource.read_text()), seed=seed)
+
+
+def with_overrides(scenario: Scenario, duration_s: float | None = None,
+                   control_rate_hz: float | None = None) -> Scenario:
+    """The scenario with a different duration (s) or control rate (Hz)."""
+    params = scenario.params
+    if control_rate_hz is not None:
+        params = params.replace(control_rate_hz=float(control_rate_hz))
+    return replace(scenario, params=params,
+                   duration_s=scenario.duration_s if duration_s is None else float(duration_s))
+
+
+def describe(scenarios: Sequence[str]) -> str:
+    return '\n'.join(f'{name:28s} {load_builtin(name).description}' for name in scenarios)

@@ -1,0 +1,42 @@
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'lttconvoy_ros'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*.yaml')),
+    ],
+    package_data={'lttconvoy_ros': ['scenarios/*.yaml']},
+    python_requires='>=3.10',
+    # rclpy and the message packages come from ROS (apt) or, here, from the
+    # pinned PyPI Jazzy wheels that scripts/setup installs.
+    install_requires=[
+        'numpy>=1.24',
+        'scipy>=1.10',
+        'osqp>=1.1,<1.2',
+        'pyyaml>=6',
+        'rosbags>=0.11,<0.12',
+        'matplotlib>=3.7',
+        'tqdm>=4.60',
+    ],
+    extras_require={
+        'test': ['pytest>=8', 'quadprog>=0.1.13', 'ruff>=0.6'],
+    },
+    zip_safe=True,
+    maintainer='lttconvoy_ros maintainers',
+    maintainer_email='maintainers@lttconvoy.invalid',
+    description='Ordering-flexible multi-robot target convoying for ROS 2 Jazzy',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'lttconvoy-sim = lttconvoy_ros.cli.sim:main',
+        ],
+    },
+)
