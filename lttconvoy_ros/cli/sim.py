@@ -1,0 +1,99 @@
+"""``lttconvoy-sim``: run a scenario offline, print its summary, optionally record it."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import Any, Sequence
+
+from ..core.errors import ConvoyError
+from ..core.scenarios import builtin_names, describe, load_builtin, load_scenario_file, with_overrides
+from ..core.simulator import simulate
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog='lttconvoy-sim',
+        description='Simulate an ordering-flexible convoy (the paper\'s controller) offline.')
+    source = parser.add_mutually_exclusive_group()
+    source.add_argument('--list', action='store_true', help='list the built-in scenarios')
+    source.add_argument('--scenario', metavar='NAME', help='a built-in scenario (see --list)')
+    source.add_argument('--scenario-file', metavar='FILE', help='a scenario YAML file')
+    parser.add_argument('--seed', type=int, help='seed for scenarios with random starts')
+    parser.add_argument('--duration', type=float, metavar='S', help='override the duration (s)')
+    parser.add_argument('--rate', type=float, metavar='HZ', help='override the control rate (Hz)')
+    parser.add_argument('--out', metavar='DIR',
+                        help='write the run as a rosbag2 MCAP directory (same topics as the ROS fleet)')
+    parser.add_argument('--overwrite', action='store_true', help='replace an existing --out')
+    parser.add_argument('--json', action='store_true', help='print one JSON summary object on stdout')
+    parser.add_argument('--no-progress', action='store_true', help='no progress bar on stderr')
+    return parser
+
+
+def format_summary(summary: dict[str, Any]) -> str:
+    """Human-readable summary of :meth:`SimResult.summary`."""
+    metrics = summary['metrics']
+    lines = [f"scenario {summary['scenario']}: {len(summary['robots'])} robots, "
+             f"{summary['dimension']}D, {summary['duration_s']:.1f} s at "
+             f"{summary['control_rate_hz']:g} Hz"]
+    if summary['broken']:
+        lines.append(f"broken down: {', '.join(summary['broken'])}")
+    for name, objective in metrics['objectives'].items():
+        mark = 'PASS' if objective['passed'] else 'FAIL'
+        lines.append(f"  [{mark}] {name}: {objective['description']} ({objective['threshold']})")
+    conv = metrics['convergence_time_s']
+    lines += [
+        f"  final convoy error |e| = {metrics['final_error_norm_m']:.4f} m, "
+        f"hull margin = {metrics['final_hull_margin_m']} m, "
+        f"converged at {'never' if conv is None else f'{conv:.1f} s'}",
+        f"  final ordering {metrics['final_ordering']} (steady: {metrics['ordering_steady']}), "
+        f"neighbour distances {[round(d, 3) for d in metrics['final_ordering_distances_m']]} m",
+        f"  min inter-robot distance {metrics['min_inter_robot_distance_m']:.4f} m "
+        f"({' & '.join(metrics['min_inter_robot_pair'])} at {metrics['min_inter_robot_time_s']:.2f} s), "
+        f"min robot-target distance {metrics['min_target_distance_m']:.4f} m, "
+        f"max |u|_inf {metrics['max_input_inf_norm_mps']:.4f} m/s",
+    ]
+    qp = summary['qp']
+    lines.append(f"  QP: {qp['steps']} solves, {qp['fallbacks']} fallbacks, solve time median "
+                 f"{qp['solve_time_median_us']:.0f} us, p99 {qp['solve_time_p99_us']:.0f} us")
+    return '\n'.join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        if args.list:
+            print(describe(builtin_names()))
+            return 0
+        if args.scenario_file:
+            scenario = load_scenario_file(args.scenario_file, seed=args.seed)
+        else:
+            scenario = load_builtin(args.scenario or 'paper_2d_case1', seed=args.seed)
+        scenario = with_overrides(scenario, duration_s=args.duration, control_rate_hz=args.rate)
+        if args.out:
+            from ..recording.bag import prepare_output
+            prepare_output(args.out, args.overwrite)  # fail before a long run, not after
+        result = simulate(scenario, progress=not args.no_progress)
+        summary = result.summary()
+        if args.out:
+            from ..recording.sim_writer import write_sim_recording
+            summary['recording'] = str(write_sim_recording(result, args.out, overwrite=True))
+    except ConvoyError as exc:
+        print(f'lttconvoy-sim: error: {exc}', file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print('lttconvoy-sim: interrupted', file=sys.stderr)
+        return 130
+    if args.json:
+        json.dump(summary, sys.stdout)
+        sys.stdout.write('\n')
+    else:
+        print(format_summary(summary))
+        if args.out:
+            print(f"  recording: {summary['recording']}")
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

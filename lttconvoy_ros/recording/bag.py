@@ -1,0 +1,153 @@
+"""Writing rosbag2 MCAP directories with rosbags (no rclpy needed).
+
+The layout is what ``ros2 bag record -s mcap`` makes: a directory with
+``metadata.yaml`` and one ``.mcap`` file, readable by ``ros2 bag info``,
+Foxglove and :mod:`rosbags`.
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from rosbags.rosbag2 import Writer
+from rosbags.rosbag2.enums import StoragePlugin
+from rosbags.typesys import Stores, get_typestore
+
+from ..core.errors import ConvoyError
+
+TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+
+
+class RecordingExistsError(ConvoyError, FileExistsError):
+    """The output recording exists and overwriting was not asked for."""
+
+
+def prepare_output(path: str | Path, overwrite: bool) -> Path:
+    """Check (or clear, with ``overwrite``) the output directory of a recording."""
+    path = Path(path)
+    if path.exists():
+        if not overwrite:
+            raise RecordingExistsError(
+                f'{path} already exists; choose another output or pass --overwrite')
+        if path.is_dir():
+            shutil.rmtree(path)
+        else:
+            path.unlink()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+class BagWriter:
+    """Append messages (objects or CDR bytes) to a new rosbag2 MCAP directory."""
+
+    def __init__(self, path: str | Path, overwrite: bool = False) -> None:
+        self.path = prepare_output(path, overwrite)
+        self._writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
+        self._writer.open()
+        self._connections: dict[str, Any] = {}
+        self.message_count = 0
+
+    def _connection(self, topic: str, msgtype: str) -> Any:
+        connection = self._connections.get(topic)
+        if connection is None:
+            connection = self._writer.add_connection(topic, msgtype, typestore=TYPESTORE)
+            self._connections[topic] = connection
+        elif connection.msgtype != msgtype:
+            raise ConvoyError(f'topic {topic} carries {connection.msgtype}, not {msgtype}')
+        return connection
+
+    def write(self, topic: str, msgtype: str, stamp_ns: int, message: Any) -> None:
+        """Serialize a rosbags message object and append it (stamp in ns)."""
+        self.write_cdr(topic, msgtype, stamp_ns, TYPESTORE.serialize_cdr(message, msgtype))
+
+    def write_cdr(self, topic: str, msgtype: str, stamp_ns: int, data: bytes | memoryview) -> None:
+        """Append already serialized CDR bytes (from a raw ROS subscription)."""
+        self._writer.write(self._connection(topic, msgtype), int(stamp_ns), data)
+        self.message_count += 1
+
+    def close(self) -> None:
+        """Finalize the MCAP file and write metadata.yaml."""
+        if self._writer is not None:
+            self._writer.close()
+            self._writer = None  # type: ignore[assignment]
+
+    def __enter__(self) -> 'BagWriter':
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+# -- message builders (rosbags classes) -------------------------------------------
+_types = TYPESTORE.types
+
+
+def _time(stamp_ns: int) -> Any:
+    return _types['builtin_interfaces/msg/Time'](sec=int(stamp_ns // 1_000_000_000),
+                                                 nanosec=int(stamp_ns % 1_000_000_000))
+
+
+def header(stamp_ns: int, frame_id: str) -> Any:
+    return _types['std_msgs/msg/Header'](stamp=_time(stamp_ns), frame_id=frame_id)
+
+
+def vector3(values: Sequence[float]) -> Any:
+    padded = list(values) + [0.0] * (3 - len(values))
+    return _types['geometry_msgs/msg/Vector3'](x=float(padded[0]), y=float(padded[1]),
+                                               z=float(padded[2]))
+
+
+def yaw_quaternion(yaw: float) -> Any:
+    return _types['geometry_msgs/msg/Quaternion'](x=0.0, y=0.0, z=math.sin(yaw / 2),
+                                                  w=math.cos(yaw / 2))
+
+
+def pose(position: Sequence[float], yaw: float) -> Any:
+    padded = list(position) + [0.0] * (3 - len(position))
+    point = _types['geometry_msgs/msg/Point'](x=float(padded[0]), y=float(padded[1]),
+                                              z=float(padded[2]))
+    return _types['geometry_msgs/msg/Pose'](position=point, orientation=yaw_quaternion(yaw))
+
+
+def twist(linear: Sequence[float], angular_z: float = 0.0) -> Any:
+    return _types['geometry_msgs/msg/Twist'](linear=vector3(linear),
+                                             angular=vector3([0.0, 0.0, angular_z]))
+
+
+def odometry(stamp_ns: int, frame_id: str, child_frame_id: str, position: Sequence[float],
+             yaw: float, linear: Sequence[float], angular_z: float) -> Any:
+    """Odometry with the pose in ``frame_id`` and the twist in the child frame."""
+    covariance = np.zeros(36)
+    return _types['nav_msgs/msg/Odometry'](
+        header=header(stamp_ns, frame_id), child_frame_id=child_frame_id,
+        pose=_types['geometry_msgs/msg/PoseWithCovariance'](pose=pose(position, yaw),
+                                                            covariance=covariance),
+        twist=_types['geometry_msgs/msg/TwistWithCovariance'](twist=twist(linear, angular_z),
+                                                              covariance=covariance.copy()))
+
+
+def pose_stamped(stamp_ns: int, frame_id: str, position: Sequence[float], yaw: float = 0.0) -> Any:
+    return _types['geometry_msgs/msg/PoseStamped'](header=header(stamp_ns, frame_id),
+                                                   pose=pose(position, yaw))
+
+
+def vector3_stamped(stamp_ns: int, frame_id: str, values: Sequence[float]) -> Any:
+    return _types['geometry_msgs/msg/Vector3Stamped'](header=header(stamp_ns, frame_id),
+                                                      vector=vector3(values))
+
+
+def diagnostic_array(stamp_ns: int, statuses: Sequence[tuple[int, str, str, str, dict[str, str]]]) -> Any:
+    """statuses: (level, name, message, hardware_id, key-values)."""
+    status_type = _types['diagnostic_msgs/msg/DiagnosticStatus']
+    key_value = _types['diagnostic_msgs/msg/KeyValue']
+    return _types['diagnostic_msgs/msg/DiagnosticArray'](
+        header=header(stamp_ns, ''),
+        status=[status_type(level=int(level), name=name, message=message,
+                            hardware_id=hardware_id,
+                            values=[key_value(key=k, value=v) for k, v in values.items()])
+                for level, name, message, hardware_id, values in statuses])

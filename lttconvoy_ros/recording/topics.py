@@ -1,0 +1,52 @@
+"""Topic names and message types of the fleet (defaults; the nodes can remap).
+
+=============================================  ==================================  ===========
+topic                                          type                                who
+=============================================  ==================================  ===========
+/<robot>/odom                                  nav_msgs/msg/Odometry               base / fake_robot
+/<robot>/cmd_vel                               geometry_msgs/msg/Twist (or         convoy_node
+                                               TwistStamped)
+/target/pose                                   geometry_msgs/msg/PoseStamped       virtual_target
+/<robot>/convoy/desired_velocity               geometry_msgs/msg/Vector3Stamped    convoy_node: u*
+/<robot>/convoy/target_velocity_estimate       geometry_msgs/msg/Vector3Stamped    convoy_node: v_hat
+/diagnostics                                   diagnostic_msgs/msg/DiagnosticArray convoy_node
+=============================================  ==================================  ===========
+
+All positions are in one shared world frame (REP 105 ``map``).
+"""
+
+from __future__ import annotations
+
+WORLD_FRAME = 'map'
+TARGET_POSE_TOPIC = '/target/pose'
+DIAGNOSTICS_TOPIC = '/diagnostics'
+
+ODOMETRY = 'nav_msgs/msg/Odometry'
+TWIST = 'geometry_msgs/msg/Twist'
+TWIST_STAMPED = 'geometry_msgs/msg/TwistStamped'
+POSE_STAMPED = 'geometry_msgs/msg/PoseStamped'
+VECTOR3_STAMPED = 'geometry_msgs/msg/Vector3Stamped'
+DIAGNOSTIC_ARRAY = 'diagnostic_msgs/msg/DiagnosticArray'
+
+# diagnostic_msgs/DiagnosticStatus names of the convoy nodes: 'lttconvoy/<robot>'.
+DIAGNOSTIC_PREFIX = 'lttconvoy/'
+
+
+def odom_topic(robot: str) -> str:
+    return f'/{robot}/odom'
+
+
+def cmd_vel_topic(robot: str) -> str:
+    return f'/{robot}/cmd_vel'
+
+
+def desired_velocity_topic(robot: str) -> str:
+    return f'/{robot}/convoy/desired_velocity'
+
+
+def velocity_estimate_topic(robot: str) -> str:
+    return f'/{robot}/convoy/target_velocity_estimate'
+
+
+def child_frame(robot: str) -> str:
+    return f'{robot}/base_link'

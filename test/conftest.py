@@ -1,0 +1,1 @@
+"""Shared test helpers. Logic tests never import rclpy."""

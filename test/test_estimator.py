@@ -1,0 +1,94 @@
+import math
+
+import numpy as np
+import pytest
+from scipy.linalg import expm
+
+from lttconvoy_ros.core.params import PAPER_2D, PAPER_3D
+from lttconvoy_ros.core.estimator import TargetVelocityEstimator
+
+NS = 1_000_000_000
+
+
+def feed(estimator, times_s, path):
+    for t in times_s:
+        estimator.update(int(round(t * NS)), path(t))
+
+
+def test_constant_velocity_converges_exponentially():
+    params = PAPER_3D
+    v_d = np.array([1.0, -0.5, 0.2])
+    estimator = TargetVelocityEstimator(params)
+    errors = []
+    for k in range(0, 401):
+        t = k * 0.02
+        estimator.update(int(round(t * NS)), np.array([3.0, 1.0, 0.0]) + v_d * t)
+        errors.append(np.linalg.norm(estimator.raw_velocity() - v_d))
+    errors = np.array(errors)
+    # chi1 = 2, chi2 = 1: eigenvalues -1 +- 1j, so |e(t)| <= K exp(-t) |e(0)|.
+    times = np.arange(401) * 0.02
+    envelope = errors * np.exp(times) / np.linalg.norm(v_d)
+    assert envelope[100:].max() <= 3.0
+    assert errors[-1] < 1e-3 < errors[0]
+
+
+def test_variable_steps_are_exact_for_a_constant_velocity_target():
+    """The sampled estimator equals the continuous one: e(t) = expm(A t) e(0)."""
+    params = PAPER_2D
+    v_d = np.array([0.06, -0.03])
+    rng = np.random.default_rng(1)
+    stamps = np.concatenate([[0.0], np.cumsum(rng.uniform(0.01, 0.3, 60))])
+    estimator = TargetVelocityEstimator(params)
+    feed(estimator, stamps, lambda t: v_d * t)
+    a = np.array([[-params.chi1, 1.0], [-params.chi1 * params.chi2, 0.0]])
+    t_end = round(stamps[-1] * NS) / NS
+    error = expm(a * t_end) @ np.vstack([np.zeros(2), -v_d])  # e(0): x_hat exact, v_hat = 0
+    assert np.allclose(estimator.position() - v_d * t_end, error[0], atol=1e-9)
+    assert np.allclose(estimator.raw_velocity() - v_d, error[1], atol=1e-9)
+
+
+def test_circular_target_has_bounded_lag():
+    params = PAPER_3D
+    omega, radius = 0.1, 2.0
+    def path(t):
+        return np.array([6 + radius * math.cos(math.pi + omega * t), 10 + radius * math.sin(math.pi + omega * t), 0])
+    def velocity(t):
+        return radius * omega * np.array([-math.sin(math.pi + omega * t), math.cos(math.pi + omega * t), 0])
+    estimator = TargetVelocityEstimator(params)
+    lags = []
+    for k in range(0, 3001):
+        t = k * 0.02
+        estimator.update(int(round(t * NS)), path(t))
+        if t > 10:
+            lags.append(np.linalg.norm(estimator.velocity() - velocity(t)))
+    # Steady lag of a second-order observer on a ramp of the velocity: small and bounded.
+    assert max(lags) < 0.02 * radius * omega * 10
+
+
+def test_estimate_is_clamped_below_zeta_but_state_is_not():
+    estimator = TargetVelocityEstimator(PAPER_2D)
+    feed(estimator, np.arange(0, 20, 0.05), lambda t: np.array([0.5 * t, 0.0]))
+    assert estimator.raw_velocity()[0] == pytest.approx(0.5, abs=1e-3)
+    assert estimator.velocity()[0] == pytest.approx(0.95 * 0.2)
+
+
+def test_duplicate_and_out_of_order_stamps_are_ignored():
+    estimator = TargetVelocityEstimator(PAPER_2D)
+    assert estimator.update(2 * NS, [0, 0])
+    before = estimator.raw_velocity()
+    assert not estimator.update(2 * NS, [5, 5])
+    assert not estimator.update(1 * NS, [5, 5])
+    assert np.array_equal(estimator.raw_velocity(), before)
+    assert np.array_equal(estimator.last_position, [0, 0])
+
+
+def test_known_velocity_overrides_the_observer():
+    estimator = TargetVelocityEstimator(PAPER_2D)
+    estimator.update(NS, [0, 0], known_velocity=[0.06, 0.0])
+    assert np.allclose(estimator.velocity(), [0.06, 0.0])
+
+
+def test_prediction_moves_the_last_measurement_on():
+    estimator = TargetVelocityEstimator(PAPER_2D)
+    estimator.update(NS, [1, 1], known_velocity=[0.1, 0.0])
+    assert np.allclose(estimator.predicted_target(3 * NS), [1.2, 1.0])

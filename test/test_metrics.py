@@ -1,0 +1,67 @@
+import math
+
+import numpy as np
+import pytest
+
+from lttconvoy_ros.core.metrics import (canonical_cycle, convergence_time, convoy_error, evaluate, hull_margin,
+                                        min_inter_robot_distance, ordering_neighbour_distances, spatial_ordering)
+from lttconvoy_ros.core.params import PAPER_2D
+
+
+def hexagon(order_of_angles):
+    """Robot i placed at angle order_of_angles[i] * 60 degrees."""
+    return np.array([[math.cos(math.radians(60 * k + 10)), math.sin(math.radians(60 * k + 10))]
+                     for k in order_of_angles]) * 2.0
+
+
+def test_2d_ordering_is_anticlockwise_from_the_smallest_angle():
+    positions = hexagon([2, 0, 3, 4, 5, 1])  # robot 1 at 10 deg, robot 5 at 70 deg, ...
+    assert spatial_ordering(positions) == [1, 5, 0, 2, 3, 4]
+    assert canonical_cycle([3, 4, 1, 5, 0, 2]) == (0, 2, 3, 4, 1, 5)
+
+
+def test_3d_ordering_uses_the_best_fit_plane():
+    flat = np.c_[hexagon([0, 1, 2, 3, 4, 5]), np.zeros(6)]
+    tilt = np.array([[1, 0, 0], [0, math.cos(0.3), -math.sin(0.3)], [0, math.sin(0.3), math.cos(0.3)]])
+    ordering = spatial_ordering(flat @ tilt.T + [1, 2, 3])
+    assert canonical_cycle(ordering) in {(0, 1, 2, 3, 4, 5), (0, 5, 4, 3, 2, 1)}
+
+
+def test_hull_margin_signs():
+    triangle = np.array([[0.0, 0.0], [4.0, 0.0], [0.0, 4.0]])
+    assert hull_margin(triangle, np.array([1.0, 1.0])) == pytest.approx(1.0)
+    assert hull_margin(triangle, np.array([2.0, 0.0])) == pytest.approx(0.0, abs=1e-12)
+    assert hull_margin(triangle, np.array([-1.0, 1.0])) == pytest.approx(-1.0)
+    collinear = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]])
+    assert hull_margin(collinear, np.array([1.0, 0.5])) == pytest.approx(-0.5)
+
+
+def test_distances_and_error():
+    positions = np.array([[0.0, 0.0], [3.0, 0.0], [0.0, 4.0]])
+    assert min_inter_robot_distance(positions) == (3.0, (0, 1))
+    assert np.allclose(convoy_error(positions, np.array([1.0, 1.0])), [0.0, 1.0 / 3])
+    assert np.allclose(ordering_neighbour_distances(positions, [0, 1, 2]), [3, 5, 4])
+
+
+def test_convergence_time():
+    times = np.arange(6.0)
+    assert convergence_time(times, np.array([1, 0.5, 0.01, 0.2, 0.01, 0.0]), 0.05) == 4.0
+    assert convergence_time(times, np.array([1, 0.5, 0.01, 0.01, 0.01, 0.2]), 0.05) is None
+
+
+def test_evaluate_passes_a_converged_triangle_and_fails_a_collision():
+    side = 2.0
+    triangle = np.array([[side / math.sqrt(3) * math.cos(a), side / math.sqrt(3) * math.sin(a)]
+                         for a in (0.3, 0.3 + 2 * math.pi / 3, 0.3 + 4 * math.pi / 3)])
+    times = np.linspace(0, 10, 101)
+    velocity = np.array([0.06, 0.0])
+    target = times[:, None] * velocity
+    positions = triangle[None] + target[:, None, :]
+    inputs = np.broadcast_to(velocity, positions.shape)
+    result = evaluate(times, positions, target, PAPER_2D, inputs=inputs)
+    assert result.passed, {k: o for k, o in result.objectives.items() if not o.passed}
+    squeezed = positions.copy()
+    squeezed[50, 1] = squeezed[50, 0] + [1.4, 0.0]
+    bad = evaluate(times, squeezed, target, PAPER_2D, inputs=inputs)
+    assert not bad.objectives['objective_3_collision_overlap_avoidance'].passed
+    assert bad.min_inter_robot_pair == (0, 1) and bad.min_inter_robot_time_s == pytest.approx(5.0)

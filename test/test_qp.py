@@ -1,0 +1,137 @@
+import math
+
+import numpy as np
+import pytest
+import quadprog
+
+from lttconvoy_ros.core.errors import ConvoyInputError
+from lttconvoy_ros.core.params import PAPER_2D, PAPER_3D
+from lttconvoy_ros.core.qp import ConvoyController, Obstacle, barrier_rows
+
+
+def reference_solve(params, constraints, v_hat):
+    """Dense exact (Goldfarb-Idnani) solve of the same QP, with its multipliers."""
+    n = params.dimension
+    hessian = np.diag([2.0] * n + [2.0 * params.slack_weight])
+    linear = np.concatenate([2.0 * v_hat, [0.0]])
+    zero = np.zeros((n, 1))
+    # quadprog: min 1/2 z'Gz - a'z  s.t.  C'z >= b
+    c_rows = np.vstack([-constraints.matrix, np.hstack([-np.eye(n), zero]),
+                        np.hstack([np.eye(n), zero]), np.r_[np.zeros(n), 1.0][None]])
+    b = np.concatenate([-constraints.upper, -np.full(n, params.input_limit),
+                        -np.full(n, params.input_limit), [0.0]])
+    z, _, _, _, multipliers, _ = quadprog.solve_qp(hessian, linear, c_rows.T, b)
+    return z, hessian, linear, c_rows, b
+
+
+def random_instance(rng, params, neighbours, obstacles=0):
+    n = params.dimension
+    x = rng.uniform(-4, 4, n)
+    others = []
+    while len(others) < neighbours:
+        p = x + rng.uniform(-5, 5, n)
+        if np.linalg.norm(p - x) >= params.collision_radius:
+            others.append(p)
+    obs = []
+    while len(obs) < obstacles:
+        c = x + rng.uniform(-4, 4, n)
+        radius = rng.uniform(0.3, 1.0)
+        if np.linalg.norm(c - x) > radius:
+            obs.append(Obstacle(tuple(c), radius))
+    return x, np.array(others), rng.uniform(-4, 4, n), rng.uniform(-0.9, 0.9, n) * params.input_limit, obs
+
+
+@pytest.mark.parametrize('params,neighbours,obstacles', [
+    (PAPER_2D, 2, 0), (PAPER_2D, 5, 2), (PAPER_3D, 5, 0), (PAPER_3D, 30, 2)])
+def test_agrees_with_exact_reference_and_satisfies_kkt(params, neighbours, obstacles):
+    rng = np.random.default_rng(neighbours * 10 + obstacles)
+    n = params.dimension
+    controllers = {}
+    for _ in range(300):
+        x, others, target, v_hat, obs = random_instance(rng, params, neighbours, obstacles)
+        key = len(obs)
+        # One controller per obstacle set: the workspace is reused (warm start).
+        controller = controllers.setdefault(key, ConvoyController(params, obs, neighbour_capacity=2))
+        if controller.obstacles != tuple(obs):
+            controller = controllers[key] = ConvoyController(params, obs, neighbour_capacity=2)
+        result = controller.step(x, others, target, v_hat)
+        assert not result.fallback, result.reason
+        constraints = barrier_rows(params, x, others, target, v_hat, obs)
+        z_ref, hessian, linear, c_rows, b = reference_solve(params, constraints, v_hat)
+        z = np.concatenate([result.u, [result.slack]])
+        assert np.max(np.abs(z - z_ref)) <= 1e-6
+        # KKT of our answer: primal feasibility, and stationarity with
+        # non-negative multipliers on the active rows (least squares on them).
+        residual = c_rows @ z - b
+        assert residual.min() >= -1e-9
+        active = residual <= 1e-7
+        gradient = hessian @ z - linear
+        lam, *_ = np.linalg.lstsq(c_rows[active].T, gradient, rcond=None)
+        assert np.allclose(c_rows[active].T @ lam, gradient, atol=1e-6)
+        assert lam.min() >= -1e-6
+        assert np.max(np.abs(result.u)) <= params.input_limit + 1e-12
+        assert result.max_violation == 0.0
+
+
+def test_neighbours_beyond_sensing_radius_are_ignored():
+    controller = ConvoyController(PAPER_2D)
+    far = controller.step([0, 0], [[4.01, 0.0], [0.0, 3.9]], [0, 3], [0, 0])
+    assert far.neighbours_in_range == (1,)
+    alone = ConvoyController(PAPER_2D).step([0, 0], [[0.0, 3.9]], [0, 3], [0, 0])
+    assert np.allclose(far.u, alone.u, atol=1e-12)
+
+
+def test_workspace_grows_when_more_neighbours_than_capacity():
+    controller = ConvoyController(PAPER_3D, neighbour_capacity=1)
+    ring = [[2.0 * math.cos(a), 2.0 * math.sin(a), 0.0] for a in np.linspace(0, 2 * math.pi, 7)[:-1]]
+    result = controller.step([0, 0, 0], ring, [0, 0, 3], [0, 0, 0])
+    assert not result.fallback and len(result.neighbours_in_range) == 6
+
+
+def test_reports_active_constraints_and_smallest_barrier():
+    controller = ConvoyController(PAPER_2D)
+    # Neighbour exactly at r between the robot and the target: it blocks the approach.
+    result = controller.step([0, 0], [[1.5, 0.0]], [5.0, 0.0], [0, 0])
+    assert 'neighbour:0' in result.active and 'target' in result.active
+    assert result.min_barrier == pytest.approx(0.0)
+    assert result.slack > 0
+
+
+def test_robot_exactly_on_the_target_is_defined():
+    result = ConvoyController(PAPER_2D).step([1, 1], [[4, 4]], [1, 1], [0.05, 0])
+    assert not result.fallback and np.all(np.isfinite(result.u))
+    assert np.allclose(result.u, [0.05, 0], atol=1e-9)
+
+
+def test_two_robots_at_the_same_point_fall_back_within_the_box():
+    result = ConvoyController(PAPER_2D).step([1, 1], [[1, 1]], [3, 3], [0.0, 0.0])
+    assert np.all(np.isfinite(result.u)) and np.max(np.abs(result.u)) <= 0.2 + 1e-12
+    assert result.min_barrier == pytest.approx(-1.5)
+
+
+@pytest.mark.parametrize('bad', [[math.nan, 0.0], [0.0, math.inf], [1.0], 'ab'])
+def test_nan_inf_and_wrong_shapes_are_rejected(bad):
+    with pytest.raises(ConvoyInputError):
+        ConvoyController(PAPER_2D).step(bad, [], [0, 0], [0, 0])
+    with pytest.raises(ConvoyInputError):
+        ConvoyController(PAPER_2D).step([0, 0], [bad], [0, 0], [0, 0])
+
+
+def test_infeasible_after_a_dip_below_r_falls_back_moving_away():
+    # Squeezed between two neighbours 1.2 m away on both sides along x and a
+    # third on y: the barriers demand more than zeta. The fallback must
+    # stay in the box and not move towards the violated neighbours' centre line.
+    controller = ConvoyController(PAPER_2D)
+    result = controller.step([0, 0], [[1.2, 0], [-1.2, 0], [0, 1.2]], [5, 5], [0.0, 0.0])
+    assert result.fallback and 'QP' in result.reason
+    assert np.max(np.abs(result.u)) <= 0.2 + 1e-12
+    assert result.u[1] < 0  # away from the neighbour at +y
+    assert abs(result.u[0]) < 1e-12  # the two x-neighbours cancel
+
+
+def test_fallback_prefers_moving_with_the_target_when_that_is_safe():
+    from lttconvoy_ros.core.qp import fallback_command
+    constraints = barrier_rows(PAPER_2D, np.zeros(2), np.array([[3.0, 0.0]]), np.array([0, 3.0]),
+                               np.array([0.05, 0.0]), ())
+    u, rule = fallback_command(constraints, PAPER_2D, np.array([0.05, 0.0]))
+    assert np.allclose(u, [0.05, 0.0]) and 'v_hat' in rule
