@@ -37,6 +37,11 @@ setup(
     entry_points={
         'console_scripts': [
             'lttconvoy-sim = lttconvoy_ros.cli.sim:main',
+            'lttconvoy-fleet = lttconvoy_ros.cli.fleet:main',
+            'convoy_node = lttconvoy_ros.nodes.convoy_node:main',
+            'fake_robot = lttconvoy_ros.nodes.fake_robot:main',
+            'virtual_target = lttconvoy_ros.nodes.virtual_target:main',
+            'recorder = lttconvoy_ros.nodes.recorder:main',
         ],
     },
 )

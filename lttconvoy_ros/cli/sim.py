@@ -54,9 +54,10 @@ def format_summary(summary: dict[str, Any]) -> str:
         f"min robot-target distance {metrics['min_target_distance_m']:.4f} m, "
         f"max |u|_inf {metrics['max_input_inf_norm_mps']:.4f} m/s",
     ]
-    qp = summary['qp']
-    lines.append(f"  QP: {qp['steps']} solves, {qp['fallbacks']} fallbacks, solve time median "
-                 f"{qp['solve_time_median_us']:.0f} us, p99 {qp['solve_time_p99_us']:.0f} us")
+    qp = summary.get('qp')
+    if qp:
+        lines.append(f"  QP: {qp['steps']} solves, {qp['fallbacks']} fallbacks, solve time median "
+                     f"{qp['solve_time_median_us']:.0f} us, p99 {qp['solve_time_p99_us']:.0f} us")
     return '\n'.join(lines)
 
 

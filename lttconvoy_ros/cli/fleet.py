@@ -1,0 +1,228 @@
+"""``lttconvoy-fleet``: run a simulated fleet on the real ROS nodes over real DDS.
+
+From a scenario, starts as separate OS processes: the recorder, one
+``fake_robot`` and one ``convoy_node`` per robot, and the ``virtual_target``;
+shows progress; after the duration stops them cleanly (convoy nodes first, so
+their last zero command reaches the bases; the recorder last, so it finalizes
+the file); then replays the recording, prints the paper's objectives and
+writes a plot. Always runs network-isolated (see :mod:`lttconvoy_ros.isolation`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import IO, Any, Sequence
+
+import yaml
+from tqdm import tqdm
+
+from ..core.errors import ConvoyError
+from ..core.scenarios import Scenario, load_builtin, load_scenario_file, with_overrides
+from ..isolation import ensure_isolated
+from ..recording.bag import prepare_output
+
+STOP_TIMEOUT_S = 10.0
+
+
+class _NoAliasDumper(yaml.SafeDumper):
+    """rcl's parameter-file parser refuses YAML anchors/aliases."""
+
+    def ignore_aliases(self, data: Any) -> bool:
+        return True
+
+
+def executable(name: str) -> list[str]:
+    """The installed console script (what ``ros2 run`` runs), else ``python -m``."""
+    script = Path(sys.executable).parent / name
+    if script.exists():
+        return [str(script)]
+    return [sys.executable, '-m', f'lttconvoy_ros.nodes.{name}']
+
+
+def node_parameters(scenario: Scenario, output: Path) -> dict[str, Any]:
+    """One ROS parameter file for every node of the run, keyed by node name."""
+    params = scenario.params
+    algorithm = {k: v for k, v in params.to_dict().items() if k not in ('formulation',)}
+    names = scenario.robot_names
+    flat_obstacles = [float(x) for o in scenario.obstacles for x in (*o.center, o.radius)]
+    result: dict[str, Any] = {}
+    for robot in scenario.robots:
+        model = 'holonomic' if robot.model == 'single_integrator' else robot.model
+        convoy = dict(algorithm, robot_name=robot.name, fleet=names, robot_model=model,
+                      obstacles=flat_obstacles or [0.0])
+        fake = {'robot_name': robot.name, 'model': model, 'dimension': params.dimension,
+                'rate_hz': max(50.0, 2 * params.control_rate_hz)}
+        if model == 'car_like':
+            convoy['min_turning_radius'] = 0.65 / 0.4755
+        if model == 'holonomic':
+            convoy['max_speed'] = fake['max_speed'] = 10.0 * params.input_limit * params.dimension
+            fake['initial_pose'] = [*robot.position, 0.0][:3] if params.dimension == 2 else list(robot.position)
+        else:
+            fake['initial_pose'] = [robot.position[0], robot.position[1], robot.heading]
+        for b in scenario.breakdowns:
+            if b.robot == robot.name:
+                fake['breakdown_time_s'] = float(b.time_s)
+        result[f'convoy_{robot.name}'] = {'ros__parameters': convoy}
+        result[f'fake_{robot.name}'] = {'ros__parameters': fake}
+    target = scenario.target
+    pad = lambda v: [float(x) for x in (list(v) + [0.0, 0.0, 0.0])[:3]]  # noqa: E731
+    result['virtual_target'] = {'ros__parameters': {
+        'motion': target.motion, 'start': pad(target.start), 'velocity': pad(target.velocity),
+        'center': pad(target.center), 'radius': float(target.radius),
+        'angular_rate': float(target.angular_rate), 'start_angle': float(target.start_angle),
+        'rate_hz': float(params.control_rate_hz)}}
+    result['recorder'] = {'ros__parameters': {'output': str(output), 'fleet': names, 'overwrite': False}}
+    return result
+
+
+class Fleet:
+    """The processes of one run, their logs, and an orderly stop."""
+
+    def __init__(self, params_file: Path, log_dir: Path) -> None:
+        self.params_file = params_file
+        self.log_dir = log_dir
+        self.processes: dict[str, subprocess.Popen[bytes]] = {}
+        self.logs: dict[str, IO[bytes]] = {}
+
+    def start(self, node_name: str, program: str) -> subprocess.Popen[bytes]:
+        log = open(self.log_dir / f'{node_name}.log', 'wb')
+        command = executable(program) + ['--ros-args', '-r', f'__node:={node_name}',
+                                         '--params-file', str(self.params_file)]
+        process = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT,
+                                   env=dict(os.environ, PYTHONUNBUFFERED='1'))
+        self.processes[node_name] = process
+        self.logs[node_name] = log
+        return process
+
+    def wait_for_log(self, node_name: str, text: str, timeout_s: float) -> None:
+        deadline = time.monotonic() + timeout_s
+        path = self.log_dir / f'{node_name}.log'
+        while time.monotonic() < deadline:
+            if text in path.read_text(errors='replace'):
+                return
+            if self.processes[node_name].poll() is not None:
+                break
+            time.sleep(0.05)
+        raise ConvoyError(f'{node_name} did not start (no "{text}" within {timeout_s} s); '
+                          f'see {path}:\n{path.read_text(errors="replace")[-2000:]}')
+
+    def dead(self) -> list[str]:
+        return [name for name, p in self.processes.items() if p.poll() is not None]
+
+    def stop(self, names: Sequence[str]) -> dict[str, int]:
+        """SIGINT, wait, SIGKILL stragglers; returns exit codes."""
+        for name in names:
+            if self.processes[name].poll() is None:
+                self.processes[name].send_signal(signal.SIGINT)
+        codes = {}
+        for name in names:
+            try:
+                codes[name] = self.processes[name].wait(timeout=STOP_TIMEOUT_S)
+            except subprocess.TimeoutExpired:
+                self.processes[name].kill()
+                codes[name] = self.processes[name].wait()
+        return codes
+
+    def close(self) -> None:
+        for process in self.processes.values():
+            if process.poll() is None:
+                process.kill()
+                process.wait()
+        for log in self.logs.values():
+            log.close()
+
+
+def run_fleet(scenario: Scenario, output: Path, overwrite: bool = False,
+              progress: bool = True) -> dict[str, Any]:
+    """Run ``scenario`` on ROS nodes; returns exit codes, paths and timing."""
+    output = prepare_output(output, overwrite)
+    log_dir = output.parent / f'{output.name}_logs'
+    log_dir.mkdir(parents=True, exist_ok=True)
+    params_file = log_dir / 'params.yaml'
+    params_file.write_text(yaml.dump(node_parameters(scenario, output), Dumper=_NoAliasDumper,
+                                     sort_keys=False))
+    fleet = Fleet(params_file, log_dir)
+    convoy = [f'convoy_{name}' for name in scenario.robot_names]
+    bases = [f'fake_{name}' for name in scenario.robot_names]
+    try:
+        fleet.start('recorder', 'recorder')
+        fleet.wait_for_log('recorder', 'recording', 30.0)
+        for name in bases:
+            fleet.start(name, 'fake_robot')
+        for name in convoy:
+            fleet.start(name, 'convoy_node')
+        for name in convoy:
+            fleet.wait_for_log(name, 'convoy_node for', 30.0)
+        fleet.start('virtual_target', 'virtual_target')
+        started = time.monotonic()
+        with tqdm(total=round(scenario.duration_s), unit='s', desc=f'fleet {scenario.name}',
+                  disable=not progress, file=sys.stderr) as bar:
+            while (elapsed := time.monotonic() - started) < scenario.duration_s:
+                dead = fleet.dead()
+                if dead:
+                    raise ConvoyError(f'process(es) {dead} exited during the run; logs in {log_dir}')
+                bar.n = min(round(elapsed), bar.total)
+                bar.refresh()
+                time.sleep(0.2)
+        codes = fleet.stop(convoy)
+        codes.update(fleet.stop(['virtual_target'] + bases))
+        codes.update(fleet.stop(['recorder']))
+    finally:
+        fleet.close()
+    return {'recording': str(output), 'logs': str(log_dir), 'exit_codes': codes,
+            'run_time_s': time.monotonic() - started}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog='lttconvoy-fleet', description=__doc__.split('\n')[0])
+    source = parser.add_mutually_exclusive_group()
+    source.add_argument('--scenario', default='demo_2d', metavar='NAME', help='built-in scenario (default demo_2d)')
+    source.add_argument('--scenario-file', metavar='FILE')
+    parser.add_argument('--seed', type=int)
+    parser.add_argument('--duration', type=float, metavar='S')
+    parser.add_argument('--out', metavar='DIR', help='recording directory (default runs/<scenario>)')
+    parser.add_argument('--overwrite', action='store_true')
+    parser.add_argument('--no-progress', action='store_true')
+    parser.add_argument('--no-report', action='store_true', help='skip the replay summary and plot')
+    parser.add_argument('--json', action='store_true', help='print the run summary as JSON')
+    args = parser.parse_args(argv)
+    ensure_isolated()
+    try:
+        if args.scenario_file:
+            scenario = load_scenario_file(args.scenario_file, seed=args.seed)
+        else:
+            scenario = load_builtin(args.scenario, seed=args.seed)
+        scenario = with_overrides(scenario, duration_s=args.duration)
+        output = Path(args.out or f'runs/{scenario.name}')
+        result = run_fleet(scenario, output, overwrite=args.overwrite, progress=not args.no_progress)
+        if not args.no_report:
+            from ..analysis.replay import report_run
+            result.update(report_run(Path(result['recording']), scenario))
+    except ConvoyError as exc:
+        print(f'lttconvoy-fleet: error: {exc}', file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print('lttconvoy-fleet: interrupted; processes stopped', file=sys.stderr)
+        return 130
+    if args.json:
+        print(json.dumps(result))
+    else:
+        bad = {k: v for k, v in result['exit_codes'].items() if v != 0}
+        print(f"recording: {result['recording']}  (node logs: {result['logs']})")
+        if bad:
+            print(f'processes that did not exit cleanly: {bad}')
+        if 'summary_text' in result:
+            print(result['summary_text'])
+            print(f"plot: {result['plot']}")
+    return 0 if all(v == 0 for v in result['exit_codes'].values()) else 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,80 @@
+"""What every node of the package shares: start-up, parameters, clean shutdown."""
+
+from __future__ import annotations
+
+import signal
+import sys
+from typing import Any, Callable, Sequence
+
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+
+from ..core.errors import ConvoyError
+
+
+def descriptor(description: str, *, unit: str = '', low: float | None = None,
+               high: float | None = None, read_only: bool = False,
+               integer: bool = False) -> ParameterDescriptor:
+    """A ParameterDescriptor with the unit in the description and a range."""
+    text = f'{description} [{unit}]' if unit else description
+    result = ParameterDescriptor(description=text, read_only=read_only)
+    if low is not None or high is not None:
+        if integer:
+            result.integer_range = [IntegerRange(from_value=int(low if low is not None else -2**31),
+                                                 to_value=int(high if high is not None else 2**31 - 1))]
+        else:
+            result.floating_point_range = [FloatingPointRange(
+                from_value=float(low if low is not None else -1e300),
+                to_value=float(high if high is not None else 1e300))]
+    return result
+
+
+def stamp_ns(stamp: Any) -> int:
+    """builtin_interfaces/Time -> integer nanoseconds."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+class NodeStartError(ConvoyError):
+    """A node cannot start (bad parameters); the message says what to fix."""
+
+
+def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
+             on_shutdown: Callable[[Node], None] | None = None) -> int:
+    """Init rclpy, spin the node until SIGINT/SIGTERM, run ``on_shutdown``
+    (e.g. publish a last zero command) while the context is still valid,
+    then tear down. Returns the process exit code."""
+    rclpy.init(args=list(args) if args is not None else None,
+               signal_handler_options=SignalHandlerOptions.NO)
+    stop = {'requested': False}
+
+    def request_stop(signum: int, frame: Any) -> None:
+        stop['requested'] = True
+
+    previous = {sig: signal.signal(sig, request_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
+    node = None
+    code = 0
+    try:
+        try:
+            node = factory()
+        except ConvoyError as exc:
+            print(f'[FATAL] {exc}', file=sys.stderr)
+            return 2
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while not stop['requested'] and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+        if on_shutdown is not None and rclpy.ok():
+            on_shutdown(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        if node is not None and on_shutdown is not None and rclpy.ok():
+            on_shutdown(node)
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code

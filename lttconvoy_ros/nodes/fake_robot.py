@@ -1,0 +1,167 @@
+"""``fake_robot``: a simulated AMR standing in for a Scout Mini / Hunter 1.0 base.
+
+Integrates ``cmd_vel`` (geometry_msgs/Twist, or TwistStamped) at ``rate_hz``
+and publishes nav_msgs/Odometry in the world frame, like a real base:
+
+* ``model``: 'unicycle' (turns on the spot), 'car_like' (|omega| <= |v| / R_min,
+  R_min = wheelbase / tan(max_steering_angle)) or 'holonomic' (2D or 3D
+  velocity, for UAV-like robots);
+* stops when commands stop for ``cmd_timeout_s``;
+* breaks down at ``breakdown_time_s`` (stops moving for good; with
+  ``breakdown_silent`` it also stops publishing);
+* ``position_noise_std_m``, ``publish_delay_s`` and ``drop_fraction`` degrade
+  its odometry like a lossy link.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import deque
+from typing import Any, Sequence
+
+import numpy as np
+from geometry_msgs.msg import Twist, TwistStamped
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+
+from ..core.nid import VehicleLimits, limit_command
+from ..core.simulator import _integrate_unicycle
+from ..recording import topics
+from .common import NodeStartError, descriptor, run_node
+
+MODELS = ('unicycle', 'car_like', 'holonomic')
+
+
+class FakeRobot(Node):
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__('fake_robot', **kwargs)
+        d = self.declare_parameter
+        d('robot_name', '', descriptor('robot name; topics /<robot>/odom and /<robot>/cmd_vel', read_only=True))
+        d('model', 'unicycle', descriptor("'unicycle', 'car_like' or 'holonomic'", read_only=True))
+        d('dimension', 2, descriptor('2, or 3 for a holonomic aerial robot', low=2, high=3, integer=True, read_only=True))
+        d('initial_pose', [0.0, 0.0, 0.0], descriptor('[x, y, yaw] (2D) or [x, y, z] (3D holonomic)', unit='m, rad', read_only=True))
+        d('rate_hz', 50.0, descriptor('integration and odometry rate', unit='Hz', low=1.0, high=1000.0, read_only=True))
+        d('cmd_timeout_s', 0.5, descriptor('stop if no command for this long', unit='s', low=0.0))
+        d('max_speed', 1.5, descriptor('speed limit', unit='m/s', low=0.0))
+        d('max_yaw_rate', 2.0, descriptor('yaw-rate limit (unicycle)', unit='rad/s', low=0.0))
+        d('wheelbase', 0.65, descriptor('car_like wheelbase (Hunter 1.0: 0.65)', unit='m', low=0.0))
+        d('max_steering_angle', 0.444, descriptor('car_like steering limit (Hunter 1.0: 0.444)', unit='rad', low=0.0, high=1.5))
+        d('cmd_vel_stamped', False, descriptor('subscribe to TwistStamped instead of Twist', read_only=True))
+        d('world_frame', topics.WORLD_FRAME, descriptor('frame of the published pose', read_only=True))
+        d('breakdown_time_s', -1.0, descriptor('break down this long after start; negative: never', unit='s'))
+        d('breakdown_silent', False, descriptor('after breaking down, stop publishing odometry too'))
+        d('position_noise_std_m', 0.0, descriptor('Gaussian noise added to the published position', unit='m', low=0.0))
+        d('publish_delay_s', 0.0, descriptor('odometry published this much later', unit='s', low=0.0))
+        d('drop_fraction', 0.0, descriptor('fraction of odometry messages never sent', low=0.0, high=1.0))
+        d('seed', 0, descriptor('seed of the noise and drop generator', integer=True))
+        g = lambda name: self.get_parameter(name).value  # noqa: E731
+        self.robot = g('robot_name')
+        self.model = g('model')
+        self.dimension = g('dimension')
+        problems = []
+        if not self.robot:
+            problems.append('robot_name is empty: e.g. -p robot_name:=robot1')
+        if self.model not in MODELS:
+            problems.append(f'model must be one of {MODELS}, got {self.model!r}')
+        if self.model != 'holonomic' and self.dimension != 2:
+            problems.append(f'model {self.model} needs dimension 2')
+        pose = [float(x) for x in g('initial_pose')]
+        if len(pose) != 3 or not all(math.isfinite(x) for x in pose):
+            problems.append(f'initial_pose must be 3 finite numbers, got {pose}')
+        if problems:
+            raise NodeStartError('fake_robot: cannot start:\n  - ' + '\n  - '.join(problems))
+        if self.model == 'car_like':
+            self.limits = VehicleLimits.car_like(g('wheelbase'), g('max_steering_angle'), g('max_speed'))
+        else:
+            self.limits = VehicleLimits(max_speed=g('max_speed'), max_yaw_rate=g('max_yaw_rate'))
+        self.position = np.zeros(3)
+        if self.model == 'holonomic':
+            self.position[:] = pose
+            self.yaw = 0.0
+        else:
+            self.position[:2] = pose[:2]
+            self.yaw = pose[2]
+        self.command = np.zeros(4)  # vx, vy, vz, omega
+        self.command_time = -math.inf
+        self.started = time.monotonic()
+        self.broken = False
+        self.rng = np.random.default_rng(g('seed'))
+        self.pending: deque[tuple[float, Odometry]] = deque()
+        self.world_frame = g('world_frame')
+        stamped = g('cmd_vel_stamped')
+        self.create_subscription(TwistStamped if stamped else Twist, topics.cmd_vel_topic(self.robot),
+                                 self._on_cmd, QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        self.odom_pub = self.create_publisher(Odometry, topics.odom_topic(self.robot), qos_profile_sensor_data)
+        self.period = 1.0 / g('rate_hz')
+        self.last_step = time.monotonic()
+        self.create_timer(self.period, self._step)
+
+    def _on_cmd(self, msg: Any) -> None:
+        twist = msg.twist if isinstance(msg, TwistStamped) else msg
+        values = np.array([twist.linear.x, twist.linear.y, twist.linear.z, twist.angular.z])
+        if not np.all(np.isfinite(values)):
+            self.get_logger().error('received a non-finite command: ignored (stopping)',
+                                    throttle_duration_sec=2.0)
+            values = np.zeros(4)
+        self.command = values
+        self.command_time = time.monotonic()
+
+    def _step(self) -> None:
+        now = time.monotonic()
+        dt, self.last_step = now - self.last_step, now
+        breakdown = self.get_parameter('breakdown_time_s').value
+        if not self.broken and breakdown >= 0 and now - self.started >= breakdown:
+            self.broken = True
+            self.get_logger().warning(f'{self.robot} broke down: standing still'
+                                      + (' and silent' if self.get_parameter('breakdown_silent').value else ''))
+        moving = not self.broken and now - self.command_time <= self.get_parameter('cmd_timeout_s').value
+        if moving:
+            if self.model == 'holonomic':
+                velocity = self.command[:3].copy()
+                if self.dimension == 2:
+                    velocity[2] = 0.0
+                speed = float(np.linalg.norm(velocity))
+                if speed > self.limits.max_speed:
+                    velocity *= self.limits.max_speed / speed
+                self.position += velocity * dt
+                self.twist = (velocity, 0.0)
+            else:
+                v, omega = limit_command(float(self.command[0]), float(self.command[3]), self.limits)
+                self.position[:2], self.yaw = _integrate_unicycle(self.position[:2], self.yaw, v, omega, dt)
+                self.twist = (np.array([v, 0.0, 0.0]), omega)
+        else:
+            self.twist = (np.zeros(3), 0.0)
+        if self.broken and self.get_parameter('breakdown_silent').value:
+            return
+        self._publish(now)
+
+    def _publish(self, now: float) -> None:
+        msg = Odometry()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.frame_id = self.world_frame
+        msg.child_frame_id = topics.child_frame(self.robot)
+        noise = self.get_parameter('position_noise_std_m').value
+        position = self.position + (self.rng.normal(0.0, noise, 3) if noise > 0 else 0.0)
+        if self.dimension == 2:
+            position[2] = 0.0
+        msg.pose.pose.position.x, msg.pose.pose.position.y, msg.pose.pose.position.z = (float(x) for x in position)
+        msg.pose.pose.orientation.z = math.sin(self.yaw / 2)
+        msg.pose.pose.orientation.w = math.cos(self.yaw / 2)
+        linear, omega = self.twist
+        msg.twist.twist.linear.x, msg.twist.twist.linear.y, msg.twist.twist.linear.z = (float(x) for x in linear)
+        msg.twist.twist.angular.z = float(omega)
+        if self.rng.random() < self.get_parameter('drop_fraction').value:
+            return
+        self.pending.append((now + self.get_parameter('publish_delay_s').value, msg))
+        while self.pending and self.pending[0][0] <= now:
+            self.odom_pub.publish(self.pending.popleft()[1])
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    return run_node(FakeRobot, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,98 @@
+"""``recorder``: writes the fleet's topics to a rosbag2 MCAP directory.
+
+Readable by ``ros2 bag info``, Foxglove and :mod:`rosbags`. Subscribes
+best-effort (which matches both reliable and best-effort publishers) to, per
+robot of ``fleet``: odom, cmd_vel, convoy/desired_velocity and
+convoy/target_velocity_estimate; plus /target/pose, /diagnostics and any
+``extra_topics`` ("topic:package/msg/Type"). Messages are stored as received
+(serialized CDR), stamped with their receive time, like ``ros2 bag record``.
+
+On SIGINT/SIGTERM the file is finalized, so nothing received is lost. An
+existing output is refused unless ``overwrite`` is true.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any, Sequence
+
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+from ..core.errors import ConvoyError
+from ..recording import topics
+from ..recording.bag import BagWriter
+from .common import NodeStartError, descriptor, run_node
+
+RECORD_QOS = QoSProfile(depth=200, reliability=ReliabilityPolicy.BEST_EFFORT)
+
+
+def fleet_topics(fleet: Sequence[str], cmd_vel_type: str = topics.TWIST) -> dict[str, str]:
+    """topic -> message type of everything a fleet run publishes."""
+    result = {topics.TARGET_POSE_TOPIC: topics.POSE_STAMPED,
+              topics.DIAGNOSTICS_TOPIC: topics.DIAGNOSTIC_ARRAY}
+    for robot in fleet:
+        result[topics.odom_topic(robot)] = topics.ODOMETRY
+        result[topics.cmd_vel_topic(robot)] = cmd_vel_type
+        result[topics.desired_velocity_topic(robot)] = topics.VECTOR3_STAMPED
+        result[topics.velocity_estimate_topic(robot)] = topics.VECTOR3_STAMPED
+    return result
+
+
+def message_class(msgtype: str) -> Any:
+    package, _, name = msgtype.split('/')
+    return getattr(importlib.import_module(f'{package}.msg'), name)
+
+
+class Recorder(Node):
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__('recorder', **kwargs)
+        d = self.declare_parameter
+        d('output', '', descriptor('output directory of the rosbag2 MCAP recording', read_only=True))
+        d('overwrite', False, descriptor('replace an existing output', read_only=True))
+        d('fleet', [''], descriptor('robot names whose topics are recorded', read_only=True))
+        d('cmd_vel_stamped', False, descriptor('cmd_vel is TwistStamped', read_only=True))
+        d('extra_topics', [''], descriptor('more topics as "topic:package/msg/Type"', read_only=True))
+        g = lambda name: self.get_parameter(name).value  # noqa: E731
+        output = g('output')
+        if not output:
+            raise NodeStartError('recorder: cannot start: output is empty; e.g. -p output:=runs/today')
+        fleet = [name for name in g('fleet') if name]
+        wanted = fleet_topics(fleet, topics.TWIST_STAMPED if g('cmd_vel_stamped') else topics.TWIST)
+        for entry in (e for e in g('extra_topics') if e):
+            topic, _, msgtype = entry.partition(':')
+            if msgtype.count('/') != 2:
+                raise NodeStartError(f'recorder: extra_topics entry {entry!r} must be "topic:package/msg/Type"')
+            wanted[topic] = msgtype
+        try:
+            classes = {topic: message_class(msgtype) for topic, msgtype in wanted.items()}
+        except (ImportError, AttributeError) as exc:
+            raise NodeStartError(f'recorder: unknown message type: {exc}') from None
+        try:
+            self.writer: BagWriter | None = BagWriter(output, overwrite=bool(g('overwrite')))
+        except ConvoyError as exc:
+            raise NodeStartError(f'recorder: cannot start: {exc}') from None
+        for topic, msgtype in wanted.items():
+            self.create_subscription(classes[topic], topic,
+                                     lambda data, t=topic, m=msgtype: self._on_message(t, m, data),
+                                     RECORD_QOS, raw=True)
+        self.get_logger().info(f'recording {len(wanted)} topics to {output}')
+
+    def _on_message(self, topic: str, msgtype: str, data: bytes) -> None:
+        if self.writer is not None:
+            self.writer.write_cdr(topic, msgtype, self.get_clock().now().nanoseconds, data)
+
+    def finalize(self) -> None:
+        if self.writer is not None:
+            count = self.writer.message_count
+            self.writer.close()
+            self.get_logger().info(f'recording finalized: {count} messages in {self.writer.path}')
+            self.writer = None
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    return run_node(Recorder, args, on_shutdown=lambda node: node.finalize())
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

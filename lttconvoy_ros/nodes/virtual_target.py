@@ -1,0 +1,68 @@
+"""``virtual_target``: publishes the escorted target's pose (geometry_msgs/PoseStamped).
+
+Paths as in the paper: 'static', 'line' (constant velocity) and 'circle'
+(centre, radius, angular rate: speed = radius * omega; the paper's circle is
+radius 2 m around [6, 10, 0] at 0.1 rad/s). Time counts from the node's start.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any, Sequence
+
+from geometry_msgs.msg import PoseStamped
+from rclpy.node import Node
+from rclpy.qos import qos_profile_sensor_data
+
+from ..core.errors import ConvoyError
+from ..core.scenarios import scenario_from_dict
+from ..recording import topics
+from .common import NodeStartError, descriptor, run_node
+
+
+class VirtualTarget(Node):
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__('virtual_target', **kwargs)
+        d = self.declare_parameter
+        d('motion', 'line', descriptor("'static', 'line' or 'circle'", read_only=True))
+        d('start', [0.0, 0.0, 0.0], descriptor('initial position (static, line)', unit='m', read_only=True))
+        d('velocity', [0.06, 0.0, 0.0], descriptor('velocity (line)', unit='m/s', read_only=True))
+        d('center', [6.0, 10.0, 0.0], descriptor('circle centre', unit='m', read_only=True))
+        d('radius', 2.0, descriptor('circle radius', unit='m', low=0.0, read_only=True))
+        d('angular_rate', 0.1, descriptor('circle angular rate', unit='rad/s', read_only=True))
+        d('start_angle', 0.0, descriptor('circle initial angle', unit='rad', read_only=True))
+        d('rate_hz', 20.0, descriptor('publishing rate', unit='Hz', low=0.1, high=1000.0, read_only=True))
+        d('topic', topics.TARGET_POSE_TOPIC, descriptor('output topic', read_only=True))
+        d('world_frame', topics.WORLD_FRAME, descriptor('frame of the pose', read_only=True))
+        g = lambda name: self.get_parameter(name).value  # noqa: E731
+        spec = {'motion': g('motion'), 'start': list(g('start')), 'velocity': list(g('velocity')),
+                'center': list(g('center')), 'radius': g('radius'), 'angular_rate': g('angular_rate'),
+                'start_angle': g('start_angle')}
+        try:
+            # The scenario parser validates the path; a 3D check admits 2D paths padded with z = 0.
+            self.motion = scenario_from_dict({'params': {'dimension': 3, 'input_limit': 1e6},
+                                              'robots': [{'position': [0, 0, 0]}],
+                                              'target': spec}).target
+        except ConvoyError as exc:
+            raise NodeStartError(f'virtual_target: cannot start: {exc}') from None
+        self.frame = g('world_frame')
+        self.publisher = self.create_publisher(PoseStamped, g('topic'), qos_profile_sensor_data)
+        self.started = time.monotonic()
+        self.create_timer(1.0 / g('rate_hz'), self._publish)
+
+    def _publish(self) -> None:
+        position = self.motion.position(time.monotonic() - self.started)
+        msg = PoseStamped()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.frame_id = self.frame
+        msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = (float(x) for x in position)
+        msg.pose.orientation.w = 1.0
+        self.publisher.publish(msg)
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    return run_node(VirtualTarget, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
