@@ -97,6 +97,8 @@ class FakeRobot(Node):
         self.period = 1.0 / g('rate_hz')
         self.last_step = time.monotonic()
         self.create_timer(self.period, self._step)
+        self.get_logger().info(f'fake_robot {self.robot}: {self.model} at {pose}, '
+                               f'odometry on {topics.odom_topic(self.robot)}')
 
     def _on_cmd(self, msg: Any) -> None:
         twist = msg.twist if isinstance(msg, TwistStamped) else msg

@@ -49,6 +49,7 @@ class VirtualTarget(Node):
         self.publisher = self.create_publisher(PoseStamped, g('topic'), qos_profile_sensor_data)
         self.started = time.monotonic()
         self.create_timer(1.0 / g('rate_hz'), self._publish)
+        self.get_logger().info(f"virtual_target: {self.motion.motion} path on {g('topic')}")
 
     def _publish(self) -> None:
         position = self.motion.position(time.monotonic() - self.started)

@@ -1,0 +1,94 @@
+"""End to end over real DDS: 3 fake unicycles + 3 convoy nodes + target + recorder,
+as separate processes (the installed console scripts, as ``ros2 run`` runs them).
+
+Runs inside the network namespace that scripts/test creates.
+"""
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lttconvoy_ros.analysis.replay import evaluate_run, read_run
+from lttconvoy_ros.core.scenarios import load_builtin
+from lttconvoy_ros.isolation import is_isolated
+
+pytestmark = pytest.mark.skipif(not is_isolated(), reason='DDS tests run only network-isolated (scripts/test)')
+
+BIN = Path(sys.executable).parent
+
+
+def test_fleet_of_three_convoys_the_target_safely(tmp_path):
+    out = tmp_path / 'run'
+    done = subprocess.run([str(BIN / 'lttconvoy-fleet'), '--scenario', 'demo_2d', '--duration', '30',
+                           '--out', str(out), '--no-progress', '--json'],
+                          capture_output=True, text=True, timeout=240)
+    assert done.returncode == 0, done.stderr[-3000:]
+    result = json.loads(done.stdout.strip().splitlines()[-1])
+    assert all(code == 0 for code in result['exit_codes'].values()), result['exit_codes']
+    scenario = load_builtin('demo_2d')
+    run = read_run(out, 2, scenario.params.control_period_s)
+    assert run.robots == ['robot1', 'robot2', 'robot3']
+    assert run.times[-1] > 20.0
+    evaluation = evaluate_run(run, scenario)
+    # Safety: never closer than r minus the discrete-time tolerance; inputs in the box; no NaN.
+    assert evaluation.min_inter_robot_distance >= 1.5 - 0.01
+    assert run.max_input_inf_norm is not None and run.max_input_inf_norm <= 0.2 + 1e-9
+    assert np.all(np.isfinite(run.centres)) and np.all(np.isfinite(run.desired_velocity))
+    # Convergence around the moving target: the faithful controller brings the
+    # centroid to within half a metre and keeps the target inside the hull.
+    error = np.linalg.norm(run.centres.mean(axis=1) - run.target, axis=1)
+    assert error[-1] < 0.6 * error[0]
+    assert evaluation.final_hull_margin > 0.0
+    assert Path(result['plot']).stat().st_size > 10_000
+    # The recording's commands are all finite and inside the vehicle limits.
+    from rosbags.rosbag2 import Reader
+    from lttconvoy_ros.recording.bag import TYPESTORE
+    with Reader(out) as reader:
+        cmd = [c for c in reader.connections if c.topic.endswith('/cmd_vel')]
+        values = [TYPESTORE.deserialize_cdr(raw, c.msgtype) for c, _, raw in reader.messages(connections=cmd)]
+    assert len(values) > 3 * 20 * 20
+    speeds = np.array([[m.linear.x, m.angular.z] for m in values])
+    assert np.all(np.isfinite(speeds)) and np.abs(speeds[:, 0]).max() <= 1.5 and np.abs(speeds[:, 1]).max() <= 2.0
+
+
+@pytest.mark.parametrize('program', ['convoy_node', 'fake_robot', 'virtual_target', 'recorder'])
+def test_every_node_starts_and_exits_cleanly_on_sigint(program, tmp_path):
+    args = {'convoy_node': ['-p', 'robot_name:=a', '-p', 'fleet:=[a, b, c]'],
+            'fake_robot': ['-p', 'robot_name:=a'],
+            'virtual_target': [],
+            'recorder': ['-p', f'output:={tmp_path / "bag"}', '-p', 'fleet:=[a]']}[program]
+    log = tmp_path / 'log.txt'
+    with open(log, 'wb') as handle:
+        process = subprocess.Popen([str(BIN / program), '--ros-args', *args], stdout=handle,
+                                   stderr=subprocess.STDOUT, env=dict(os.environ, PYTHONUNBUFFERED='1'))
+        # Started means: the node logged its start-up line (deadline 30 s).
+        banner = {'convoy_node': 'convoy_node for', 'fake_robot': 'fake_robot a',
+                  'virtual_target': 'virtual_target:', 'recorder': 'recording'}[program]
+        deadline = time.monotonic() + 30
+        while banner not in log.read_text(errors='replace'):
+            assert process.poll() is None, log.read_text()
+            assert time.monotonic() < deadline, f'{program} did not start: {log.read_text()}'
+            time.sleep(0.05)
+        process.send_signal(signal.SIGINT)
+        assert process.wait(timeout=15) == 0, log.read_text()
+    if program == 'recorder':
+        assert (tmp_path / 'bag' / 'metadata.yaml').exists()
+
+
+def test_convoy_node_refuses_bad_parameters_with_a_reason():
+    done = subprocess.run([str(BIN / 'convoy_node'), '--ros-args', '-p', 'robot_name:=a', '-p', 'fleet:=[a, b]',
+                           '-p', 'sensing_radius:=3.0'], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2
+    assert 'Assumption 3' in done.stderr and 'Traceback' not in done.stderr
+    done = subprocess.run([str(BIN / 'convoy_node'), '--ros-args', '-p', 'robot_name:=z', '-p', 'fleet:=[a, b]'],
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2 and 'not in fleet' in done.stderr
