@@ -5,13 +5,11 @@ Runs inside the network namespace that scripts/test creates.
 """
 
 import json
-import math
 import os
 import signal
 import subprocess
 import sys
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -92,3 +90,22 @@ def test_convoy_node_refuses_bad_parameters_with_a_reason():
     done = subprocess.run([str(BIN / 'convoy_node'), '--ros-args', '-p', 'robot_name:=z', '-p', 'fleet:=[a, b]'],
                           capture_output=True, text=True, timeout=60)
     assert done.returncode == 2 and 'not in fleet' in done.stderr
+
+
+@pytest.mark.parametrize('config,node', [('paper_2d_experiment.yaml', 'convoy_robot1'),
+                                         ('paper_3d_simulation.yaml', 'convoy_robot4'),
+                                         ('real_fleet_example.yaml', 'convoy_scout2')])
+def test_shipped_parameter_files_start_a_convoy_node(config, node, tmp_path):
+    path = Path(__file__).resolve().parents[1] / 'config' / config
+    log = tmp_path / 'log.txt'
+    with open(log, 'wb') as handle:
+        process = subprocess.Popen([str(BIN / 'convoy_node'), '--ros-args', '-r', f'__node:={node}',
+                                    '--params-file', str(path)], stdout=handle, stderr=subprocess.STDOUT,
+                                   env=dict(os.environ, PYTHONUNBUFFERED='1'))
+        deadline = time.monotonic() + 30
+        while 'convoy_node for' not in log.read_text(errors='replace'):
+            assert process.poll() is None, log.read_text()
+            assert time.monotonic() < deadline, log.read_text()
+            time.sleep(0.05)
+        process.send_signal(signal.SIGINT)
+        assert process.wait(timeout=15) == 0, log.read_text()

@@ -45,7 +45,6 @@ def random_instance(rng, params, neighbours, obstacles=0):
     (PAPER_2D, 2, 0), (PAPER_2D, 5, 2), (PAPER_3D, 5, 0), (PAPER_3D, 30, 2)])
 def test_agrees_with_exact_reference_and_satisfies_kkt(params, neighbours, obstacles):
     rng = np.random.default_rng(neighbours * 10 + obstacles)
-    n = params.dimension
     controllers = {}
     for _ in range(300):
         x, others, target, v_hat, obs = random_instance(rng, params, neighbours, obstacles)

@@ -111,7 +111,7 @@ class ConvoyNode(Node):
         except ConvoyError as exc:
             problems.append(str(exc))
         if problems:
-            raise NodeStartError(f'convoy_node: cannot start:\n  - ' + '\n  - '.join(problems))
+            raise NodeStartError('convoy_node: cannot start:\n  - ' + '\n  - '.join(problems))
         for warning in check(self.params).warnings:
             self.get_logger().warning(warning)
 
