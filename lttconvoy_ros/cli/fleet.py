@@ -117,10 +117,12 @@ class Fleet:
         return [name for name, p in self.processes.items() if p.poll() is not None]
 
     def stop(self, names: Sequence[str]) -> dict[str, int]:
-        """SIGINT, wait, SIGKILL stragglers; returns exit codes."""
+        """SIGTERM, wait, SIGKILL stragglers; returns exit codes.
+
+        SIGTERM, not SIGINT: OSQP catches SIGINT while it solves."""
         for name in names:
             if self.processes[name].poll() is None:
-                self.processes[name].send_signal(signal.SIGINT)
+                self.processes[name].send_signal(signal.SIGTERM)
         codes = {}
         for name in names:
             try:
