@@ -45,14 +45,11 @@ def random_instance(rng, params, neighbours, obstacles=0):
     (PAPER_2D, 2, 0), (PAPER_2D, 5, 2), (PAPER_3D, 5, 0), (PAPER_3D, 30, 2)])
 def test_agrees_with_exact_reference_and_satisfies_kkt(params, neighbours, obstacles):
     rng = np.random.default_rng(neighbours * 10 + obstacles)
-    controllers = {}
+    shared = ConvoyController(params, neighbour_capacity=2)  # reused: warm start and growth
     for _ in range(300):
         x, others, target, v_hat, obs = random_instance(rng, params, neighbours, obstacles)
-        key = len(obs)
-        # One controller per obstacle set: the workspace is reused (warm start).
-        controller = controllers.setdefault(key, ConvoyController(params, obs, neighbour_capacity=2))
-        if controller.obstacles != tuple(obs):
-            controller = controllers[key] = ConvoyController(params, obs, neighbour_capacity=2)
+        # Obstacles are fixed per controller, so instances with obstacles get their own.
+        controller = ConvoyController(params, obs) if obs else shared
         result = controller.step(x, others, target, v_hat)
         assert not result.fallback, result.reason
         constraints = barrier_rows(params, x, others, target, v_hat, obs)

@@ -24,6 +24,7 @@ import yaml
 from tqdm import tqdm
 
 from ..core.errors import ConvoyError
+from ..core.simulator import MODEL_LIMITS
 from ..core.scenarios import Scenario, load_builtin, load_scenario_file, with_overrides
 from ..isolation import ensure_isolated
 from ..recording.bag import prepare_output
@@ -59,12 +60,16 @@ def node_parameters(scenario: Scenario, output: Path) -> dict[str, Any]:
                       obstacles=flat_obstacles or [0.0])
         fake = {'robot_name': robot.name, 'model': model, 'dimension': params.dimension,
                 'rate_hz': max(50.0, 2 * params.control_rate_hz)}
-        if model == 'car_like':
-            convoy['min_turning_radius'] = 0.65 / 0.4755
         if model == 'holonomic':
-            convoy['max_speed'] = fake['max_speed'] = 10.0 * params.input_limit * params.dimension
+            # u is box-limited by zeta: its norm is at most zeta * sqrt(n).
+            convoy['max_speed'] = fake['max_speed'] = params.input_limit * params.dimension ** 0.5
             fake['initial_pose'] = [*robot.position, 0.0][:3] if params.dimension == 2 else list(robot.position)
         else:
+            # The same vehicle limits the offline simulator applies to this model.
+            limits = MODEL_LIMITS[model]
+            convoy.update(max_speed=limits.max_speed, min_turning_radius=limits.min_turning_radius,
+                          max_yaw_rate=min(limits.max_yaw_rate, 1e6))
+            fake.update(max_speed=limits.max_speed, max_yaw_rate=min(limits.max_yaw_rate, 1e6))
             fake['initial_pose'] = [robot.position[0], robot.position[1], robot.heading]
         for b in scenario.breakdowns:
             if b.robot == robot.name:

@@ -102,3 +102,17 @@ def holonomic_command(u: np.ndarray, limits: VehicleLimits) -> np.ndarray:
     if norm > limits.max_speed:
         return u * (limits.max_speed / norm)
     return u.copy()
+
+
+def integrate_unicycle(position: np.ndarray, heading: float, v: float, omega: float,
+                        dt: float) -> tuple[np.ndarray, float]:
+    """Exact unicycle motion for constant (v, omega) over dt seconds."""
+    new_heading = heading + omega * dt
+    if abs(omega) < 1e-9:
+        step = v * dt * np.array([math.cos(heading), math.sin(heading)])
+    else:
+        radius = v / omega
+        step = radius * np.array([math.sin(new_heading) - math.sin(heading),
+                                  -math.cos(new_heading) + math.cos(heading)])
+    wrapped = math.atan2(math.sin(new_heading), math.cos(new_heading))
+    return position + step, wrapped

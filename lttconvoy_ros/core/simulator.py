@@ -24,8 +24,8 @@ from tqdm import tqdm
 
 from .estimator import TargetVelocityEstimator
 from .metrics import Evaluation, Tolerances, evaluate
-from .nid import (HUNTER_1, SCOUT_MINI, VehicleLimits, limit_command, lookahead_point,
-                  unicycle_command)
+from .nid import (HUNTER_1, SCOUT_MINI, VehicleLimits, integrate_unicycle, limit_command,
+                  lookahead_point, unicycle_command)
 from .qp import ConvoyController
 from .scenarios import Scenario
 
@@ -162,7 +162,7 @@ def simulate(scenario: Scenario, progress: bool = False,
                     v, omega = unicycle_command(result.u, headings[i], params.lookahead)
                     v, omega = limit_command(v, omega, MODEL_LIMITS[models[i]])
                     out.commands[k, i] = (v, omega)
-                    centres[i, :2], headings[i] = _integrate_unicycle(
+                    centres[i, :2], headings[i] = integrate_unicycle(
                         centres[i, :2], headings[i], v, omega, dt)
                 else:
                     centres[i] += result.u * dt
@@ -174,17 +174,3 @@ def simulate(scenario: Scenario, progress: bool = False,
         bar.close()
     out.wall_time_s = time.perf_counter() - started
     return out
-
-
-def _integrate_unicycle(position: np.ndarray, heading: float, v: float, omega: float,
-                        dt: float) -> tuple[np.ndarray, float]:
-    """Exact unicycle motion for constant (v, omega) over dt seconds."""
-    new_heading = heading + omega * dt
-    if abs(omega) < 1e-9:
-        step = v * dt * np.array([math.cos(heading), math.sin(heading)])
-    else:
-        radius = v / omega
-        step = radius * np.array([math.sin(new_heading) - math.sin(heading),
-                                  -math.cos(new_heading) + math.cos(heading)])
-    wrapped = math.atan2(math.sin(new_heading), math.cos(new_heading))
-    return position + step, wrapped

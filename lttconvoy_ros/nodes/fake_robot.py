@@ -26,8 +26,7 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 
-from ..core.nid import VehicleLimits, limit_command
-from ..core.simulator import _integrate_unicycle
+from ..core.nid import VehicleLimits, integrate_unicycle, limit_command
 from ..recording import topics
 from .common import NodeStartError, descriptor, run_node
 
@@ -131,7 +130,7 @@ class FakeRobot(Node):
                 self.twist = (velocity, 0.0)
             else:
                 v, omega = limit_command(float(self.command[0]), float(self.command[3]), self.limits)
-                self.position[:2], self.yaw = _integrate_unicycle(self.position[:2], self.yaw, v, omega, dt)
+                self.position[:2], self.yaw = integrate_unicycle(self.position[:2], self.yaw, v, omega, dt)
                 self.twist = (np.array([v, 0.0, 0.0]), omega)
         else:
             self.twist = (np.zeros(3), 0.0)
