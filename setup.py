@@ -27,7 +27,8 @@ setup(
         'tqdm>=4.60',
     ],
     extras_require={
-        'test': ['pytest>=8', 'quadprog>=0.1.13', 'ruff>=0.6'],
+        'test': ['pytest>=8', 'quadprog>=0.1.13', 'ruff>=0.6', 'colcon-core>=0.15',
+                 'colcon-ros>=0.4', 'colcon-python-setup-py>=0.2'],
     },
     zip_safe=True,
     maintainer='lttconvoy_ros maintainers',

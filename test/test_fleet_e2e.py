@@ -17,9 +17,9 @@ import pytest
 
 from lttconvoy_ros.analysis.replay import evaluate_run, read_run
 from lttconvoy_ros.core.scenarios import load_builtin
-from lttconvoy_ros.isolation import is_isolated
+from conftest import requires_isolation
 
-pytestmark = pytest.mark.skipif(not is_isolated(), reason='DDS tests run only network-isolated (scripts/test)')
+pytestmark = requires_isolation
 
 BIN = Path(sys.executable).parent
 

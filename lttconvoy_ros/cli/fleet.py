@@ -100,8 +100,10 @@ class Fleet:
         log = open(self.log_dir / f'{node_name}.log', 'wb')
         command = executable(program) + ['--ros-args', '-r', f'__node:={node_name}',
                                          '--params-file', str(self.params_file)]
+        # A session of its own: a Ctrl-C in the terminal reaches only the
+        # runner, which then stops the nodes in order.
         process = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT,
-                                   env=dict(os.environ, PYTHONUNBUFFERED='1'))
+                                   env=dict(os.environ, PYTHONUNBUFFERED='1'), start_new_session=True)
         self.processes[node_name] = process
         self.logs[node_name] = log
         return process
@@ -158,33 +160,52 @@ def run_fleet(scenario: Scenario, output: Path, overwrite: bool = False,
     fleet = Fleet(params_file, log_dir)
     convoy = [f'convoy_{name}' for name in scenario.robot_names]
     bases = [f'fake_{name}' for name in scenario.robot_names]
+    started = time.monotonic()
+    interrupted = False
+    failure: str | None = None
+    previous = signal.signal(signal.SIGTERM, _raise_interrupt)
     try:
-        fleet.start('recorder', 'recorder')
-        fleet.wait_for_log('recorder', 'recording', 30.0)
-        for name in bases:
-            fleet.start(name, 'fake_robot')
-        for name in convoy:
-            fleet.start(name, 'convoy_node')
-        for name in convoy:
-            fleet.wait_for_log(name, 'convoy_node for', 30.0)
-        fleet.start('virtual_target', 'virtual_target')
-        started = time.monotonic()
-        with tqdm(total=round(scenario.duration_s), unit='s', desc=f'fleet {scenario.name}',
-                  disable=not progress, file=sys.stderr) as bar:
-            while (elapsed := time.monotonic() - started) < scenario.duration_s:
-                dead = fleet.dead()
-                if dead:
-                    raise ConvoyError(f'process(es) {dead} exited during the run; logs in {log_dir}')
-                bar.n = min(round(elapsed), bar.total)
-                bar.refresh()
-                time.sleep(0.2)
-        codes = fleet.stop(convoy)
-        codes.update(fleet.stop(['virtual_target'] + bases))
-        codes.update(fleet.stop(['recorder']))
+        try:
+            fleet.start('recorder', 'recorder')
+            fleet.wait_for_log('recorder', 'recording', 30.0)
+            for name in bases:
+                fleet.start(name, 'fake_robot')
+            for name in convoy:
+                fleet.start(name, 'convoy_node')
+            for name in convoy:
+                fleet.wait_for_log(name, 'convoy_node for', 30.0)
+            fleet.start('virtual_target', 'virtual_target')
+            started = time.monotonic()
+            with tqdm(total=round(scenario.duration_s), unit='s', desc=f'fleet {scenario.name}',
+                      disable=not progress, file=sys.stderr) as bar:
+                while (elapsed := time.monotonic() - started) < scenario.duration_s:
+                    dead = fleet.dead()
+                    if dead:
+                        failure = f'process(es) {dead} exited during the run; logs in {log_dir}'
+                        break
+                    bar.n = min(round(elapsed), bar.total)
+                    bar.refresh()
+                    time.sleep(0.2)
+        except KeyboardInterrupt:
+            interrupted = True
+        except ConvoyError as exc:
+            failure = str(exc)
+        # Orderly stop in every case: convoy nodes first (their last zero
+        # command reaches the bases), the recorder last (it finalizes the file).
+        codes = fleet.stop([n for n in convoy if n in fleet.processes])
+        codes.update(fleet.stop([n for n in ['virtual_target', *bases] if n in fleet.processes]))
+        codes.update(fleet.stop([n for n in ['recorder'] if n in fleet.processes]))
     finally:
+        signal.signal(signal.SIGTERM, previous)
         fleet.close()
+    if failure is not None:
+        raise ConvoyError(failure)
     return {'recording': str(output), 'logs': str(log_dir), 'exit_codes': codes,
-            'run_time_s': time.monotonic() - started}
+            'run_time_s': time.monotonic() - started, 'interrupted': interrupted}
+
+
+def _raise_interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -216,11 +237,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f'lttconvoy-fleet: error: {exc}', file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print('lttconvoy-fleet: interrupted; processes stopped', file=sys.stderr)
+        print('lttconvoy-fleet: interrupted during the report', file=sys.stderr)
         return 130
     if args.json:
         print(json.dumps(result))
     else:
+        if result['interrupted']:
+            print('interrupted: the fleet was stopped early and the recording finalized')
         bad = {k: v for k, v in result['exit_codes'].items() if v != 0}
         print(f"recording: {result['recording']}  (node logs: {result['logs']})")
         if bad:

@@ -31,6 +31,10 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _num(value: float | None, digits: int = 4) -> str:
+    return 'n/a' if value is None else f'{value:.{digits}f}'
+
+
 def format_summary(summary: dict[str, Any]) -> str:
     """Human-readable summary of :meth:`SimResult.summary`."""
     metrics = summary['metrics']
@@ -45,14 +49,14 @@ def format_summary(summary: dict[str, Any]) -> str:
     conv = metrics['convergence_time_s']
     lines += [
         f"  final convoy error |e| = {metrics['final_error_norm_m']:.4f} m, "
-        f"hull margin = {metrics['final_hull_margin_m']} m, "
+        f"hull margin = {_num(metrics['final_hull_margin_m'])} m, "
         f"converged at {'never' if conv is None else f'{conv:.1f} s'}",
         f"  final ordering {metrics['final_ordering']} (steady: {metrics['ordering_steady']}), "
         f"neighbour distances {[round(d, 3) for d in metrics['final_ordering_distances_m']]} m",
-        f"  min inter-robot distance {metrics['min_inter_robot_distance_m']:.4f} m "
+        f"  min inter-robot distance {_num(metrics['min_inter_robot_distance_m'])} m "
         f"({' & '.join(metrics['min_inter_robot_pair'])} at {metrics['min_inter_robot_time_s']:.2f} s), "
-        f"min robot-target distance {metrics['min_target_distance_m']:.4f} m, "
-        f"max |u|_inf {metrics['max_input_inf_norm_mps']:.4f} m/s",
+        f"min robot-target distance {_num(metrics['min_target_distance_m'])} m, "
+        f"max |u|_inf {_num(metrics['max_input_inf_norm_mps'])} m/s",
     ]
     qp = summary.get('qp')
     if qp:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import signal
 import sys
+import time
 from typing import Any, Callable, Sequence
 
 import rclpy
@@ -42,10 +43,11 @@ class NodeStartError(ConvoyError):
 
 
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
-             on_shutdown: Callable[[Node], None] | None = None) -> int:
-    """Init rclpy, spin the node until SIGINT/SIGTERM, run ``on_shutdown``
-    (e.g. publish a last zero command) while the context is still valid,
-    then tear down. Returns the process exit code."""
+             on_shutdown: Callable[[Node], None] | None = None, drain_s: float = 0.0) -> int:
+    """Init rclpy, spin the node until SIGINT/SIGTERM, keep spinning for
+    ``drain_s`` seconds (to take messages already on their way), run
+    ``on_shutdown`` (e.g. publish a last zero command) while the context is
+    still valid, then tear down. Returns the process exit code."""
     rclpy.init(args=list(args) if args is not None else None,
                signal_handler_options=SignalHandlerOptions.NO)
     stop = {'requested': False}
@@ -66,6 +68,9 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
         executor.add_node(node)
         while not stop['requested'] and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
+        drain_until = time.monotonic() + drain_s
+        while time.monotonic() < drain_until and rclpy.ok():
+            executor.spin_once(timeout_sec=0.02)
         if on_shutdown is not None and rclpy.ok():
             on_shutdown(node)
     except (KeyboardInterrupt, ExternalShutdownException):

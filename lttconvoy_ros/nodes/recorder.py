@@ -1,8 +1,9 @@
 """``recorder``: writes the fleet's topics to a rosbag2 MCAP directory.
 
-Readable by ``ros2 bag info``, Foxglove and :mod:`rosbags`. Subscribes
-best-effort (which matches both reliable and best-effort publishers) to, per
-robot of ``fleet``: odom, cmd_vel, convoy/desired_velocity and
+Readable by ``ros2 bag info``, Foxglove and :mod:`rosbags`. Like ``ros2 bag
+record``, it subscribes to a topic once a publisher of it is discovered, with
+QoS matching the publishers (reliable if every publisher is reliable, else
+best-effort, which matches both), to, per robot of ``fleet``: odom, cmd_vel, convoy/desired_velocity and
 convoy/target_velocity_estimate; plus /target/pose, /diagnostics and any
 ``extra_topics`` ("topic:package/msg/Type"). Messages are stored as received
 (serialized CDR), stamped with their receive time, like ``ros2 bag record``.
@@ -24,7 +25,7 @@ from ..recording import topics
 from ..recording.bag import BagWriter
 from .common import NodeStartError, descriptor, run_node
 
-RECORD_QOS = QoSProfile(depth=200, reliability=ReliabilityPolicy.BEST_EFFORT)
+RECORD_DEPTH = 1000
 
 
 def fleet_topics(fleet: Sequence[str], cmd_vel_type: str = topics.TWIST) -> dict[str, str]:
@@ -72,11 +73,28 @@ class Recorder(Node):
             self.writer: BagWriter | None = BagWriter(output, overwrite=bool(g('overwrite')))
         except ConvoyError as exc:
             raise NodeStartError(f'recorder: cannot start: {exc}') from None
-        for topic, msgtype in wanted.items():
-            self.create_subscription(classes[topic], topic,
-                                     lambda data, t=topic, m=msgtype: self._on_message(t, m, data),
-                                     RECORD_QOS, raw=True)
+        self.wanted = wanted
+        self.classes = classes
+        self.subscribed: set[str] = set()
+        self._subscribe_to_publishers()
+        self.create_timer(0.2, self._subscribe_to_publishers)
         self.get_logger().info(f'recording {len(wanted)} topics to {output}')
+
+    def _subscribe_to_publishers(self) -> None:
+        for topic, msgtype in self.wanted.items():
+            if topic in self.subscribed:
+                continue
+            publishers = self.get_publishers_info_by_topic(topic)
+            if not publishers:
+                continue
+            reliable = all(p.qos_profile.reliability == ReliabilityPolicy.RELIABLE for p in publishers)
+            qos = QoSProfile(depth=RECORD_DEPTH, reliability=(ReliabilityPolicy.RELIABLE if reliable
+                                                             else ReliabilityPolicy.BEST_EFFORT))
+            self.create_subscription(self.classes[topic], topic,
+                                     lambda data, t=topic, m=msgtype: self._on_message(t, m, data),
+                                     qos, raw=True)
+            self.subscribed.add(topic)
+            self.get_logger().info(f'subscribed to {topic} ({"reliable" if reliable else "best effort"})')
 
     def _on_message(self, topic: str, msgtype: str, data: bytes) -> None:
         if self.writer is not None:
@@ -91,7 +109,8 @@ class Recorder(Node):
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    return run_node(Recorder, args, on_shutdown=lambda node: node.finalize())
+    # Half a second of draining: what is already on the wire gets recorded.
+    return run_node(Recorder, args, on_shutdown=lambda node: node.finalize(), drain_s=0.5)
 
 
 if __name__ == '__main__':
