@@ -298,3 +298,33 @@ def test_recorder_loses_nothing_received_on_sigterm(ros, tmp_path):
     with Reader(out) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
     assert counts.get('/a/odom') == 200, (counts, log.read_text())
+
+
+def test_target_as_odometry_uses_its_twist_as_known_velocity(ros):
+    diagnostics = collect(ros, DiagnosticArray, '/diagnostics')
+    velocity = collect(ros, __import__('geometry_msgs.msg', fromlist=['Vector3Stamped']).Vector3Stamped,
+                       '/a/convoy/target_velocity_estimate')
+    convoy_node(ros, target_type='odometry', target_topic='/target/odom')
+    feeder = Feeder(ros, FLEET)
+    feeder.target_silent = True
+    target = ros.probe.create_publisher(Odometry, '/target/odom', qos_profile_sensor_data)
+
+    def publish_target() -> None:
+        msg = odometry(ros.probe, 1.0, 1.0)
+        msg.twist.twist.linear.x = 0.05
+        target.publish(msg)
+    ros.probe.create_timer(0.05, publish_target)
+    wait_for(lambda: any(status_of(d).get('qp_status') == 'solved' for d in diagnostics), what='a solve')
+    estimate = wait_for(lambda: velocity[-1] if velocity else None, what='an estimate')
+    assert estimate.vector.x == pytest.approx(0.05) and estimate.vector.y == 0.0
+
+
+def test_recorder_refuses_to_overwrite(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+    out = tmp_path / 'existing'
+    out.mkdir()
+    done = subprocess.run([str(Path(sys.executable).parent / 'recorder'), '--ros-args', '-p', f'output:={out}'],
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2 and 'overwrite:=true' in done.stderr and 'Traceback' not in done.stderr

@@ -33,7 +33,8 @@ def prepare_output(path: str | Path, overwrite: bool) -> Path:
     if path.exists():
         if not overwrite:
             raise RecordingExistsError(
-                f'{path} already exists; choose another output or pass --overwrite')
+                f'{path} already exists; choose another output or allow replacing it '
+                '(--overwrite on the command line, -p overwrite:=true for the recorder node)')
         if path.is_dir():
             shutil.rmtree(path)
         else:
