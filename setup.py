@@ -23,6 +23,7 @@ setup(
         'osqp>=1.1,<1.2',
         'pyyaml>=6',
         'rosbags>=0.11,<0.12',
+        'mcap>=1.1',
         'matplotlib>=3.7',
         'tqdm>=4.60',
     ],
@@ -39,6 +40,7 @@ setup(
         'console_scripts': [
             'lttconvoy-sim = lttconvoy_ros.cli.sim:main',
             'lttconvoy-fleet = lttconvoy_ros.cli.fleet:main',
+            'lttconvoy-analyze = lttconvoy_ros.cli.analyze:main',
             'convoy_node = lttconvoy_ros.nodes.convoy_node:main',
             'fake_robot = lttconvoy_ros.nodes.fake_robot:main',
             'virtual_target = lttconvoy_ros.nodes.virtual_target:main',

@@ -15,8 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lttconvoy_ros.analysis.replay import evaluate_run, read_run
-from lttconvoy_ros.core.scenarios import load_builtin
+from lttconvoy_ros.analysis.replay import evaluate_run, load_run
 from conftest import requires_isolation
 
 pytestmark = requires_isolation
@@ -32,15 +31,15 @@ def test_fleet_of_three_convoys_the_target_safely(tmp_path):
     assert done.returncode == 0, done.stderr[-3000:]
     result = json.loads(done.stdout.strip().splitlines()[-1])
     assert all(code == 0 for code in result['exit_codes'].values()), result['exit_codes']
-    scenario = load_builtin('demo_2d')
-    run = read_run(out, 2, scenario.params.control_period_s)
+    run = load_run(out)
+    assert run.scenario_source == 'stored in the recording' and run.scenario.name == 'demo_2d'
     assert run.robots == ['robot1', 'robot2', 'robot3']
     assert run.times[-1] > 20.0
-    evaluation = evaluate_run(run, scenario)
+    evaluation = evaluate_run(run)
     # Safety: never closer than r minus the discrete-time tolerance; inputs in the box; no NaN.
     assert evaluation.min_inter_robot_distance >= 1.5 - 0.01
-    assert run.max_input_inf_norm is not None and run.max_input_inf_norm <= 0.2 + 1e-9
-    assert np.all(np.isfinite(run.centres)) and np.all(np.isfinite(run.desired_velocity))
+    assert run.max_input_inf_norm() is not None and run.max_input_inf_norm() <= 0.2 + 1e-9
+    assert np.all(np.isfinite(run.centres)) and np.all(np.isfinite(run.desired_on_grid()))
     # Convergence around the moving target. The faithful controller does not
     # put the centroid on the target (FINDINGS.md; the sim of this scenario
     # ends at |e| = 0.44 m): it must cut the initial error (about 1.0 m) by a

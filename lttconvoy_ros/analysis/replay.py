@@ -1,49 +1,95 @@
-"""Replay a recording (rosbag2 MCAP) into time series and judge it.
+"""Rebuild a run's time series from a recording and judge it.
 
-Reads with :mod:`rosbags` only (no rclpy). Robots are discovered from
-``/<robot>/odom`` topics; messages are ordered by their header stamps; all
-series are resampled onto one time grid (the control period) over the span
-every robot and the target cover, by linear interpolation.
+Robots are discovered from ``/<robot>/odom`` (nav_msgs/Odometry) topics unless
+named. Every series is ordered by header stamps (not arrival), duplicates
+dropped; gaps longer than ``GAP_FACTOR`` times the median period are reported.
+For the objectives all robots and the target are resampled onto one grid (the
+control period) over the span they all cover, by linear interpolation.
+
+The parameters (r, R, zeta, look-ahead, robot models) come, in order, from the
+scenario stored in the recording's metadata (simulator and fleet runner store
+it), from a scenario given by the caller, or from the paper's 2D defaults
+(then 2D robots are taken as unicycles steered at their NID look-ahead point,
+3D robots as holonomic); which one was used is recorded in ``Run.notes``.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
-from rosbags.rosbag2 import Reader
+import yaml
 
 from ..core.errors import ConvoyError
-from ..core.metrics import Evaluation, evaluate
+from ..core.metrics import Evaluation, Tolerances, evaluate, pairwise_distances
 from ..core.nid import lookahead_point
-from ..core.scenarios import Scenario
+from ..core.params import ConvoyParams
+from ..core.scenarios import RobotSpec, Scenario, TargetMotion, scenario_from_dict
 from ..recording import topics
-from ..recording.bag import TYPESTORE
+from ..recording.reader import SCENARIO_KEY, Recording, RecordingError, read_recording
+
+GAP_FACTOR = 5.0
+
+__all__ = ['Run', 'RecordingError', 'load_run', 'evaluate_run', 'safety_events']
 
 
-class RecordingError(ConvoyError):
-    """A recording cannot be read or lacks what the analysis needs."""
+@dataclass
+class Series:
+    """One stamped series: times (K,) s from the run start, values (K, m)."""
+
+    times: np.ndarray
+    values: np.ndarray
 
 
 @dataclass
 class Run:
-    """Resampled time series of a recording (T steps, N robots, n dims)."""
+    """A recording rebuilt: raw series per robot and a common resampled grid."""
 
+    path: Path
+    scenario: Scenario
+    scenario_source: str
     robots: list[str]
-    times: np.ndarray           # (T,) s from the first common stamp
-    centres: np.ndarray         # (T, N, n) m
-    yaw: np.ndarray             # (T, N) rad
-    target: np.ndarray          # (T, n) m
-    desired_velocity: np.ndarray | None  # (T, N, n) m/s (zero-order hold), when recorded
-    max_input_inf_norm: float | None     # over every recorded u*, m/s
-    fallbacks: int = 0
+    start_ns: int
+    times: np.ndarray             # (T,) s, the common grid
+    centres: np.ndarray           # (T, N, n) m
+    yaw: np.ndarray               # (T, N) rad
+    points: np.ndarray            # (T, N, n) controlled points, m
+    target: np.ndarray            # (T, n) m
+    desired: dict[str, Series] = field(default_factory=dict)    # u*, m/s
+    estimates: dict[str, Series] = field(default_factory=dict)  # v_hat, m/s
+    commands: dict[str, Series] = field(default_factory=dict)   # (v, omega) or (vx, vy, vz)
+    slack: dict[str, Series] = field(default_factory=dict)
+    fallbacks: list[dict[str, Any]] = field(default_factory=list)
+    watchdog_stops: list[dict[str, Any]] = field(default_factory=list)
+    gaps: list[dict[str, Any]] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    truncated: bool = False
+
+    @property
+    def dimension(self) -> int:
+        return self.scenario.params.dimension
+
+    def desired_on_grid(self) -> np.ndarray | None:
+        """u* per robot on the grid (zero-order hold), or None if not recorded."""
+        if not self.desired or any(name not in self.desired for name in self.robots):
+            return None
+        out = np.zeros((len(self.times), len(self.robots), self.dimension))
+        for i, name in enumerate(self.robots):
+            series = self.desired[name]
+            index = np.clip(np.searchsorted(series.times, self.times, side='right') - 1, 0, len(series.times) - 1)
+            out[:, i] = series.values[index, :self.dimension]
+        return out
+
+    def max_input_inf_norm(self) -> float | None:
+        if not self.desired:
+            return None
+        return max(float(np.max(np.abs(s.values[:, :self.dimension]))) for s in self.desired.values())
 
 
-def _stamp(msg: Any) -> int:
+def _stamp_ns(msg: Any) -> int:
     return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
 
 
@@ -51,157 +97,218 @@ def _yaw(q: Any) -> float:
     return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
 
 
-def read_run(path: Path, dimension: int, period_s: float) -> Run:
-    """Read and resample a recording."""
-    path = Path(path)
-    if not path.exists():
-        raise RecordingError(f'{path}: no such recording')
-    odom: dict[str, list[tuple[int, float, float, float, float]]] = {}
-    target: list[tuple[int, float, float, float]] = []
-    desired: dict[str, list[tuple[int, float, float, float]]] = {}
-    fallbacks = 0
-    try:
-        with Reader(path) as reader:
-            wanted = []
-            for c in reader.connections:
-                if c.msgtype == topics.ODOMETRY and c.topic.endswith('/odom'):
-                    wanted.append(c)
-                elif c.topic == topics.TARGET_POSE_TOPIC or c.topic.endswith('/convoy/desired_velocity') \
-                        or c.topic == topics.DIAGNOSTICS_TOPIC:
-                    wanted.append(c)
-            for connection, _, raw in reader.messages(connections=wanted):
-                msg = TYPESTORE.deserialize_cdr(raw, connection.msgtype)
-                if connection.msgtype == topics.ODOMETRY:
-                    robot = connection.topic.strip('/').split('/')[0]
-                    p = msg.pose.pose.position
-                    odom.setdefault(robot, []).append((_stamp(msg), p.x, p.y, p.z, _yaw(msg.pose.pose.orientation)))
-                elif connection.topic == topics.TARGET_POSE_TOPIC:
-                    p = msg.pose.position
-                    target.append((_stamp(msg), p.x, p.y, p.z))
-                elif connection.msgtype == topics.DIAGNOSTIC_ARRAY:
-                    for status in msg.status:
-                        fallbacks += any(kv.key == 'fallback' and kv.value == 'true' for kv in status.values)
-                else:
-                    robot = connection.topic.strip('/').split('/')[0]
-                    v = msg.vector
-                    desired.setdefault(robot, []).append((_stamp(msg), v.x, v.y, v.z))
-    except ConvoyError:
-        raise
-    except Exception as exc:  # rosbags raises several types for broken files
-        raise RecordingError(f'{path}: cannot read the recording ({type(exc).__name__}: {exc})') from None
-    if not odom:
-        raise RecordingError(f'{path}: no nav_msgs/Odometry on /<robot>/odom topics')
-    if not target:
-        raise RecordingError(f'{path}: no target pose on {topics.TARGET_POSE_TOPIC}')
-    robots = sorted(odom)
-    series = {name: np.array(sorted(rows)) for name, rows in odom.items()}
-    target_rows = np.array(sorted(target))
-    start = max([s[0, 0] for s in series.values()] + [target_rows[0, 0]])
-    end = min([s[-1, 0] for s in series.values()] + [target_rows[-1, 0]])
+def _ordered(stamps: list[int], rows: list[Sequence[float]]) -> tuple[np.ndarray, np.ndarray]:
+    """Sort by stamp, drop duplicate stamps (first kept)."""
+    stamps_arr = np.asarray(stamps, dtype=np.int64)
+    order = np.argsort(stamps_arr, kind='stable')
+    stamps_arr = stamps_arr[order]
+    values = np.asarray(rows, dtype=float)[order]
+    keep = np.concatenate([[True], np.diff(stamps_arr) > 0]) if len(stamps_arr) else np.zeros(0, bool)
+    return stamps_arr[keep], values[keep]
+
+
+def _scenario(recording: Recording, given: Scenario | None, robots: list[str],
+              dimension: int) -> tuple[Scenario, str]:
+    stored = recording.custom_data.get(SCENARIO_KEY)
+    if stored:
+        try:
+            return scenario_from_dict(yaml.safe_load(stored)), 'stored in the recording'
+        except (ConvoyError, yaml.YAMLError) as exc:
+            recording.notes.append(f'the stored scenario could not be read ({exc}); using defaults')
+    if given is not None:
+        return given, f'given ({given.name})'
+    model = 'unicycle' if dimension == 2 else 'single_integrator'
+    params = ConvoyParams(dimension=dimension)
+    if dimension == 3:
+        params = replace(params, input_limit=6.0)
+    return (Scenario(name=recording.path.name, params=params,
+                     robots=tuple(RobotSpec(name, (0.0,) * dimension, 0.0, model) for name in robots),
+                     target=TargetMotion(start=(0.0,) * dimension), duration_s=1.0),
+            f'defaults (paper {dimension}D parameters, {model} robots): pass a scenario for others')
+
+
+def discover_robots(recording: Recording, odom_pattern: str) -> list[str]:
+    prefix, _, suffix = odom_pattern.partition('{robot}')
+    names = []
+    for entry in recording.of_type(topics.ODOMETRY):
+        topic = entry.topic
+        if topic.startswith(prefix) and topic.endswith(suffix) and len(topic) > len(prefix) + len(suffix):
+            name = topic[len(prefix):len(topic) - len(suffix)]
+            if '/' not in name:
+                names.append(name)
+    return sorted(names)
+
+
+def load_run(path: str | Path, scenario: Scenario | None = None, robots: Sequence[str] | None = None,
+             odom_pattern: str = '/{robot}/odom', target_topic: str = topics.TARGET_POSE_TOPIC,
+             dimension: int | None = None) -> Run:
+    """Read a recording and rebuild its time series."""
+    recording = read_recording(path)
+    names = list(robots) if robots else discover_robots(recording, odom_pattern)
+    if not names:
+        raise RecordingError(f'{recording.path}: no nav_msgs/Odometry on topics like {odom_pattern} '
+                             f'(topics: {", ".join(sorted(recording.topics)) or "none"}); '
+                             'name the robots or the pattern')
+    odom_topics = {name: odom_pattern.format(robot=name) for name in names}
+    missing = [t for t in odom_topics.values() if t not in recording.topics]
+    if missing:
+        raise RecordingError(f'{recording.path}: no odometry on {missing}')
+    target_entry = recording.topics.get(target_topic)
+    if target_entry is None or not target_entry.messages:
+        raise RecordingError(f'{recording.path}: no target on {target_topic} '
+                             f'(topics: {", ".join(sorted(recording.topics))})')
+
+    raw_odom = {}
+    for name, topic in odom_topics.items():
+        entry = recording.topics[topic]
+        rows = [(m.pose.pose.position.x, m.pose.pose.position.y, m.pose.pose.position.z,
+                 _yaw(m.pose.pose.orientation)) for m in entry.messages]
+        raw_odom[name] = _ordered([_stamp_ns(m) for m in entry.messages], rows)
+    if dimension is None:
+        dimension = 3 if any(np.any(np.abs(v[:, 2]) > 1e-9) for _, v in raw_odom.values()) else 2
+    scenario, source = _scenario(recording, scenario, names, dimension)
+    n = scenario.params.dimension
+    if target_entry.msgtype == topics.ODOMETRY:
+        target_rows = [(m.pose.pose.position.x, m.pose.pose.position.y, m.pose.pose.position.z)
+                       for m in target_entry.messages]
+    else:
+        target_rows = [(m.pose.position.x, m.pose.position.y, m.pose.position.z) for m in target_entry.messages]
+    target_stamps, target_values = _ordered([_stamp_ns(m) for m in target_entry.messages], target_rows)
+
+    finite = {name: np.all(np.isfinite(v), axis=1) for name, (_, v) in raw_odom.items()}
+    notes = list(recording.notes) + [f'parameters: {source}']
+    for name, ok in finite.items():
+        if not ok.all():
+            notes.append(f'{name}: {int((~ok).sum())} odometry messages with NaN/inf ignored')
+    raw_odom = {name: (s[finite[name]], v[finite[name]]) for name, (s, v) in raw_odom.items()}
+    if any(len(s) < 2 for s, _ in raw_odom.values()) or len(target_stamps) < 2:
+        raise RecordingError(f'{recording.path}: fewer than two usable odometry or target messages')
+
+    start = max([s[0] for s, _ in raw_odom.values()] + [int(target_stamps[0])])
+    end = min([s[-1] for s, _ in raw_odom.values()] + [int(target_stamps[-1])])
     if end <= start:
-        raise RecordingError(f'{path}: the robots and the target never overlap in time')
-    grid_ns = np.arange(start, end + 1, int(period_s * 1e9))
-    times = (grid_ns - start) * 1e-9
+        raise RecordingError(f'{recording.path}: the robots and the target never overlap in time')
+    period_ns = int(round(scenario.params.control_period_s * 1e9))
+    grid = np.arange(start, end + 1, period_ns)
+    times = (grid - start) * 1e-9
 
-    def resample(rows: np.ndarray, columns: slice) -> np.ndarray:
-        return np.stack([np.interp(grid_ns, rows[:, 0], rows[:, c]) for c in range(*columns.indices(rows.shape[1]))], axis=1)
+    def interp(stamps: np.ndarray, values: np.ndarray) -> np.ndarray:
+        return np.stack([np.interp(grid, stamps, values[:, c]) for c in range(values.shape[1])], axis=1)
 
-    centres = np.stack([resample(series[name], slice(1, 1 + dimension)) for name in robots], axis=1)
-    yaw = np.stack([np.interp(grid_ns, series[name][:, 0], np.unwrap(series[name][:, 4])) for name in robots], axis=1)
-    target_xyz = resample(target_rows, slice(1, 1 + dimension))
-    u = None
-    max_u = None
-    notes = []
-    if desired and all(name in desired for name in robots):
-        u = np.zeros((len(grid_ns), len(robots), dimension))
-        for i, name in enumerate(robots):
-            rows = np.array(sorted(desired[name]))
-            index = np.clip(np.searchsorted(rows[:, 0], grid_ns, side='right') - 1, 0, len(rows) - 1)
-            u[:, i] = rows[index, 1:1 + dimension]
-        max_u = max(float(np.max(np.abs(np.array(desired[name])[:, 1:1 + dimension]))) for name in robots)
-    for name in robots:
-        gaps = np.diff(series[name][:, 0]) * 1e-9
-        if len(gaps) and gaps.max() > 5 * max(period_s, float(np.median(gaps))):
-            notes.append(f'{name}: odometry gap of {gaps.max():.2f} s')
-    return Run(robots, times, centres, yaw, target_xyz, u, max_u, fallbacks, notes)
-
-
-def controlled_points(run: Run, scenario: Scenario) -> np.ndarray:
-    """NID look-ahead points for unicycles, centres for holonomic robots."""
+    centres = np.stack([interp(*raw_odom[name])[:, :n] for name in names], axis=1)
+    yaw = np.stack([np.interp(grid, raw_odom[name][0], np.unwrap(raw_odom[name][1][:, 3])) for name in names], axis=1)
+    target = interp(target_stamps, target_values)[:, :n]
     models = {robot.name: robot.model for robot in scenario.robots}
-    points = run.centres.copy()
-    for i, name in enumerate(run.robots):
+    points = centres.copy()
+    for i, name in enumerate(names):
         if models.get(name, 'single_integrator') != 'single_integrator':
-            for k in range(len(run.times)):
-                points[k, i] = lookahead_point(run.centres[k, i], run.yaw[k, i], scenario.params.lookahead)
-    return points
+            for k in range(len(grid)):
+                points[k, i] = lookahead_point(centres[k, i], yaw[k, i], scenario.params.lookahead)
+
+    run = Run(path=recording.path, scenario=scenario, scenario_source=source, robots=names, start_ns=start,
+              times=times, centres=centres, yaw=yaw, points=points, target=target, notes=notes,
+              truncated=recording.truncated)
+    for name, (stamps, _) in list(raw_odom.items()) + [('target', (target_stamps, None))]:
+        _find_gaps(run, name, stamps)
+    _series(run, recording, names, start)
+    return run
 
 
-def evaluate_run(run: Run, scenario: Scenario) -> Evaluation:
-    broken = {b.robot for b in scenario.breakdowns}
+def _find_gaps(run: Run, name: str, stamps: np.ndarray) -> None:
+    steps = np.diff(stamps) * 1e-9
+    if not len(steps):
+        return
+    limit = GAP_FACTOR * float(np.median(steps))
+    for k in np.flatnonzero(steps > limit):
+        run.gaps.append({'source': name, 'start_s': float((stamps[k] - run.start_ns) * 1e-9),
+                         'duration_s': float(steps[k])})
+
+
+def _series(run: Run, recording: Recording, names: list[str], start: int) -> None:
+    def build(topic: str, row: Any) -> Series | None:
+        entry = recording.topics.get(topic)
+        if entry is None or not entry.messages:
+            return None
+        if entry.msgtype in (topics.TWIST,):  # no header: use the receive (log) time
+            stamps = entry.log_times_ns
+        else:
+            stamps = [_stamp_ns(m) for m in entry.messages]
+        s, v = _ordered(stamps, [row(m) for m in entry.messages])
+        return Series((s - start) * 1e-9, v)
+
+    vector = lambda m: (m.vector.x, m.vector.y, m.vector.z)  # noqa: E731
+    for name in names:
+        for target, topic, row in (
+                (run.desired, topics.desired_velocity_topic(name), vector),
+                (run.estimates, topics.velocity_estimate_topic(name), vector)):
+            series = build(topic, row)
+            if series is not None:
+                target[name] = series
+        command = recording.topics.get(topics.cmd_vel_topic(name))
+        if command is not None:
+            twist = (lambda m: m.twist) if command.msgtype == topics.TWIST_STAMPED else (lambda m: m)
+            planar = run.dimension == 2 and any(r.name == name and r.model != 'single_integrator'
+                                                for r in run.scenario.robots)
+            row = ((lambda m: (twist(m).linear.x, twist(m).angular.z)) if planar
+                   else (lambda m: (twist(m).linear.x, twist(m).linear.y, twist(m).linear.z)))
+            series = build(topics.cmd_vel_topic(name), row)
+            if series is not None:
+                run.commands[name] = series
+    diagnostics = recording.topics.get(topics.DIAGNOSTICS_TOPIC)
+    slack: dict[str, list[tuple[int, float]]] = {}
+    if diagnostics is not None:
+        for message in diagnostics.messages:
+            stamp = _stamp_ns(message)
+            for status in message.status:
+                if not status.name.startswith(topics.DIAGNOSTIC_PREFIX):
+                    continue
+                robot = status.name[len(topics.DIAGNOSTIC_PREFIX):]
+                values = {kv.key: kv.value for kv in status.values}
+                t = (stamp - start) * 1e-9
+                if values.get('fallback') == 'true':
+                    run.fallbacks.append({'time_s': t, 'robot': robot, 'reason': status.message})
+                if status.message.startswith('stopped'):
+                    run.watchdog_stops.append({'time_s': t, 'robot': robot, 'reason': status.message})
+                if 'slack' in values:
+                    try:
+                        slack.setdefault(robot, []).append((stamp, float(values['slack'])))
+                    except ValueError:
+                        pass
+    for robot, rows in slack.items():
+        s, v = _ordered([r[0] for r in rows], [[r[1]] for r in rows])
+        run.slack[robot] = Series((s - start) * 1e-9, v)
+
+
+def evaluate_run(run: Run, tolerances: Tolerances | None = None) -> Evaluation:
+    """The paper's objectives with the core's metrics (survivors count for 1-2)."""
+    broken = {b.robot for b in run.scenario.breakdowns}
     members = [i for i, name in enumerate(run.robots) if name not in broken]
-    return evaluate(run.times, controlled_points(run, scenario), run.target, scenario.params,
-                    inputs=run.desired_velocity, members=members)
+    evaluation = evaluate(run.times, run.points, run.target, run.scenario.params,
+                          inputs=run.desired_on_grid(), members=members, tolerances=tolerances)
+    maximum = run.max_input_inf_norm()
+    if maximum is not None and 'input_bound' in evaluation.objectives:
+        # Judge every recorded u*, not only the resampled ones.
+        objective = evaluation.objectives['input_bound']
+        objective.value = maximum
+        objective.passed = maximum <= run.scenario.params.input_limit + evaluation.tolerances.input_tolerance_mps
+        evaluation.max_input_inf_norm = maximum
+    return evaluation
 
 
-def plot_run(run: Run, scenario: Scenario, path: Path) -> Path:
-    """Trajectories, convoy error and distances in one PNG."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-
-    points = controlled_points(run, scenario)
-    r = scenario.params.collision_radius
-    fig, axes = plt.subplots(1, 3, figsize=(16, 5))
-    ax = axes[0]
-    ax.plot(run.target[:, 0], run.target[:, 1], 'k--', label='target path')
-    ax.plot(*run.target[-1, :2], 'k*', markersize=14)
-    for i, name in enumerate(run.robots):
-        line, = ax.plot(points[:, i, 0], points[:, i, 1], label=name)
-        ax.plot(*points[0, i, :2], 'o', color=line.get_color(), mfc='none', markersize=9)
-        ax.plot(*points[-1, i, :2], 's', color=line.get_color(), markersize=9)
-        ax.add_patch(plt.Circle(points[-1, i, :2], r / 2, color=line.get_color(), alpha=0.15))
-    ax.set_aspect('equal')
-    ax.set_xlabel('x [m]')
-    ax.set_ylabel('y [m]')
-    ax.set_title('trajectories (o start, s end, shaded: r/2 around each robot)')
-    ax.legend(fontsize=8)
-    error = points.mean(axis=1) - run.target
-    for axis in range(error.shape[1]):
-        axes[1].plot(run.times, error[:, axis], label=f'e_{"xyz"[axis]}')
-    axes[1].axhline(0, color='grey', lw=0.5)
-    axes[1].set_xlabel('time [s]')
-    axes[1].set_ylabel('convoy error [m]')
-    axes[1].set_title('e(t) = centroid - target')
-    axes[1].legend()
-    for i, name in enumerate(run.robots):
-        for j in range(i + 1, len(run.robots)):
-            axes[2].plot(run.times, np.linalg.norm(points[:, i] - points[:, j], axis=1), label=f'{name}-{run.robots[j]}')
-    axes[2].axhline(r, color='r', ls='--', label=f'r = {r} m')
-    axes[2].set_xlabel('time [s]')
-    axes[2].set_ylabel('inter-robot distance [m]')
-    axes[2].set_title('inter-robot distances')
-    axes[2].legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
-
-
-def report_run(recording: Path, scenario: Scenario) -> dict[str, Any]:
-    """Evaluate a fleet recording; writes ``<recording>_report.json`` and ``_plot.png``."""
-    from ..cli.sim import format_summary
-
-    run = read_run(recording, scenario.params.dimension, scenario.params.control_period_s)
-    evaluation = evaluate_run(run, scenario)
-    metrics = evaluation.to_dict(run.robots)
-    plot = plot_run(run, scenario, recording.parent / f'{recording.name}_plot.png')
-    summary = {'scenario': scenario.name, 'robots': run.robots, 'dimension': scenario.params.dimension,
-               'duration_s': float(run.times[-1]), 'control_rate_hz': scenario.params.control_rate_hz,
-               'broken': [b.robot for b in scenario.breakdowns], 'metrics': metrics,
-               'notes': run.notes, 'fallbacks': run.fallbacks}
-    report = recording.parent / f'{recording.name}_report.json'
-    import json
-    report.write_text(json.dumps(summary, indent=2))
-    text = format_summary(dict(summary, qp=None))
-    return {'metrics': metrics, 'plot': str(plot), 'report': str(report), 'summary_text': text}
+def safety_events(run: Run, tolerance_m: float) -> list[dict[str, Any]]:
+    """Every interval in which two robots are closer than r - tolerance."""
+    threshold = run.scenario.params.collision_radius - tolerance_m
+    events = []
+    count = len(run.robots)
+    distances = np.stack([pairwise_distances(p) for p in run.points])  # (T, N, N)
+    for i in range(count):
+        for j in range(i + 1, count):
+            below = distances[:, i, j] < threshold
+            if not below.any():
+                continue
+            edges = np.flatnonzero(np.diff(np.concatenate([[0], below.astype(int), [0]])))
+            for begin, end in zip(edges[::2], edges[1::2]):
+                events.append({'robots': [run.robots[i], run.robots[j]],
+                               'start_s': float(run.times[begin]), 'end_s': float(run.times[end - 1]),
+                               'min_distance_m': float(distances[begin:end, i, j].min())})
+    return sorted(events, key=lambda e: e['start_s'])

@@ -25,7 +25,7 @@ from tqdm import tqdm
 
 from ..core.errors import ConvoyError
 from ..core.simulator import MODEL_LIMITS
-from ..core.scenarios import Scenario, load_builtin, load_scenario_file, with_overrides
+from ..core.scenarios import Scenario, load_builtin, load_scenario_file, scenario_to_dict, with_overrides
 from ..isolation import ensure_isolated
 from ..recording.bag import prepare_output
 
@@ -83,7 +83,9 @@ def node_parameters(scenario: Scenario, output: Path) -> dict[str, Any]:
         'center': pad(target.center), 'radius': float(target.radius),
         'angular_rate': float(target.angular_rate), 'start_angle': float(target.start_angle),
         'rate_hz': float(params.control_rate_hz)}}
-    result['recorder'] = {'ros__parameters': {'output': str(output), 'fleet': names, 'overwrite': False}}
+    result['recorder'] = {'ros__parameters': {
+        'output': str(output), 'fleet': names, 'overwrite': False,
+        'scenario_yaml': yaml.safe_dump(scenario_to_dict(scenario), sort_keys=False)}}
     return result
 
 
@@ -231,8 +233,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         output = Path(args.out or f'runs/{scenario.name}')
         result = run_fleet(scenario, output, overwrite=args.overwrite, progress=not args.no_progress)
         if not args.no_report:
-            from ..analysis.replay import report_run
-            result.update(report_run(Path(result['recording']), scenario))
+            from ..analysis.replay import load_run
+            from ..analysis.report import analyze
+            analysis = Path(f'{output.as_posix().rstrip("/")}_analysis')
+            report = analyze(load_run(result['recording']), analysis)
+            result.update(metrics=report['metrics'], analysis=str(analysis),
+                          plot=report['figures']['trajectories'],
+                          summary_text=(analysis / 'report.md').read_text().split('## Figures')[0].rstrip())
     except ConvoyError as exc:
         print(f'lttconvoy-fleet: error: {exc}', file=sys.stderr)
         return 2
@@ -250,7 +257,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f'processes that did not exit cleanly: {bad}')
         if 'summary_text' in result:
             print(result['summary_text'])
-            print(f"plot: {result['plot']}")
+            print(f"report: {result['analysis']}/report.md  plot: {result['plot']}")
     return 0 if all(v == 0 for v in result['exit_codes'].values()) else 1
 
 

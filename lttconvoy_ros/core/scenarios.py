@@ -296,3 +296,27 @@ def with_overrides(scenario: Scenario, duration_s: float | None = None,
 
 def describe(scenarios: Sequence[str]) -> str:
     return '\n'.join(f'{name:28s} {load_builtin(name).description}' for name in scenarios)
+
+
+def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
+    """The scenario as a mapping :func:`scenario_from_dict` reads back (random
+    starts resolved to the robots they produced). Stored in recordings."""
+    target = scenario.target
+    if target.motion == 'circle':
+        target_data: dict[str, Any] = {'motion': 'circle', 'center': list(target.center),
+                                       'radius': target.radius, 'angular_rate': target.angular_rate,
+                                       'start_angle': target.start_angle}
+    else:
+        target_data = {'motion': target.motion, 'start': list(target.start),
+                       'velocity': list(target.velocity)}
+    return {
+        'name': scenario.name,
+        'description': scenario.description,
+        'duration_s': scenario.duration_s,
+        'params': scenario.params.to_dict(),
+        'robots': [{'name': r.name, 'position': list(r.position), 'heading': r.heading, 'model': r.model}
+                   for r in scenario.robots],
+        'target': target_data,
+        'obstacles': [{'center': list(o.center), 'radius': o.radius} for o in scenario.obstacles],
+        'breakdowns': [{'robot': b.robot, 'time_s': b.time_s} for b in scenario.breakdowns],
+    }

@@ -54,6 +54,7 @@ class Recorder(Node):
         d('fleet', [''], descriptor('robot names whose topics are recorded', read_only=True))
         d('cmd_vel_stamped', False, descriptor('cmd_vel is TwistStamped', read_only=True))
         d('extra_topics', [''], descriptor('more topics as "topic:package/msg/Type"', read_only=True))
+        d('scenario_yaml', '', descriptor('scenario (YAML text) stored in metadata.yaml for the analysis', read_only=True))
         g = lambda name: self.get_parameter(name).value  # noqa: E731
         output = g('output')
         if not output:
@@ -73,6 +74,8 @@ class Recorder(Node):
             self.writer: BagWriter | None = BagWriter(output, overwrite=bool(g('overwrite')))
         except ConvoyError as exc:
             raise NodeStartError(f'recorder: cannot start: {exc}') from None
+        if g('scenario_yaml'):
+            self.writer.set_scenario(g('scenario_yaml'))
         self.wanted = wanted
         self.classes = classes
         self.subscribed: set[str] = set()

@@ -71,6 +71,15 @@ class BagWriter:
         self._writer.write(self._connection(topic, msgtype), int(stamp_ns), data)
         self.message_count += 1
 
+    def set_scenario(self, scenario: Any) -> None:
+        """Store the scenario (or its YAML text) in metadata.yaml, for the analysis."""
+        import yaml
+
+        from ..core.scenarios import scenario_to_dict
+        from .reader import SCENARIO_KEY
+        text = scenario if isinstance(scenario, str) else yaml.safe_dump(scenario_to_dict(scenario), sort_keys=False)
+        self._writer.set_custom_data(SCENARIO_KEY, text)
+
     def close(self) -> None:
         """Finalize the MCAP file and write metadata.yaml."""
         if self._writer is not None:

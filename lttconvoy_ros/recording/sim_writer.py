@@ -33,6 +33,7 @@ def write_sim_recording(result: SimResult, path: str | Path, overwrite: bool = F
     frame = topics.WORLD_FRAME
     planar = [robot.model != 'single_integrator' for robot in result.scenario.robots]
     with bag.BagWriter(path, overwrite=overwrite) as writer:
+        writer.set_scenario(result.scenario)
         for k, t in enumerate(result.times):
             stamp = SIM_EPOCH_NS + int(round(t * 1e9))
             writer.write(topics.TARGET_POSE_TOPIC, topics.POSE_STAMPED, stamp,

@@ -1,0 +1,119 @@
+"""Reading recordings: a rosbag2 MCAP directory or a bare ``.mcap`` file.
+
+The MCAP is read as a stream (mcap's non-seeking reader), so a file that was
+never finalized (a recorder killed with SIGKILL, a full disk) is read up to
+its last complete chunk, and what was lost is said. Messages are decoded with
+the rosbags Jazzy type store (no rclpy needed); only the types the analysis
+uses are decoded, other topics are listed and skipped.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+from mcap.exceptions import McapError
+from mcap.reader import NonSeekingReader
+
+from ..core.errors import ConvoyError
+from . import topics
+from .bag import TYPESTORE
+
+# The scenario a recording was made from, in metadata.yaml custom_data.
+SCENARIO_KEY = 'lttconvoy.scenario'
+
+DECODED_TYPES = {topics.ODOMETRY, topics.POSE_STAMPED, topics.VECTOR3_STAMPED, topics.TWIST,
+                 topics.TWIST_STAMPED, topics.DIAGNOSTIC_ARRAY}
+
+
+class RecordingError(ConvoyError):
+    """A recording cannot be read or lacks what the analysis needs."""
+
+
+@dataclass
+class TopicMessages:
+    topic: str
+    msgtype: str
+    log_times_ns: list[int] = field(default_factory=list)
+    messages: list[Any] = field(default_factory=list)
+
+
+@dataclass
+class Recording:
+    path: Path
+    topics: dict[str, TopicMessages]
+    custom_data: dict[str, str]
+    notes: list[str]
+    truncated: bool = False
+    skipped_topics: dict[str, str] = field(default_factory=dict)
+
+    def of_type(self, msgtype: str) -> list[TopicMessages]:
+        return [t for t in self.topics.values() if t.msgtype == msgtype]
+
+
+def mcap_files(path: Path) -> tuple[list[Path], dict[str, Any]]:
+    """The .mcap files of a recording and its metadata (empty if none)."""
+    if not path.exists():
+        raise RecordingError(f'{path}: no such file or directory')
+    if path.is_file():
+        if path.suffix != '.mcap':
+            raise RecordingError(f'{path}: not an .mcap file or a rosbag2 directory')
+        return [path], {}
+    metadata: dict[str, Any] = {}
+    metadata_path = path / 'metadata.yaml'
+    if metadata_path.exists():
+        try:
+            metadata = (yaml.safe_load(metadata_path.read_text()) or {}).get('rosbag2_bagfile_information', {})
+        except yaml.YAMLError as exc:
+            raise RecordingError(f'{metadata_path}: not valid YAML ({exc})') from None
+        if metadata.get('storage_identifier') not in (None, 'mcap'):
+            raise RecordingError(f'{path}: storage {metadata.get("storage_identifier")!r} is not supported; '
+                                 'record with -s mcap or convert (ros2 bag convert)')
+    listed = [path / name for name in metadata.get('relative_file_paths', [])]
+    files = [p for p in listed if p.exists()] or sorted(path.glob('*.mcap'))
+    if not files:
+        raise RecordingError(f'{path}: no .mcap file in this directory (is it a rosbag2 MCAP recording?)')
+    return files, metadata
+
+
+def read_recording(path: str | Path) -> Recording:
+    """Read every message of the types the analysis uses."""
+    path = Path(path)
+    files, metadata = mcap_files(path)
+    notes: list[str] = []
+    if path.is_dir() and not (path / 'metadata.yaml').exists():
+        notes.append('no metadata.yaml: the recording was not finalized (recorder killed?)')
+    result = Recording(path, {}, dict(metadata.get('custom_data') or {}), notes)
+    for file in files:
+        count = 0
+        last_ns = None
+        try:
+            with open(file, 'rb') as stream:
+                for schema, channel, message in NonSeekingReader(stream).iter_messages(log_time_order=False):
+                    msgtype = schema.name if schema is not None else ''
+                    if msgtype not in DECODED_TYPES:
+                        result.skipped_topics[channel.topic] = msgtype or 'no schema'
+                        continue
+                    entry = result.topics.setdefault(channel.topic, TopicMessages(channel.topic, msgtype))
+                    if entry.msgtype != msgtype:
+                        notes.append(f'{channel.topic}: carries both {entry.msgtype} and {msgtype}; kept the first')
+                        continue
+                    try:
+                        decoded = TYPESTORE.deserialize_cdr(message.data, msgtype)
+                    except Exception as exc:  # a corrupt payload must not end the analysis
+                        notes.append(f'{channel.topic}: a message failed to decode ({type(exc).__name__})')
+                        continue
+                    entry.log_times_ns.append(message.log_time)
+                    entry.messages.append(decoded)
+                    count += 1
+                    last_ns = message.log_time
+        except (McapError, EOFError, ValueError, OSError) as exc:
+            result.truncated = True
+            where = 'at the start' if last_ns is None else f'after {count} messages'
+            notes.append(f'{file.name}: truncated or damaged {where} ({type(exc).__name__}); '
+                         'messages after the last complete chunk are lost')
+    for topic, msgtype in sorted(result.skipped_topics.items()):
+        notes.append(f'ignored {topic} ({msgtype}): not a type the analysis uses')
+    return result

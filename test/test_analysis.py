@@ -1,0 +1,195 @@
+"""Bag-replay analysis on recordings with known answers (written here), a
+truncated one, bad inputs, and the round trip from the simulator."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lttconvoy_ros.analysis.replay import evaluate_run, load_run, safety_events
+from lttconvoy_ros.analysis.report import analyze
+from lttconvoy_ros.core.scenarios import load_builtin
+from lttconvoy_ros.core.simulator import simulate
+from lttconvoy_ros.recording import bag, topics
+from lttconvoy_ros.recording.sim_writer import write_sim_recording
+
+NS = 1_000_000_000
+START = 100 * NS
+BIN = Path(sys.executable).parent
+
+# Robots (holonomic, 2D) in an equilateral triangle of side 2 m around the
+# origin; the target sits 0.1 m off the centroid; robot2 moves in to 1.4 m of
+# robot1 between t = 4 s and t = 6 s; robot3 is silent for 2 s from t = 7 s.
+SIDE = 2.0
+CORNERS = np.array([[SIDE / math.sqrt(3) * math.cos(a), SIDE / math.sqrt(3) * math.sin(a)]
+                    for a in (math.pi / 2, math.pi / 2 + 2 * math.pi / 3, math.pi / 2 + 4 * math.pi / 3)])
+TARGET = np.array([0.1, 0.0])
+
+
+def robot_position(i: int, t: float) -> np.ndarray:
+    p = CORNERS[i].copy()
+    if i == 1 and 4.0 <= t < 6.0:
+        p = CORNERS[0] + (CORNERS[1] - CORNERS[0]) * (1.4 / SIDE)
+    return p
+
+
+def write_known(path: Path, shuffle: bool = False, scenario: bool = True, extra_string: bool = False) -> Path:
+    writer = bag.BagWriter(path)
+    if scenario:
+        base = load_builtin('demo_2d')
+        writer.set_scenario(replace(base, robots=tuple(replace(r, model='single_integrator') for r in base.robots)))
+    entries = []
+    for k in range(201):  # 10 s at 20 Hz
+        t = k * 0.05
+        stamp = START + int(round(t * NS))
+        entries.append((topics.TARGET_POSE_TOPIC, topics.POSE_STAMPED, stamp, bag.pose_stamped(stamp, 'map', TARGET)))
+        for i, name in enumerate(['robot1', 'robot2', 'robot3']):
+            if name == 'robot3' and 7.0 <= t < 9.0:
+                continue
+            entries.append((topics.odom_topic(name), topics.ODOMETRY, stamp,
+                            bag.odometry(stamp, 'map', name, robot_position(i, t), 0.0, [0, 0, 0], 0.0)))
+            u = [0.25, 0.0] if (name == 'robot1' and k == 50) else [0.01, 0.0]
+            entries.append((topics.desired_velocity_topic(name), topics.VECTOR3_STAMPED, stamp,
+                            bag.vector3_stamped(stamp, 'map', u)))
+        statuses = [(1 if k in (10, 20) else 0, topics.DIAGNOSTIC_PREFIX + 'robot2', 'QP fallback' if k in (10, 20) else 'ok',
+                     'robot2', {'fallback': 'true' if k in (10, 20) else 'false', 'slack': '0.5'})]
+        entries.append((topics.DIAGNOSTICS_TOPIC, topics.DIAGNOSTIC_ARRAY, stamp, bag.diagnostic_array(stamp, statuses)))
+    if shuffle:
+        order = np.random.default_rng(0).permutation(len(entries))
+        entries = [entries[i] for i in order]
+    for topic, msgtype, stamp, message in entries:
+        writer.write(topic, msgtype, START + 1000 if shuffle else stamp, message)  # arrival order != stamps
+    if extra_string:
+        string = bag.TYPESTORE.types['std_msgs/msg/String'](data='hello')
+        writer.write('/chatter', 'std_msgs/msg/String', START, string)
+    writer.close()
+    return path
+
+
+@pytest.fixture(scope='module')
+def known(tmp_path_factory):
+    return write_known(tmp_path_factory.mktemp('known') / 'run')
+
+
+def test_known_answers(known):
+    run = load_run(known)
+    assert run.robots == ['robot1', 'robot2', 'robot3'] and run.scenario_source == 'stored in the recording'
+    evaluation = evaluate_run(run)
+    assert evaluation.final_error_norm == pytest.approx(0.1, abs=1e-9)  # centroid at 0, target at 0.1
+    assert evaluation.min_inter_robot_distance == pytest.approx(1.4, abs=1e-9)
+    assert evaluation.min_inter_robot_pair == (0, 1)
+    assert evaluation.max_input_inf_norm == pytest.approx(0.25)
+    assert not evaluation.objectives['input_bound'].passed
+    assert not evaluation.objectives['objective_3_collision_overlap_avoidance'].passed
+    # Nearest facet: the right edge, whose normal is 30 degrees above +x.
+    assert evaluation.final_hull_margin == pytest.approx(SIDE / (2 * math.sqrt(3)) - 0.1 * math.cos(math.pi / 6), abs=1e-9)
+    events = safety_events(run, evaluation.tolerances.collision_tolerance_m)
+    assert len(events) == 1 and events[0]['robots'] == ['robot1', 'robot2']
+    assert events[0]['start_s'] == pytest.approx(4.0) and events[0]['end_s'] == pytest.approx(5.95)
+    assert len(run.fallbacks) == 2 and run.fallbacks[0]['time_s'] == pytest.approx(0.5)
+    gaps = [g for g in run.gaps if g['source'] == 'robot3']
+    assert len(gaps) == 1 and gaps[0]['start_s'] == pytest.approx(6.95) and gaps[0]['duration_s'] == pytest.approx(2.05)
+
+
+def test_messages_are_ordered_by_header_stamp_not_arrival(known, tmp_path):
+    shuffled = load_run(write_known(tmp_path / 'shuffled', shuffle=True))
+    reference = load_run(known)
+    assert np.array_equal(shuffled.points, reference.points)
+    assert np.array_equal(shuffled.target, reference.target)
+
+
+def test_report_files_and_figures(known, tmp_path):
+    report = analyze(load_run(known), tmp_path / 'out')
+    for name in ('report.md', 'report.json', 'trajectories.png', 'convoy_error.png', 'distances.png',
+                 'ordering_distances.png', 'inputs.png'):
+        assert (tmp_path / 'out' / name).stat().st_size > 500, name
+    stored = json.loads((tmp_path / 'out' / 'report.json').read_text())
+    assert stored['metrics']['objectives']['input_bound']['passed'] is False
+    assert stored['safety_events'][0]['min_distance_m'] == pytest.approx(1.4)
+    markdown = (tmp_path / 'out' / 'report.md').read_text()
+    assert '| input_bound | FAIL |' in markdown and 'robot1 & robot2' in markdown
+    assert report['fallbacks']['count'] == 2
+
+
+def test_truncated_recording_reads_what_can_be_read(tmp_path):
+    # Long enough for several of the writer's 1 MiB chunks.
+    result = simulate(load_builtin('paper_2d_case1'))
+    full = write_sim_recording(result, tmp_path / 'full')
+    truncated = tmp_path / 'cut'
+    truncated.mkdir()
+    data = (full / 'full.mcap').read_bytes()
+    assert len(data) > 3 * 2**20
+    # A killed recorder leaves no metadata.yaml and no summary at the end.
+    (truncated / 'cut.mcap').write_bytes(data[:int(len(data) * 0.6)])
+    run = load_run(truncated, scenario=load_builtin('paper_2d_case1'))
+    assert run.truncated
+    assert any('truncated' in note for note in run.notes) and any('metadata.yaml' in note for note in run.notes)
+    # Everything before the cut's last complete chunk is there, and agrees with the full run.
+    assert 20.0 < run.times[-1] < 0.6 * 60.0
+    reference = load_run(full)
+    k = len(run.times)
+    assert np.allclose(run.points, reference.points[:k], atol=1e-12)
+    done = subprocess.run([str(BIN / 'lttconvoy-analyze'), str(truncated), '--scenario', 'paper_2d_case1',
+                           '--out', str(tmp_path / 'a')], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert 'truncated' in done.stdout
+
+
+def test_bare_mcap_and_unknown_types(tmp_path):
+    path = write_known(tmp_path / 'extra', extra_string=True)
+    run = load_run(path / 'extra.mcap')
+    assert any('ignored /chatter (std_msgs/msg/String)' in note for note in run.notes)
+    assert run.scenario_source.startswith('defaults')  # a bare .mcap has no metadata.yaml
+
+
+def run_cli(*args):
+    return subprocess.run([str(BIN / 'lttconvoy-analyze'), *args], capture_output=True, text=True, timeout=120)
+
+
+def test_bad_inputs_exit_non_zero_with_a_message(tmp_path):
+    missing = run_cli(str(tmp_path / 'nope'))
+    assert missing.returncode == 2 and 'no such file' in missing.stderr
+    empty = tmp_path / 'empty'
+    empty.mkdir()
+    no_mcap = run_cli(str(empty))
+    assert no_mcap.returncode == 2 and 'no .mcap file' in no_mcap.stderr
+    garbage = tmp_path / 'garbage.mcap'
+    garbage.write_bytes(b'not an mcap file at all' * 10)
+    bad = run_cli(str(garbage))
+    assert bad.returncode == 2
+    no_odom = tmp_path / 'no_odom'
+    with bag.BagWriter(no_odom) as writer:
+        writer.write(topics.TARGET_POSE_TOPIC, topics.POSE_STAMPED, START, bag.pose_stamped(START, 'map', [0, 0]))
+    lacking = run_cli(str(no_odom))
+    assert lacking.returncode == 2 and 'no nav_msgs/Odometry' in lacking.stderr
+    for done in (missing, no_mcap, bad, lacking):
+        assert 'Traceback' not in done.stderr
+
+
+def test_round_trip_from_the_simulator_agrees_with_the_simulator(tmp_path):
+    result = simulate(replace(load_builtin('paper_3d_breakdown_46'), duration_s=6.0))
+    path = write_sim_recording(result, tmp_path / 'sim')
+    direct = result.evaluate()
+    replayed = evaluate_run(load_run(path))
+    assert replayed.final_error == pytest.approx(direct.final_error, abs=1e-9)
+    assert replayed.min_inter_robot_distance == pytest.approx(direct.min_inter_robot_distance, abs=1e-9)
+    assert replayed.max_input_inf_norm == pytest.approx(direct.max_input_inf_norm, abs=1e-12)
+    assert replayed.final_ordering == direct.final_ordering
+    assert {k: o.passed for k, o in replayed.objectives.items()} == {k: o.passed for k, o in direct.objectives.items()}
+
+
+def test_compare_two_recordings(known, tmp_path):
+    other = write_known(tmp_path / 'other', shuffle=True)
+    done = run_cli('--compare', str(known), str(other), '--out', str(tmp_path / 'cmp'), '--json')
+    assert done.returncode == 0, done.stderr
+    summary = json.loads(done.stdout)
+    assert [r['metrics']['final_error_norm_m'] for r in summary['reports']] == pytest.approx([0.1, 0.1])
+    assert (tmp_path / 'cmp' / 'compare.md').read_text().count('FAIL') >= 2
+    assert (tmp_path / 'cmp' / 'compare.png').exists()
