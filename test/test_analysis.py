@@ -60,6 +60,8 @@ def write_known(path: Path, shuffle: bool = False, scenario: bool = True, extra_
                             bag.vector3_stamped(stamp, 'map', u)))
         statuses = [(1 if k in (10, 20) else 0, topics.DIAGNOSTIC_PREFIX + 'robot2', 'QP fallback' if k in (10, 20) else 'ok',
                      'robot2', {'fallback': 'true' if k in (10, 20) else 'false', 'slack': '0.5'})]
+        if 7.0 <= t < 9.0:
+            statuses.append((1, topics.DIAGNOSTIC_PREFIX + 'robot3', 'stopped: stale own odometry', 'robot3', {}))
         entries.append((topics.DIAGNOSTICS_TOPIC, topics.DIAGNOSTIC_ARRAY, stamp, bag.diagnostic_array(stamp, statuses)))
     if shuffle:
         order = np.random.default_rng(0).permutation(len(entries))
@@ -94,6 +96,8 @@ def test_known_answers(known):
     assert len(events) == 1 and events[0]['robots'] == ['robot1', 'robot2']
     assert events[0]['start_s'] == pytest.approx(4.0) and events[0]['end_s'] == pytest.approx(5.95)
     assert len(run.fallbacks) == 2 and run.fallbacks[0]['time_s'] == pytest.approx(0.5)
+    assert run.watchdog_stops == [{'robot': 'robot3', 'reason': 'stopped: stale own odometry',
+                                   'start_s': pytest.approx(7.0), 'end_s': pytest.approx(8.95)}]
     gaps = [g for g in run.gaps if g['source'] == 'robot3']
     assert len(gaps) == 1 and gaps[0]['start_s'] == pytest.approx(6.95) and gaps[0]['duration_s'] == pytest.approx(2.05)
 

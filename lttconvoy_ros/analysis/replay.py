@@ -256,6 +256,7 @@ def _series(run: Run, recording: Recording, names: list[str], start: int) -> Non
                 run.commands[name] = series
     diagnostics = recording.topics.get(topics.DIAGNOSTICS_TOPIC)
     slack: dict[str, list[tuple[int, float]]] = {}
+    stops: dict[tuple[str, str], list[float]] = {}
     if diagnostics is not None:
         for message in diagnostics.messages:
             stamp = _stamp_ns(message)
@@ -268,12 +269,22 @@ def _series(run: Run, recording: Recording, names: list[str], start: int) -> Non
                 if values.get('fallback') == 'true':
                     run.fallbacks.append({'time_s': t, 'robot': robot, 'reason': status.message})
                 if status.message.startswith('stopped'):
-                    run.watchdog_stops.append({'time_s': t, 'robot': robot, 'reason': status.message})
+                    stops.setdefault((robot, status.message), []).append(t)
                 if 'slack' in values:
                     try:
                         slack.setdefault(robot, []).append((stamp, float(values['slack'])))
                     except ValueError:
                         pass
+    # Watchdog stops as intervals: one per run of consecutive 'stopped' ticks.
+    period = run.scenario.params.control_period_s
+    for (robot, reason), times in stops.items():
+        times = sorted(times)
+        begin = times[0]
+        for previous, current in zip(times, times[1:] + [math.inf]):
+            if current - previous > 3 * period:
+                run.watchdog_stops.append({'robot': robot, 'reason': reason, 'start_s': begin, 'end_s': previous})
+                begin = current
+    run.watchdog_stops.sort(key=lambda stop: stop['start_s'])
     for robot, rows in slack.items():
         s, v = _ordered([r[0] for r in rows], [[r[1]] for r in rows])
         run.slack[robot] = Series((s - start) * 1e-9, v)

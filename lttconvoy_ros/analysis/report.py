@@ -91,6 +91,10 @@ def markdown(report: dict[str, Any], out: Path) -> str:
                   for e in report['safety_events']]
     else:
         lines.append('none')
+    if report['watchdog_stops']:
+        lines += ['', '## Watchdog stops (zero commands; negative times are before the analysed span)', '']
+        lines += [f"- {w['robot']}: {w['reason']} from {w['start_s']:.2f} s to {w['end_s']:.2f} s"
+                  for w in report['watchdog_stops']]
     if report['gaps']:
         lines += ['', '## Gaps in the data', '']
         lines += [f"- {g['source']}: {g['duration_s']:.2f} s without messages at {g['start_s']:.2f} s"
