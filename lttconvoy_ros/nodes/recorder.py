@@ -1,9 +1,12 @@
 """``recorder``: writes the fleet's topics to a rosbag2 MCAP directory.
 
-Readable by ``ros2 bag info``, Foxglove and :mod:`rosbags`. Like ``ros2 bag
-record``, it subscribes to a topic once a publisher of it is discovered, with
-QoS matching the publishers (reliable if every publisher is reliable, else
-best-effort, which matches both), to, per robot of ``fleet``: odom, cmd_vel, convoy/desired_velocity and
+Readable by ``ros2 bag info``, Foxglove and :mod:`rosbags`. The fleet's
+topics are subscribed at start-up, so nothing is missed while discovery runs,
+with QoS that matches their publishers: best effort for odometry and the
+target (matches reliable and best-effort bases), reliable for what the convoy
+nodes publish reliably. ``extra_topics`` are subscribed like ``ros2 bag record``
+does, once a publisher is discovered, reliable if every publisher is. Per
+robot of ``fleet``: odom, cmd_vel, convoy/desired_velocity and
 convoy/target_velocity_estimate; plus /target/pose, /diagnostics and any
 ``extra_topics`` ("topic:package/msg/Type"). Messages are stored as received
 (serialized CDR), stamped with their receive time, like ``ros2 bag record``.
@@ -28,15 +31,15 @@ from .common import NodeStartError, descriptor, run_node
 RECORD_DEPTH = 1000
 
 
-def fleet_topics(fleet: Sequence[str], cmd_vel_type: str = topics.TWIST) -> dict[str, str]:
-    """topic -> message type of everything a fleet run publishes."""
-    result = {topics.TARGET_POSE_TOPIC: topics.POSE_STAMPED,
-              topics.DIAGNOSTICS_TOPIC: topics.DIAGNOSTIC_ARRAY}
+def fleet_topics(fleet: Sequence[str], cmd_vel_type: str = topics.TWIST) -> dict[str, tuple[str, bool]]:
+    """topic -> (message type, reliable) of everything a fleet run publishes."""
+    result = {topics.TARGET_POSE_TOPIC: (topics.POSE_STAMPED, False),
+              topics.DIAGNOSTICS_TOPIC: (topics.DIAGNOSTIC_ARRAY, True)}
     for robot in fleet:
-        result[topics.odom_topic(robot)] = topics.ODOMETRY
-        result[topics.cmd_vel_topic(robot)] = cmd_vel_type
-        result[topics.desired_velocity_topic(robot)] = topics.VECTOR3_STAMPED
-        result[topics.velocity_estimate_topic(robot)] = topics.VECTOR3_STAMPED
+        result[topics.odom_topic(robot)] = (topics.ODOMETRY, False)
+        result[topics.cmd_vel_topic(robot)] = (cmd_vel_type, True)
+        result[topics.desired_velocity_topic(robot)] = (topics.VECTOR3_STAMPED, True)
+        result[topics.velocity_estimate_topic(robot)] = (topics.VECTOR3_STAMPED, True)
     return result
 
 
@@ -60,12 +63,14 @@ class Recorder(Node):
         if not output:
             raise NodeStartError('recorder: cannot start: output is empty; e.g. -p output:=runs/today')
         fleet = [name for name in g('fleet') if name]
-        wanted = fleet_topics(fleet, topics.TWIST_STAMPED if g('cmd_vel_stamped') else topics.TWIST)
+        known = fleet_topics(fleet, topics.TWIST_STAMPED if g('cmd_vel_stamped') else topics.TWIST)
+        extra: dict[str, str] = {}
         for entry in (e for e in g('extra_topics') if e):
             topic, _, msgtype = entry.partition(':')
             if msgtype.count('/') != 2:
                 raise NodeStartError(f'recorder: extra_topics entry {entry!r} must be "topic:package/msg/Type"')
-            wanted[topic] = msgtype
+            extra[topic] = msgtype
+        wanted = {topic: msgtype for topic, (msgtype, _) in known.items()} | extra
         try:
             classes = {topic: message_class(msgtype) for topic, msgtype in wanted.items()}
         except (ImportError, AttributeError) as exc:
@@ -76,9 +81,11 @@ class Recorder(Node):
             raise NodeStartError(f'recorder: cannot start: {exc}') from None
         if g('scenario_yaml'):
             self.writer.set_scenario(g('scenario_yaml'))
-        self.wanted = wanted
+        self.wanted = extra
         self.classes = classes
         self.subscribed: set[str] = set()
+        for topic, (msgtype, reliable) in known.items():
+            self._subscribe(topic, msgtype, reliable)
         self._subscribe_to_publishers()
         self.create_timer(0.2, self._subscribe_to_publishers)
         self.get_logger().info(f'recording {len(wanted)} topics to {output}')
@@ -91,13 +98,15 @@ class Recorder(Node):
             if not publishers:
                 continue
             reliable = all(p.qos_profile.reliability == ReliabilityPolicy.RELIABLE for p in publishers)
-            qos = QoSProfile(depth=RECORD_DEPTH, reliability=(ReliabilityPolicy.RELIABLE if reliable
-                                                             else ReliabilityPolicy.BEST_EFFORT))
-            self.create_subscription(self.classes[topic], topic,
-                                     lambda data, t=topic, m=msgtype: self._on_message(t, m, data),
-                                     qos, raw=True)
-            self.subscribed.add(topic)
-            self.get_logger().info(f'subscribed to {topic} ({"reliable" if reliable else "best effort"})')
+            self._subscribe(topic, msgtype, reliable)
+
+    def _subscribe(self, topic: str, msgtype: str, reliable: bool) -> None:
+        qos = QoSProfile(depth=RECORD_DEPTH, reliability=(ReliabilityPolicy.RELIABLE if reliable
+                                                         else ReliabilityPolicy.BEST_EFFORT))
+        self.create_subscription(self.classes[topic], topic,
+                                 lambda data, t=topic, m=msgtype: self._on_message(t, m, data), qos, raw=True)
+        self.subscribed.add(topic)
+        self.get_logger().info(f'subscribed to {topic} ({"reliable" if reliable else "best effort"})')
 
     def _on_message(self, topic: str, msgtype: str, data: bytes) -> None:
         if self.writer is not None:
