@@ -50,7 +50,7 @@ def executable(name: str) -> list[str]:
 def node_parameters(scenario: Scenario, output: Path) -> dict[str, Any]:
     """One ROS parameter file for every node of the run, keyed by node name."""
     params = scenario.params
-    algorithm = {k: v for k, v in params.to_dict().items() if k not in ('formulation',)}
+    algorithm = params.to_dict()
     names = scenario.robot_names
     flat_obstacles = [float(x) for o in scenario.obstacles for x in (*o.center, o.radius)]
     result: dict[str, Any] = {}
@@ -217,6 +217,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     source.add_argument('--scenario-file', metavar='FILE')
     parser.add_argument('--seed', type=int)
     parser.add_argument('--duration', type=float, metavar='S')
+    parser.add_argument('--formulation', choices=('faithful', 'standoff'), help='override the QP formulation')
     parser.add_argument('--out', metavar='DIR', help='recording directory (default runs/<scenario>)')
     parser.add_argument('--overwrite', action='store_true')
     parser.add_argument('--no-progress', action='store_true')
@@ -229,7 +230,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             scenario = load_scenario_file(args.scenario_file, seed=args.seed)
         else:
             scenario = load_builtin(args.scenario, seed=args.seed)
-        scenario = with_overrides(scenario, duration_s=args.duration)
+        scenario = with_overrides(scenario, duration_s=args.duration, formulation=args.formulation)
         output = Path(args.out or f'runs/{scenario.name}')
         result = run_fleet(scenario, output, overwrite=args.overwrite, progress=not args.no_progress)
         if not args.no_report:

@@ -23,6 +23,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--seed', type=int, help='seed for scenarios with random starts')
     parser.add_argument('--duration', type=float, metavar='S', help='override the duration (s)')
     parser.add_argument('--rate', type=float, metavar='HZ', help='override the control rate (Hz)')
+    parser.add_argument('--formulation', choices=('faithful', 'standoff'),
+                        help="override the QP formulation ('standoff': README, Beyond the paper)")
     parser.add_argument('--out', metavar='DIR',
                         help='write the run as a rosbag2 MCAP directory (same topics as the ROS fleet)')
     parser.add_argument('--overwrite', action='store_true', help='replace an existing --out')
@@ -75,7 +77,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             scenario = load_scenario_file(args.scenario_file, seed=args.seed)
         else:
             scenario = load_builtin(args.scenario or 'paper_2d_case1', seed=args.seed)
-        scenario = with_overrides(scenario, duration_s=args.duration, control_rate_hz=args.rate)
+        scenario = with_overrides(scenario, duration_s=args.duration, control_rate_hz=args.rate,
+                                  formulation=args.formulation)
         if args.out:
             from ..recording.bag import prepare_output
             prepare_output(args.out, args.overwrite)  # fail before a long run, not after

@@ -147,7 +147,8 @@ class Tolerances:
     steady_window_s: float | None = None
     """Objective 2 is judged over the last this many seconds; default 20 % of the run."""
     relative_speed_mps: float | None = None
-    """Objective 2(a): ordering neighbours' relative speed <= this; default 0.05 zeta."""
+    """Objective 2(a): ordering neighbours' steady relative speed (least-squares
+    slope over the window) <= this; default 0.05 zeta."""
     input_tolerance_mps: float = 1e-9
     """Inputs within |u|_inf <= zeta + this."""
 
@@ -276,15 +277,17 @@ def evaluate(times: np.ndarray, positions: np.ndarray, target: np.ndarray,
     steady = len(orderings) == 1
     local_final = [member_idx.index(i) for i in final_ordering]
     ordering_distances = ordering_neighbour_distances(group[-1], local_final)
-    # Objective 2(a): relative velocity of ordering neighbours over the window.
+    # Objective 2(a): the steady relative velocity of ordering neighbours,
+    # the least-squares slope of each relative position over the window (a
+    # per-sample finite difference would measure odometry noise instead).
     max_rel_speed = 0.0
     idx = np.flatnonzero(window)
     if len(idx) >= 2:
         ordered = group[idx][:, local_final, :]
-        relative = ordered - np.roll(ordered, -1, axis=1)
-        dt = np.diff(times[idx])
-        rates = np.diff(relative, axis=0) / np.maximum(dt, 1e-12)[:, None, None]
-        max_rel_speed = float(np.max(np.linalg.norm(rates, axis=2)))
+        relative = ordered - np.roll(ordered, -1, axis=1)          # (W, N, n)
+        t = times[idx] - times[idx].mean()
+        slopes = np.tensordot(t, relative - relative.mean(axis=0), axes=(0, 0)) / float(t @ t)
+        max_rel_speed = float(np.max(np.linalg.norm(slopes, axis=-1)))
 
     min_d, pair, min_t = math.inf, (-1, -1), float(times[0])
     for k in range(len(times)):

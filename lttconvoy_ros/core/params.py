@@ -31,7 +31,7 @@ from typing import Any, Mapping
 
 from .errors import ConvoyParamError
 
-FORMULATIONS = ('faithful',)
+FORMULATIONS = ('faithful', 'standoff')
 
 
 @dataclass(frozen=True)
@@ -64,7 +64,14 @@ class ConvoyParams:
     """The velocity estimate is clamped to this fraction of zeta (Assumption 2
     asks |v_hat|_inf < zeta strictly)."""
     formulation: str = 'faithful'
-    """QP formulation: 'faithful' is the paper's eq. constrain_convoying_problem."""
+    """QP formulation: 'faithful' is the paper's eq. constrain_convoying_problem;
+    'standoff' the improved one (README, "Beyond the paper")."""
+    standoff_radius: float = 0.0
+    """standoff: rho, the sphere the robots are attracted to (m); 0 = derived from N and r."""
+    keepout_radius: float = 0.0
+    """standoff: rho_min, hard minimum robot-target distance (m); 0 = rho / 2."""
+    centring_gain: float = 0.5
+    """standoff: k, gain of the centring term v_hat - k (centroid - target) (1/s)."""
 
     @property
     def control_period_s(self) -> float:
@@ -90,6 +97,7 @@ class ParamCheck:
 _FLOAT_FIELDS = ('collision_radius', 'sensing_radius', 'eta1', 'eta2', 'input_limit',
                  'slack_weight', 'chi1', 'chi2', 'lookahead', 'control_rate_hz',
                  'estimate_limit_ratio')
+_NON_NEGATIVE_FIELDS = ('standoff_radius', 'keepout_radius', 'centring_gain')
 
 
 def check(params: ConvoyParams) -> ParamCheck:
@@ -126,6 +134,14 @@ def check(params: ConvoyParams) -> ParamCheck:
     if params.formulation not in FORMULATIONS:
         problems.append(
             f'formulation must be one of {", ".join(FORMULATIONS)}, got {params.formulation!r}')
+    for name in ('standoff_radius', 'keepout_radius', 'centring_gain'):
+        value = getattr(params, name)
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+            problems.append(f'{name} must be a finite number >= 0, got {value!r}')
+    if (params.standoff_radius and params.keepout_radius
+            and not params.keepout_radius < params.standoff_radius):
+        problems.append(f'keepout_radius={params.keepout_radius} must be smaller than '
+                        f'standoff_radius={params.standoff_radius}: the keep-out lies inside the standoff sphere')
     if params.slack_weight <= 1.0:
         warnings.append(
             f'slack_weight l={params.slack_weight} <= 1: the paper asks for l > 1 so that '
@@ -167,7 +183,7 @@ def from_mapping(values: Mapping[str, Any], base: ConvoyParams | None = None) ->
             [f'unknown parameter {key!r}; known: {", ".join(sorted(known))}' for key in unknown])
     coerced: dict[str, Any] = {}
     for key, value in values.items():
-        if key in _FLOAT_FIELDS and isinstance(value, int) and not isinstance(value, bool):
+        if key in _FLOAT_FIELDS + _NON_NEGATIVE_FIELDS and isinstance(value, int) and not isinstance(value, bool):
             value = float(value)
         if key == 'dimension' and isinstance(value, float) and value.is_integer():
             value = int(value)

@@ -18,11 +18,14 @@ paper writes them (faithful mode).
 Solving. One OSQP workspace per robot, set up once with a fixed sparsity
 pattern (rows for up to ``neighbour_capacity`` neighbours; unused rows are
 zero with infinite bounds) and updated every step, warm-started. Settings are
-chosen for accuracy: tight tolerances, solution polishing (an exact active-set
-solve after ADMM), and adaptive rho updated on a fixed interval, because with
-osqp 1.1.3 the default time-based rule ran away on a few instances in a
-thousand. Every answer is checked before use: solver status, finiteness and
-every constraint to ``FEASIBILITY_TOL``.
+chosen for accuracy: tight tolerances and adaptive rho updated on a fixed
+interval (with osqp 1.1.3 the default time-based rule ran away on a few
+instances in a thousand). OSQP's own polish is off: it fails on degenerate
+active sets (a robot touching several neighbours), sometimes while reporting
+success. Instead the active set ADMM found is solved exactly and the result is
+certified by the KKT conditions (:meth:`ConvoyController._refine`). Every
+answer is checked before use: solver status, finiteness and every constraint
+to ``FEASIBILITY_TOL``.
 
 Fallback (a failed or infeasible solve, e.g. after a discrete-time dip below
 r). In order of preference:
@@ -58,6 +61,8 @@ FEASIBILITY_TOL = 1e-9
 # A constraint counts as active if it is within this of its bound (m/s).
 ACTIVE_TOL = 1e-7
 _INF = 1e30  # OSQP's infinity
+# Derived standoff radius: neighbours on the circle 1.2 r apart (room to spread).
+STANDOFF_SPACING = 1.2
 
 OSQP_SETTINGS = dict(
     algebra='builtin',        # avoids re-probing the CUDA/MKL back-ends (~160 us per setup)
@@ -66,8 +71,9 @@ OSQP_SETTINGS = dict(
     eps_prim_inf=1e-10,
     eps_dual_inf=1e-10,
     max_iter=20000,
-    polishing=True,
-    polish_refine_iter=10,
+    # OSQP's own polish is replaced by _refine (exact, and verified): polish
+    # fails on degenerate active sets and prints to stdout when nothing is active.
+    polishing=False,
     adaptive_rho_interval=25,  # fixed interval: the time-based default can run away
     check_termination=5,
     warm_starting=True,
@@ -118,33 +124,86 @@ class StepResult:
 
 @dataclass
 class ConstraintSet:
-    """Inequalities G z <= h over z = [u, delta], with a label per row."""
+    """Inequalities G z <= h over z = [u, delta], with a label per row.
+
+    Row order: ``head`` rows (target approach, then the keep-out row of the
+    standoff formulation), then ``neighbour_rows`` neighbour rows (moving, then
+    static), then one row per obstacle.
+    """
 
     matrix: np.ndarray
     upper: np.ndarray
     labels: list[str] = field(default_factory=list)
     min_barrier: float = math.inf
     neighbours_in_range: tuple[int, ...] = ()
+    head: int = 1
+    neighbour_rows: int = 0
+
+
+@dataclass(frozen=True)
+class Standoff:
+    """Extra terms of the 'standoff' formulation (README, "Beyond the paper").
+
+    radius: rho, the sphere around the target the robots are attracted to (m);
+    keepout: rho_min, the hard minimum robot-target distance (m);
+    centroid: the live fleet's centroid (m), for the centring term.
+    """
+
+    radius: float
+    keepout: float
+    centroid: np.ndarray
+
+
+def standoff_radii(params: ConvoyParams, fleet_size: int) -> tuple[float, float]:
+    """(rho, rho_min) of the standoff formulation, metres.
+
+    Derived when the parameters leave them at 0: rho is the radius of the
+    circle on which N robots evenly spread are ``STANDOFF_SPACING`` * r apart,
+    rho = STANDOFF_SPACING r / (2 sin(pi / N)) (N >= 3), and rho_min = rho / 2.
+    """
+    count = max(3, int(fleet_size))
+    rho = params.standoff_radius or STANDOFF_SPACING * params.collision_radius / (2 * math.sin(math.pi / count))
+    rho_min = params.keepout_radius or rho / 2
+    return float(rho), float(rho_min)
 
 
 def barrier_rows(params: ConvoyParams, position: np.ndarray, neighbours: np.ndarray,
                  target: np.ndarray, velocity_estimate: np.ndarray,
-                 obstacles: Sequence[Obstacle]) -> ConstraintSet:
-    """The rows (b), (c) and the obstacle rows of the QP, as G z <= h.
+                 obstacles: Sequence[Obstacle], static_neighbours: np.ndarray | None = None,
+                 standoff: Standoff | None = None) -> ConstraintSet:
+    """The rows of the QP, as G z <= h (the box and delta >= 0 are bounds).
 
-    Pure function of already-validated arrays; the box (d) and delta >= 0 are
-    not included (they are simple bounds).
+    Faithful (``standoff=None``): (b), (c) and the obstacle rows exactly as the
+    paper writes them, relative to v_hat. Standoff: (b) attracts to the sphere
+    |x - x_d| = rho, a hard keep-out row keeps |x - x_d| >= rho_min, and static
+    things (``static_neighbours``: broken or silent robots; obstacles) use the
+    robot's own velocity u, which is the exact CBF condition for something
+    that does not move. Neighbours beyond R are dropped (Lemma 1).
     """
     n = params.dimension
     zeta, eta1, eta2, r = params.input_limit, params.eta1, params.eta2, params.collision_radius
+    gamma = 2 * zeta / eta2
     rows: list[np.ndarray] = []
     upper: list[float] = []
     labels: list[str] = []
 
     d_target, a = unit_vectors((position - target)[None, :])
-    rows.append(np.concatenate([a[0], [-1.0]]))
-    upper.append(float(a[0] @ velocity_estimate - eta1 * d_target[0]))
-    labels.append('target')
+    d_i, a_i = float(d_target[0]), a[0]
+    if standoff is None:
+        rows.append(np.concatenate([a_i, [-1.0]]))
+        upper.append(float(a_i @ velocity_estimate - eta1 * d_i))
+        labels.append('target')
+    else:
+        # phi = |d - rho|: grad = sign(d - rho) a_i.
+        sign = float(np.sign(d_i - standoff.radius))
+        rows.append(np.concatenate([sign * a_i, [-1.0]]))
+        upper.append(float(sign * a_i @ velocity_estimate - eta1 * abs(d_i - standoff.radius)))
+        labels.append('target')
+        # h = d - rho_min >= 0, no slack: -a . (u - v_hat) <= gamma h.
+        rows.append(np.concatenate([-a_i, [0.0]]))
+        upper.append(float(-a_i @ velocity_estimate + gamma * (d_i - standoff.keepout)))
+        labels.append('keepout')
+    head = len(rows)
 
     min_barrier = math.inf
     in_range: tuple[int, ...] = ()
@@ -153,19 +212,29 @@ def barrier_rows(params: ConvoyParams, position: np.ndarray, neighbours: np.ndar
         in_range = tuple(int(j) for j in np.flatnonzero(d <= params.sensing_radius))
         for j in in_range:
             rows.append(np.concatenate([-e[j], [0.0]]))
-            upper.append(float(-e[j] @ velocity_estimate - 2 * zeta * (r - d[j]) / eta2))
+            upper.append(float(-e[j] @ velocity_estimate - gamma * (r - d[j])))
             labels.append(f'neighbour:{j}')
             min_barrier = min(min_barrier, float(d[j] - r))
+    static = np.zeros((0, n)) if static_neighbours is None else static_neighbours
+    if len(static):
+        d, e = unit_vectors(position[None, :] - static)
+        for j in np.flatnonzero(d <= params.sensing_radius):
+            relative = 0.0 if standoff is not None else float(-e[j] @ velocity_estimate)
+            rows.append(np.concatenate([-e[j], [0.0]]))
+            upper.append(relative - gamma * (r - d[j]))
+            labels.append(f'static:{j}')
+            min_barrier = min(min_barrier, float(d[j] - r))
+    neighbour_rows = len(rows) - head
     for k, obstacle in enumerate(obstacles):
         center = np.asarray(obstacle.center, dtype=float)
         d_o, e_o = unit_vectors((position - center)[None, :])
+        relative = 0.0 if standoff is not None else float(-e_o[0] @ velocity_estimate)
         rows.append(np.concatenate([-e_o[0], [0.0]]))
-        upper.append(float(-e_o[0] @ velocity_estimate
-                           - 2 * zeta * (obstacle.radius - d_o[0]) / eta2))
+        upper.append(relative - gamma * (obstacle.radius - d_o[0]))
         labels.append(f'obstacle:{k}')
         min_barrier = min(min_barrier, float(d_o[0] - obstacle.radius))
     return ConstraintSet(np.array(rows).reshape(-1, n + 1), np.array(upper), labels,
-                         min_barrier, in_range)
+                         min_barrier, in_range, head, neighbour_rows)
 
 
 def hard_violation(constraints: ConstraintSet, params: ConvoyParams,
@@ -208,9 +277,15 @@ class ConvoyController:
     True
     """
 
+    HEAD_ROWS = 2  # target approach, keep-out (unused, infinite bound, when faithful)
+
     def __init__(self, params: ConvoyParams, obstacles: Sequence[Obstacle] = (),
-                 neighbour_capacity: int = 8) -> None:
+                 neighbour_capacity: int = 8, fleet_size: int | None = None) -> None:
+        """``fleet_size`` (N, this robot included) sets the standoff radius
+        when it is derived (formulation 'standoff'); default neighbour_capacity + 1."""
         self.params = validate(params)
+        self.fleet_size = int(fleet_size if fleet_size is not None else neighbour_capacity + 1)
+        self.standoff_radius, self.keepout_radius = standoff_radii(self.params, self.fleet_size)
         self.obstacles = tuple(obstacles)
         for obstacle in self.obstacles:
             if len(obstacle.center) != params.dimension:
@@ -226,7 +301,7 @@ class ConvoyController:
         """(Re)create the OSQP workspace for up to ``capacity`` neighbours."""
         n = self.params.dimension
         self._capacity = capacity
-        barrier_count = 1 + capacity + len(self.obstacles)
+        barrier_count = self.HEAD_ROWS + capacity + len(self.obstacles)
         self._barrier_count = barrier_count
         rows_total = barrier_count + n + 1
         mask = np.zeros((rows_total, n + 1), dtype=bool)
@@ -258,25 +333,40 @@ class ConvoyController:
 
     # -- control step ------------------------------------------------------------
     def step(self, position: object, neighbours: object, target: object,
-             velocity_estimate: object) -> StepResult:
+             velocity_estimate: object, static_neighbours: object = (),
+             centroid: object | None = None) -> StepResult:
         """Solve the QP for one robot.
 
-        position: (n,) own position, metres; neighbours: (K, n) other robots'
-        positions (any K; those beyond R are ignored, Lemma 1); target: (n,)
-        target position (or its estimate), metres; velocity_estimate: (n,)
-        v_hat, m/s. Raises ConvoyInputError on NaN/inf or wrong shapes.
+        position: (n,) own position, metres; neighbours: (K, n) other working
+        robots' positions (any K; those beyond R are ignored, Lemma 1);
+        target: (n,) target position (or its estimate), metres;
+        velocity_estimate: (n,) v_hat, m/s; static_neighbours: (S, n) robots
+        known not to move (broken, silent), avoided like the others;
+        centroid: (n,) the working fleet's centroid, this robot included, for
+        the standoff formulation's centring term (default: mean of position and
+        neighbours). Raises ConvoyInputError on NaN/inf or wrong shapes.
         """
         n = self.params.dimension
         x = as_point(position, n, 'own position')
         others = as_points(neighbours, n, 'neighbour positions')
+        static = as_points(static_neighbours, n, 'static neighbour positions')
         x_d = as_point(target, n, 'target position')
         v_hat = as_point(velocity_estimate, n, 'target velocity estimate')
-        constraints = barrier_rows(self.params, x, others, x_d, v_hat, self.obstacles)
-        in_range = len(constraints.neighbours_in_range)
-        if in_range > self._capacity:
-            self._build(max(in_range, 2 * self._capacity))
+        nominal = v_hat
+        standoff = None
+        if self.params.formulation == 'standoff':
+            c_bar = (np.vstack([x[None, :], others]).mean(axis=0) if centroid is None
+                     else as_point(centroid, n, 'fleet centroid'))
+            standoff = Standoff(self.standoff_radius, self.keepout_radius, c_bar)
+            # Centring: the tangential part of this pull spreads the robots
+            # around the sphere until the centroid sits on the target.
+            nominal = v_hat - self.params.centring_gain * (c_bar - x_d)
+        constraints = barrier_rows(self.params, x, others, x_d, v_hat, self.obstacles,
+                                   static_neighbours=static, standoff=standoff)
+        if constraints.neighbour_rows > self._capacity:
+            self._build(max(constraints.neighbour_rows, 2 * self._capacity))
         start = time.perf_counter()
-        u, slack, status, iterations = self._solve(constraints, v_hat)
+        u, slack, status, iterations = self._solve(constraints, nominal)
         elapsed = time.perf_counter() - start
         violation = hard_violation(constraints, self.params, u, slack) if status == 'solved' \
             else math.inf
@@ -286,7 +376,7 @@ class ConvoyController:
                               min_barrier=constraints.min_barrier,
                               neighbours_in_range=constraints.neighbours_in_range,
                               iterations=iterations, solve_time_s=elapsed)
-        if status == 'solved':
+        if status == 'solved':  # solved, yet the final check on (u, slack) failed
             status = 'constraint check failed'
         u_fb, rule = fallback_command(constraints, self.params, v_hat)
         # The slack that makes the target row hold for the fallback command.
@@ -301,20 +391,24 @@ class ConvoyController:
 
     def _solve(self, constraints: ConstraintSet,
                v_hat: np.ndarray) -> tuple[np.ndarray, float, str, int]:
+        """Solve min |u - v_hat|^2 + l delta^2 (v_hat: the nominal velocity)."""
         n = self.params.dimension
         barriers = self._barrier_count
-        neighbours = len(constraints.neighbours_in_range)
+        head, neighbours = constraints.head, constraints.neighbour_rows
         obstacles = len(self.obstacles)
         a_full, upper = self._a_full, self._upper
-        # Fixed row layout: target, neighbour block (unused rows zero with an
-        # infinite bound), then the obstacles in their own rows.
+        # Fixed row layout: the head rows, the neighbour block (unused rows
+        # zero with an infinite bound), then the obstacles in their own rows.
         a_full[:barriers, :] = 0.0
         upper[:barriers] = _INF
-        a_full[:1 + neighbours] = constraints.matrix[:1 + neighbours]
-        upper[:1 + neighbours] = constraints.upper[:1 + neighbours]
+        a_full[:head] = constraints.matrix[:head]
+        upper[:head] = constraints.upper[:head]
+        first = self.HEAD_ROWS
+        a_full[first:first + neighbours] = constraints.matrix[head:head + neighbours]
+        upper[first:first + neighbours] = constraints.upper[head:head + neighbours]
         if obstacles:
-            a_full[barriers - obstacles:barriers] = constraints.matrix[1 + neighbours:]
-            upper[barriers - obstacles:barriers] = constraints.upper[1 + neighbours:]
+            a_full[barriers - obstacles:barriers] = constraints.matrix[head + neighbours:]
+            upper[barriers - obstacles:barriers] = constraints.upper[head + neighbours:]
         q = np.concatenate([-2.0 * v_hat, [0.0]])
         assert self._solver is not None
         self._solver.update(q=q, u=upper, Ax=a_full.T[self._mask_t])
@@ -328,16 +422,16 @@ class ConvoyController:
         product = self._a_full @ z
         scale = np.maximum(1.0, np.minimum(np.abs(self._upper), np.abs(self._lower)))
         violation = float(np.max(np.maximum(product - self._upper, self._lower - product) / scale))
-        if status != 'solved' or violation > FEASIBILITY_TOL:
-            # OSQP's polish failed (typically a degenerate active set: a robot
-            # touching several neighbours, where polish may even report success
-            # with a residual of 1e-9) or ADMM stopped early: certify the
-            # optimum exactly from OSQP's active-set guess, or report failure.
-            refined = self._refine(z, np.asarray(result.y, dtype=float), q)
-            if refined is not None:
-                return np.array(refined[:n]), float(refined[n]), 'solved', iterations
+        # Certify the optimum exactly from ADMM's active-set guess (also when
+        # ADMM stopped early); if that fails, ADMM's own answer must pass the
+        # constraint check, else the caller falls back.
+        refined = self._refine(z, np.asarray(result.y, dtype=float), q)
+        if refined is not None:
+            return np.array(refined[:n]), float(refined[n]), 'solved', iterations
         if status != 'solved':
             return np.zeros(n), 0.0, status, iterations
+        if violation > FEASIBILITY_TOL:
+            return np.zeros(n), 0.0, 'constraint check failed', iterations
         return np.array(z[:n]), float(z[n]), 'solved', iterations
 
     def _refine(self, z: np.ndarray, y: np.ndarray, q: np.ndarray) -> np.ndarray | None:

@@ -285,11 +285,13 @@ def load_builtin(name: str, seed: int | None = None) -> Scenario:
 
 
 def with_overrides(scenario: Scenario, duration_s: float | None = None,
-                   control_rate_hz: float | None = None) -> Scenario:
-    """The scenario with a different duration (s) or control rate (Hz)."""
+                   control_rate_hz: float | None = None, formulation: str | None = None) -> Scenario:
+    """The scenario with a different duration (s), control rate (Hz) or formulation."""
     params = scenario.params
     if control_rate_hz is not None:
         params = params.replace(control_rate_hz=float(control_rate_hz))
+    if formulation is not None:
+        params = params.replace(formulation=formulation)
     return replace(scenario, params=params,
                    duration_s=scenario.duration_s if duration_s is None else float(duration_s))
 

@@ -104,8 +104,11 @@ def simulate(scenario: Scenario, progress: bool = False,
 
     centres = np.array([robot.position for robot in scenario.robots], dtype=float)
     headings = np.array([robot.heading for robot in scenario.robots], dtype=float)
-    controllers = [ConvoyController(params, scenario.obstacles, neighbour_capacity=max(1, count - 1))
-                   for _ in range(count)]
+    controllers = [ConvoyController(params, scenario.obstacles, neighbour_capacity=max(1, count - 1),
+                                    fleet_size=count) for _ in range(count)]
+    # The standoff formulation knows which robots are broken (in a fleet: they
+    # fall silent) and treats them as static; the paper's controller does not.
+    knows_broken = params.formulation == 'standoff'
     estimators = [TargetVelocityEstimator(params) for _ in range(count)]
 
     shape = (steps + 1, count)
@@ -139,15 +142,22 @@ def simulate(scenario: Scenario, progress: bool = False,
             out.points[k] = points
             out.poses[k, :, :n] = centres
             out.poses[k, :, n] = headings
+            broken_now = np.array([t >= breakdown_time.get(robot.name, math.inf) for robot in scenario.robots])
+            out.broken[k] = broken_now
+            alive = ~broken_now
+            centroid = points[alive].mean(axis=0) if alive.any() else None
             for i, robot in enumerate(scenario.robots):
-                broken = t >= breakdown_time.get(robot.name, math.inf)
-                out.broken[k, i] = broken
                 estimators[i].update(stamp_ns, x_d)
-                if broken:
+                if broken_now[i]:
                     continue
-                others = np.delete(points, i, axis=0)
                 v_hat = estimators[i].velocity()
-                result = controllers[i].step(points[i], others, x_d, v_hat)
+                if knows_broken:
+                    moving = alive.copy()
+                    moving[i] = False
+                    result = controllers[i].step(points[i], points[moving], x_d, v_hat,
+                                                 static_neighbours=points[broken_now], centroid=centroid)
+                else:
+                    result = controllers[i].step(points[i], np.delete(points, i, axis=0), x_d, v_hat)
                 out.u[k, i] = result.u
                 out.velocity_estimates[k, i] = v_hat
                 out.slack[k, i] = result.slack

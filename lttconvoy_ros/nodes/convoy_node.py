@@ -76,7 +76,8 @@ def yaw_of(q: Any) -> float:
 _ALGORITHM = [f for f in fields(ConvoyParams) if f.name not in ('dimension', 'formulation')]
 _UNITS = {'collision_radius': 'm', 'sensing_radius': 'm', 'eta1': '1/s', 'eta2': 'm',
           'input_limit': 'm/s', 'slack_weight': '-', 'chi1': '1/s', 'chi2': '1/s',
-          'lookahead': 'm', 'control_rate_hz': 'Hz', 'estimate_limit_ratio': '-'}
+          'lookahead': 'm', 'control_rate_hz': 'Hz', 'estimate_limit_ratio': '-',
+          'standoff_radius': 'm', 'keepout_radius': 'm', 'centring_gain': '1/s'}
 
 
 class ConvoyNode(Node):
@@ -162,6 +163,8 @@ class ConvoyNode(Node):
         d('target_type', 'pose', descriptor("'pose' (geometry_msgs/PoseStamped) or 'odometry' (nav_msgs/Odometry, its twist used as known velocity)", read_only=True))
         d('robot_model', 'unicycle', descriptor("'unicycle' (Scout Mini), 'car_like' (Hunter 1.0) or 'holonomic' (omnidirectional, UAV)", read_only=True))
         d('dimension', 2, descriptor('2 for ground robots, 3 for aerial', low=2, high=3, integer=True, read_only=True))
+        d('formulation', 'faithful', descriptor("'faithful' (the paper's QP) or 'standoff' (README: reaches all three objectives)",
+                                                read_only=True))
         defaults = ConvoyParams()
         for f in _ALGORITHM:
             d(f.name, float(getattr(defaults, f.name)),
@@ -179,6 +182,7 @@ class ConvoyNode(Node):
     def _params_from_ros(self, overrides: dict[str, Any] | None = None) -> ConvoyParams:
         values = {f.name: self.get_parameter(f.name).value for f in _ALGORITHM}
         values['dimension'] = self.get_parameter('dimension').value
+        values['formulation'] = self.get_parameter('formulation').value
         values.update(overrides or {})
         return from_mapping(values)
 
@@ -213,7 +217,8 @@ class ConvoyNode(Node):
 
     def _reset_core(self) -> None:
         self.controller = ConvoyController(self.params, self.obstacles,
-                                           neighbour_capacity=max(1, len(self.fleet) - 1))
+                                           neighbour_capacity=max(1, len(self.fleet) - 1),
+                                           fleet_size=len(self.fleet))
         # A new estimator starts again from the next target message.
         self.estimator = TargetVelocityEstimator(self.params)
 
@@ -305,14 +310,25 @@ class ConvoyNode(Node):
             return
         stale = [name for name in self.others if name in self.tracks
                  and now_s - self.tracks[name].received_s > self.neighbour_timeout]
-        neighbours = [self._point(self.tracks[name]) for name in self.others if name in self.tracks]
+        n = self.params.dimension
         position = self._point(own)
+        fresh = [self._point(self.tracks[name]) for name in self.others
+                 if name in self.tracks and name not in stale]
+        silent = [self._point(self.tracks[name]) for name in stale]
         stamp = self.get_clock().now().nanoseconds
         target = self.estimator.predicted_target(stamp)
         v_hat = self.estimator.velocity()
         try:
-            result = self.controller.step(position, np.array(neighbours).reshape(-1, self.params.dimension),
-                                          target, v_hat)
+            if self.params.formulation == 'standoff':
+                # Silent robots are static (maybe broken): avoided, not centred on.
+                moving = np.array(fresh).reshape(-1, n)
+                result = self.controller.step(position, moving, target, v_hat,
+                                              static_neighbours=np.array(silent).reshape(-1, n),
+                                              centroid=np.vstack([position[None, :], moving]).mean(axis=0))
+            else:
+                # The paper's controller: every robot is a neighbour, a silent
+                # one at its last position.
+                result = self.controller.step(position, np.array(fresh + silent).reshape(-1, n), target, v_hat)
         except ConvoyError as exc:  # validated inputs: should not happen, never crash
             self._set_state('error', f'control step failed: {exc}; sending zero commands')
             self.publish_stop()
