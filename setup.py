@@ -41,6 +41,7 @@ setup(
             'lttconvoy-sim = lttconvoy_ros.cli.sim:main',
             'lttconvoy-fleet = lttconvoy_ros.cli.fleet:main',
             'lttconvoy-analyze = lttconvoy_ros.cli.analyze:main',
+            'lttconvoy-batch = lttconvoy_ros.cli.batch:main',
             'convoy_node = lttconvoy_ros.nodes.convoy_node:main',
             'fake_robot = lttconvoy_ros.nodes.fake_robot:main',
             'virtual_target = lttconvoy_ros.nodes.virtual_target:main',

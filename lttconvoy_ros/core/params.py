@@ -72,6 +72,8 @@ class ConvoyParams:
     """standoff: rho_min, hard minimum robot-target distance (m); 0 = rho / 2."""
     centring_gain: float = 0.5
     """standoff: k, gain of the centring term v_hat - k (centroid - target) (1/s)."""
+    spreading_gain: float = 0.1
+    """standoff: k_s, the push away from neighbours inside R, as a fraction of zeta (-)."""
 
     @property
     def control_period_s(self) -> float:
@@ -97,7 +99,7 @@ class ParamCheck:
 _FLOAT_FIELDS = ('collision_radius', 'sensing_radius', 'eta1', 'eta2', 'input_limit',
                  'slack_weight', 'chi1', 'chi2', 'lookahead', 'control_rate_hz',
                  'estimate_limit_ratio')
-_NON_NEGATIVE_FIELDS = ('standoff_radius', 'keepout_radius', 'centring_gain')
+_NON_NEGATIVE_FIELDS = ('standoff_radius', 'keepout_radius', 'centring_gain', 'spreading_gain')
 
 
 def check(params: ConvoyParams) -> ParamCheck:
@@ -134,7 +136,7 @@ def check(params: ConvoyParams) -> ParamCheck:
     if params.formulation not in FORMULATIONS:
         problems.append(
             f'formulation must be one of {", ".join(FORMULATIONS)}, got {params.formulation!r}')
-    for name in ('standoff_radius', 'keepout_radius', 'centring_gain'):
+    for name in _NON_NEGATIVE_FIELDS:
         value = getattr(params, name)
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
             problems.append(f'{name} must be a finite number >= 0, got {value!r}')

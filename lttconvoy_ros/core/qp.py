@@ -361,6 +361,16 @@ class ConvoyController:
             # Centring: the tangential part of this pull spreads the robots
             # around the sphere until the centroid sits on the target.
             nominal = v_hat - self.params.centring_gain * (c_bar - x_d)
+            if self.params.spreading_gain and len(others):
+                # Spreading: a push away from neighbours inside R, fading to 0
+                # at R. On the sphere it spreads the robots evenly (a good hull
+                # in 3D, where a ring also centres but has no interior).
+                offsets = x[None, :] - others
+                distances, directions = unit_vectors(offsets)
+                near = distances < self.params.sensing_radius
+                weights = (self.params.sensing_radius - distances[near]) / self.params.sensing_radius
+                push = (weights[:, None] * directions[near]).sum(axis=0)
+                nominal = nominal + self.params.spreading_gain * self.params.input_limit * push
         constraints = barrier_rows(self.params, x, others, x_d, v_hat, self.obstacles,
                                    static_neighbours=static, standoff=standoff)
         if constraints.neighbour_rows > self._capacity:

@@ -1,0 +1,77 @@
+"""``lttconvoy-batch``: the success-rate benchmark, both formulations side by side.
+
+    lttconvoy-batch --seeds 20 --out runs/batch            # every case
+    lttconvoy-batch --seeds 5 --cases "2D N=3"             # cases whose name has these words
+
+Writes ``results.json`` (every run, and the summary) and ``table.md`` in
+``--out`` and prints the table. Success criteria: :mod:`lttconvoy_ros.core.batch`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+from typing import Sequence
+
+from tqdm import tqdm
+
+from ..core.batch import FORMULATIONS, all_cases, markdown_table, run_one, select, summarize
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog='lttconvoy-batch', description=__doc__.split('\n')[0])
+    parser.add_argument('--seeds', type=int, default=20, help='random starts per case (default 20)')
+    parser.add_argument('--first-seed', type=int, default=0)
+    parser.add_argument('--cases', metavar='WORDS', help='only cases whose name contains these words, '
+                        'e.g. "3D", "2D N=5 uni", "breakdown"')
+    parser.add_argument('--formulations', default=','.join(FORMULATIONS), help='comma-separated')
+    parser.add_argument('--workers', type=int, default=os.cpu_count() or 1)
+    parser.add_argument('--out', default='runs/batch', metavar='DIR')
+    parser.add_argument('--list', action='store_true', help='list the cases and exit')
+    parser.add_argument('--no-progress', action='store_true')
+    args = parser.parse_args(argv)
+    cases = select(all_cases(), args.cases)
+    if args.list:
+        print('\n'.join(case.name for case in cases))
+        return 0
+    formulations = [f for f in args.formulations.split(',') if f]
+    unknown = [f for f in formulations if f not in FORMULATIONS]
+    if unknown or not cases or args.seeds < 1:
+        print(f'lttconvoy-batch: error: nothing to run (unknown formulations {unknown}, '
+              f'{len(cases)} matching cases, {args.seeds} seeds)', file=sys.stderr)
+        return 2
+    jobs = [(case, seed, formulation) for case in cases
+            for seed in range(args.first_seed, args.first_seed + args.seeds) for formulation in formulations]
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    records = []
+    started = time.perf_counter()
+    try:
+        with ProcessPoolExecutor(max_workers=max(1, args.workers)) as pool:
+            futures = [pool.submit(run_one, *job) for job in jobs]
+            for future in tqdm(as_completed(futures), total=len(futures), unit='run', file=sys.stderr,
+                               disable=args.no_progress, desc='batch'):
+                records.append(future.result())
+    except KeyboardInterrupt:
+        print(f'lttconvoy-batch: interrupted after {len(records)} of {len(jobs)} runs; '
+              'writing what finished', file=sys.stderr)
+    rows = summarize(records)
+    table = markdown_table(rows)
+    elapsed = time.perf_counter() - started
+    header = (f'{len(records)} runs ({len(cases)} cases x {args.seeds} seeds x {len(formulations)} '
+              f'formulations) in {elapsed:.0f} s with {args.workers} workers')
+    (out / 'results.json').write_text(json.dumps({'summary': rows, 'runs': records, 'note': header}, indent=1))
+    (out / 'table.md').write_text(header + '\n\n' + table + '\n')
+    print(header)
+    print(table)
+    print(f'\nresults in {out}/results.json and {out}/table.md')
+    return 0 if len(records) == len(jobs) else 130
+
+
+if __name__ == '__main__':
+    sys.exit(main())

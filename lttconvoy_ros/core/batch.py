@@ -1,0 +1,226 @@
+"""Success-rate benchmark: seeded random starts, both formulations, many cases.
+
+A case is (dimension, N, robot model, target motion, variant), variant one of
+'plain', 'obstacles', 'breakdown'. Each run starts the robots uniformly in a
+box of half-width 6 m around the target, pairwise more than 1.6 m apart.
+
+Success of one run means all of (``SuccessCriteria``, r the collision radius):
+  * final |e| <= 0.05 r, the centroid of the working robots on the target;
+  * final hull margin >= 0.25 r, the target well inside their hull;
+  * no working robot ever closer to the target than the keep-out rho_min(N)
+    (the standoff formulation's derived keep-out, the same number for both);
+  * no two robots ever closer than r - 0.01 r (the discrete-time tolerance);
+  * every input within |u|_inf <= zeta;
+  * converged (|e| <= 0.05 r from then on) within 80 % of the run.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Iterable
+
+import numpy as np
+
+from .metrics import convergence_time, hull_margin, min_inter_robot_distance
+from .params import ConvoyParams
+from .qp import Obstacle, standoff_radii
+from .scenarios import Breakdown, RobotSpec, Scenario, TargetMotion, random_positions
+from .simulator import simulate
+
+FORMULATIONS = ('faithful', 'standoff')
+VARIANTS = ('plain', 'obstacles', 'breakdown')
+MIN_SEPARATION_M = 1.6
+HALF_WIDTH_M = 6.0
+
+
+@dataclass(frozen=True)
+class Case:
+    dimension: int
+    robots: int
+    model: str          # single_integrator | unicycle
+    target: str         # line | circle
+    variant: str        # plain | obstacles | breakdown
+
+    @property
+    def name(self) -> str:
+        model = 'SI' if self.model == 'single_integrator' else 'uni'
+        return f'{self.dimension}D N={self.robots} {model} {self.target} {self.variant}'
+
+    @property
+    def broken_count(self) -> int:
+        """Robots that break down in the 'breakdown' variant: a third, leaving
+        at least n + 1 working robots (a hull with an interior)."""
+        if self.variant != 'breakdown':
+            return 0
+        return max(0, min(self.robots // 3, self.robots - (self.dimension + 1)))
+
+
+@dataclass(frozen=True)
+class SuccessCriteria:
+    error_ratio: float = 0.05          # final |e| <= this * r
+    hull_ratio: float = 0.25           # final hull margin >= this * r
+    collision_ratio: float = 0.01      # inter-robot >= r - this * r
+    converge_fraction: float = 0.8     # converged within this fraction of the run
+
+
+def all_cases() -> list[Case]:
+    """Every case of the issue: 2D N = 3..8 (single integrator and unicycle),
+    3D N = 4..8, line and circle targets, plain, obstacles, breakdown."""
+    cases = []
+    for dimension, sizes, models in ((2, range(3, 9), ('single_integrator', 'unicycle')),
+                                     (3, range(4, 9), ('single_integrator',))):
+        for robots in sizes:
+            for model in models:
+                for target in ('line', 'circle'):
+                    for variant in VARIANTS:
+                        case = Case(dimension, robots, model, target, variant)
+                        if variant == 'breakdown' and case.broken_count == 0:
+                            continue  # no robot can break and leave a hull
+                        cases.append(case)
+    return cases
+
+
+def case_params(case: Case, formulation: str) -> ConvoyParams:
+    if case.dimension == 2:
+        return ConvoyParams(formulation=formulation)          # the paper's 2D experiment
+    return ConvoyParams(dimension=3, input_limit=6.0, control_rate_hz=50.0, formulation=formulation)
+
+
+def case_duration_s(case: Case) -> float:
+    return 90.0 if case.dimension == 2 else 25.0
+
+
+def build_scenario(case: Case, seed: int, formulation: str) -> Scenario:
+    """The scenario of one run (deterministic in ``seed``)."""
+    n = case.dimension
+    params = case_params(case, formulation)
+    start = np.zeros(n)
+    if case.target == 'line':
+        velocity = np.zeros(n)
+        velocity[0] = 0.06 if n == 2 else 1.0
+        target = TargetMotion(motion='line', start=tuple(start), velocity=tuple(velocity))
+    else:
+        # 2D: radius 2 m at 0.05 rad/s (0.1 m/s < zeta = 0.2); 3D: the paper's circle.
+        rate = 0.05 if n == 2 else 0.1
+        center = start.copy()
+        center[0] += 2.0
+        target = TargetMotion(motion='circle', center=tuple(center), radius=2.0, angular_rate=rate,
+                              start_angle=math.pi)
+    obstacles: tuple[Obstacle, ...] = ()
+    if case.variant == 'obstacles':
+        rho, _ = standoff_radii(params, case.robots)
+        if n == 2:
+            # Two posts on either side of the path, a formation's width apart.
+            offset = rho + params.collision_radius + 0.8
+            obstacles = (Obstacle((4.0, offset), 0.8), Obstacle((4.0, -offset), 0.8))
+        else:
+            # The paper's two balls, relative to the target's start.
+            obstacles = (Obstacle((2.0, -2.0, 0.0), 1.2), Obstacle((2.0, 3.0, 0.0), 1.0))
+    rng = np.random.default_rng(seed)
+    # Start outside the keep-out (plus the NID look-ahead): a run must not
+    # begin in violation of what it is judged on.
+    _, keepout = standoff_radii(params, case.robots)
+    for _ in range(1000):
+        positions = random_positions(case.robots, start, HALF_WIDTH_M, MIN_SEPARATION_M,
+                                     seed=int(rng.integers(2**31)), keepout=keepout + params.lookahead + 0.1)
+        clear = all(np.linalg.norm(positions - np.array(o.center), axis=1).min() > o.radius + 0.3
+                    for o in obstacles)
+        if clear:
+            break
+    headings = rng.uniform(-math.pi, math.pi, case.robots)
+    robots = tuple(RobotSpec(f'robot{i + 1}', tuple(float(x) for x in p), float(h), case.model)
+                   for i, (p, h) in enumerate(zip(positions, headings)))
+    breakdowns = tuple(Breakdown(f'robot{i + 1}', 0.5) for i in range(case.broken_count))
+    return Scenario(name=f'{case.name} seed {seed}', params=params, robots=robots, target=target,
+                    duration_s=case_duration_s(case), obstacles=obstacles, breakdowns=breakdowns)
+
+
+def run_one(case: Case, seed: int, formulation: str,
+            criteria: SuccessCriteria = SuccessCriteria()) -> dict[str, Any]:
+    """Simulate one run and judge it; a JSON-ready record."""
+    scenario = build_scenario(case, seed, formulation)
+    result = simulate(scenario)
+    params = scenario.params
+    r = params.collision_radius
+    working = result.survivors()
+    points = result.points
+    errors = np.linalg.norm(points[:, working].mean(axis=1) - result.target, axis=1)
+    margin = hull_margin(points[-1, working], result.target[-1])
+    _, keepout = standoff_radii(params, case.robots)
+    min_target = float(np.min(np.linalg.norm(points[:, working] - result.target[:, None, :], axis=2)))
+    min_pair = min(min_inter_robot_distance(p)[0] for p in points)
+    max_input = float(np.max(np.abs(result.u)))
+    converged = convergence_time(result.times, errors, criteria.error_ratio * r)
+    checks = {
+        'error': bool(errors[-1] <= criteria.error_ratio * r),
+        'hull': bool(margin >= criteria.hull_ratio * r),
+        'keepout': bool(min_target >= keepout - criteria.collision_ratio * r),
+        'collision': bool(min_pair >= r - criteria.collision_ratio * r),
+        'input': bool(max_input <= params.input_limit + 1e-9),
+        'converged': converged is not None and converged <= criteria.converge_fraction * scenario.duration_s,
+    }
+    return {
+        'case': case.name, 'seed': seed, 'formulation': formulation, 'success': all(checks.values()),
+        'checks': checks, 'final_error_m': float(errors[-1]), 'hull_margin_m': float(margin),
+        'min_target_distance_m': min_target, 'keepout_m': keepout, 'min_inter_robot_m': float(min_pair),
+        'max_input_mps': max_input, 'convergence_time_s': converged,
+        'fallbacks': int(result.fallback.sum()),
+    }
+
+
+def summarize(records: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
+    """One row per (case, formulation): success rate and worst figures."""
+    groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    for record in records:
+        groups.setdefault((record['case'], record['formulation']), []).append(record)
+    rows = []
+    for (case, formulation), runs in groups.items():
+        times = [r['convergence_time_s'] for r in runs if r['convergence_time_s'] is not None]
+        failures: dict[str, int] = {}
+        for run in runs:
+            for check, ok in run['checks'].items():
+                failures[check] = failures.get(check, 0) + (not ok)
+        rows.append({
+            'case': case, 'formulation': formulation, 'runs': len(runs),
+            'success_rate': sum(r['success'] for r in runs) / len(runs),
+            'convergence_median_s': float(np.median(times)) if times else None,
+            'convergence_p95_s': float(np.percentile(times, 95)) if times else None,
+            'worst_final_error_m': max(r['final_error_m'] for r in runs),
+            'worst_hull_margin_m': min(r['hull_margin_m'] for r in runs),
+            'worst_min_inter_robot_m': min(r['min_inter_robot_m'] for r in runs),
+            'worst_min_target_m': min(r['min_target_distance_m'] for r in runs),
+            'fallbacks': sum(r['fallbacks'] for r in runs),
+            'failed_checks': {k: v for k, v in failures.items() if v},
+        })
+    order = {case.name: k for k, case in enumerate(all_cases())}
+    return sorted(rows, key=lambda row: (order.get(row['case'], 1 << 30), row['formulation']))
+
+
+def markdown_table(rows: list[dict[str, Any]]) -> str:
+    def num(value: float | None, digits: int = 3) -> str:
+        return '-' if value is None else f'{value:.{digits}f}'
+
+    lines = ['| case | formulation | runs | success | conv. median / p95 (s) | worst final \\|e\\| (m) '
+             '| worst hull margin (m) | worst min inter-robot (m) | worst min robot-target (m) | failed checks |',
+             '|---|---|---|---|---|---|---|---|---|---|']
+    for row in rows:
+        failed = ', '.join(f'{k} {v}' for k, v in row['failed_checks'].items()) or '-'
+        lines.append(
+            f"| {row['case']} | {row['formulation']} | {row['runs']} | {100 * row['success_rate']:.0f} % "
+            f"| {num(row['convergence_median_s'], 1)} / {num(row['convergence_p95_s'], 1)} "
+            f"| {num(row['worst_final_error_m'])} | {num(row['worst_hull_margin_m'])} "
+            f"| {num(row['worst_min_inter_robot_m'], 4)} | {num(row['worst_min_target_m'])} | {failed} |")
+    return '\n'.join(lines)
+
+
+def select(cases: list[Case], spec: str | None) -> list[Case]:
+    """Cases whose name contains every space-separated word of ``spec``."""
+    if not spec:
+        return cases
+    words = spec.split()
+    return [case for case in cases if all(word in case.name.split() for word in words)]
+
+
+__all__ = ['Case', 'SuccessCriteria', 'all_cases', 'build_scenario', 'run_one', 'summarize',
+           'markdown_table', 'select', 'FORMULATIONS']
