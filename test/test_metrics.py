@@ -65,3 +65,17 @@ def test_evaluate_passes_a_converged_triangle_and_fails_a_collision():
     bad = evaluate(times, squeezed, target, PAPER_2D, inputs=inputs)
     assert not bad.objectives['objective_3_collision_overlap_avoidance'].passed
     assert bad.min_inter_robot_pair == (0, 1) and bad.min_inter_robot_time_s == pytest.approx(5.0)
+
+
+def test_steady_relative_speed_ignores_noise_but_sees_drift():
+    rng = np.random.default_rng(0)
+    times = np.linspace(0, 20, 401)
+    triangle = np.array([[1.0, 0.0], [-0.5, 0.9], [-0.5, -0.9]]) * 1.2
+    velocity = np.array([0.06, 0.0])
+    target = times[:, None] * velocity
+    noisy = triangle[None] + target[:, None, :] + rng.normal(0, 0.002, (len(times), 3, 2))
+    steady = evaluate(times, noisy, target, PAPER_2D)
+    assert steady.max_relative_speed_mps < 0.002  # per-sample differences would read ~0.08 m/s
+    drifting = noisy.copy()
+    drifting[:, 0, 0] += 0.02 * times  # robot 0 slides away at 2 cm/s
+    assert evaluate(times, drifting, target, PAPER_2D).max_relative_speed_mps == pytest.approx(0.02, abs=0.003)

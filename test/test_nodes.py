@@ -333,3 +333,22 @@ def test_recorder_refuses_to_overwrite(tmp_path):
     done = subprocess.run([str(Path(sys.executable).parent / 'recorder'), '--ros-args', '-p', f'output:={out}'],
                           capture_output=True, text=True, timeout=60)
     assert done.returncode == 2 and 'overwrite:=true' in done.stderr and 'Traceback' not in done.stderr
+
+
+def test_standoff_formulation_in_the_node_treats_silent_robots_as_static(ros):
+    diagnostics = collect(ros, DiagnosticArray, '/diagnostics')
+    node = convoy_node(ros, formulation='standoff', neighbour_timeout_s=0.3)
+    calls: list[dict[str, Any]] = []
+    step = node.controller.step
+
+    def recording_step(*args: Any, **kwargs: Any) -> Any:
+        calls.append({'moving': len(args[1]), 'static': len(kwargs.get('static_neighbours', ()))})
+        return step(*args, **kwargs)
+    node.controller.step = recording_step
+    feeder = Feeder(ros, FLEET)
+    wait_for(lambda: calls and calls[-1] == {'moving': 2, 'static': 0}, what='two moving neighbours')
+    feeder.silent.add('b')
+    wait_for(lambda: calls[-1] == {'moving': 1, 'static': 1}, what='b passed as static')
+    report = wait_for(lambda: next((d for d in reversed(diagnostics)
+                                    if status_of(d).get('stale_neighbours') == 'b'), None), what='b reported')
+    assert status_of(report)['fallback'] == 'false'

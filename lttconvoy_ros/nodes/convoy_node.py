@@ -77,7 +77,7 @@ _ALGORITHM = [f for f in fields(ConvoyParams) if f.name not in ('dimension', 'fo
 _UNITS = {'collision_radius': 'm', 'sensing_radius': 'm', 'eta1': '1/s', 'eta2': 'm',
           'input_limit': 'm/s', 'slack_weight': '-', 'chi1': '1/s', 'chi2': '1/s',
           'lookahead': 'm', 'control_rate_hz': 'Hz', 'estimate_limit_ratio': '-',
-          'standoff_radius': 'm', 'keepout_radius': 'm', 'centring_gain': '1/s'}
+          'standoff_radius': 'm', 'keepout_radius': 'm', 'centring_gain': '1/s', 'spreading_gain': '-'}
 
 
 class ConvoyNode(Node):
