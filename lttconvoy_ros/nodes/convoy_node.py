@@ -49,7 +49,6 @@ from ..core.nid import VehicleLimits, holonomic_command, limit_command, lookahea
 from ..core.params import ConvoyParams, check, from_mapping
 from ..core.qp import ConvoyController, Obstacle
 from ..recording import topics
-from ..recording.sim_writer import diagnostic_values
 from .common import NodeStartError, descriptor, run_node, stamp_ns
 
 # Reliable, as the AgileX drivers subscribe to cmd_vel.
@@ -341,7 +340,7 @@ class ConvoyNode(Node):
         self._publish_command(result.u, own.yaw)
         self._publish_vector(self.u_pub, stamp, result.u)
         self._publish_vector(self.v_pub, stamp, v_hat)
-        values.update(diagnostic_values(result.slack, result.min_barrier, result.fallback,
+        values.update(topics.diagnostic_values(result.slack, result.min_barrier, result.fallback,
                                         result.reason, result.status))
         values['stale_neighbours'] = ','.join(stale)
         values['active'] = ','.join(result.active)

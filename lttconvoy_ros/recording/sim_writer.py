@@ -2,28 +2,14 @@
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
-
-
 
 from ..core.simulator import SimResult
 from . import bag, topics
+from .topics import diagnostic_values
 
 # Simulated stamps start here (ns) rather than at 0, which ROS treats as "unset".
 SIM_EPOCH_NS = 1_000_000_000
-
-
-def diagnostic_values(slack: float, min_barrier: float, fallback: bool, reason: str,
-                      status: str) -> dict[str, str]:
-    """Key-values of a convoy node's DiagnosticStatus (shared with the node)."""
-    return {
-        'qp_status': status,
-        'slack': f'{slack:.9g}',
-        'min_barrier_m': 'inf' if not math.isfinite(min_barrier) else f'{min_barrier:.9g}',
-        'fallback': 'true' if fallback else 'false',
-        'fallback_reason': reason,
-    }
 
 
 def write_sim_recording(result: SimResult, path: str | Path, overwrite: bool = False) -> Path:

@@ -17,6 +17,8 @@ All positions are in one shared world frame (REP 105 ``map``).
 
 from __future__ import annotations
 
+import math
+
 WORLD_FRAME = 'map'
 TARGET_POSE_TOPIC = '/target/pose'
 DIAGNOSTICS_TOPIC = '/diagnostics'
@@ -50,3 +52,15 @@ def velocity_estimate_topic(robot: str) -> str:
 
 def child_frame(robot: str) -> str:
     return f'{robot}/base_link'
+
+
+def diagnostic_values(slack: float, min_barrier: float, fallback: bool, reason: str,
+                      status: str) -> dict[str, str]:
+    """Key-values of a convoy node's DiagnosticStatus (shared with the node)."""
+    return {
+        'qp_status': status,
+        'slack': f'{slack:.9g}',
+        'min_barrier_m': 'inf' if not math.isfinite(min_barrier) else f'{min_barrier:.9g}',
+        'fallback': 'true' if fallback else 'false',
+        'fallback_reason': reason,
+    }
