@@ -12,6 +12,12 @@ def as_points(values: object, dimension: int, what: str) -> np.ndarray:
     """(K, dimension) float array copy of ``values``; raises ConvoyInputError if unusable."""
     from .errors import ConvoyInputError
 
+    if (isinstance(values, np.ndarray) and values.dtype == np.float64 and values.ndim == 2
+            and values.shape[1] == dimension):
+        # Fast path (the simulator's and node's own arrays): only the finiteness check.
+        if not np.isfinite(values).all():
+            raise ConvoyInputError(f'{what}: contains NaN or infinity: {values.tolist()}')
+        return values.copy()
     try:
         array = np.array(values, dtype=float)
     except (TypeError, ValueError) as exc:
@@ -32,6 +38,10 @@ def as_point(values: object, dimension: int, what: str) -> np.ndarray:
     """(dimension,) float array copy of ``values``; raises ConvoyInputError if unusable."""
     from .errors import ConvoyInputError
 
+    if isinstance(values, np.ndarray) and values.dtype == np.float64 and values.shape == (dimension,):
+        if not np.isfinite(values).all():
+            raise ConvoyInputError(f'{what}: contains NaN or infinity: {values.tolist()}')
+        return values.copy()
     points = as_points(values, dimension, what)
     if points.shape[0] != 1:
         raise ConvoyInputError(f'{what}: expected one point of dimension {dimension}')

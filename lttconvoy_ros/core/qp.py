@@ -205,36 +205,50 @@ def barrier_rows(params: ConvoyParams, position: np.ndarray, neighbours: np.ndar
         labels.append('keepout')
     head = len(rows)
 
-    min_barrier = math.inf
+    blocks = [np.array(rows).reshape(-1, n + 1)]
+    uppers = [np.array(upper)]
+    barriers = [np.zeros(0)]
     in_range: tuple[int, ...] = ()
     if len(neighbours):
-        d, e = unit_vectors(position[None, :] - neighbours)
-        in_range = tuple(int(j) for j in np.flatnonzero(d <= params.sensing_radius))
-        for j in in_range:
-            rows.append(np.concatenate([-e[j], [0.0]]))
-            upper.append(float(-e[j] @ velocity_estimate - gamma * (r - d[j])))
-            labels.append(f'neighbour:{j}')
-            min_barrier = min(min_barrier, float(d[j] - r))
-    static = np.zeros((0, n)) if static_neighbours is None else static_neighbours
-    if len(static):
-        d, e = unit_vectors(position[None, :] - static)
-        for j in np.flatnonzero(d <= params.sensing_radius):
-            relative = 0.0 if standoff is not None else float(-e[j] @ velocity_estimate)
-            rows.append(np.concatenate([-e[j], [0.0]]))
-            upper.append(relative - gamma * (r - d[j]))
-            labels.append(f'static:{j}')
-            min_barrier = min(min_barrier, float(d[j] - r))
-    neighbour_rows = len(rows) - head
-    for k, obstacle in enumerate(obstacles):
-        center = np.asarray(obstacle.center, dtype=float)
-        d_o, e_o = unit_vectors((position - center)[None, :])
-        relative = 0.0 if standoff is not None else float(-e_o[0] @ velocity_estimate)
-        rows.append(np.concatenate([-e_o[0], [0.0]]))
-        upper.append(relative - gamma * (obstacle.radius - d_o[0]))
-        labels.append(f'obstacle:{k}')
-        min_barrier = min(min_barrier, float(d_o[0] - obstacle.radius))
-    return ConstraintSet(np.array(rows).reshape(-1, n + 1), np.array(upper), labels,
-                         min_barrier, in_range, head, neighbour_rows)
+        index, block, bound, h = _repulsion(position, neighbours, r, params.sensing_radius,
+                                            gamma, velocity_estimate)
+        in_range = tuple(int(j) for j in index)
+        labels += [f'neighbour:{j}' for j in in_range]
+        blocks.append(block), uppers.append(bound), barriers.append(h)
+    # Static things: relative to v_hat as the paper writes it (faithful), or
+    # to the robot's own velocity (standoff: exact for something that stands).
+    relative_to = velocity_estimate if standoff is None else None
+    if static_neighbours is not None and len(static_neighbours):
+        index, block, bound, h = _repulsion(position, static_neighbours, r, params.sensing_radius,
+                                            gamma, relative_to)
+        labels += [f'static:{j}' for j in index]
+        blocks.append(block), uppers.append(bound), barriers.append(h)
+    neighbour_rows = len(labels) - head
+    if obstacles:
+        centers = np.array([o.center for o in obstacles], dtype=float)
+        radii = np.array([o.radius for o in obstacles])
+        _, block, bound, h = _repulsion(position, centers, radii, math.inf, gamma, relative_to)
+        labels += [f'obstacle:{k}' for k in range(len(obstacles))]
+        blocks.append(block), uppers.append(bound), barriers.append(h)
+    h_all = np.concatenate(barriers)
+    return ConstraintSet(np.vstack(blocks), np.concatenate(uppers), labels,
+                         float(h_all.min()) if len(h_all) else math.inf, in_range, head, neighbour_rows)
+
+
+def _repulsion(position: np.ndarray, others: np.ndarray, radius: float | np.ndarray, reach: float,
+               gamma: float, relative_to: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Collision rows -e . (u - v) + gamma (radius - d) <= 0 for the ``others``
+    within ``reach`` (v = ``relative_to``, or 0): (indices, rows, bounds, h = d - radius)."""
+    distances, directions = unit_vectors(position[None, :] - others)
+    index = np.flatnonzero(distances <= reach)
+    distances, directions = distances[index], directions[index]
+    radius = radius[index] if isinstance(radius, np.ndarray) else radius
+    block = np.zeros((len(index), position.shape[0] + 1))
+    block[:, :-1] = -directions
+    bound = -gamma * (radius - distances)
+    if relative_to is not None:
+        bound = bound - directions @ relative_to
+    return index, block, bound, distances - radius
 
 
 def hard_violation(constraints: ConstraintSet, params: ConvoyParams,
@@ -458,7 +472,7 @@ class ConvoyController:
         """
         n_var = len(z)
         a_full, lower, upper = self._a_full, self._lower, self._upper
-        p_diag = np.concatenate([np.full(n_var - 1, 2.0), [2.0 * self.params.slack_weight]])
+        inverse_p = 1.0 / np.concatenate([np.full(n_var - 1, 2.0), [2.0 * self.params.slack_weight]])
         scale = np.maximum(1.0, np.minimum(np.abs(upper), np.abs(lower)))
         product = a_full @ z
         tight_upper = upper - product <= 1e-4 * scale
@@ -470,20 +484,20 @@ class ConvoyController:
                       if abs(y[i]) > 1e-9 or tight_upper[i] or tight_lower[i]]
         for size in range(min(len(candidates), n_var), -1, -1):
             for subset in itertools.combinations(candidates, size):
-                rows = a_full[list(subset)]
-                at_upper = side_upper[list(subset)]
-                bounds = np.where(at_upper, upper[list(subset)], lower[list(subset)])
-                kkt = np.zeros((n_var + size, n_var + size))
-                kkt[:n_var, :n_var] = np.diag(p_diag)
-                kkt[:n_var, n_var:] = rows.T
-                kkt[n_var:, :n_var] = rows
+                chosen = list(subset)
+                rows = a_full[chosen]
+                at_upper = side_upper[chosen]
+                bounds = np.where(at_upper, upper[chosen], lower[chosen])
+                # P is diagonal: eliminate z (Schur complement), solve for the
+                # multipliers, z = -P^-1 (q + A' y).
+                scaled = rows * inverse_p
                 try:
-                    solution = np.linalg.solve(kkt, np.concatenate([-q, bounds]))
+                    multipliers = np.linalg.solve(scaled @ rows.T, -(scaled @ q) - bounds) if size else np.zeros(0)
                 except np.linalg.LinAlgError:
                     continue  # dependent rows: a smaller subset will do
-                z_new, multipliers = solution[:n_var], solution[n_var:]
                 if not np.all(np.where(at_upper, multipliers >= -1e-12, multipliers <= 1e-12)):
                     continue
+                z_new = -inverse_p * (q + rows.T @ multipliers)
                 product = a_full @ z_new
                 if (np.all(product <= upper + 1e-12 * scale)
                         and np.all(product >= lower - 1e-12 * scale)):
