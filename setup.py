@@ -30,6 +30,8 @@ setup(
     extras_require={
         'test': ['pytest>=8', 'quadprog>=0.1.13', 'ruff>=0.6', 'colcon-core>=0.15',
                  'colcon-ros>=0.4', 'colcon-python-setup-py>=0.2'],
+        # Baselines of lttconvoy-bench only; never needed at run time.
+        'bench': ['cvxpy>=1.5', 'daqp>=0.5', 'quadprog>=0.1.13'],
     },
     zip_safe=True,
     maintainer='lttconvoy_ros maintainers',
@@ -42,6 +44,7 @@ setup(
             'lttconvoy-fleet = lttconvoy_ros.cli.fleet:main',
             'lttconvoy-analyze = lttconvoy_ros.cli.analyze:main',
             'lttconvoy-batch = lttconvoy_ros.cli.batch:main',
+            'lttconvoy-bench = lttconvoy_ros.cli.bench:main',
             'convoy_node = lttconvoy_ros.nodes.convoy_node:main',
             'fake_robot = lttconvoy_ros.nodes.fake_robot:main',
             'virtual_target = lttconvoy_ros.nodes.virtual_target:main',

@@ -1,0 +1,315 @@
+"""``lttconvoy-bench``: the control step and the simulator, measured against baselines in one run.
+
+    lttconvoy-bench                    # everything, ~2 min; JSON + Markdown in runs/bench/
+    lttconvoy-bench --quick            # fewer instances
+
+On the same instances (random ones, and consecutive steps recorded from the
+paper's scenarios) it times, per solve:
+
+* the package's control step: estimator update + constraint rows + QP +
+  certified re-solve + NID (what a node's tick does), warm-started OSQP;
+* the same QP with OSQP set up afresh each step (same settings);
+* the same QP through cvxpy (OSQP back-end, problem built each step, as
+  typical cvxpy code does);
+* a direct dense exact active-set solver: daqp and quadprog, matrices built
+  with numpy each step.
+
+Every answer is compared with a high-precision reference (quadprog, exact
+active set). Baselines whose package is missing are reported as such
+(``pip install -e .[bench]``). Then the simulator's throughput in
+robot-steps per second on one core for the paper's 2D (N = 3) and 3D (N = 6)
+scenarios and a 2D fleet of fixed density for growing N.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import platform
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from ..core.estimator import TargetVelocityEstimator
+from ..core.nid import unicycle_command
+from ..core.params import PAPER_2D, PAPER_3D, ConvoyParams
+from ..core.qp import OSQP_SETTINGS, ConvoyController, barrier_rows
+
+Instance = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]  # x, neighbours, target, v_hat
+
+
+def random_instances(params: ConvoyParams, neighbours: int, count: int, seed: int) -> list[Instance]:
+    rng = np.random.default_rng(seed)
+    n = params.dimension
+    out = []
+    for _ in range(count):
+        x = rng.uniform(-4, 4, n)
+        others = []
+        while len(others) < neighbours:
+            p = x + rng.uniform(-5, 5, n)
+            if np.linalg.norm(p - x) >= params.collision_radius:
+                others.append(p)
+        out.append((x, np.array(others), rng.uniform(-4, 4, n), rng.uniform(-0.9, 0.9, n) * params.input_limit))
+    return out
+
+
+def recorded_instances(scenario_name: str, steps: int, robots: int | None = None) -> tuple[ConvoyParams, list[Instance]]:
+    """Consecutive QP inputs of robot 1 in a simulated scenario (a realistic warm start)."""
+    from ..core.scenarios import load_builtin, scenario_from_dict
+    from ..core.simulator import simulate
+
+    if robots is None:
+        scenario = load_builtin(scenario_name)
+    else:  # a dense 3D fleet: every robot within R of robot 1 at the start
+        scenario = scenario_from_dict({'params': {'dimension': 3, 'input_limit': 6.0, 'control_rate_hz': 50.0},
+                                       'duration_s': 4.0, 'random_start': {'count': robots, 'seed': 3,
+                                                                           'half_width': 4.0, 'min_separation': 1.6},
+                                       'target': {'motion': 'line', 'start': [0, 0, 0], 'velocity': [1, 0, 0]}})
+        scenario_name = f'3D dense N={robots}'
+    scenario = replace(scenario, robots=tuple(replace(r, model='single_integrator') for r in scenario.robots))
+    dt = scenario.params.control_period_s
+    scenario = replace(scenario, duration_s=min(scenario.duration_s, steps * dt))
+    result = simulate(scenario)
+    out = []
+    for k in range(min(steps, len(result.times))):
+        others = np.delete(result.points[k], 0, axis=0)
+        out.append((result.points[k, 0], others, result.target[k], result.velocity_estimates[k, 0]))
+    return scenario.params, out
+
+
+def reference(params: ConvoyParams, instance: Instance) -> np.ndarray:
+    """Exact solve (quadprog, Goldfarb-Idnani) of the package's QP: u*."""
+    import quadprog
+
+    x, others, target, v_hat = instance
+    n = params.dimension
+    c = barrier_rows(params, x, others, target, v_hat, ())
+    hessian = np.diag([2.0] * n + [2.0 * params.slack_weight])
+    zero = np.zeros((n, 1))
+    rows = np.vstack([-c.matrix, np.hstack([-np.eye(n), zero]), np.hstack([np.eye(n), zero]),
+                      np.r_[np.zeros(n), 1.0][None]])
+    bounds = np.concatenate([-c.upper, -np.full(n, params.input_limit), -np.full(n, params.input_limit), [0.0]])
+    return quadprog.solve_qp(hessian, np.concatenate([2.0 * v_hat, [0.0]]), rows.T, bounds)[0][:n]
+
+
+def package_step(params: ConvoyParams, neighbours: int) -> Callable[[Instance], np.ndarray]:
+    """The node's tick without ROS: estimator + QP (+ certified re-solve) + NID."""
+    controller = ConvoyController(params, neighbour_capacity=max(1, neighbours))
+    estimator = TargetVelocityEstimator(params)
+    clock = {'ns': 0}
+
+    def run(instance: Instance) -> np.ndarray:
+        x, others, target, v_hat = instance
+        clock['ns'] += int(params.control_period_s * 1e9)
+        estimator.update(clock['ns'], target)  # timed, but v_hat from the instance (same QP as the baselines)
+        result = controller.step(x, others, target, v_hat)
+        if params.dimension == 2:
+            unicycle_command(result.u, 0.3, params.lookahead)
+        return result.u
+    return run
+
+
+def _dense(params: ConvoyParams, instance: Instance) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    x, others, target, v_hat = instance
+    c = barrier_rows(params, x, others, target, v_hat, ())
+    return c.matrix, c.upper, np.concatenate([-2.0 * v_hat, [0.0]])
+
+
+def osqp_fresh(params: ConvoyParams, neighbours: int) -> Callable[[Instance], np.ndarray]:
+    import osqp
+    import scipy.sparse as sparse
+
+    n = params.dimension
+    settings = {k: v for k, v in OSQP_SETTINGS.items() if k != 'algebra'}
+    zeta = params.input_limit
+
+    def run(instance: Instance) -> np.ndarray:
+        g, h, q = _dense(params, instance)
+        a = sparse.csc_matrix(np.vstack([g, np.eye(n + 1)]))
+        lower = np.concatenate([np.full(len(h), -np.inf), np.full(n, -zeta), [0.0]])
+        upper = np.concatenate([h, np.full(n, zeta), [np.inf]])
+        solver = osqp.OSQP(algebra='builtin')
+        solver.setup(P=sparse.diags(np.r_[np.full(n, 2.0), 2.0 * params.slack_weight], format='csc'), q=q,
+                     A=a, l=lower, u=upper, **settings)
+        return np.asarray(solver.solve(raise_error=False).x[:n])
+    return run
+
+
+def cvxpy_baseline(params: ConvoyParams, neighbours: int) -> Callable[[Instance], np.ndarray]:
+    import cvxpy as cp
+
+    n = params.dimension
+
+    def run(instance: Instance) -> np.ndarray:
+        g, h, q = _dense(params, instance)
+        z = cp.Variable(n + 1)
+        objective = cp.Minimize(cp.sum_squares(z[:n]) + params.slack_weight * cp.square(z[n]) + q[:n] @ z[:n])
+        constraints = [g @ z <= h, cp.abs(z[:n]) <= params.input_limit, z[n] >= 0]
+        cp.Problem(objective, constraints).solve(solver=cp.OSQP, eps_abs=1e-9, eps_rel=1e-9,
+                                                 adaptive_rho_interval=25, max_iter=20000)
+        return np.asarray(z.value[:n])
+    return run
+
+
+def daqp_baseline(params: ConvoyParams, neighbours: int) -> Callable[[Instance], np.ndarray]:
+    import daqp
+
+    n = params.dimension
+    hessian = np.diag(np.r_[np.full(n, 2.0), 2.0 * params.slack_weight])
+    zeta = params.input_limit
+
+    def run(instance: Instance) -> np.ndarray:
+        g, h, q = _dense(params, instance)
+        # daqp: the first len(bupper) - rows(A) constraints are simple bounds on z.
+        bupper = np.concatenate([np.full(n, zeta), [1e30], h])
+        blower = np.concatenate([np.full(n, -zeta), [0.0], np.full(len(h), -1e30)])
+        x, _, flag, _ = daqp.solve(hessian, q, np.ascontiguousarray(g), bupper, blower,
+                                   np.zeros(len(bupper), dtype=np.intc))
+        return np.asarray(x[:n])
+    return run
+
+
+def quadprog_baseline(params: ConvoyParams, neighbours: int) -> Callable[[Instance], np.ndarray]:
+    def run(instance: Instance) -> np.ndarray:
+        return reference(params, instance)
+    return run
+
+
+BASELINES: dict[str, tuple[Callable[..., Callable[[Instance], np.ndarray]], str]] = {
+    'package step (OSQP warm start + certified)': (package_step, ''),
+    'OSQP set up afresh each step': (osqp_fresh, 'osqp'),
+    'cvxpy + OSQP': (cvxpy_baseline, 'cvxpy'),
+    'daqp (dense exact)': (daqp_baseline, 'daqp'),
+    'quadprog (dense exact)': (quadprog_baseline, 'quadprog'),
+}
+
+
+def time_solver(make: Callable[..., Callable[[Instance], np.ndarray]], params: ConvoyParams, neighbours: int,
+                instances: list[Instance], references: list[np.ndarray], repeats: int) -> dict[str, Any]:
+    run = make(params, neighbours)
+    times = []
+    worst = 0.0
+    for _ in range(repeats):
+        for instance, u_ref in zip(instances, references):
+            start = time.perf_counter()
+            u = run(instance)
+            times.append(time.perf_counter() - start)
+            worst = max(worst, float(np.max(np.abs(u - u_ref))) if np.all(np.isfinite(u)) else math.inf)
+    microseconds = np.array(times) * 1e6
+    return {'median_us': float(np.median(microseconds)), 'p99_us': float(np.percentile(microseconds, 99)),
+            'max_error_mps': worst, 'solves': len(times)}
+
+
+def simulator_throughput(quick: bool) -> list[dict[str, Any]]:
+    from ..core.scenarios import load_builtin, scenario_from_dict
+    from ..core.simulator import simulate
+
+    rows = []
+    cases = [('paper 2D (demo_2d, N=3, single integrator)', load_builtin('demo_2d'), 20.0),
+             ('paper 3D (paper_3d_line_a, N=6)', load_builtin('paper_3d_line_a'), 5.0)]
+    for count in ((10, 30) if quick else (10, 30, 100)):
+        side = math.ceil(math.sqrt(count))
+        # Fixed density: a grid 2 m apart, the target in the middle.
+        positions = [[2.0 * (k % side), 2.0 * (k // side)] for k in range(count)]
+        centre = [2.0 * (side - 1) / 2 + 1.0, 2.0 * (side - 1) / 2 + 1.0]
+        scenario = scenario_from_dict({'params': {'dimension': 2}, 'duration_s': 2.0,
+                                       'robots': [{'name': f'r{k}', 'position': p} for k, p in enumerate(positions)],
+                                       'target': {'motion': 'static', 'start': centre}})
+        cases.append((f'2D fleet N={count}, fixed density (2 m grid)', scenario, 2.0))
+    for label, scenario, duration in cases:
+        scenario = replace(scenario, duration_s=duration,
+                           robots=tuple(replace(r, model='single_integrator') for r in scenario.robots))
+        result = simulate(scenario)
+        robot_steps = (len(result.times)) * len(scenario.robots)
+        rows.append({'case': label, 'robots': len(scenario.robots), 'robot_steps': robot_steps,
+                     'wall_s': result.wall_time_s, 'robot_steps_per_s': robot_steps / result.wall_time_s,
+                     'us_per_robot_step': 1e6 * result.wall_time_s / robot_steps})
+    return rows
+
+
+def machine_note() -> dict[str, str]:
+    cpu = ''
+    try:
+        for line in Path('/proc/cpuinfo').read_text().splitlines():
+            if line.startswith('model name'):
+                cpu = line.split(':', 1)[1].strip()
+                break
+    except OSError:
+        pass
+    import os
+
+    import osqp
+    return {'cpu': cpu, 'cores': str(os.cpu_count()), 'python': platform.python_version(),
+            'numpy': np.__version__, 'osqp': osqp.__version__, 'platform': platform.platform()}
+
+
+def markdown(report: dict[str, Any]) -> str:
+    lines = [f"Machine: {report['machine']['cpu']} ({report['machine']['cores']} cores), "
+             f"Python {report['machine']['python']}, numpy {report['machine']['numpy']}, "
+             f"osqp {report['machine']['osqp']}.", '',
+             '| instances | solver | median (us) | p99 (us) | vs package (median) | max abs(u - u_ref) (m/s) |',
+             '|---|---|---|---|---|---|']
+    for group in report['control_step']:
+        package = group['results'].get(next(iter(BASELINES)))
+        for name, result in group['results'].items():
+            if 'missing' in result:
+                lines.append(f"| {group['instances']} | {name} | not installed ({result['missing']}) | | | |")
+                continue
+            ratio = result['median_us'] / package['median_us'] if package else math.nan
+            lines.append(f"| {group['instances']} | {name} | {result['median_us']:.1f} | {result['p99_us']:.1f} "
+                         f"| {ratio:.2f}x | {result['max_error_mps']:.1e} |")
+    lines += ['', '| simulator case | robots | robot-steps/s | us per robot-step |', '|---|---|---|---|']
+    for row in report['simulator']:
+        lines.append(f"| {row['case']} | {row['robots']} | {row['robot_steps_per_s']:.0f} | {row['us_per_robot_step']:.0f} |")
+    return '\n'.join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog='lttconvoy-bench', description=__doc__.split('\n')[0])
+    parser.add_argument('--quick', action='store_true', help='fewer instances and repeats')
+    parser.add_argument('--out', default='runs/bench', metavar='DIR')
+    args = parser.parse_args(argv)
+    count, repeats, steps = (100, 1, 100) if args.quick else (500, 3, 400)
+    groups = []
+    sets = [('random 2D, 2 neighbours', PAPER_2D, random_instances(PAPER_2D, 2, count, 1), 2),
+            ('random 3D, 5 neighbours', PAPER_3D, random_instances(PAPER_3D, 5, count, 2), 5),
+            ('random 3D, 30 neighbours', PAPER_3D, random_instances(PAPER_3D, 30, count, 3), 30)]
+    params_2d, rec_2d = recorded_instances('paper_2d_case2', steps)
+    params_3d, rec_3d = recorded_instances('paper_3d_line_a', steps)
+    params_dense, rec_dense = recorded_instances('', steps // 2, robots=31)
+    sets += [('recorded paper_2d_case2 (2 neighbours)', params_2d, rec_2d, 2),
+             ('recorded paper_3d_line_a (5 neighbours)', params_3d, rec_3d, 5),
+             ('recorded 3D dense fleet (30 neighbours)', params_dense, rec_dense, 30)]
+    for label, params, instances, neighbours in sets:
+        references = [reference(params, instance) for instance in instances]
+        results: dict[str, Any] = {}
+        for name, (make, module) in BASELINES.items():
+            if module:
+                try:
+                    __import__(module)
+                except ImportError:
+                    results[name] = {'missing': f'pip install {module}'}
+                    continue
+            reps = 1 if module == 'cvxpy' else repeats
+            results[name] = time_solver(make, params, neighbours, instances, references, reps)
+            print(f'{label:42s} {name:44s} median {results[name]["median_us"]:8.1f} us  p99 '
+                  f'{results[name]["p99_us"]:8.1f} us  max err {results[name]["max_error_mps"]:.1e}', file=sys.stderr)
+        groups.append({'instances': label, 'count': len(instances), 'results': results})
+    report = {'machine': machine_note(), 'control_step': groups, 'simulator': simulator_throughput(args.quick)}
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / 'bench.json').write_text(json.dumps(report, indent=2))
+    table = markdown(report)
+    (out / 'bench.md').write_text(table + '\n')
+    print(table)
+    print(f'\nresults in {out}/bench.json and {out}/bench.md')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
