@@ -232,6 +232,42 @@ def simulator_throughput(quick: bool) -> list[dict[str, Any]]:
     return rows
 
 
+def fleet_timing(duration_s: float) -> dict[str, Any]:
+    """Six convoy nodes at 20 Hz over real DDS (network-isolated): per-tick
+    compute time and odometry-receive -> cmd_vel-out latency from the
+    recording's diagnostics, CPU per node from /proc."""
+    import subprocess
+    import tempfile
+
+    from ..recording import topics
+    from ..recording.reader import read_recording
+
+    with tempfile.TemporaryDirectory() as folder:
+        out = Path(folder) / 'run'
+        command = [str(Path(sys.executable).parent / 'lttconvoy-fleet'), '--scenario', 'fleet_2d_n6',
+                   '--duration', str(duration_s), '--out', str(out), '--no-progress', '--no-report', '--json']
+        done = subprocess.run(command, capture_output=True, text=True, timeout=duration_s + 180)
+        if done.returncode != 0:
+            return {'error': done.stderr[-2000:]}
+        run = json.loads(done.stdout.strip().splitlines()[-1])
+        recording = read_recording(out)
+        ticks, latency = [], []
+        for message in recording.topics[topics.DIAGNOSTICS_TOPIC].messages:
+            for status in message.status:
+                values = {kv.key: kv.value for kv in status.values}
+                if 'tick_us' in values:
+                    ticks.append(float(values['tick_us']))
+                    latency.append(float(values['odom_to_cmd_ms']))
+    convoy_cpu = [v['cpu_fraction_of_run'] for k, v in run['cpu'].items() if k.startswith('convoy_')]
+    return {'nodes': len(convoy_cpu), 'duration_s': duration_s, 'ticks': len(ticks),
+            'tick_compute_p50_ms': float(np.percentile(ticks, 50)) / 1e3,
+            'tick_compute_p99_ms': float(np.percentile(ticks, 99)) / 1e3,
+            'odom_to_cmd_p50_ms': float(np.percentile(latency, 50)),
+            'odom_to_cmd_p99_ms': float(np.percentile(latency, 99)),
+            'cpu_per_convoy_node_mean': float(np.mean(convoy_cpu)),
+            'cpu_per_convoy_node_max': float(np.max(convoy_cpu))}
+
+
 def machine_note() -> dict[str, str]:
     cpu = ''
     try:
@@ -266,6 +302,17 @@ def markdown(report: dict[str, Any]) -> str:
     lines += ['', '| simulator case | robots | robot-steps/s | us per robot-step |', '|---|---|---|---|']
     for row in report['simulator']:
         lines.append(f"| {row['case']} | {row['robots']} | {row['robot_steps_per_s']:.0f} | {row['us_per_robot_step']:.0f} |")
+    fleet = report.get('fleet')
+    if fleet and 'error' not in fleet:
+        lines += ['', f"ROS fleet: {fleet['nodes']} convoy nodes at 20 Hz over DDS for {fleet['duration_s']:.0f} s "
+                      f"({fleet['ticks']} ticks):", '',
+                  '| tick compute p50 / p99 (ms) | odometry in -> cmd_vel out p50 / p99 (ms) | CPU per node mean / max |',
+                  '|---|---|---|',
+                  f"| {fleet['tick_compute_p50_ms']:.2f} / {fleet['tick_compute_p99_ms']:.2f} "
+                  f"| {fleet['odom_to_cmd_p50_ms']:.1f} / {fleet['odom_to_cmd_p99_ms']:.1f} "
+                  f"| {100 * fleet['cpu_per_convoy_node_mean']:.1f} % / {100 * fleet['cpu_per_convoy_node_max']:.1f} % |"]
+    elif fleet:
+        lines += ['', f"ROS fleet measurement failed: {fleet['error']}"]
     return '\n'.join(lines)
 
 
@@ -273,7 +320,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog='lttconvoy-bench', description=__doc__.split('\n')[0])
     parser.add_argument('--quick', action='store_true', help='fewer instances and repeats')
     parser.add_argument('--out', default='runs/bench', metavar='DIR')
+    parser.add_argument('--no-fleet', action='store_true', help='skip the ROS fleet measurement')
     args = parser.parse_args(argv)
+    if not args.no_fleet:
+        from ..isolation import ensure_isolated
+        ensure_isolated()  # the fleet part starts DDS
     count, repeats, steps = (100, 1, 100) if args.quick else (500, 3, 400)
     groups = []
     sets = [('random 2D, 2 neighbours', PAPER_2D, random_instances(PAPER_2D, 2, count, 1), 2),
@@ -301,6 +352,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                   f'{results[name]["p99_us"]:8.1f} us  max err {results[name]["max_error_mps"]:.1e}', file=sys.stderr)
         groups.append({'instances': label, 'count': len(instances), 'results': results})
     report = {'machine': machine_note(), 'control_step': groups, 'simulator': simulator_throughput(args.quick)}
+    if not args.no_fleet:
+        report['fleet'] = fleet_timing(10.0 if args.quick else 30.0)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / 'bench.json').write_text(json.dumps(report, indent=2))

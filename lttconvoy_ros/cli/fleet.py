@@ -125,6 +125,14 @@ class Fleet:
     def dead(self) -> list[str]:
         return [name for name, p in self.processes.items() if p.poll() is not None]
 
+    def cpu_seconds(self, name: str) -> float | None:
+        """User + system CPU time of a running node (from /proc), seconds."""
+        try:
+            fields = Path(f'/proc/{self.processes[name].pid}/stat').read_text().rsplit(')', 1)[1].split()
+        except (OSError, IndexError):
+            return None
+        return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
     def stop(self, names: Sequence[str]) -> dict[str, int]:
         """SIGTERM, wait, SIGKILL stragglers; returns exit codes.
 
@@ -163,6 +171,7 @@ def run_fleet(scenario: Scenario, output: Path, overwrite: bool = False,
     convoy = [f'convoy_{name}' for name in scenario.robot_names]
     bases = [f'fake_{name}' for name in scenario.robot_names]
     started = time.monotonic()
+    cpu_at_start: dict[str, float] = {}
     interrupted = False
     failure: str | None = None
     previous = signal.signal(signal.SIGTERM, _raise_interrupt)
@@ -178,6 +187,7 @@ def run_fleet(scenario: Scenario, output: Path, overwrite: bool = False,
                 fleet.wait_for_log(name, 'convoy_node for', 30.0)
             fleet.start('virtual_target', 'virtual_target')
             started = time.monotonic()
+            cpu_at_start = {name: fleet.cpu_seconds(name) or 0.0 for name in fleet.processes}
             with tqdm(total=round(scenario.duration_s), unit='s', desc=f'fleet {scenario.name}',
                       disable=not progress, file=sys.stderr) as bar:
                 while (elapsed := time.monotonic() - started) < scenario.duration_s:
@@ -192,6 +202,12 @@ def run_fleet(scenario: Scenario, output: Path, overwrite: bool = False,
             interrupted = True
         except ConvoyError as exc:
             failure = str(exc)
+        # CPU per node over the run (start-up imports included in the total,
+        # excluded from the rate: measured from when the target started).
+        cpu_at_end = {name: fleet.cpu_seconds(name) for name in fleet.processes}
+        run_s = time.monotonic() - started
+        cpu = {name: {'cpu_s': used, 'cpu_fraction_of_run': (used - cpu_at_start.get(name, 0.0)) / run_s}
+               for name, used in cpu_at_end.items() if used is not None and name in cpu_at_start}
         # Orderly stop in every case: convoy nodes first (their last zero
         # command reaches the bases), the recorder last (it finalizes the file).
         codes = fleet.stop([n for n in convoy if n in fleet.processes])
@@ -203,7 +219,7 @@ def run_fleet(scenario: Scenario, output: Path, overwrite: bool = False,
     if failure is not None:
         raise ConvoyError(failure)
     return {'recording': str(output), 'logs': str(log_dir), 'exit_codes': codes,
-            'run_time_s': time.monotonic() - started, 'interrupted': interrupted}
+            'run_time_s': run_s, 'interrupted': interrupted, 'cpu': cpu}
 
 
 def _raise_interrupt(signum: int, frame: Any) -> None:

@@ -338,13 +338,18 @@ class ConvoyNode(Node):
             raise KeyboardInterrupt
         self._set_state('running', 'receiving odometry and target: convoying')
         self._publish_command(result.u, own.yaw)
+        sent_s = time.monotonic()
         self._publish_vector(self.u_pub, stamp, result.u)
         self._publish_vector(self.v_pub, stamp, v_hat)
         values.update(topics.diagnostic_values(result.slack, result.min_barrier, result.fallback,
-                                        result.reason, result.status))
+                                               result.reason, result.status))
         values['stale_neighbours'] = ','.join(stale)
         values['active'] = ','.join(result.active)
         values['solve_time_us'] = f'{result.solve_time_s * 1e6:.1f}'
+        # Timing of this tick: its compute time, and how old the own odometry
+        # it used was when the command left (receive -> cmd_vel out).
+        values['tick_us'] = f'{(sent_s - now_s) * 1e6:.1f}'
+        values['odom_to_cmd_ms'] = f'{(sent_s - own.received_s) * 1e3:.3f}'
         level = DiagnosticStatus.WARN if (result.fallback or stale) else DiagnosticStatus.OK
         message = result.reason if result.fallback else (f'stale neighbours: {stale}' if stale else 'ok')
         self._diagnose(level, message, values)
