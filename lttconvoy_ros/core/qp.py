@@ -32,9 +32,12 @@ r). In order of preference:
 
 1. ``u = v_hat`` if it satisfies every hard constraint (c), obstacles and (d):
    the paper's own feasible point (Remark re_feasibility), it moves with the target;
-2. otherwise move away from the violated barriers: the sum of their outward
-   unit normals, scaled so that |u|_inf = zeta;
-3. otherwise (the normals cancel) stop: u = 0.
+2. otherwise (no u satisfies every barrier: the robot is squeezed) the
+   least-violation command: the same QP with every barrier softened, a
+   collision weighted 100 times more than the target keep-out;
+3. if that solve fails, move away from the violated barriers: the sum of their
+   outward unit normals, scaled so that |u|_inf = zeta;
+4. otherwise (the normals cancel) stop: u = 0.
 
 The result is flagged ``fallback=True`` with the reason. It is always finite
 and within the box.
@@ -262,8 +265,52 @@ def hard_violation(constraints: ConstraintSet, params: ConvoyParams,
     return max(worst, box, -slack, 0.0)
 
 
+# Weights of the softened barriers in the least-violation fallback: a robot
+# would rather enter the target's keep-out than hit another robot or an obstacle.
+RELAXED_WEIGHTS = {'keepout': 10.0, 'neighbour': 1e3, 'static': 1e3, 'obstacle': 1e3}
+
+
+def least_violation_command(constraints: ConstraintSet, params: ConvoyParams,
+                            nominal: np.ndarray) -> np.ndarray | None:
+    """When no u satisfies every barrier: min |u - nominal|^2 + sum_k w_k s_k^2
+    subject to G_k u <= h_k + s_k, s >= 0, |u|_inf <= zeta. Always feasible;
+    returns None only if the solver fails (then the simpler rules apply)."""
+    n = params.dimension
+    zeta = params.input_limit
+    hard = [k for k, label in enumerate(constraints.labels) if not label.startswith('target')]
+    if not hard:
+        return None
+    g = constraints.matrix[hard, :n]
+    h = constraints.upper[hard]
+    weights = np.array([RELAXED_WEIGHTS[constraints.labels[k].split(':')[0]] for k in hard])
+    m = len(hard)
+    a = np.zeros((m + n + m, n + m))
+    a[:m, :n], a[:m, n:] = g, -np.eye(m)
+    a[m:m + n, :n] = np.eye(n)
+    a[m + n:, n:] = np.eye(m)
+    lower = np.concatenate([np.full(m, -_INF), np.full(n, -zeta), np.zeros(m)])
+    upper = np.concatenate([h, np.full(n, zeta), np.full(m, _INF)])
+    solver = osqp.OSQP(algebra='builtin')
+    # A best-effort command, box-clipped: moderate accuracy is enough and the
+    # large weights make tight tolerances slow to reach.
+    settings = {k: v for k, v in OSQP_SETTINGS.items() if k != 'algebra'}
+    settings.update(eps_abs=1e-6, eps_rel=1e-6, max_iter=4000)
+    solver.setup(P=sparse.diags(np.concatenate([np.full(n, 2.0), 2.0 * weights]), format='csc'),
+                 q=np.concatenate([-2.0 * nominal, np.zeros(m)]), A=sparse.csc_matrix(a),
+                 l=lower, u=upper, **settings)
+    result = solver.solve(raise_error=False)
+    if str(result.info.status) not in ('solved', 'solved inaccurate', 'maximum iterations reached') \
+            or result.x is None:
+        return None
+    u = np.asarray(result.x[:n], dtype=float)
+    if not np.all(np.isfinite(u)):
+        return None
+    return np.clip(u, -zeta, zeta)
+
+
 def fallback_command(constraints: ConstraintSet, params: ConvoyParams,
-                     velocity_estimate: np.ndarray) -> tuple[np.ndarray, str]:
+                     velocity_estimate: np.ndarray,
+                     nominal: np.ndarray | None = None) -> tuple[np.ndarray, str]:
     """The documented fallback (module docstring): (u, which rule was used)."""
     n = params.dimension
     zeta = params.input_limit
@@ -274,6 +321,9 @@ def fallback_command(constraints: ConstraintSet, params: ConvoyParams,
     residual = matrix @ candidate - upper
     if np.all(residual <= FEASIBILITY_TOL * np.maximum(1.0, np.abs(upper))):
         return candidate, 'moving with the target estimate (u = v_hat)'
+    relaxed = least_violation_command(constraints, params, candidate if nominal is None else nominal)
+    if relaxed is not None:
+        return relaxed, 'least-violation QP (every barrier softened, collisions weighted most)'
     # Rows are -e . u <= ...; the outward normal of a violated barrier is e = -row.
     outward = -matrix[residual > 0].sum(axis=0)
     peak = float(np.max(np.abs(outward)))
@@ -402,7 +452,7 @@ class ConvoyController:
                               iterations=iterations, solve_time_s=elapsed)
         if status == 'solved':  # solved, yet the final check on (u, slack) failed
             status = 'constraint check failed'
-        u_fb, rule = fallback_command(constraints, self.params, v_hat)
+        u_fb, rule = fallback_command(constraints, self.params, v_hat, nominal)
         # The slack that makes the target row hold for the fallback command.
         target_row = constraints.matrix[0]
         slack_fb = max(0.0, float(target_row[:n] @ u_fb - constraints.upper[0]))
