@@ -119,10 +119,18 @@ def test_infeasible_after_a_dip_below_r_falls_back_moving_away():
     # stay in the box and not move towards the violated neighbours' centre line.
     controller = ConvoyController(PAPER_2D)
     result = controller.step([0, 0], [[1.2, 0], [-1.2, 0], [0, 1.2]], [5, 5], [0.0, 0.0])
-    assert result.fallback and 'QP' in result.reason
+    assert result.fallback and 'QP primal infeasible' in result.reason and 'least-violation' in result.reason
     assert np.max(np.abs(result.u)) <= 0.2 + 1e-12
     assert result.u[1] < 0  # away from the neighbour at +y
-    assert abs(result.u[0]) < 1e-12  # the two x-neighbours cancel
+    assert abs(result.u[0]) < 1e-6  # the two x-neighbours cancel
+
+
+def test_fallback_without_the_relaxed_solve_moves_away_from_violated_barriers(monkeypatch):
+    import lttconvoy_ros.core.qp as qp
+    monkeypatch.setattr(qp, 'least_violation_command', lambda *args: None)
+    result = ConvoyController(PAPER_2D).step([0, 0], [[1.2, 0], [-1.2, 0], [0, 1.2]], [5, 5], [0.0, 0.0])
+    assert result.fallback and 'moving away from violated barriers' in result.reason
+    assert np.allclose(result.u, [0.0, -0.2])
 
 
 def test_fallback_prefers_moving_with_the_target_when_that_is_safe():
