@@ -299,6 +299,8 @@ def least_violation_command(constraints: ConstraintSet, params: ConvoyParams,
                  q=np.concatenate([-2.0 * nominal, np.zeros(m)]), A=sparse.csc_matrix(a),
                  l=lower, u=upper, **settings)
     result = solver.solve(raise_error=False)
+    if 'interrupted' in str(result.info.status):
+        raise KeyboardInterrupt  # OSQP caught the user's Ctrl-C: pass it on
     if str(result.info.status) not in ('solved', 'solved inaccurate', 'maximum iterations reached') \
             or result.x is None:
         return None
@@ -488,6 +490,10 @@ class ConvoyController:
         self._solver.update(q=q, u=upper, Ax=a_full.T[self._mask_t])
         result = self._solver.solve(raise_error=False)
         status = str(result.info.status)
+        if 'interrupted' in status:
+            # OSQP catches SIGINT while it solves ("Solver interrupted") and
+            # returns: hand the user's Ctrl-C on instead of swallowing it.
+            raise KeyboardInterrupt
         z = result.x
         iterations = int(result.info.iter)
         if z is None or not np.all(np.isfinite(z)):

@@ -333,9 +333,6 @@ class ConvoyNode(Node):
             self.publish_stop()
             self._diagnose(DiagnosticStatus.ERROR, f'control step failed: {exc}', values)
             return
-        if 'interrupted' in result.status:
-            # OSQP catches SIGINT during a solve ("Solver interrupted"): honour it.
-            raise KeyboardInterrupt
         self._set_state('running', 'receiving odometry and target: convoying')
         self._publish_command(result.u, own.yaw)
         sent_s = time.monotonic()
