@@ -23,6 +23,7 @@
   <exec_depend>python3-tqdm</exec_depend>
   <!-- Not in rosdep's Debian keys on every platform: installed with pip. -->
   <exec_depend>python3-osqp-pip</exec_depend>
+  <exec_depend>python3-daqp-pip</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

@@ -21,6 +21,7 @@ setup(
         'numpy>=1.24',
         'scipy>=1.10',
         'osqp>=1.1,<1.2',
+        'daqp>=0.11,<0.12',  # the default QP solver (README, Performance)
         'pyyaml>=6',
         'rosbags>=0.11,<0.12',
         'mcap>=1.1',
@@ -31,7 +32,7 @@ setup(
         'test': ['pytest>=8', 'quadprog>=0.1.13', 'ruff>=0.6', 'colcon-core>=0.15',
                  'colcon-ros>=0.4', 'colcon-python-setup-py>=0.2'],
         # Baselines of lttconvoy-bench only; never needed at run time.
-        'bench': ['cvxpy>=1.5', 'daqp>=0.5', 'quadprog>=0.1.13'],
+        'bench': ['cvxpy>=1.5', 'quadprog>=0.1.13'],
     },
     zip_safe=True,
     maintainer='lttconvoy_ros maintainers',

@@ -41,11 +41,14 @@ def random_instance(rng, params, neighbours, obstacles=0):
     return x, np.array(others), rng.uniform(-4, 4, n), rng.uniform(-0.9, 0.9, n) * params.input_limit, obs
 
 
+@pytest.mark.parametrize('solver', ['daqp', 'osqp'])
 @pytest.mark.parametrize('params,neighbours,obstacles', [
     (PAPER_2D, 2, 0), (PAPER_2D, 5, 2), (PAPER_3D, 5, 0), (PAPER_3D, 30, 2)])
-def test_agrees_with_exact_reference_and_satisfies_kkt(params, neighbours, obstacles):
+def test_agrees_with_exact_reference_and_satisfies_kkt(params, neighbours, obstacles, solver):
+    params = params.replace(qp_solver=solver)
     rng = np.random.default_rng(neighbours * 10 + obstacles)
     shared = ConvoyController(params, neighbour_capacity=2)  # reused: warm start and growth
+    closed_form = 0
     for _ in range(300):
         x, others, target, v_hat, obs = random_instance(rng, params, neighbours, obstacles)
         # Obstacles are fixed per controller, so instances with obstacles get their own.
@@ -67,6 +70,42 @@ def test_agrees_with_exact_reference_and_satisfies_kkt(params, neighbours, obsta
         assert lam.min() >= -1e-6
         assert np.max(np.abs(result.u)) <= params.input_limit + 1e-12
         assert result.max_violation == 0.0
+        closed_form += result.iterations == 0
+    assert closed_form < 300  # the solver was exercised, not only the closed forms
+
+
+@pytest.mark.parametrize('v_hat,target,expect_slack', [([0.05, 0.0], [0.0, 0.0], False),
+                                                       ([0.05, 0.0], [0.1, 0.0], True)])
+def test_closed_form_relaxations_are_exact(v_hat, target, expect_slack):
+    """Far from every neighbour, only the target row matters: the closed-form
+    answer (no solver iterations) equals the dense exact solve."""
+    params = PAPER_2D
+    controller = ConvoyController(params)
+    x, others = np.zeros(2), np.array([[3.9, 0.0], [0.0, -3.0]])
+    result = controller.step(x, others, target, v_hat)
+    assert result.iterations == 0 and not result.fallback
+    constraints = barrier_rows(params, x, others, np.array(target), np.array(v_hat), ())
+    z_ref, *_ = reference_solve(params, constraints, np.array(v_hat))
+    assert np.max(np.abs(np.r_[result.u, result.slack] - z_ref)) <= 1e-12
+    assert (result.slack > 0) == expect_slack
+
+
+def test_a_batch_equals_its_robots_solved_one_by_one():
+    from lttconvoy_ros.core.qp import MOVING, FleetController
+    rng = np.random.default_rng(7)
+    for params in (PAPER_2D, PAPER_3D.replace(formulation='standoff')):
+        n = params.dimension
+        points = rng.uniform(-4, 4, (6, n)) * 1.5
+        target, v_hat = rng.uniform(-1, 1, n), np.full(n, 0.3 * params.input_limit)
+        kinds = np.full((6, 6), MOVING, dtype=np.int8)
+        np.fill_diagonal(kinds, 0)
+        batch = FleetController(params, fleet_size=6).step(points, points, kinds, target,
+                                                           np.tile(v_hat, (6, 1)))
+        for i in range(6):
+            single = ConvoyController(params, fleet_size=6).step(points[i], np.delete(points, i, axis=0),
+                                                                 target, v_hat)
+            assert np.max(np.abs(batch.u[i] - single.u)) <= 1e-12
+            assert batch.fallback[i] == single.fallback
 
 
 def test_neighbours_beyond_sensing_radius_are_ignored():
@@ -139,3 +178,24 @@ def test_fallback_prefers_moving_with_the_target_when_that_is_safe():
                                np.array([0.05, 0.0]), ())
     u, rule = fallback_command(constraints, PAPER_2D, np.array([0.05, 0.0]))
     assert np.allclose(u, [0.05, 0.0]) and 'v_hat' in rule
+
+
+def test_target_and_box_relaxation_matches_a_dense_exact_solve():
+    """The closed form of the relaxation (target row + box) on random instances,
+    box corners and on-target robots included, against quadprog."""
+    from lttconvoy_ros.core.qp import target_and_box_optimum
+    rng = np.random.default_rng(11)
+    for n in (2, 3):
+        g = rng.normal(size=(400, n))
+        g[:20] = 0.0                        # robot on the target: the row is a pure slack bound
+        g[20:40, 0] = 0.0                   # an axis the row does not involve
+        w = rng.uniform(-0.4, 0.4, (400, n))
+        b = rng.uniform(-0.5, 0.3, 400)
+        u, slack = target_and_box_optimum(g, b, w, 0.2, 2.0)
+        for k in range(400):
+            hessian = np.diag([2.0] * n + [4.0])
+            c_rows = np.vstack([-np.r_[g[k], -1.0], np.hstack([-np.eye(n), np.zeros((n, 1))]),
+                                np.hstack([np.eye(n), np.zeros((n, 1))]), np.r_[np.zeros(n), 1.0]])
+            rhs = np.concatenate([[-b[k]], -np.full(2 * n, 0.2), [0.0]])
+            z_ref = quadprog.solve_qp(hessian, np.r_[2 * w[k], 0.0], c_rows.T, rhs)[0]
+            assert np.max(np.abs(np.r_[u[k], slack[k]] - z_ref)) <= 1e-9, k

@@ -20,7 +20,7 @@ from typing import Sequence
 
 from tqdm import tqdm
 
-from ..core.batch import FORMULATIONS, all_cases, markdown_table, run_one, select, summarize
+from ..core.batch import FORMULATIONS, all_cases, case_duration_s, case_params, markdown_table, run_many, select, summarize
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -31,6 +31,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                         'e.g. "3D", "2D N=5 uni", "breakdown"')
     parser.add_argument('--formulations', default=','.join(FORMULATIONS), help='comma-separated')
     parser.add_argument('--workers', type=int, default=os.cpu_count() or 1)
+    parser.add_argument('--chunk', type=int, default=25, metavar='K',
+                        help='seeds of one case simulated side by side in one job (default 25)')
     parser.add_argument('--out', default='runs/batch', metavar='DIR')
     parser.add_argument('--list', action='store_true', help='list the cases and exit')
     parser.add_argument('--no-progress', action='store_true')
@@ -45,20 +47,27 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f'lttconvoy-batch: error: nothing to run (unknown formulations {unknown}, '
               f'{len(cases)} matching cases, {args.seeds} seeds)', file=sys.stderr)
         return 2
-    jobs = [(case, seed, formulation) for case in cases
-            for seed in range(args.first_seed, args.first_seed + args.seeds) for formulation in formulations]
+    seeds = list(range(args.first_seed, args.first_seed + args.seeds))
+    chunk = max(1, args.chunk)
+    # Longest jobs first (more robots, more steps) so the workers finish together.
+    jobs = sorted(((case, seeds[k:k + chunk], formulation) for case in cases for formulation in formulations
+                   for k in range(0, len(seeds), chunk)),
+                  key=lambda job: -job[0].robots * case_duration_s(job[0]) * case_params(job[0], job[2]).control_rate_hz)
+    total_runs = len(cases) * len(seeds) * len(formulations)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     records = []
     started = time.perf_counter()
     try:
         with ProcessPoolExecutor(max_workers=max(1, args.workers)) as pool:
-            futures = [pool.submit(run_one, *job) for job in jobs]
-            for future in tqdm(as_completed(futures), total=len(futures), unit='run', file=sys.stderr,
-                               disable=args.no_progress, desc='batch'):
-                records.append(future.result())
+            futures = {pool.submit(run_many, *job): len(job[1]) for job in jobs}
+            with tqdm(total=total_runs, unit='run', file=sys.stderr, disable=args.no_progress,
+                      desc='batch') as bar:
+                for future in as_completed(futures):
+                    records.extend(future.result())
+                    bar.update(futures[future])
     except KeyboardInterrupt:
-        print(f'lttconvoy-batch: interrupted after {len(records)} of {len(jobs)} runs; '
+        print(f'lttconvoy-batch: interrupted after {len(records)} of {total_runs} runs; '
               'writing what finished', file=sys.stderr)
     rows = summarize(records)
     table = markdown_table(rows)
@@ -70,7 +79,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(header)
     print(table)
     print(f'\nresults in {out}/results.json and {out}/table.md')
-    return 0 if len(records) == len(jobs) else 130
+    return 0 if len(records) == total_runs else 130
 
 
 if __name__ == '__main__':

@@ -18,15 +18,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Iterable
+from typing import Any, Iterable, Sequence
 
 import numpy as np
 
-from .metrics import convergence_time, hull_margin, min_inter_robot_distance
+from .metrics import convergence_time, hull_margin
 from .params import ConvoyParams
 from .qp import Obstacle, standoff_radii
 from .scenarios import Breakdown, RobotSpec, Scenario, TargetMotion, random_positions
-from .simulator import simulate
+from .simulator import SimResult, simulate_many
 
 FORMULATIONS = ('faithful', 'standoff')
 VARIANTS = ('plain', 'obstacles', 'breakdown')
@@ -139,9 +139,22 @@ def build_scenario(case: Case, seed: int, formulation: str) -> Scenario:
 def run_one(case: Case, seed: int, formulation: str,
             criteria: SuccessCriteria = SuccessCriteria()) -> dict[str, Any]:
     """Simulate one run and judge it; a JSON-ready record."""
-    scenario = build_scenario(case, seed, formulation)
-    result = simulate(scenario)
-    params = scenario.params
+    return run_many(case, [seed], formulation, criteria)[0]
+
+
+def run_many(case: Case, seeds: Sequence[int], formulation: str,
+             criteria: SuccessCriteria = SuccessCriteria()) -> list[dict[str, Any]]:
+    """Simulate the runs of one case side by side (:func:`simulate_many`; each
+    run is independent) and judge each; JSON-ready records in seed order."""
+    scenarios = [build_scenario(case, seed, formulation) for seed in seeds]
+    results = simulate_many(scenarios)
+    return [judge(case, seed, formulation, result, criteria) for seed, result in zip(seeds, results)]
+
+
+def judge(case: Case, seed: int, formulation: str, result: SimResult,
+          criteria: SuccessCriteria = SuccessCriteria()) -> dict[str, Any]:
+    """The success criteria (module docstring) of one simulated run."""
+    params = result.scenario.params
     r = params.collision_radius
     working = result.survivors()
     points = result.points
@@ -149,7 +162,9 @@ def run_one(case: Case, seed: int, formulation: str,
     margin = hull_margin(points[-1, working], result.target[-1])
     _, keepout = standoff_radii(params, case.robots)
     min_target = float(np.min(np.linalg.norm(points[:, working] - result.target[:, None, :], axis=2)))
-    min_pair = min(min_inter_robot_distance(p)[0] for p in points)
+    pair_distances = np.linalg.norm(points[:, :, None, :] - points[:, None, :, :], axis=3)
+    pair_distances[:, np.arange(case.robots), np.arange(case.robots)] = math.inf
+    min_pair = float(pair_distances.min())
     max_input = float(np.max(np.abs(result.u)))
     converged = convergence_time(result.times, errors, criteria.error_ratio * r)
     checks = {
@@ -158,12 +173,12 @@ def run_one(case: Case, seed: int, formulation: str,
         'keepout': bool(min_target >= keepout - criteria.collision_ratio * r),
         'collision': bool(min_pair >= r - criteria.collision_ratio * r),
         'input': bool(max_input <= params.input_limit + 1e-9),
-        'converged': converged is not None and converged <= criteria.converge_fraction * scenario.duration_s,
+        'converged': converged is not None and converged <= criteria.converge_fraction * result.scenario.duration_s,
     }
     return {
         'case': case.name, 'seed': seed, 'formulation': formulation, 'success': all(checks.values()),
         'checks': checks, 'final_error_m': float(errors[-1]), 'hull_margin_m': float(margin),
-        'min_target_distance_m': min_target, 'keepout_m': keepout, 'min_inter_robot_m': float(min_pair),
+        'min_target_distance_m': min_target, 'keepout_m': keepout, 'min_inter_robot_m': min_pair,
         'max_input_mps': max_input, 'convergence_time_s': converged,
         'fallbacks': int(result.fallback.sum()),
     }
@@ -222,5 +237,5 @@ def select(cases: list[Case], spec: str | None) -> list[Case]:
     return [case for case in cases if all(word in case.name.split() for word in words)]
 
 
-__all__ = ['Case', 'SuccessCriteria', 'all_cases', 'build_scenario', 'run_one', 'summarize',
+__all__ = ['Case', 'SuccessCriteria', 'all_cases', 'build_scenario', 'run_one', 'run_many', 'judge', 'summarize',
            'markdown_table', 'select', 'FORMULATIONS']

@@ -66,17 +66,23 @@ HUNTER_1 = VehicleLimits.car_like(wheelbase=0.65, max_steering_angle=0.444, max_
 SCOUT_MINI = VehicleLimits(max_speed=2.7, max_yaw_rate=2.0)
 
 
-def lookahead_point(position: np.ndarray, heading: float, lookahead: float) -> np.ndarray:
-    """The controlled point q = p + l [cos theta, sin theta] (metres)."""
-    return np.asarray(position, dtype=float)[:2] + lookahead * np.array(
-        [math.cos(heading), math.sin(heading)])
+# The functions below take scalars (one robot: a node) or arrays over robots
+# (the simulator), elementwise; heading in radians, positions in metres.
+
+def lookahead_point(position: np.ndarray, heading: float | np.ndarray, lookahead: float) -> np.ndarray:
+    """The controlled point q = p + l [cos theta, sin theta] (metres); position (..., >= 2)."""
+    heading = np.asarray(heading, dtype=float)
+    return np.asarray(position, dtype=float)[..., :2] + lookahead * np.stack(
+        [np.cos(heading), np.sin(heading)], axis=-1)
 
 
-def unicycle_command(u: np.ndarray, heading: float, lookahead: float) -> tuple[float, float]:
-    """(v m/s, omega rad/s) that move the look-ahead point with velocity u (m/s)."""
-    c, s = math.cos(heading), math.sin(heading)
-    v = float(u[0] * c + u[1] * s)
-    omega = float((-u[0] * s + u[1] * c) / lookahead)
+def unicycle_command(u: np.ndarray, heading: float | np.ndarray,
+                     lookahead: float) -> tuple[float | np.ndarray, float | np.ndarray]:
+    """(v m/s, omega rad/s) that move the look-ahead point with velocity u (m/s), u (..., 2)."""
+    u = np.asarray(u, dtype=float)
+    c, s = np.cos(heading), np.sin(heading)
+    v = u[..., 0] * c + u[..., 1] * s
+    omega = (-u[..., 0] * s + u[..., 1] * c) / lookahead
     return v, omega
 
 
@@ -86,13 +92,14 @@ def lookahead_velocity(v: float, omega: float, heading: float, lookahead: float)
     return np.array([v * c - lookahead * omega * s, v * s + lookahead * omega * c])
 
 
-def limit_command(v: float, omega: float, limits: VehicleLimits) -> tuple[float, float]:
+def limit_command(v: float | np.ndarray, omega: float | np.ndarray,
+                  limits: VehicleLimits) -> tuple[float | np.ndarray, float | np.ndarray]:
     """Saturate (v, omega) into what the vehicle can execute."""
-    v = float(np.clip(v, -limits.max_speed, limits.max_speed))
+    v = np.clip(v, -limits.max_speed, limits.max_speed)
     omega_max = limits.max_yaw_rate
     if limits.min_turning_radius > 0:
-        omega_max = min(omega_max, abs(v) / limits.min_turning_radius)
-    return v, float(np.clip(omega, -omega_max, omega_max))
+        omega_max = np.minimum(omega_max, np.abs(v) / limits.min_turning_radius)
+    return v, np.clip(omega, -omega_max, omega_max)
 
 
 def holonomic_command(u: np.ndarray, limits: VehicleLimits) -> np.ndarray:
@@ -104,15 +111,16 @@ def holonomic_command(u: np.ndarray, limits: VehicleLimits) -> np.ndarray:
     return u.copy()
 
 
-def integrate_unicycle(position: np.ndarray, heading: float, v: float, omega: float,
-                        dt: float) -> tuple[np.ndarray, float]:
-    """Exact unicycle motion for constant (v, omega) over dt seconds."""
+def integrate_unicycle(position: np.ndarray, heading: float | np.ndarray, v: float | np.ndarray,
+                       omega: float | np.ndarray, dt: float) -> tuple[np.ndarray, float | np.ndarray]:
+    """Exact unicycle motion for constant (v, omega) over dt seconds; position (..., 2)."""
+    heading, v, omega = (np.asarray(x, dtype=float) for x in (heading, v, omega))
     new_heading = heading + omega * dt
-    if abs(omega) < 1e-9:
-        step = v * dt * np.array([math.cos(heading), math.sin(heading)])
-    else:
-        radius = v / omega
-        step = radius * np.array([math.sin(new_heading) - math.sin(heading),
-                                  -math.cos(new_heading) + math.cos(heading)])
-    wrapped = math.atan2(math.sin(new_heading), math.cos(new_heading))
-    return position + step, wrapped
+    straight = np.abs(omega) < 1e-9
+    # On an arc of radius v / omega; a straight line when omega is ~0.
+    radius = np.where(straight, 0.0, v / np.where(straight, 1.0, omega))
+    step_x = np.where(straight, v * dt * np.cos(heading), radius * (np.sin(new_heading) - np.sin(heading)))
+    step_y = np.where(straight, v * dt * np.sin(heading), radius * (np.cos(heading) - np.cos(new_heading)))
+    wrapped = np.arctan2(np.sin(new_heading), np.cos(new_heading))
+    moved = np.asarray(position, dtype=float) + np.stack([step_x, step_y], axis=-1)
+    return moved, (float(wrapped) if wrapped.ndim == 0 else wrapped)

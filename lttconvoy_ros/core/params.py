@@ -32,6 +32,7 @@ from typing import Any, Mapping
 from .errors import ConvoyParamError
 
 FORMULATIONS = ('faithful', 'standoff')
+QP_SOLVERS = ('daqp', 'osqp')
 
 
 @dataclass(frozen=True)
@@ -74,6 +75,9 @@ class ConvoyParams:
     """standoff: k, gain of the centring term v_hat - k (centroid - target) (1/s)."""
     spreading_gain: float = 0.1
     """standoff: k_s, the push away from neighbours inside R, as a fraction of zeta (-)."""
+    qp_solver: str = 'daqp'
+    """The QP solver: 'daqp' (dense exact active set, default: README "Performance") or
+    'osqp' (ADMM, warm-started, every answer certified by an exact active-set solve)."""
 
     @property
     def control_period_s(self) -> float:
@@ -136,6 +140,9 @@ def check(params: ConvoyParams) -> ParamCheck:
     if params.formulation not in FORMULATIONS:
         problems.append(
             f'formulation must be one of {", ".join(FORMULATIONS)}, got {params.formulation!r}')
+    if params.qp_solver not in QP_SOLVERS:
+        problems.append(
+            f'qp_solver must be one of {", ".join(QP_SOLVERS)}, got {params.qp_solver!r}')
     for name in _NON_NEGATIVE_FIELDS:
         value = getattr(params, name)
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:

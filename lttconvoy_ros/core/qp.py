@@ -1,4 +1,4 @@
-"""The per-robot control-barrier-function QP of the paper, solved with OSQP.
+"""The per-robot control-barrier-function QP of the paper.
 
 For robot i with position x_i, target estimate (x_d, v_hat), neighbours x_j
 inside the sensing radius R and static obstacles (c_k, r_k), the decision
@@ -13,19 +13,28 @@ variables are z = [u, delta] and the problem is eq. (constrain_convoying_problem
 
 with d_i = |x_i - x_d|, a_i = (x_i - x_d)/d_i, d_ij = |x_i - x_j|,
 e_ij = (x_i - x_j)/d_ij. The obstacle rows use (u - v_hat) exactly as the
-paper writes them (faithful mode).
+paper writes them (faithful mode). The 'standoff' formulation changes the
+target rows and the nominal velocity (README, "Beyond the paper").
 
-Solving. One OSQP workspace per robot, set up once with a fixed sparsity
-pattern (rows for up to ``neighbour_capacity`` neighbours; unused rows are
-zero with infinite bounds) and updated every step, warm-started. Settings are
-chosen for accuracy: tight tolerances and adaptive rho updated on a fixed
-interval (with osqp 1.1.3 the default time-based rule ran away on a few
-instances in a thousand). OSQP's own polish is off: it fails on degenerate
-active sets (a robot touching several neighbours), sometimes while reporting
-success. Instead the active set ADMM found is solved exactly and the result is
-certified by the KKT conditions (:meth:`ConvoyController._refine`). Every
-answer is checked before use: solver status, finiteness and every constraint
-to ``FEASIBILITY_TOL``.
+Solving (README, "Performance"). The problem has n + 1 variables and a
+diagonal Hessian, so each step first solves a relaxation in closed form,
+vectorized over every robot of a batch: the problem with only the target row
+and the box (:func:`target_and_box_optimum`). The optimum of a relaxation
+that satisfies every constraint is the optimum of the full problem, so this
+answer is exact. Otherwise the QP goes to a solver:
+
+* ``qp_solver='daqp'`` (default): DAQP, a dense dual active-set solver. Its
+  answer is exact up to rounding; the primal tolerance is tightened to 1e-10
+  and proximal regularization is off (the Hessian is positive definite).
+* ``qp_solver='osqp'``: one OSQP workspace per robot, warm-started, tight
+  tolerances, adaptive rho on a fixed interval (the time-based rule of osqp
+  1.1.3 ran away on a few instances in a thousand), polish off (it fails on
+  degenerate active sets, sometimes while reporting success). The active set
+  ADMM finds is then solved exactly and certified by the KKT conditions
+  (:meth:`_OsqpWorkspace._refine`).
+
+Every answer, whichever path produced it, is checked before use: finite, and
+every constraint within ``FEASIBILITY_TOL``.
 
 Fallback (a failed or infeasible solve, e.g. after a discrete-time dip below
 r). In order of preference:
@@ -51,21 +60,28 @@ import time
 from dataclasses import dataclass, field
 from typing import Sequence
 
+import daqp
 import numpy as np
 import osqp
 import scipy.sparse as sparse
 
 from .errors import ConvoyInputError
-from .geometry import as_point, as_points, unit_vectors
+from .geometry import COINCIDENT_M, as_point, as_points
 from .params import ConvoyParams, validate
 
 # A constraint is satisfied if A z <= b + FEASIBILITY_TOL * max(1, |b|).
 FEASIBILITY_TOL = 1e-9
 # A constraint counts as active if it is within this of its bound (m/s).
 ACTIVE_TOL = 1e-7
-_INF = 1e30  # OSQP's infinity
+_INF = 1e30  # the solvers' infinity
 # Derived standoff radius: neighbours on the circle 1.2 r apart (room to spread).
 STANDOFF_SPACING = 1.2
+
+# Accuracy first: DAQP's default primal tolerance (1e-6) would let a
+# constraint be violated by more than FEASIBILITY_TOL.
+DAQP_SETTINGS = dict(primal_tol=1e-10, eps_prox=0.0, iter_limit=1000)
+_DAQP_EXIT = {1: 'solved', 2: 'solved', -1: 'primal infeasible', -2: 'cycling', -3: 'unbounded',
+              -4: 'iteration limit', -5: 'nonconvex', -6: 'overdetermined initial active set'}
 
 OSQP_SETTINGS = dict(
     algebra='builtin',        # avoids re-probing the CUDA/MKL back-ends (~160 us per setup)
@@ -83,7 +99,10 @@ OSQP_SETTINGS = dict(
     verbose=False,
 )
 
-
+# Row kinds of a RowBatch, and the kinds of the ``others`` handed to a step.
+TARGET, KEEPOUT, NEIGHBOUR, STATIC, OBSTACLE = range(5)
+_KIND_LABEL = ('target', 'keepout', 'neighbour', 'static', 'obstacle')
+ABSENT, MOVING, STANDING = 0, 1, 2
 @dataclass(frozen=True)
 class Obstacle:
     """A static spherical (3D) or circular (2D) obstacle: centre (m) and radius (m)."""
@@ -170,88 +189,166 @@ def standoff_radii(params: ConvoyParams, fleet_size: int) -> tuple[float, float]
     return float(rho), float(rho_min)
 
 
+
+@dataclass
+class RowBatch:
+    """The rows G z <= h of a batch of B robots' QPs, z = [u, delta] each.
+
+    Rows 0..B-1 are the robots' target rows (in batch order); then, in this
+    order, the keep-out rows (standoff), the neighbour rows (by robot, then
+    by index into ``others``) and the obstacle rows. ``owner`` is the robot of
+    each row, ``kind`` one of TARGET..OBSTACLE, ``index`` the neighbour's index
+    into ``others`` or the obstacle's index (-1 for the head rows), and
+    ``barrier`` h = distance - radius of the collision rows (inf otherwise).
+    """
+
+    owner: np.ndarray
+    matrix: np.ndarray
+    upper: np.ndarray
+    kind: np.ndarray
+    index: np.ndarray
+    barrier: np.ndarray
+    count: int
+
+    def select(self, robot: int) -> np.ndarray:
+        """Indices of one robot's rows, target row first."""
+        return np.flatnonzero(self.owner == robot)
+
+
+def _offsets_to_rows(offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Norms and unit vectors of the last axis (a zero offset gets the first axis,
+    the same deterministic choice as :func:`geometry.unit_vectors`)."""
+    norms = np.sqrt(np.einsum('...i,...i->...', offsets, offsets))
+    units = offsets / np.where(norms > COINCIDENT_M, norms, 1.0)[..., None]
+    degenerate = norms <= COINCIDENT_M
+    if degenerate.any():
+        units[degenerate] = 0.0
+        units[degenerate, 0] = 1.0
+    return norms, units
+
+
+def build_rows(params: ConvoyParams, positions: np.ndarray, others: np.ndarray, kinds: np.ndarray,
+               target: np.ndarray, velocity_estimates: np.ndarray, obstacle_centers: np.ndarray,
+               obstacle_radii: np.ndarray, standoff: tuple[float, float] | None) -> RowBatch:
+    """Every row of B robots' QPs at once.
+
+    positions (B, n) m; others (B, K, n) m, the robots each robot knows of
+    (a (K, n) array is shared by all); kinds (B, K): ABSENT, MOVING or
+    STANDING (broken or silent) as seen by each robot; target (n,) or (B, n)
+    m; velocity_estimates (B, n) m/s; obstacles (O, n), (O,) m;
+    standoff: (rho, rho_min) m, or None for the paper's rows.
+
+    Faithful: (b), (c) and the obstacle rows exactly as the paper writes them,
+    relative to v_hat. Standoff: (b) attracts to the sphere |x - x_d| = rho, a
+    hard keep-out row keeps |x - x_d| >= rho_min, and standing robots and
+    obstacles use the robot's own velocity u, the exact CBF condition for
+    something that does not move. Neighbours beyond R are dropped (Lemma 1).
+    """
+    count, n = positions.shape
+    zeta, eta1, eta2, r = params.input_limit, params.eta1, params.eta2, params.collision_radius
+    gamma = 2 * zeta / eta2
+    v = velocity_estimates
+    d_target, a = _offsets_to_rows(positions - target)
+    a_dot_v = np.einsum('ij,ij->i', a, v)
+    head: list[tuple[int, np.ndarray, np.ndarray]] = []   # (kind, rows, bounds)
+    if standoff is None:
+        head.append((TARGET, np.hstack([a, -np.ones((count, 1))]), a_dot_v - eta1 * d_target))
+    else:
+        rho, rho_min = standoff
+        # phi = |d - rho|: grad = sign(d - rho) a_i.
+        sign = np.sign(d_target - rho)
+        head.append((TARGET, np.hstack([sign[:, None] * a, -np.ones((count, 1))]),
+                     sign * a_dot_v - eta1 * np.abs(d_target - rho)))
+        # h = d - rho_min >= 0, no slack: -a . (u - v_hat) <= gamma h.
+        head.append((KEEPOUT, np.hstack([-a, np.zeros((count, 1))]), -a_dot_v + gamma * (d_target - rho_min)))
+    robots = np.arange(count)
+    matrices = [rows for _, rows, _ in head]
+    uppers = [bounds for _, _, bounds in head]
+    kinds_out = [np.full(count, kind, dtype=np.int8) for kind, _, _ in head]
+    owners = [robots] * len(head)
+    indices = [np.full(count, -1)] * len(head)
+    barriers = [np.full(count, math.inf)] * len(head)
+
+    if kinds.shape[1]:
+        offsets = positions[:, None, :] - (others if others.ndim == 3 else others[None, :, :])
+        distances = np.sqrt(np.einsum('bki,bki->bk', offsets, offsets))
+        owner, index = np.nonzero((kinds != ABSENT) & (distances <= params.sensing_radius))
+        d, e = _offsets_to_rows(offsets[owner, index])
+        standing = kinds[owner, index] == STANDING
+        bound = -gamma * (r - d)
+        # Static things: relative to v_hat as the paper writes it (faithful), or
+        # to the robot's own velocity (standoff: exact for something that stands).
+        relative = ~standing if standoff is not None else np.ones(len(owner), dtype=bool)
+        bound = bound - np.where(relative, np.einsum('ij,ij->i', e, v[owner]), 0.0)
+        matrices.append(np.hstack([-e, np.zeros((len(owner), 1))]))
+        uppers.append(bound)
+        kinds_out.append(np.where(standing, STATIC, NEIGHBOUR).astype(np.int8))
+        owners.append(owner)
+        indices.append(index)
+        barriers.append(d - r)
+    if len(obstacle_radii):
+        offsets = positions[:, None, :] - obstacle_centers[None, :, :]
+        owner, index = np.divmod(np.arange(count * len(obstacle_radii)), len(obstacle_radii))
+        d, e = _offsets_to_rows(offsets.reshape(-1, n))
+        radii = obstacle_radii[index]
+        bound = -gamma * (radii - d)
+        if standoff is None:
+            bound = bound - np.einsum('ij,ij->i', e, v[owner])
+        matrices.append(np.hstack([-e, np.zeros((len(owner), 1))]))
+        uppers.append(bound)
+        kinds_out.append(np.full(len(owner), OBSTACLE, dtype=np.int8))
+        owners.append(owner)
+        indices.append(index)
+        barriers.append(d - radii)
+    return RowBatch(np.concatenate(owners), np.vstack(matrices), np.concatenate(uppers),
+                    np.concatenate(kinds_out), np.concatenate(indices), np.concatenate(barriers), count)
+
+
+def _row_label(kind: int, index: int, moving_count: int) -> str:
+    if kind in (TARGET, KEEPOUT):
+        return _KIND_LABEL[kind]
+    if kind == STATIC:
+        return f'static:{index - moving_count}'
+    return f'{_KIND_LABEL[kind]}:{index}'
+
+
+def _constraint_set(rows: RowBatch, robot: int, moving_count: int) -> 'ConstraintSet':
+    chosen = rows.select(robot)
+    kind, index = rows.kind[chosen], rows.index[chosen]
+    labels = [_row_label(int(k), int(j), moving_count) for k, j in zip(kind, index)]
+    head = int(np.count_nonzero(kind <= KEEPOUT))
+    neighbour_rows = int(np.count_nonzero((kind == NEIGHBOUR) | (kind == STATIC)))
+    barrier = rows.barrier[chosen]
+    return ConstraintSet(rows.matrix[chosen], rows.upper[chosen], labels,
+                         float(barrier.min()) if len(barrier) else math.inf,
+                         tuple(int(j) for j in index[kind == NEIGHBOUR]), head, neighbour_rows)
+
+
 def barrier_rows(params: ConvoyParams, position: np.ndarray, neighbours: np.ndarray,
                  target: np.ndarray, velocity_estimate: np.ndarray,
                  obstacles: Sequence[Obstacle], static_neighbours: np.ndarray | None = None,
                  standoff: Standoff | None = None) -> ConstraintSet:
-    """The rows of the QP, as G z <= h (the box and delta >= 0 are bounds).
-
-    Faithful (``standoff=None``): (b), (c) and the obstacle rows exactly as the
-    paper writes them, relative to v_hat. Standoff: (b) attracts to the sphere
-    |x - x_d| = rho, a hard keep-out row keeps |x - x_d| >= rho_min, and static
-    things (``static_neighbours``: broken or silent robots; obstacles) use the
-    robot's own velocity u, which is the exact CBF condition for something
-    that does not move. Neighbours beyond R are dropped (Lemma 1).
-    """
+    """One robot's rows, as G z <= h (the box and delta >= 0 are bounds); see
+    :func:`build_rows`. Labels: 'target', 'keepout', 'neighbour:<j>' and
+    'static:<j>' (indices into ``neighbours`` and ``static_neighbours``),
+    'obstacle:<k>'."""
     n = params.dimension
-    zeta, eta1, eta2, r = params.input_limit, params.eta1, params.eta2, params.collision_radius
-    gamma = 2 * zeta / eta2
-    rows: list[np.ndarray] = []
-    upper: list[float] = []
-    labels: list[str] = []
-
-    d_target, a = unit_vectors((position - target)[None, :])
-    d_i, a_i = float(d_target[0]), a[0]
-    if standoff is None:
-        rows.append(np.concatenate([a_i, [-1.0]]))
-        upper.append(float(a_i @ velocity_estimate - eta1 * d_i))
-        labels.append('target')
-    else:
-        # phi = |d - rho|: grad = sign(d - rho) a_i.
-        sign = float(np.sign(d_i - standoff.radius))
-        rows.append(np.concatenate([sign * a_i, [-1.0]]))
-        upper.append(float(sign * a_i @ velocity_estimate - eta1 * abs(d_i - standoff.radius)))
-        labels.append('target')
-        # h = d - rho_min >= 0, no slack: -a . (u - v_hat) <= gamma h.
-        rows.append(np.concatenate([-a_i, [0.0]]))
-        upper.append(float(-a_i @ velocity_estimate + gamma * (d_i - standoff.keepout)))
-        labels.append('keepout')
-    head = len(rows)
-
-    blocks = [np.array(rows).reshape(-1, n + 1)]
-    uppers = [np.array(upper)]
-    barriers = [np.zeros(0)]
-    in_range: tuple[int, ...] = ()
-    if len(neighbours):
-        index, block, bound, h = _repulsion(position, neighbours, r, params.sensing_radius,
-                                            gamma, velocity_estimate)
-        in_range = tuple(int(j) for j in index)
-        labels += [f'neighbour:{j}' for j in in_range]
-        blocks.append(block), uppers.append(bound), barriers.append(h)
-    # Static things: relative to v_hat as the paper writes it (faithful), or
-    # to the robot's own velocity (standoff: exact for something that stands).
-    relative_to = velocity_estimate if standoff is None else None
-    if static_neighbours is not None and len(static_neighbours):
-        index, block, bound, h = _repulsion(position, static_neighbours, r, params.sensing_radius,
-                                            gamma, relative_to)
-        labels += [f'static:{j}' for j in index]
-        blocks.append(block), uppers.append(bound), barriers.append(h)
-    neighbour_rows = len(labels) - head
-    if obstacles:
-        centers = np.array([o.center for o in obstacles], dtype=float)
-        radii = np.array([o.radius for o in obstacles])
-        _, block, bound, h = _repulsion(position, centers, radii, math.inf, gamma, relative_to)
-        labels += [f'obstacle:{k}' for k in range(len(obstacles))]
-        blocks.append(block), uppers.append(bound), barriers.append(h)
-    h_all = np.concatenate(barriers)
-    return ConstraintSet(np.vstack(blocks), np.concatenate(uppers), labels,
-                         float(h_all.min()) if len(h_all) else math.inf, in_range, head, neighbour_rows)
+    moving = np.asarray(neighbours, dtype=float).reshape(-1, n)
+    static = np.zeros((0, n)) if static_neighbours is None else np.asarray(static_neighbours, float).reshape(-1, n)
+    others = np.vstack([moving, static])
+    kinds = np.concatenate([np.full(len(moving), MOVING), np.full(len(static), STANDING)])[None, :]
+    centers, radii = _obstacle_arrays(obstacles, n)
+    rows = build_rows(params, np.asarray(position, float)[None, :], others, kinds.astype(np.int8),
+                      np.asarray(target, float), np.asarray(velocity_estimate, float)[None, :],
+                      centers, radii, None if standoff is None else (standoff.radius, standoff.keepout))
+    return _constraint_set(rows, 0, len(moving))
 
 
-def _repulsion(position: np.ndarray, others: np.ndarray, radius: float | np.ndarray, reach: float,
-               gamma: float, relative_to: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Collision rows -e . (u - v) + gamma (radius - d) <= 0 for the ``others``
-    within ``reach`` (v = ``relative_to``, or 0): (indices, rows, bounds, h = d - radius)."""
-    distances, directions = unit_vectors(position[None, :] - others)
-    index = np.flatnonzero(distances <= reach)
-    distances, directions = distances[index], directions[index]
-    radius = radius[index] if isinstance(radius, np.ndarray) else radius
-    block = np.zeros((len(index), position.shape[0] + 1))
-    block[:, :-1] = -directions
-    bound = -gamma * (radius - distances)
-    if relative_to is not None:
-        bound = bound - directions @ relative_to
-    return index, block, bound, distances - radius
+def _obstacle_arrays(obstacles: Sequence[Obstacle], dimension: int) -> tuple[np.ndarray, np.ndarray]:
+    if not obstacles:
+        return np.zeros((0, dimension)), np.zeros(0)
+    return (np.array([o.center for o in obstacles], dtype=float),
+            np.array([o.radius for o in obstacles], dtype=float))
 
 
 def hard_violation(constraints: ConstraintSet, params: ConvoyParams,
@@ -270,6 +367,40 @@ def hard_violation(constraints: ConstraintSet, params: ConvoyParams,
 RELAXED_WEIGHTS = {'keepout': 10.0, 'neighbour': 1e3, 'static': 1e3, 'obstacle': 1e3}
 
 
+def solve_dense(hessian_diagonal: np.ndarray, linear: np.ndarray, matrix: np.ndarray, upper: np.ndarray,
+                lower_bounds: np.ndarray, upper_bounds: np.ndarray) -> tuple[np.ndarray | None, str, int]:
+    """min 1/2 z' diag(H) z + f' z  s.t.  matrix z <= upper, lower_bounds <= z <= upper_bounds,
+    with DAQP: (z or None, status, iterations)."""
+    return DenseSolver(hessian_diagonal, lower_bounds, upper_bounds).solve(linear, matrix, upper)
+
+
+class DenseSolver:
+    """DAQP for QPs with a fixed diagonal Hessian and fixed bounds on z; the
+    rows change every call. Holds the fixed arrays so a call only stacks bounds."""
+
+    def __init__(self, hessian_diagonal: np.ndarray, lower_bounds: np.ndarray, upper_bounds: np.ndarray) -> None:
+        self._hessian = np.diag(hessian_diagonal)
+        self._lower_bounds = np.asarray(lower_bounds, dtype=float)
+        self._upper_bounds = np.asarray(upper_bounds, dtype=float)
+        self._senses: dict[int, np.ndarray] = {}
+
+    def solve(self, linear: np.ndarray, matrix: np.ndarray,
+              upper: np.ndarray) -> tuple[np.ndarray | None, str, int]:
+        """(z or None, status, iterations) for rows ``matrix z <= upper``."""
+        count = len(upper)
+        sense = self._senses.get(count)
+        if sense is None:
+            sense = self._senses[count] = np.zeros(len(self._upper_bounds) + count, dtype=np.intc)
+        bupper = np.concatenate((self._upper_bounds, upper))
+        blower = np.concatenate((self._lower_bounds, np.full(count, -_INF)))
+        z, _, exitflag, info = daqp.solve(self._hessian, linear, np.ascontiguousarray(matrix),
+                                          bupper, blower, sense, **DAQP_SETTINGS)
+        status = _DAQP_EXIT.get(int(exitflag), f'daqp exit flag {exitflag}')
+        if status != 'solved' or z is None or not np.isfinite(z).all():
+            return None, status, int(info['iterations'])
+        return z, status, int(info['iterations'])
+
+
 def least_violation_command(constraints: ConstraintSet, params: ConvoyParams,
                             nominal: np.ndarray) -> np.ndarray | None:
     """When no u satisfies every barrier: min |u - nominal|^2 + sum_k w_k s_k^2
@@ -280,34 +411,16 @@ def least_violation_command(constraints: ConstraintSet, params: ConvoyParams,
     hard = [k for k, label in enumerate(constraints.labels) if not label.startswith('target')]
     if not hard:
         return None
-    g = constraints.matrix[hard, :n]
-    h = constraints.upper[hard]
-    weights = np.array([RELAXED_WEIGHTS[constraints.labels[k].split(':')[0]] for k in hard])
     m = len(hard)
-    a = np.zeros((m + n + m, n + m))
-    a[:m, :n], a[:m, n:] = g, -np.eye(m)
-    a[m:m + n, :n] = np.eye(n)
-    a[m + n:, n:] = np.eye(m)
-    lower = np.concatenate([np.full(m, -_INF), np.full(n, -zeta), np.zeros(m)])
-    upper = np.concatenate([h, np.full(n, zeta), np.full(m, _INF)])
-    solver = osqp.OSQP(algebra='builtin')
-    # A best-effort command, box-clipped: moderate accuracy is enough and the
-    # large weights make tight tolerances slow to reach.
-    settings = {k: v for k, v in OSQP_SETTINGS.items() if k != 'algebra'}
-    settings.update(eps_abs=1e-6, eps_rel=1e-6, max_iter=4000)
-    solver.setup(P=sparse.diags(np.concatenate([np.full(n, 2.0), 2.0 * weights]), format='csc'),
-                 q=np.concatenate([-2.0 * nominal, np.zeros(m)]), A=sparse.csc_matrix(a),
-                 l=lower, u=upper, **settings)
-    result = solver.solve(raise_error=False)
-    if 'interrupted' in str(result.info.status):
-        raise KeyboardInterrupt  # OSQP caught the user's Ctrl-C: pass it on
-    if str(result.info.status) not in ('solved', 'solved inaccurate', 'maximum iterations reached') \
-            or result.x is None:
+    weights = np.array([RELAXED_WEIGHTS[constraints.labels[k].split(':')[0]] for k in hard])
+    matrix = np.hstack([constraints.matrix[hard, :n], -np.eye(m)])
+    z, _, _ = solve_dense(np.concatenate([np.full(n, 2.0), 2.0 * weights]),
+                          np.concatenate([-2.0 * nominal, np.zeros(m)]), matrix, constraints.upper[hard],
+                          np.concatenate([np.full(n, -zeta), np.zeros(m)]),
+                          np.concatenate([np.full(n, zeta), np.full(m, _INF)]))
+    if z is None:
         return None
-    u = np.asarray(result.x[:n], dtype=float)
-    if not np.all(np.isfinite(u)):
-        return None
-    return np.clip(u, -zeta, zeta)
+    return np.clip(z[:n], -zeta, zeta)
 
 
 def fallback_command(constraints: ConstraintSet, params: ConvoyParams,
@@ -334,62 +447,42 @@ def fallback_command(constraints: ConstraintSet, params: ConvoyParams,
     return np.zeros(n), 'stopped (violated barriers cancel out)'
 
 
-class ConvoyController:
-    """One robot's QP controller; holds the OSQP workspace between steps.
 
-    >>> controller = ConvoyController(ConvoyParams())
-    >>> result = controller.step([0.0, 0.0], [[2.0, 0.0]], [0.0, 3.0], [0.0, 0.0])
-    >>> bool(abs(result.u).max() <= 0.2)
-    True
+
+class _OsqpWorkspace:
+    """One robot's OSQP workspace ('osqp' solver), warm-started between steps.
+
+    Fixed sparsity: ``capacity`` constraint rows (row 0 the target row, the
+    only one with delta; unused rows zero with infinite bounds), the box and
+    delta >= 0. Rebuilt larger when a step has more rows.
     """
 
-    HEAD_ROWS = 2  # target approach, keep-out (unused, infinite bound, when faithful)
+    def __init__(self, params: ConvoyParams, capacity: int) -> None:
+        self.params = params
+        self._build(capacity)
 
-    def __init__(self, params: ConvoyParams, obstacles: Sequence[Obstacle] = (),
-                 neighbour_capacity: int = 8, fleet_size: int | None = None) -> None:
-        """``fleet_size`` (N, this robot included) sets the standoff radius
-        when it is derived (formulation 'standoff'); default neighbour_capacity + 1."""
-        self.params = validate(params)
-        self.fleet_size = int(fleet_size if fleet_size is not None else neighbour_capacity + 1)
-        self.standoff_radius, self.keepout_radius = standoff_radii(self.params, self.fleet_size)
-        self.obstacles = tuple(obstacles)
-        for obstacle in self.obstacles:
-            if len(obstacle.center) != params.dimension:
-                raise ConvoyInputError(
-                    f'obstacle centre {obstacle.center} has {len(obstacle.center)} coordinates, '
-                    f'the controller works in dimension {params.dimension}')
-        self._capacity = 0
-        self._solver: osqp.OSQP | None = None
-        self._build(max(1, int(neighbour_capacity)))
-
-    # -- workspace ---------------------------------------------------------------
     def _build(self, capacity: int) -> None:
-        """(Re)create the OSQP workspace for up to ``capacity`` neighbours."""
         n = self.params.dimension
-        self._capacity = capacity
-        barrier_count = self.HEAD_ROWS + capacity + len(self.obstacles)
-        self._barrier_count = barrier_count
-        rows_total = barrier_count + n + 1
+        self.capacity = capacity
+        rows_total = capacity + n + 1
         mask = np.zeros((rows_total, n + 1), dtype=bool)
-        mask[:barrier_count, :n] = True
-        mask[0, n] = True                       # delta in the target row
-        mask[barrier_count:barrier_count + n, :n] = np.eye(n, dtype=bool)
+        mask[:capacity, :n] = True
+        mask[0, n] = True                        # delta in the target row
+        mask[capacity:capacity + n, :n] = np.eye(n, dtype=bool)
         mask[rows_total - 1, n] = True           # delta >= 0
         self._mask_t = mask.T.copy()             # CSC data order = column-major
         row_idx, col_idx = np.nonzero(mask)
         order = np.lexsort((row_idx, col_idx))
         self._a_full = np.zeros((rows_total, n + 1))
-        self._a_full[barrier_count:barrier_count + n, :n] = np.eye(n)
+        self._a_full[capacity:capacity + n, :n] = np.eye(n)
         self._a_full[rows_total - 1, n] = 1.0
-        self._a_full[0, n] = -1.0
-        values = np.ones(len(row_idx))          # placeholder values, replaced each step
-        a_matrix = sparse.csc_matrix((values, (row_idx[order], col_idx[order])),
+        a_matrix = sparse.csc_matrix((np.ones(len(row_idx)), (row_idx[order], col_idx[order])),
                                      shape=(rows_total, n + 1))
         self._lower = np.full(rows_total, -_INF)
         self._upper = np.full(rows_total, _INF)
         zeta = self.params.input_limit
-        self._lower[barrier_count:barrier_count + n] = -zeta
-        self._upper[barrier_count:barrier_count + n] = zeta
+        self._lower[capacity:capacity + n] = -zeta
+        self._upper[capacity:capacity + n] = zeta
         self._lower[rows_total - 1] = 0.0
         p_diag = np.concatenate([np.full(n, 2.0), [2.0 * self.params.slack_weight]])
         self._solver = osqp.OSQP(algebra='builtin')
@@ -397,122 +490,36 @@ class ConvoyController:
         self._solver.setup(P=sparse.diags(p_diag, format='csc'), q=np.zeros(n + 1),
                            A=a_matrix, l=self._lower, u=self._upper, **settings)
 
-    # -- control step ------------------------------------------------------------
-    def step(self, position: object, neighbours: object, target: object,
-             velocity_estimate: object, static_neighbours: object = (),
-             centroid: object | None = None) -> StepResult:
-        """Solve the QP for one robot.
-
-        position: (n,) own position, metres; neighbours: (K, n) other working
-        robots' positions (any K; those beyond R are ignored, Lemma 1);
-        target: (n,) target position (or its estimate), metres;
-        velocity_estimate: (n,) v_hat, m/s; static_neighbours: (S, n) robots
-        known not to move (broken, silent), avoided like the others;
-        centroid: (n,) the working fleet's centroid, this robot included, for
-        the standoff formulation's centring term (default: mean of position and
-        neighbours). Raises ConvoyInputError on NaN/inf or wrong shapes.
-        """
-        n = self.params.dimension
-        x = as_point(position, n, 'own position')
-        others = as_points(neighbours, n, 'neighbour positions')
-        static = as_points(static_neighbours, n, 'static neighbour positions')
-        x_d = as_point(target, n, 'target position')
-        v_hat = as_point(velocity_estimate, n, 'target velocity estimate')
-        nominal = v_hat
-        standoff = None
-        if self.params.formulation == 'standoff':
-            c_bar = (np.vstack([x[None, :], others]).mean(axis=0) if centroid is None
-                     else as_point(centroid, n, 'fleet centroid'))
-            standoff = Standoff(self.standoff_radius, self.keepout_radius, c_bar)
-            # Centring: the tangential part of this pull spreads the robots
-            # around the sphere until the centroid sits on the target.
-            nominal = v_hat - self.params.centring_gain * (c_bar - x_d)
-            if self.params.spreading_gain and len(others):
-                # Spreading: a push away from neighbours inside R, fading to 0
-                # at R. On the sphere it spreads the robots evenly (a good hull
-                # in 3D, where a ring also centres but has no interior).
-                offsets = x[None, :] - others
-                distances, directions = unit_vectors(offsets)
-                near = distances < self.params.sensing_radius
-                weights = (self.params.sensing_radius - distances[near]) / self.params.sensing_radius
-                push = (weights[:, None] * directions[near]).sum(axis=0)
-                nominal = nominal + self.params.spreading_gain * self.params.input_limit * push
-        constraints = barrier_rows(self.params, x, others, x_d, v_hat, self.obstacles,
-                                   static_neighbours=static, standoff=standoff)
-        if constraints.neighbour_rows > self._capacity:
-            self._build(max(constraints.neighbour_rows, 2 * self._capacity))
-        start = time.perf_counter()
-        u, slack, status, iterations = self._solve(constraints, nominal)
-        elapsed = time.perf_counter() - start
-        violation = hard_violation(constraints, self.params, u, slack) if status == 'solved' \
-            else math.inf
-        if status == 'solved' and violation <= FEASIBILITY_TOL:
-            return StepResult(u=u, slack=slack, fallback=False, status=status,
-                              active=self._active_labels(constraints, u, slack),
-                              min_barrier=constraints.min_barrier,
-                              neighbours_in_range=constraints.neighbours_in_range,
-                              iterations=iterations, solve_time_s=elapsed)
-        if status == 'solved':  # solved, yet the final check on (u, slack) failed
-            status = 'constraint check failed'
-        u_fb, rule = fallback_command(constraints, self.params, v_hat, nominal)
-        # The slack that makes the target row hold for the fallback command.
-        target_row = constraints.matrix[0]
-        slack_fb = max(0.0, float(target_row[:n] @ u_fb - constraints.upper[0]))
-        return StepResult(u=u_fb, slack=slack_fb, fallback=True, status=status,
-                          reason=f'QP {status}; {rule}',
-                          active=(), min_barrier=constraints.min_barrier,
-                          neighbours_in_range=constraints.neighbours_in_range,
-                          iterations=iterations, solve_time_s=elapsed,
-                          max_violation=hard_violation(constraints, self.params, u_fb, slack_fb))
-
-    def _solve(self, constraints: ConstraintSet,
-               v_hat: np.ndarray) -> tuple[np.ndarray, float, str, int]:
-        """Solve min |u - v_hat|^2 + l delta^2 (v_hat: the nominal velocity)."""
-        n = self.params.dimension
-        barriers = self._barrier_count
-        head, neighbours = constraints.head, constraints.neighbour_rows
-        obstacles = len(self.obstacles)
-        a_full, upper = self._a_full, self._upper
-        # Fixed row layout: the head rows, the neighbour block (unused rows
-        # zero with an infinite bound), then the obstacles in their own rows.
-        a_full[:barriers, :] = 0.0
-        upper[:barriers] = _INF
-        a_full[:head] = constraints.matrix[:head]
-        upper[:head] = constraints.upper[:head]
-        first = self.HEAD_ROWS
-        a_full[first:first + neighbours] = constraints.matrix[head:head + neighbours]
-        upper[first:first + neighbours] = constraints.upper[head:head + neighbours]
-        if obstacles:
-            a_full[barriers - obstacles:barriers] = constraints.matrix[head + neighbours:]
-            upper[barriers - obstacles:barriers] = constraints.upper[head + neighbours:]
-        q = np.concatenate([-2.0 * v_hat, [0.0]])
-        assert self._solver is not None
-        self._solver.update(q=q, u=upper, Ax=a_full.T[self._mask_t])
+    def solve(self, matrix: np.ndarray, upper: np.ndarray,
+              nominal: np.ndarray) -> tuple[np.ndarray | None, str, int]:
+        """min |u - nominal|^2 + l delta^2 s.t. matrix z <= upper (row 0 the target
+        row), the box and delta >= 0: (z or None, status, iterations)."""
+        if len(upper) > self.capacity:
+            self._build(max(len(upper), 2 * self.capacity))
+        count = len(upper)
+        self._a_full[:self.capacity] = 0.0
+        self._upper[:self.capacity] = _INF
+        self._a_full[:count] = matrix
+        self._upper[:count] = upper
+        q = np.concatenate([-2.0 * nominal, [0.0]])
+        self._solver.update(q=q, u=self._upper, Ax=self._a_full.T[self._mask_t])
         result = self._solver.solve(raise_error=False)
         status = str(result.info.status)
         if 'interrupted' in status:
             # OSQP catches SIGINT while it solves ("Solver interrupted") and
             # returns: hand the user's Ctrl-C on instead of swallowing it.
             raise KeyboardInterrupt
-        z = result.x
         iterations = int(result.info.iter)
-        if z is None or not np.all(np.isfinite(z)):
-            return np.zeros(n), 0.0, status, iterations
-        z = np.asarray(z, dtype=float)
-        product = self._a_full @ z
-        scale = np.maximum(1.0, np.minimum(np.abs(self._upper), np.abs(self._lower)))
-        violation = float(np.max(np.maximum(product - self._upper, self._lower - product) / scale))
+        if result.x is None or not np.all(np.isfinite(result.x)):
+            return None, status, iterations
+        z = np.asarray(result.x, dtype=float)
         # Certify the optimum exactly from ADMM's active-set guess (also when
         # ADMM stopped early); if that fails, ADMM's own answer must pass the
-        # constraint check, else the caller falls back.
+        # caller's constraint check.
         refined = self._refine(z, np.asarray(result.y, dtype=float), q)
         if refined is not None:
-            return np.array(refined[:n]), float(refined[n]), 'solved', iterations
-        if status != 'solved':
-            return np.zeros(n), 0.0, status, iterations
-        if violation > FEASIBILITY_TOL:
-            return np.zeros(n), 0.0, 'constraint check failed', iterations
-        return np.array(z[:n]), float(z[n]), 'solved', iterations
+            return refined, 'solved', iterations
+        return (z, status, iterations) if status == 'solved' else (None, status, iterations)
 
     def _refine(self, z: np.ndarray, y: np.ndarray, q: np.ndarray) -> np.ndarray | None:
         """Exact solve on an active set taken from OSQP's duals.
@@ -523,8 +530,7 @@ class ConvoyController:
         subsets are tried largest first, keeping the rows with the largest
         multipliers, and the first whose equality-constrained solution is
         primal feasible with correctly signed multipliers is the exact optimum.
-        Returns None if no subset verifies (the caller then checks OSQP's own
-        answer and falls back if it is not good enough).
+        Returns None if no subset verifies.
         """
         n_var = len(z)
         a_full, lower, upper = self._a_full, self._lower, self._upper
@@ -560,12 +566,273 @@ class ConvoyController:
                     return z_new
         return None
 
-    def _active_labels(self, constraints: ConstraintSet, u: np.ndarray,
-                       slack: float) -> tuple[str, ...]:
-        z = np.concatenate([u, [slack]])
-        gap = constraints.upper - constraints.matrix @ z
-        active = [label for label, g in zip(constraints.labels, gap) if g <= ACTIVE_TOL]
+
+@dataclass
+class FleetStep:
+    """Outcome of one control step of a batch of B robots (arrays over the batch).
+
+    u (B, n) m/s, always finite and within the box; slack (B,); fallback (B,)
+    bool; status: 'solved' or why the QP failed, per robot; reasons: the
+    fallback rule per robot (empty when none); min_barrier (B,) m;
+    max_violation (B,) m/s (0 when every constraint holds); iterations (B,)
+    (0 when a closed-form relaxation was exact); rows: the QP rows.
+    """
+
+    u: np.ndarray
+    slack: np.ndarray
+    fallback: np.ndarray
+    status: list[str]
+    reasons: list[str]
+    min_barrier: np.ndarray
+    max_violation: np.ndarray
+    iterations: np.ndarray
+    rows: RowBatch
+    solve_time_s: float
+
+
+def target_and_box_optimum(g: np.ndarray, bound: np.ndarray, nominal: np.ndarray, zeta: float,
+                           slack_weight: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact optimum, for B robots at once, of min |u - w|^2 + l delta^2 subject
+    to only the target row g . u - delta <= b, |u|_inf <= zeta and delta >= 0.
+
+    KKT: u(lam) = clip(w - lam g / 2, -zeta, zeta), delta = lam / (2 l), and
+    lam >= 0 the root of phi(lam) = g . u(lam) - delta(lam) - b (lam = 0 if
+    phi(0) <= 0). phi is piecewise linear and strictly decreasing (slope at
+    most -1 / (2 l)); its kinks are where a component reaches the box, so the
+    root is found exactly by evaluating phi at the kinks and interpolating on
+    the segment that brackets it.
+    """
+    count, n = g.shape
+    scale = 0.5 / slack_weight
+
+    def phi(lam: np.ndarray) -> np.ndarray:  # lam (B, m) -> (B, m)
+        u = np.clip(nominal[:, None, :] - 0.5 * lam[..., None] * g[:, None, :], -zeta, zeta)
+        return np.einsum('bmi,bi->bm', u, g) - scale * lam - bound[:, None]
+
+    with np.errstate(divide='ignore', invalid='ignore'):
+        kinks = 2.0 * (nominal[:, :, None] - np.array([zeta, -zeta])) / g[:, :, None]
+    kinks = np.where(np.isfinite(kinks) & (kinks > 0), kinks, 0.0).reshape(count, 2 * n)
+    lams = np.sort(np.concatenate([np.zeros((count, 1)), kinks], axis=1), axis=1)
+    values = phi(lams)
+    # Past the last kink phi falls at least at 1/(2l): this point has phi <= 0.
+    beyond = lams[:, -1] + np.maximum(values[:, -1], 0.0) / scale + 1.0
+    lams = np.concatenate([lams, beyond[:, None]], axis=1)
+    values = np.concatenate([values, phi(beyond[:, None])], axis=1)
+    root = np.argmax(values <= 0.0, axis=1)
+    rows = np.arange(count)
+    low = np.maximum(root - 1, 0)
+    lam_low, lam_high = lams[rows, low], lams[rows, root]
+    phi_low, phi_high = values[rows, low], values[rows, root]
+    with np.errstate(divide='ignore', invalid='ignore'):
+        lam = np.where(root == 0, 0.0, lam_low + phi_low * (lam_high - lam_low) / (phi_low - phi_high))
+    u = np.clip(nominal - 0.5 * lam[:, None] * g, -zeta, zeta)
+    return u, scale * lam
+
+
+class FleetController:
+    """The QP controller of any number of robots sharing parameters and obstacles.
+
+    Each robot's QP is independent (decentralized: it uses only what that
+    robot sees); batching them only shares the array work. The simulator
+    steps every robot in one call; :class:`ConvoyController` is a batch of one.
+    """
+
+    def __init__(self, params: ConvoyParams, obstacles: Sequence[Obstacle] = (),
+                 fleet_size: int = 3) -> None:
+        """``fleet_size`` (N) sets the standoff radius when it is derived."""
+        self.params = validate(params)
+        self.fleet_size = int(fleet_size)
+        self.standoff_radius, self.keepout_radius = standoff_radii(self.params, self.fleet_size)
+        self.obstacles = tuple(obstacles)
+        for obstacle in self.obstacles:
+            if len(obstacle.center) != params.dimension:
+                raise ConvoyInputError(
+                    f'obstacle centre {obstacle.center} has {len(obstacle.center)} coordinates, '
+                    f'the controller works in dimension {params.dimension}')
+        self._obstacle_centers, self._obstacle_radii = _obstacle_arrays(self.obstacles, params.dimension)
+        n = params.dimension
+        self._dense = DenseSolver(np.concatenate([np.full(n, 2.0), [2.0 * params.slack_weight]]),
+                                  np.concatenate([np.full(n, -params.input_limit), [0.0]]),
+                                  np.concatenate([np.full(n, params.input_limit), [_INF]]))
+        self._workspaces: dict[int, _OsqpWorkspace] = {}
+
+    def nominal_velocity(self, rows: RowBatch, positions: np.ndarray, others: np.ndarray,
+                         kinds: np.ndarray, target: np.ndarray, velocity_estimates: np.ndarray,
+                         centroid: np.ndarray | None) -> np.ndarray:
+        """The velocity each robot's QP stays closest to: v_hat (faithful), or
+        with the standoff formulation's centring and spreading terms."""
+        if self.params.formulation != 'standoff':
+            return velocity_estimates
+        if centroid is None:  # this robot and the moving robots it knows of
+            moving = (kinds == MOVING).astype(float)
+            centroid = (positions + moving @ others) / (1.0 + moving.sum(axis=1))[:, None]
+        # Centring: the tangential part of this pull spreads the robots
+        # around the sphere until the centroid sits on the target.
+        nominal = velocity_estimates - self.params.centring_gain * (centroid - target)
+        if self.params.spreading_gain:
+            # Spreading: a push away from moving neighbours inside R, fading to
+            # 0 at R. On the sphere it spreads the robots evenly (a good hull
+            # in 3D, where a ring also centres but has no interior).
+            big_r = self.params.sensing_radius
+            pairs = np.flatnonzero(rows.kind == NEIGHBOUR)
+            weights = (big_r - (rows.barrier[pairs] + self.params.collision_radius)) / big_r
+            push = np.zeros_like(nominal)
+            np.add.at(push, rows.owner[pairs], -weights[:, None] * rows.matrix[pairs, :-1])
+            nominal = nominal + self.params.spreading_gain * self.params.input_limit * push
+        return nominal
+
+    def step(self, positions: np.ndarray, others: np.ndarray, kinds: np.ndarray, target: np.ndarray,
+             velocity_estimates: np.ndarray, centroid: np.ndarray | None = None,
+             slots: Sequence[int] | None = None) -> FleetStep:
+        """Solve B robots' QPs.
+
+        positions (B, n) controlled points, m; others (K, n) m and kinds (B, K)
+        (ABSENT, MOVING, STANDING): who each robot sees; target (n,) m;
+        velocity_estimates (B, n) m/s; centroid (n,) m, the working fleet's
+        centroid for the standoff formulation (default per robot: itself and
+        the moving robots it sees); slots: a stable id per robot for the
+        'osqp' solver's warm start (default 0..B-1). Raises ConvoyInputError
+        on NaN or infinity.
+        """
+        params = self.params
+        n = params.dimension
+        for what, values in (('positions', positions), ('other robots', others), ('target', target),
+                             ('velocity estimates', velocity_estimates)):
+            if not np.isfinite(values).all():
+                raise ConvoyInputError(f'{what}: contains NaN or infinity')
+        if centroid is not None and not np.isfinite(centroid).all():
+            raise ConvoyInputError('fleet centroid: contains NaN or infinity')
+        standoff = (self.standoff_radius, self.keepout_radius) if params.formulation == 'standoff' else None
+        rows = build_rows(params, positions, others, kinds, target, velocity_estimates,
+                          self._obstacle_centers, self._obstacle_radii, standoff)
+        nominal = self.nominal_velocity(rows, positions, others, kinds, target, velocity_estimates, centroid)
+        count = rows.count
+        started = time.perf_counter()
+        # The relaxation with only the target row and the box, in closed form
+        # (exact): if it satisfies every other row it is the optimum.
+        u, slack = target_and_box_optimum(rows.matrix[:count, :n], rows.upper[:count], nominal,
+                                          params.input_limit, params.slack_weight)
+        pending = ~self._feasible(rows, u, slack)
+        status = ['solved'] * count
+        iterations = np.zeros(count, dtype=int)
+        fallback = np.zeros(count, dtype=bool)
+        reasons = [''] * count
+        violation = np.zeros(count)
+        if pending.any():
+            failed = pending.copy()
+            for robot in np.flatnonzero(pending):
+                chosen = rows.select(robot)
+                z, status[robot], iterations[robot] = self._solve_one(
+                    rows.matrix[chosen], rows.upper[chosen], nominal[robot],
+                    robot if slots is None else int(slots[robot]))
+                if z is not None:
+                    u[robot], slack[robot] = z[:n], z[n]
+                    failed[robot] = False
+            failed |= pending & ~self._feasible(rows, u, slack)
+            for robot in np.flatnonzero(failed):
+                if status[robot] == 'solved':  # solved, yet the final check on (u, slack) failed
+                    status[robot] = 'constraint check failed'
+                constraints = _constraint_set(rows, robot, 0)
+                u_fb, rule = fallback_command(constraints, params, velocity_estimates[robot], nominal[robot])
+                # The slack that makes the target row hold for the fallback command.
+                slack_fb = max(0.0, float(rows.matrix[robot, :n] @ u_fb - rows.upper[robot]))
+                u[robot], slack[robot] = u_fb, slack_fb
+                fallback[robot] = True
+                reasons[robot] = f'QP {status[robot]}; {rule}'
+                violation[robot] = hard_violation(constraints, params, u_fb, slack_fb)
+        elapsed = time.perf_counter() - started
+        min_barrier = np.full(count, math.inf)
+        collision = rows.kind >= NEIGHBOUR
+        if collision.any():
+            np.minimum.at(min_barrier, rows.owner[collision], rows.barrier[collision])
+        return FleetStep(u, slack, fallback, status, reasons, min_barrier, violation, iterations, rows, elapsed)
+
+    def _feasible(self, rows: RowBatch, u: np.ndarray, slack: np.ndarray) -> np.ndarray:
+        """(B,) bool: every row, the box and delta >= 0 hold (to FEASIBILITY_TOL)."""
+        n = self.params.dimension
+        residual = (np.einsum('ij,ij->i', rows.matrix[:, :n], u[rows.owner]) + rows.matrix[:, n] * slack[rows.owner]
+                    - rows.upper)
+        bad = residual > FEASIBILITY_TOL * np.maximum(1.0, np.abs(rows.upper))
+        ok = np.bincount(rows.owner[bad], minlength=rows.count) == 0
         zeta = self.params.input_limit
-        active += [f'box:{axis}' for axis in range(self.params.dimension)
-                   if abs(abs(u[axis]) - zeta) <= ACTIVE_TOL]
-        return tuple(active)
+        return ok & (np.abs(u).max(axis=1) <= zeta * (1 + FEASIBILITY_TOL)) & (slack >= 0)
+
+    def _solve_one(self, matrix: np.ndarray, upper: np.ndarray, nominal: np.ndarray,
+                   slot: int) -> tuple[np.ndarray | None, str, int]:
+        if self.params.qp_solver == 'osqp':
+            workspace = self._workspaces.get(slot)
+            if workspace is None:
+                workspace = self._workspaces[slot] = _OsqpWorkspace(self.params, max(8, len(upper)))
+            z, status, iterations = workspace.solve(matrix, upper, nominal)
+        else:
+            linear = np.zeros(len(nominal) + 1)
+            linear[:-1] = -2.0 * nominal
+            z, status, iterations = self._dense.solve(linear, matrix, upper)
+        if z is not None:  # bounds hold up to rounding: make them exact
+            np.clip(z[:-1], -self.params.input_limit, self.params.input_limit, out=z[:-1])
+            z[-1] = max(z[-1], 0.0)
+        return z, status, iterations
+
+
+class ConvoyController:
+    """One robot's QP controller (a :class:`FleetController` batch of one).
+
+    >>> controller = ConvoyController(ConvoyParams())
+    >>> result = controller.step([0.0, 0.0], [[2.0, 0.0]], [0.0, 3.0], [0.0, 0.0])
+    >>> bool(abs(result.u).max() <= 0.2)
+    True
+    """
+
+    def __init__(self, params: ConvoyParams, obstacles: Sequence[Obstacle] = (),
+                 neighbour_capacity: int = 8, fleet_size: int | None = None) -> None:
+        """``fleet_size`` (N, this robot included) sets the standoff radius
+        when it is derived (formulation 'standoff'); default neighbour_capacity + 1."""
+        self.fleet = FleetController(params, obstacles,
+                                     int(fleet_size if fleet_size is not None else neighbour_capacity + 1))
+        self.params = self.fleet.params
+        self.obstacles = self.fleet.obstacles
+        self.fleet_size = self.fleet.fleet_size
+        self.standoff_radius, self.keepout_radius = self.fleet.standoff_radius, self.fleet.keepout_radius
+
+    def step(self, position: object, neighbours: object, target: object,
+             velocity_estimate: object, static_neighbours: object = (),
+             centroid: object | None = None) -> StepResult:
+        """Solve the QP for one robot.
+
+        position: (n,) own position, metres; neighbours: (K, n) other working
+        robots' positions (any K; those beyond R are ignored, Lemma 1);
+        target: (n,) target position (or its estimate), metres;
+        velocity_estimate: (n,) v_hat, m/s; static_neighbours: (S, n) robots
+        known not to move (broken, silent), avoided like the others;
+        centroid: (n,) the working fleet's centroid, this robot included, for
+        the standoff formulation's centring term (default: mean of position and
+        neighbours). Raises ConvoyInputError on NaN/inf or wrong shapes.
+        """
+        n = self.params.dimension
+        x = as_point(position, n, 'own position')
+        moving = as_points(neighbours, n, 'neighbour positions')
+        static = as_points(static_neighbours, n, 'static neighbour positions')
+        x_d = as_point(target, n, 'target position')
+        v_hat = as_point(velocity_estimate, n, 'target velocity estimate')
+        c_bar = None if centroid is None else as_point(centroid, n, 'fleet centroid')[None, :]
+        kinds = np.empty((1, len(moving) + len(static)), dtype=np.int8)
+        kinds[0, :len(moving)] = MOVING
+        kinds[0, len(moving):] = STANDING
+        others = np.vstack([moving, static]) if len(static) else moving
+        out = self.fleet.step(x[None, :], others, kinds, x_d, v_hat[None, :], c_bar)
+        rows = out.rows
+        u, slack = out.u[0], float(out.slack[0])
+        in_range = tuple(int(j) for j in rows.index[rows.kind == NEIGHBOUR])
+        if out.fallback[0]:
+            return StepResult(u=u, slack=slack, fallback=True, status=out.status[0], reason=out.reasons[0],
+                              min_barrier=float(out.min_barrier[0]), neighbours_in_range=in_range,
+                              iterations=int(out.iterations[0]), solve_time_s=out.solve_time_s,
+                              max_violation=float(out.max_violation[0]))
+        gap = rows.upper - rows.matrix @ np.append(u, slack)
+        active = [_row_label(int(rows.kind[k]), int(rows.index[k]), len(moving))
+                  for k in np.flatnonzero(gap <= ACTIVE_TOL)]
+        zeta = self.params.input_limit
+        active += [f'box:{axis}' for axis in range(n) if abs(abs(u[axis]) - zeta) <= ACTIVE_TOL]
+        return StepResult(u=u, slack=slack, fallback=False, status='solved', active=tuple(active),
+                          min_barrier=float(out.min_barrier[0]), neighbours_in_range=in_range,
+                          iterations=int(out.iterations[0]), solve_time_s=out.solve_time_s)

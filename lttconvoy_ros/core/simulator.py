@@ -4,7 +4,8 @@ Each step (period dt = 1 / control_rate_hz):
   1. the target is sampled at t (exact path) and fed, stamped, to every
      robot's estimator;
   2. each working robot solves its QP with the controlled points of all other
-     robots (broken ones included: they are obstacles standing there);
+     robots (broken ones included: they are obstacles standing there; the
+     standoff formulation knows they stand, the paper's does not);
   3. single integrators move x += u dt; unicycles and car-like robots get
      (v, omega) from the NID, saturated by their vehicle limits, and are
      integrated exactly along the arc for dt.
@@ -17,7 +18,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 import numpy as np
 from tqdm import tqdm
@@ -26,7 +27,7 @@ from .estimator import TargetVelocityEstimator
 from .metrics import Evaluation, Tolerances, evaluate
 from .nid import (HUNTER_1, SCOUT_MINI, VehicleLimits, integrate_unicycle, limit_command,
                   lookahead_point, unicycle_command)
-from .qp import ConvoyController
+from .qp import ABSENT, MOVING, STANDING, FleetController
 from .scenarios import Scenario
 
 MODEL_LIMITS: dict[str, VehicleLimits] = {'unicycle': SCOUT_MINI, 'car_like': HUNTER_1}
@@ -93,94 +94,154 @@ class SimResult:
 def simulate(scenario: Scenario, progress: bool = False,
              on_step: Callable[[int, float], None] | None = None) -> SimResult:
     """Run a scenario; ``progress`` shows a bar on stderr for runs over ~2 s."""
-    params = scenario.params
+    return simulate_many([scenario], progress=progress, on_step=on_step)[0]
+
+
+def _compatible(scenarios: Sequence[Scenario]) -> None:
+    first = scenarios[0]
+    for other in scenarios[1:]:
+        same = (other.params == first.params and other.duration_s == first.duration_s
+                and other.obstacles == first.obstacles
+                and [r.model for r in other.robots] == [r.model for r in first.robots])
+        if not same:
+            raise ValueError(f'simulate_many: {other.name!r} differs from {first.name!r} in params, '
+                             'duration, obstacles or robot models; run them separately')
+
+
+def simulate_many(scenarios: Sequence[Scenario], progress: bool = False,
+                  on_step: Callable[[int, float], None] | None = None) -> list[SimResult]:
+    """Run several independent scenarios side by side, one result each.
+
+    They must share params, duration, obstacles and robot models (e.g. the
+    seeds of one benchmark case); starts, targets and breakdowns may differ.
+    Each step solves every working robot's QP of every run in one batched
+    call: the QPs stay independent (a robot sees only the robots of its own
+    run), only the array work is shared. A run's estimator is shared by its
+    robots: they receive the same stamped target measurements here, so their
+    estimators would hold identical states.
+    """
+    _compatible(scenarios)
+    first = scenarios[0]
+    params = first.params
     n = params.dimension
     dt = params.control_period_s
-    steps = int(round(scenario.duration_s / dt))
-    count = len(scenario.robots)
-    models = [robot.model for robot in scenario.robots]
-    planar = [model != 'single_integrator' for model in models]
-    breakdown_time = {b.robot: b.time_s for b in scenario.breakdowns}
+    steps = int(round(first.duration_s / dt))
+    runs, count = len(scenarios), len(first.robots)
+    total = runs * count                      # robot g = run * count + i
+    run_of = np.repeat(np.arange(runs), count)
+    member_of = np.tile(np.arange(count), runs)
+    models = [robot.model for robot in first.robots] * runs
+    planar = np.array([model != 'single_integrator' for model in models])
+    model_groups = {model: np.array([g for g in range(total) if models[g] == model])
+                    for model in MODEL_LIMITS if model in models}
+    breakdown_times = np.array([
+        [{b.robot: b.time_s for b in scenario.breakdowns}.get(robot.name, math.inf) for robot in scenario.robots]
+        for scenario in scenarios]).reshape(total)
 
-    centres = np.array([robot.position for robot in scenario.robots], dtype=float)
-    headings = np.array([robot.heading for robot in scenario.robots], dtype=float)
-    controllers = [ConvoyController(params, scenario.obstacles, neighbour_capacity=max(1, count - 1),
-                                    fleet_size=count) for _ in range(count)]
+    centres = np.array([robot.position for scenario in scenarios for robot in scenario.robots], dtype=float)
+    headings = np.array([robot.heading for scenario in scenarios for robot in scenario.robots], dtype=float)
+    controller = FleetController(params, first.obstacles, fleet_size=count)
     # The standoff formulation knows which robots are broken (in a fleet: they
-    # fall silent) and treats them as static; the paper's controller does not.
+    # fall silent) and treats them as standing; the paper's controller does not.
     knows_broken = params.formulation == 'standoff'
-    estimators = [TargetVelocityEstimator(params) for _ in range(count)]
+    # One estimator per distinct target path (runs with the same target share it).
+    target_paths = list(dict.fromkeys(scenario.target for scenario in scenarios))
+    path_of_run = np.array([target_paths.index(scenario.target) for scenario in scenarios])
+    estimators = [TargetVelocityEstimator(params) for _ in target_paths]
 
-    shape = (steps + 1, count)
-    out = SimResult(
-        scenario=scenario, times=np.arange(steps + 1) * dt,
-        points=np.zeros(shape + (n,)), poses=np.zeros(shape + (n + 1,)),
-        target=np.zeros((steps + 1, n)), target_velocity=np.zeros((steps + 1, n)),
-        u=np.zeros(shape + (n,)), commands=np.zeros(shape + (2,)),
-        velocity_estimates=np.zeros(shape + (n,)), slack=np.zeros(shape),
-        min_barrier=np.full(shape, math.inf), fallback=np.zeros(shape, dtype=bool),
-        broken=np.zeros(shape, dtype=bool))
-
-    def controlled_points() -> np.ndarray:
-        points = centres.copy()
-        for i in range(count):
-            if planar[i]:
-                points[i] = lookahead_point(centres[i], headings[i], params.lookahead)
-        return points
+    shape = (steps + 1, runs, count)
+    points_all = np.zeros(shape + (n,))
+    poses_all = np.zeros(shape + (n + 1,))
+    u_all = np.zeros(shape + (n,))
+    commands_all = np.zeros(shape + (2,))
+    estimates_all = np.zeros(shape + (n,))
+    slack_all = np.zeros(shape)
+    barrier_all = np.full(shape, math.inf)
+    fallback_all = np.zeros(shape, dtype=bool)
+    broken_all = np.zeros(shape, dtype=bool)
+    target_all = np.zeros((steps + 1, runs, n))
+    target_velocity_all = np.zeros((steps + 1, runs, n))
+    solve_times: list[list[float]] = [[] for _ in range(runs)]
+    reasons: list[list[str]] = [[] for _ in range(runs)]
 
     started = time.perf_counter()
-    bar = tqdm(total=steps, desc=scenario.name, unit='step', disable=not progress,
-               delay=2.0, leave=False)
+    bar = tqdm(total=steps, desc=first.name if runs == 1 else f'{first.name} x{runs}', unit='step',
+               disable=not progress, delay=2.0, leave=False)
     try:
         for k in range(steps + 1):
             t = k * dt
+            path_positions = np.array([path.position(t) for path in target_paths])
+            x_d = path_positions[path_of_run]                              # (runs, n)
+            target_all[k] = x_d
+            target_velocity_all[k] = np.array([path.velocity_at(t) for path in target_paths])[path_of_run]
+            points = centres.copy()
+            if planar.any():
+                points[planar, :2] = lookahead_point(centres[planar], headings[planar], params.lookahead)
+            points_all[k] = points.reshape(runs, count, n)
+            poses_all[k, :, :, :n] = centres.reshape(runs, count, n)
+            poses_all[k, :, :, n] = headings.reshape(runs, count)
+            broken_now = t >= breakdown_times
+            broken_all[k] = broken_now.reshape(runs, count)
             stamp_ns = int(round(t * 1e9))
-            x_d = scenario.target.position(t)
-            points = controlled_points()
-            out.target[k] = x_d
-            out.target_velocity[k] = scenario.target.velocity_at(t)
-            out.points[k] = points
-            out.poses[k, :, :n] = centres
-            out.poses[k, :, n] = headings
-            broken_now = np.array([t >= breakdown_time.get(robot.name, math.inf) for robot in scenario.robots])
-            out.broken[k] = broken_now
-            alive = ~broken_now
-            centroid = points[alive].mean(axis=0) if alive.any() else None
-            for i, robot in enumerate(scenario.robots):
-                estimators[i].update(stamp_ns, x_d)
-                if broken_now[i]:
+            for estimator, position in zip(estimators, path_positions):
+                estimator.update(stamp_ns, position)
+            working = np.flatnonzero(~broken_now)
+            if not len(working):
+                continue
+            run_w = run_of[working]
+            v_hats = np.array([estimator.velocity() for estimator in estimators])[path_of_run[run_w]]
+            # Who each working robot sees: the other robots of its own run.
+            by_run = points.reshape(runs, count, n)
+            seen = np.where(broken_now & knows_broken, STANDING, MOVING).astype(np.int8).reshape(runs, count)
+            kinds = seen[run_w]
+            kinds[np.arange(len(working)), member_of[working]] = ABSENT
+            centroid = None
+            if knows_broken:
+                alive = (~broken_now).reshape(runs, count)
+                centroid = ((by_run * alive[:, :, None]).sum(axis=1)
+                            / np.maximum(alive.sum(axis=1), 1)[:, None])[run_w]
+            result = controller.step(points[working], by_run[run_w], kinds, x_d[run_w], v_hats,
+                                     centroid=centroid, slots=working)
+            flat = (k, run_w, member_of[working])
+            u_all[flat] = result.u
+            estimates_all[flat] = v_hats
+            slack_all[flat] = result.slack
+            barrier_all[flat] = result.min_barrier
+            fallback_all[flat] = result.fallback
+            per_robot_s = result.solve_time_s / len(working)
+            for run in np.unique(run_w):
+                solve_times[run].extend([per_robot_s] * int(np.count_nonzero(run_w == run)))
+            for position, reason in enumerate(result.reasons):
+                if reason:
+                    reasons[run_w[position]].append(reason)
+            if k == steps:
+                continue
+            velocities = np.zeros((total, n))
+            velocities[working] = result.u
+            for model, group in model_groups.items():
+                group = group[~broken_now[group]]
+                if not len(group):
                     continue
-                v_hat = estimators[i].velocity()
-                if knows_broken:
-                    moving = alive.copy()
-                    moving[i] = False
-                    result = controllers[i].step(points[i], points[moving], x_d, v_hat,
-                                                 static_neighbours=points[broken_now], centroid=centroid)
-                else:
-                    result = controllers[i].step(points[i], np.delete(points, i, axis=0), x_d, v_hat)
-                out.u[k, i] = result.u
-                out.velocity_estimates[k, i] = v_hat
-                out.slack[k, i] = result.slack
-                out.min_barrier[k, i] = result.min_barrier
-                out.fallback[k, i] = result.fallback
-                out.solve_times_s.append(result.solve_time_s)
-                if result.fallback:
-                    out.fallback_reasons.append(result.reason)
-                if k == steps:
-                    continue
-                if planar[i]:
-                    v, omega = unicycle_command(result.u, headings[i], params.lookahead)
-                    v, omega = limit_command(v, omega, MODEL_LIMITS[models[i]])
-                    out.commands[k, i] = (v, omega)
-                    centres[i, :2], headings[i] = integrate_unicycle(
-                        centres[i, :2], headings[i], v, omega, dt)
-                else:
-                    centres[i] += result.u * dt
-            if k < steps:
-                bar.update(1)
-                if on_step is not None:
-                    on_step(k, t)
+                v, omega = unicycle_command(velocities[group], headings[group], params.lookahead)
+                v, omega = limit_command(v, omega, MODEL_LIMITS[model])
+                commands_all[k, run_of[group], member_of[group], 0] = v
+                commands_all[k, run_of[group], member_of[group], 1] = omega
+                centres[group, :2], headings[group] = integrate_unicycle(
+                    centres[group, :2], headings[group], v, omega, dt)
+            holonomic = working[~planar[working]]
+            centres[holonomic] += velocities[holonomic] * dt
+            bar.update(1)
+            if on_step is not None:
+                on_step(k, t)
     finally:
         bar.close()
-    out.wall_time_s = time.perf_counter() - started
-    return out
+    wall_time_s = time.perf_counter() - started
+    times = np.arange(steps + 1) * dt
+    return [SimResult(
+        scenario=scenario, times=times, points=points_all[:, run].copy(), poses=poses_all[:, run].copy(),
+        target=target_all[:, run].copy(), target_velocity=target_velocity_all[:, run].copy(),
+        u=u_all[:, run].copy(), commands=commands_all[:, run].copy(),
+        velocity_estimates=estimates_all[:, run].copy(), slack=slack_all[:, run].copy(),
+        min_barrier=barrier_all[:, run].copy(), fallback=fallback_all[:, run].copy(),
+        broken=broken_all[:, run].copy(), solve_times_s=solve_times[run], fallback_reasons=reasons[run],
+        wall_time_s=wall_time_s / runs) for run, scenario in enumerate(scenarios)]

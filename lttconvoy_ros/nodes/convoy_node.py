@@ -72,7 +72,7 @@ def yaw_of(q: Any) -> float:
     return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
 
 
-_ALGORITHM = [f for f in fields(ConvoyParams) if f.name not in ('dimension', 'formulation')]
+_ALGORITHM = [f for f in fields(ConvoyParams) if f.name not in ('dimension', 'formulation', 'qp_solver')]
 _UNITS = {'collision_radius': 'm', 'sensing_radius': 'm', 'eta1': '1/s', 'eta2': 'm',
           'input_limit': 'm/s', 'slack_weight': '-', 'chi1': '1/s', 'chi2': '1/s',
           'lookahead': 'm', 'control_rate_hz': 'Hz', 'estimate_limit_ratio': '-',
@@ -164,6 +164,8 @@ class ConvoyNode(Node):
         d('dimension', 2, descriptor('2 for ground robots, 3 for aerial', low=2, high=3, integer=True, read_only=True))
         d('formulation', 'faithful', descriptor("'faithful' (the paper's QP) or 'standoff' (README: reaches all three objectives)",
                                                 read_only=True))
+        d('qp_solver', 'daqp', descriptor("'daqp' (dense exact, default) or 'osqp' (ADMM, certified by an exact "
+                                          "active-set solve); README, Performance", read_only=True))
         defaults = ConvoyParams()
         for f in _ALGORITHM:
             d(f.name, float(getattr(defaults, f.name)),
@@ -182,6 +184,7 @@ class ConvoyNode(Node):
         values = {f.name: self.get_parameter(f.name).value for f in _ALGORITHM}
         values['dimension'] = self.get_parameter('dimension').value
         values['formulation'] = self.get_parameter('formulation').value
+        values['qp_solver'] = self.get_parameter('qp_solver').value
         values.update(overrides or {})
         return from_mapping(values)
 
