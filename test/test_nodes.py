@@ -352,3 +352,21 @@ def test_standoff_formulation_in_the_node_treats_silent_robots_as_static(ros):
     report = wait_for(lambda: next((d for d in reversed(diagnostics)
                                     if status_of(d).get('stale_neighbours') == 'b'), None), what='b reported')
     assert status_of(report)['fallback'] == 'false'
+
+
+def test_steps_follow_own_odometry_at_the_control_rate(ros):
+    """Odometry at 50 Hz, control at 20 Hz: a step per period on average, each
+    computed from odometry received moments before (diagnostics odom_to_cmd_ms)."""
+    diagnostics = collect(ros, DiagnosticArray, '/diagnostics')
+    convoy_node(ros)
+    feeder = Feeder(ros, FLEET)
+    ros.probe.destroy_timer(feeder.timer)
+    feeder.timer = ros.probe.create_timer(0.02, feeder.publish)
+    wait_for(lambda: len([d for d in diagnostics if 'odom_to_cmd_ms' in status_of(d)]) >= 5, what='steps')
+    start = len(diagnostics)
+    time.sleep(2.0)
+    steps = [status_of(d) for d in diagnostics[start:] if 'odom_to_cmd_ms' in status_of(d)]
+    assert 30 <= len(steps) <= 50, len(steps)   # 2 s at 20 Hz, scheduling noise allowed
+    # Event-driven: the median step used odometry far younger than a 20 ms odometry period.
+    ages = sorted(float(s['odom_to_cmd_ms']) for s in steps)
+    assert ages[len(ages) // 2] < 5.0, ages

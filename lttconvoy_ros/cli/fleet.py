@@ -59,7 +59,7 @@ def node_parameters(scenario: Scenario, output: Path) -> dict[str, Any]:
         convoy = dict(algorithm, robot_name=robot.name, fleet=names, robot_model=model,
                       obstacles=flat_obstacles or [0.0])
         fake = {'robot_name': robot.name, 'model': model, 'dimension': params.dimension,
-                'rate_hz': max(50.0, 2 * params.control_rate_hz)}
+                'rate_hz': float(params.control_rate_hz)}  # odometry once per control step
         if model == 'holonomic':
             # u is box-limited by zeta: its norm is at most zeta * sqrt(n).
             convoy['max_speed'] = fake['max_speed'] = params.input_limit * params.dimension ** 0.5

@@ -9,7 +9,8 @@ from typing import Any, Callable, Sequence
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
@@ -64,7 +65,9 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
         except ConvoyError as exc:
             print(f'[FATAL] {exc}', file=sys.stderr)
             return 2
-        executor = SingleThreadedExecutor()
+        # rclpy's C++ events executor: a fraction of the CPU of the Python
+        # SingleThreadedExecutor per callback (README, Performance).
+        executor = EventsExecutor()
         executor.add_node(node)
         while not stop['requested'] and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)

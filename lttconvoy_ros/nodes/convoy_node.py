@@ -2,9 +2,15 @@
 
 Subscribes to every fleet robot's odometry (nav_msgs/Odometry, shared world
 frame) and to the target pose (geometry_msgs/PoseStamped, or nav_msgs/Odometry
-with ``target_type: odometry``); each control tick it estimates the target
+with ``target_type: odometry``); each control step it estimates the target
 velocity, solves the robot's CBF QP, turns u* into a unicycle command through
 the NID and publishes ``cmd_vel``.
+
+A step runs when the robot's own odometry arrives, once per control period on
+average whatever the odometry rate, so the command leaves straight after the
+state it was computed from.
+A timer at the control rate steps anyway when own odometry is late; the
+watchdogs then send zero commands.
 
 Published, besides ``cmd_vel`` (geometry_msgs/Twist, or TwistStamped with
 ``cmd_vel_stamped: true``):
@@ -141,7 +147,9 @@ class ConvoyNode(Node):
         self.u_pub = self.create_publisher(Vector3Stamped, topics.desired_velocity_topic(self.robot), STATE_QOS)
         self.v_pub = self.create_publisher(Vector3Stamped, topics.velocity_estimate_topic(self.robot), STATE_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS_TOPIC, STATE_QOS)
-        self.timer = self.create_timer(self.params.control_period_s, self._tick)
+        self._next_step_ns: int | None = None   # own-odometry stamp at which a step is due
+        self._last_tick_s = -math.inf
+        self.timer = self.create_timer(self.params.control_period_s, self._watchdog)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._state = 'starting'
         self.get_logger().info(
@@ -259,6 +267,25 @@ class ConvoyNode(Node):
                            f'in {dt:.3f} s (max_plausible_speed {self.max_speed_plausible} m/s)')
                 return
         self.tracks[name] = Track(stamp, position, yaw, time.monotonic())
+        if name == self.robot:
+            self._step_if_due(stamp)
+
+    def _step_if_due(self, stamp: int) -> None:
+        """Step on own odometry once per control period on average, whatever
+        the odometry rate: each step is due one period after the previous
+        one was due (10 % early accepted: stamps jitter)."""
+        period_ns = int(self.params.control_period_s * 1e9)
+        due = self._next_step_ns
+        if due is not None and stamp < due - period_ns // 10:
+            return
+        # Far behind (a gap in odometry): restart the schedule from now.
+        self._next_step_ns = stamp + period_ns if due is None or stamp - due > period_ns else due + period_ns
+        self._tick()
+
+    def _watchdog(self) -> None:
+        """Step on the timer when own odometry has not triggered one for 1.5 periods."""
+        if time.monotonic() - self._last_tick_s > 1.5 * self.params.control_period_s:
+            self._tick()
 
     def _on_target(self, msg: Any) -> None:
         if msg.header.frame_id != self.world_frame:
@@ -299,6 +326,7 @@ class ConvoyNode(Node):
 
     def _tick(self) -> None:
         now_s = time.monotonic()
+        self._last_tick_s = now_s
         own = self.tracks.get(self.robot)
         odom_age = math.inf if own is None else now_s - own.received_s
         target_age = math.inf if self.target_received_s is None else now_s - self.target_received_s
