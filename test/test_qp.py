@@ -77,17 +77,20 @@ def test_agrees_with_exact_reference_and_satisfies_kkt(params, neighbours, obsta
 @pytest.mark.parametrize('v_hat,target,expect_slack', [([0.05, 0.0], [0.0, 0.0], False),
                                                        ([0.05, 0.0], [0.1, 0.0], True)])
 def test_closed_form_relaxations_are_exact(v_hat, target, expect_slack):
-    """Far from every neighbour, only the target row matters: the closed-form
-    answer (no solver iterations) equals the dense exact solve."""
+    """Far from every neighbour, only the target row matters: in a batch the
+    closed-form answer (no solver iterations) equals the dense exact solve."""
+    from lttconvoy_ros.core.qp import MOVING, RELAXATION_MIN_BATCH, FleetController
     params = PAPER_2D
-    controller = ConvoyController(params)
+    count = RELAXATION_MIN_BATCH
     x, others = np.zeros(2), np.array([[3.9, 0.0], [0.0, -3.0]])
-    result = controller.step(x, others, target, v_hat)
-    assert result.iterations == 0 and not result.fallback
+    batch = FleetController(params).step(np.tile(x, (count, 1)), others, np.full((count, 2), MOVING, dtype=np.int8),
+                                         np.array(target), np.tile(v_hat, (count, 1)))
+    assert np.all(batch.iterations == 0) and not batch.fallback.any()
     constraints = barrier_rows(params, x, others, np.array(target), np.array(v_hat), ())
     z_ref, *_ = reference_solve(params, constraints, np.array(v_hat))
-    assert np.max(np.abs(np.r_[result.u, result.slack] - z_ref)) <= 1e-12
-    assert (result.slack > 0) == expect_slack
+    for k in range(count):
+        assert np.max(np.abs(np.r_[batch.u[k], batch.slack[k]] - z_ref)) <= 1e-12
+    assert (batch.slack[0] > 0) == expect_slack
 
 
 def test_a_batch_equals_its_robots_solved_one_by_one():

@@ -6,8 +6,10 @@
 On the same instances (random ones, and consecutive steps recorded from the
 paper's scenarios) it times, per solve:
 
-* the package's control step: estimator update + constraint rows + QP +
-  certified re-solve + NID (what a node's tick does), warm-started OSQP;
+* the package's control step: estimator update + constraint rows + QP + NID
+  (what a node's step does), with the default solver (DAQP, after the exact
+  closed-form relaxation) and with ``qp_solver=osqp`` (warm-started OSQP,
+  certified by an exact active-set re-solve);
 * the same QP with OSQP set up afresh each step (same settings);
 * the same QP through cvxpy (OSQP back-end, problem built each step, as
   typical cvxpy code does);
@@ -15,10 +17,13 @@ paper's scenarios) it times, per solve:
   with numpy each step.
 
 Every answer is compared with a high-precision reference (quadprog, exact
-active set). Baselines whose package is missing are reported as such
+active set), and its worst constraint violation (barrier rows and box) is
+reported. Baselines whose package is missing are reported as such
 (``pip install -e .[bench]``). Then the simulator's throughput in
 robot-steps per second on one core for the paper's 2D (N = 3) and 3D (N = 6)
-scenarios and a 2D fleet of fixed density for growing N.
+scenarios, one run alone and 50 seeded runs side by side
+(:func:`simulate_many`, as ``lttconvoy-batch`` runs them), and a 2D fleet of
+fixed density for growing N. Last, six convoy nodes over DDS.
 """
 
 from __future__ import annotations
@@ -97,8 +102,9 @@ def reference(params: ConvoyParams, instance: Instance) -> np.ndarray:
     return quadprog.solve_qp(hessian, np.concatenate([2.0 * v_hat, [0.0]]), rows.T, bounds)[0][:n]
 
 
-def package_step(params: ConvoyParams, neighbours: int) -> Callable[[Instance], np.ndarray]:
-    """The node's tick without ROS: estimator + QP (+ certified re-solve) + NID."""
+def package_step(params: ConvoyParams, neighbours: int, solver: str = 'daqp') -> Callable[[Instance], np.ndarray]:
+    """The node's step without ROS: estimator + rows + QP + NID."""
+    params = params.replace(qp_solver=solver)
     controller = ConvoyController(params, neighbour_capacity=max(1, neighbours))
     estimator = TargetVelocityEstimator(params)
     clock = {'ns': 0}
@@ -115,9 +121,28 @@ def package_step(params: ConvoyParams, neighbours: int) -> Callable[[Instance], 
 
 
 def _dense(params: ConvoyParams, instance: Instance) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The QP's rows G z <= h and linear cost q, built directly with numpy as a
+    quick reference implementation would (no labels, no checks): the
+    baselines' matrix building, independent of the package's code."""
     x, others, target, v_hat = instance
-    c = barrier_rows(params, x, others, target, v_hat, ())
-    return c.matrix, c.upper, np.concatenate([-2.0 * v_hat, [0.0]])
+    n = params.dimension
+    gamma = 2 * params.input_limit / params.eta2
+    offset = x - target
+    d_target = float(np.linalg.norm(offset))
+    a = offset / d_target if d_target > 1e-9 else np.eye(n)[0]
+    away = x - others
+    distances = np.linalg.norm(away, axis=1)
+    near = distances <= params.sensing_radius
+    e = away[near] / distances[near, None]
+    g = np.zeros((1 + len(e), n + 1))
+    g[0, :n], g[0, n] = a, -1.0
+    g[1:, :n] = -e
+    h = np.empty(1 + len(e))
+    h[0] = a @ v_hat - params.eta1 * d_target
+    h[1:] = -gamma * (params.collision_radius - distances[near]) - e @ v_hat
+    q = np.zeros(n + 1)
+    q[:n] = -2.0 * v_hat
+    return g, h, q
 
 
 def osqp_fresh(params: ConvoyParams, neighbours: int) -> Callable[[Instance], np.ndarray]:
@@ -180,8 +205,13 @@ def quadprog_baseline(params: ConvoyParams, neighbours: int) -> Callable[[Instan
     return run
 
 
+def package_step_osqp(params: ConvoyParams, neighbours: int) -> Callable[[Instance], np.ndarray]:
+    return package_step(params, neighbours, 'osqp')
+
+
 BASELINES: dict[str, tuple[Callable[..., Callable[[Instance], np.ndarray]], str]] = {
-    'package step (OSQP warm start + certified)': (package_step, ''),
+    'package step (default: closed form, else DAQP)': (package_step, ''),
+    'package step, qp_solver=osqp (warm start + certified)': (package_step_osqp, ''),
     'OSQP set up afresh each step': (osqp_fresh, 'osqp'),
     'cvxpy + OSQP': (cvxpy_baseline, 'cvxpy'),
     'daqp (dense exact)': (daqp_baseline, 'daqp'),
@@ -194,25 +224,52 @@ def time_solver(make: Callable[..., Callable[[Instance], np.ndarray]], params: C
     run = make(params, neighbours)
     times = []
     worst = 0.0
+    violation = 0.0
     for _ in range(repeats):
-        for instance, u_ref in zip(instances, references):
+        answers = []
+        for instance in instances:
             start = time.perf_counter()
-            u = run(instance)
+            answers.append(run(instance))
             times.append(time.perf_counter() - start)
+        # Checked after the timed loop, so that checking does not disturb the timing.
+        for instance, u_ref, u in zip(instances, references, answers):
             worst = max(worst, float(np.max(np.abs(u - u_ref))) if np.all(np.isfinite(u)) else math.inf)
+            violation = max(violation, hard_violation_of(params, instance, u))
     microseconds = np.array(times) * 1e6
     return {'median_us': float(np.median(microseconds)), 'p99_us': float(np.percentile(microseconds, 99)),
-            'max_error_mps': worst, 'solves': len(times)}
+            'max_error_mps': worst, 'max_violation': violation, 'solves': len(times)}
+
+
+def hard_violation_of(params: ConvoyParams, instance: Instance, u: np.ndarray) -> float:
+    """Worst violation of the collision rows and the box by u (scaled as the
+    controller's own check; the target row has a slack and always holds)."""
+    if not np.all(np.isfinite(u)):
+        return math.inf
+    x, others, target, v_hat = instance
+    rows = barrier_rows(params, x, others, target, v_hat, ())
+    hard = np.array([not label.startswith('target') for label in rows.labels])
+    residual = rows.matrix[hard, :-1] @ u - rows.upper[hard]
+    scaled = residual / np.maximum(1.0, np.abs(rows.upper[hard]))
+    box = (float(np.max(np.abs(u))) - params.input_limit) / max(1.0, params.input_limit)
+    return max(0.0, float(np.max(scaled, initial=0.0)), box)
 
 
 def simulator_throughput(quick: bool) -> list[dict[str, Any]]:
+    from ..core.batch import Case, build_scenario
     from ..core.scenarios import load_builtin, scenario_from_dict
-    from ..core.simulator import simulate
+    from ..core.simulator import simulate_many
 
     rows = []
-    cases = [('paper 2D (demo_2d, N=3, single integrator)', load_builtin('demo_2d'), 20.0),
-             ('paper 3D (paper_3d_line_a, N=6)', load_builtin('paper_3d_line_a'), 5.0)]
-    for count in ((10, 30) if quick else (10, 30, 100)):
+    runs = 10 if quick else 50
+    single = lambda scenario: [scenario]  # noqa: E731
+    cases = [('paper 2D (demo_2d, N=3, single integrator), one run', single(load_builtin('demo_2d')), 20.0),
+             ('paper 3D (paper_3d_line_a, N=6), one run', single(load_builtin('paper_3d_line_a')), 5.0)]
+    for formulation in ('faithful', 'standoff'):
+        for case, duration in ((Case(2, 3, 'single_integrator', 'line', 'plain'), 20.0),
+                               (Case(3, 6, 'single_integrator', 'line', 'plain'), 5.0)):
+            cases.append((f'{case.name}, {formulation}, {runs} seeded runs side by side',
+                          [build_scenario(case, seed, formulation) for seed in range(runs)], duration))
+    for count in ((10, 30) if quick else (10, 30, 100, 300)):
         side = math.ceil(math.sqrt(count))
         # Fixed density: a grid 2 m apart, the target in the middle.
         positions = [[2.0 * (k % side), 2.0 * (k // side)] for k in range(count)]
@@ -220,15 +277,19 @@ def simulator_throughput(quick: bool) -> list[dict[str, Any]]:
         scenario = scenario_from_dict({'params': {'dimension': 2}, 'duration_s': 2.0,
                                        'robots': [{'name': f'r{k}', 'position': p} for k, p in enumerate(positions)],
                                        'target': {'motion': 'static', 'start': centre}})
-        cases.append((f'2D fleet N={count}, fixed density (2 m grid)', scenario, 2.0))
-    for label, scenario, duration in cases:
-        scenario = replace(scenario, duration_s=duration,
-                           robots=tuple(replace(r, model='single_integrator') for r in scenario.robots))
-        result = simulate(scenario)
-        robot_steps = (len(result.times)) * len(scenario.robots)
-        rows.append({'case': label, 'robots': len(scenario.robots), 'robot_steps': robot_steps,
-                     'wall_s': result.wall_time_s, 'robot_steps_per_s': robot_steps / result.wall_time_s,
-                     'us_per_robot_step': 1e6 * result.wall_time_s / robot_steps})
+        cases.append((f'2D fleet N={count}, fixed density (2 m grid), one run', [scenario], 2.0))
+    for label, scenarios, duration in cases:
+        scenarios = [replace(scenario, duration_s=duration,
+                             robots=tuple(replace(r, model='single_integrator') for r in scenario.robots))
+                     for scenario in scenarios]
+        started = time.perf_counter()
+        results = simulate_many(scenarios)
+        wall_s = time.perf_counter() - started
+        robot_steps = sum(len(result.times) * len(result.scenario.robots) for result in results)
+        rows.append({'case': label, 'robots': len(scenarios[0].robots), 'runs': len(scenarios),
+                     'robot_steps': robot_steps, 'wall_s': wall_s, 'robot_steps_per_s': robot_steps / wall_s,
+                     'us_per_robot_step': 1e6 * wall_s / robot_steps})
+        print(f"{label:70s} {rows[-1]['robot_steps_per_s']:10.0f} robot-steps/s", file=sys.stderr)
     return rows
 
 
@@ -252,18 +313,24 @@ def fleet_timing(duration_s: float) -> dict[str, Any]:
         run = json.loads(done.stdout.strip().splitlines()[-1])
         recording = read_recording(out)
         ticks, latency = [], []
+        stamps: dict[str, list[float]] = {}
         for message in recording.topics[topics.DIAGNOSTICS_TOPIC].messages:
             for status in message.status:
                 values = {kv.key: kv.value for kv in status.values}
                 if 'tick_us' in values:
                     ticks.append(float(values['tick_us']))
                     latency.append(float(values['odom_to_cmd_ms']))
+                    stamps.setdefault(status.name, []).append(
+                        message.header.stamp.sec + 1e-9 * message.header.stamp.nanosec)
+    # Steps per second of each node while it was running (first to last step).
+    rates = [(len(t) - 1) / (max(t) - min(t)) for t in stamps.values() if len(t) > 1 and max(t) > min(t)]
     convoy_cpu = [v['cpu_fraction_of_run'] for k, v in run['cpu'].items() if k.startswith('convoy_')]
     return {'nodes': len(convoy_cpu), 'duration_s': duration_s, 'ticks': len(ticks),
             'tick_compute_p50_ms': float(np.percentile(ticks, 50)) / 1e3,
             'tick_compute_p99_ms': float(np.percentile(ticks, 99)) / 1e3,
             'odom_to_cmd_p50_ms': float(np.percentile(latency, 50)),
             'odom_to_cmd_p99_ms': float(np.percentile(latency, 99)),
+            'step_rate_hz_min': float(min(rates)) if rates else math.nan,
             'cpu_per_convoy_node_mean': float(np.mean(convoy_cpu)),
             'cpu_per_convoy_node_max': float(np.max(convoy_cpu))}
 
@@ -281,33 +348,46 @@ def machine_note() -> dict[str, str]:
 
     import osqp
     return {'cpu': cpu, 'cores': str(os.cpu_count()), 'python': platform.python_version(),
-            'numpy': np.__version__, 'osqp': osqp.__version__, 'platform': platform.platform()}
+            'numpy': np.__version__, 'osqp': osqp.__version__, 'daqp': _version('daqp'),
+            'platform': platform.platform()}
+
+
+def _version(package: str) -> str:
+    from importlib.metadata import PackageNotFoundError, version
+    try:
+        return version(package)
+    except PackageNotFoundError:
+        return 'not installed'
 
 
 def markdown(report: dict[str, Any]) -> str:
     lines = [f"Machine: {report['machine']['cpu']} ({report['machine']['cores']} cores), "
              f"Python {report['machine']['python']}, numpy {report['machine']['numpy']}, "
-             f"osqp {report['machine']['osqp']}.", '',
-             '| instances | solver | median (us) | p99 (us) | vs package (median) | max abs(u - u_ref) (m/s) |',
-             '|---|---|---|---|---|---|']
+             f"osqp {report['machine']['osqp']}, daqp {report['machine']['daqp']}.", '',
+             '| instances | solver | median (us) | p99 (us) | vs package (median) | max abs(u - u_ref) (m/s) '
+             '| max violation |',
+             '|---|---|---|---|---|---|---|']
     for group in report['control_step']:
         package = group['results'].get(next(iter(BASELINES)))
         for name, result in group['results'].items():
             if 'missing' in result:
-                lines.append(f"| {group['instances']} | {name} | not installed ({result['missing']}) | | | |")
+                lines.append(f"| {group['instances']} | {name} | not installed ({result['missing']}) | | | | |")
                 continue
             ratio = result['median_us'] / package['median_us'] if package else math.nan
             lines.append(f"| {group['instances']} | {name} | {result['median_us']:.1f} | {result['p99_us']:.1f} "
-                         f"| {ratio:.2f}x | {result['max_error_mps']:.1e} |")
+                         f"| {ratio:.2f}x | {result['max_error_mps']:.1e} | {result['max_violation']:.1e} |")
     lines += ['', '| simulator case | robots | robot-steps/s | us per robot-step |', '|---|---|---|---|']
     for row in report['simulator']:
-        lines.append(f"| {row['case']} | {row['robots']} | {row['robot_steps_per_s']:.0f} | {row['us_per_robot_step']:.0f} |")
+        lines.append(f"| {row['case']} | {row['robots']} | {row['robot_steps_per_s']:.0f} "
+                     f"| {row['us_per_robot_step']:.1f} |")
     fleet = report.get('fleet')
     if fleet and 'error' not in fleet:
         lines += ['', f"ROS fleet: {fleet['nodes']} convoy nodes at 20 Hz over DDS for {fleet['duration_s']:.0f} s "
                       f"({fleet['ticks']} ticks):", '',
-                  '| tick compute p50 / p99 (ms) | odometry in -> cmd_vel out p50 / p99 (ms) | CPU per node mean / max |',
-                  '|---|---|---|',
+                  '| step rate (Hz, slowest node) | tick compute p50 / p99 (ms) '
+                  '| odometry in -> cmd_vel out p50 / p99 (ms) | CPU per node mean / max |',
+                  '|---|---|---|---|',
+                  f"| {fleet['step_rate_hz_min']:.2f} "
                   f"| {fleet['tick_compute_p50_ms']:.2f} / {fleet['tick_compute_p99_ms']:.2f} "
                   f"| {fleet['odom_to_cmd_p50_ms']:.1f} / {fleet['odom_to_cmd_p99_ms']:.1f} "
                   f"| {100 * fleet['cpu_per_convoy_node_mean']:.1f} % / {100 * fleet['cpu_per_convoy_node_max']:.1f} % |"]

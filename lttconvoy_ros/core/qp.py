@@ -99,6 +99,11 @@ OSQP_SETTINGS = dict(
     verbose=False,
 )
 
+# The closed-form relaxation is vectorized: it pays for batches of this many
+# robots (the simulator), and always in front of OSQP. A lone robot's QP goes
+# straight to DAQP, which is cheaper than the relaxation's array work.
+RELAXATION_MIN_BATCH = 4
+
 # Row kinds of a RowBatch, and the kinds of the ``others`` handed to a step.
 TARGET, KEEPOUT, NEIGHBOUR, STATIC, OBSTACLE = range(5)
 _KIND_LABEL = ('target', 'keepout', 'neighbour', 'static', 'obstacle')
@@ -247,61 +252,69 @@ def build_rows(params: ConvoyParams, positions: np.ndarray, others: np.ndarray, 
     count, n = positions.shape
     zeta, eta1, eta2, r = params.input_limit, params.eta1, params.eta2, params.collision_radius
     gamma = 2 * zeta / eta2
-    v = velocity_estimates
-    d_target, a = _offsets_to_rows(positions - target)
-    a_dot_v = np.einsum('ij,ij->i', a, v)
-    head: list[tuple[int, np.ndarray, np.ndarray]] = []   # (kind, rows, bounds)
+    head_count = 1 if standoff is None else 2
+    robots = np.arange(count)
+    # Every row is built from an offset x_i - (something): the target first,
+    # then the neighbours within R, then the obstacles; normalized together.
+    owners = [robots]
+    offsets = [positions - target]
+    kinds_out = [np.full(count, TARGET, dtype=np.int8)]
+    indices = [np.full(count, -1)]
+    radii = [np.zeros(count)]
+    if kinds.shape[1]:
+        pair_offsets = positions[:, None, :] - (others if others.ndim == 3 else others[None, :, :])
+        distances_sq = np.einsum('bki,bki->bk', pair_offsets, pair_offsets)
+        owner, index = np.nonzero((kinds != ABSENT) & (distances_sq <= params.sensing_radius ** 2))
+        owners.append(owner)
+        offsets.append(pair_offsets[owner, index])
+        kinds_out.append(np.where(kinds[owner, index] == STANDING, STATIC, NEIGHBOUR).astype(np.int8))
+        indices.append(index)
+        radii.append(np.full(len(owner), r))
+    if len(obstacle_radii):
+        owner, index = np.divmod(np.arange(count * len(obstacle_radii)), len(obstacle_radii))
+        owners.append(owner)
+        offsets.append((positions[:, None, :] - obstacle_centers[None, :, :]).reshape(-1, n))
+        kinds_out.append(np.full(len(owner), OBSTACLE, dtype=np.int8))
+        indices.append(index)
+        radii.append(obstacle_radii[index])
+    owner = np.concatenate(owners)
+    distance, direction = _offsets_to_rows(np.concatenate(offsets))
+    kind = np.concatenate(kinds_out)
+    radius = np.concatenate(radii)
+    e_dot_v = np.einsum('ij,ij->i', direction, velocity_estimates[owner])
+    total = len(owner) + (head_count - 1) * count
+    matrix = np.zeros((total, n + 1))
+    upper = np.empty(total)
+    d_target, a, a_dot_v = distance[:count], direction[:count], e_dot_v[:count]
     if standoff is None:
-        head.append((TARGET, np.hstack([a, -np.ones((count, 1))]), a_dot_v - eta1 * d_target))
+        matrix[:count, :n] = a
+        upper[:count] = a_dot_v - eta1 * d_target
     else:
         rho, rho_min = standoff
         # phi = |d - rho|: grad = sign(d - rho) a_i.
         sign = np.sign(d_target - rho)
-        head.append((TARGET, np.hstack([sign[:, None] * a, -np.ones((count, 1))]),
-                     sign * a_dot_v - eta1 * np.abs(d_target - rho)))
+        matrix[:count, :n] = sign[:, None] * a
+        upper[:count] = sign * a_dot_v - eta1 * np.abs(d_target - rho)
         # h = d - rho_min >= 0, no slack: -a . (u - v_hat) <= gamma h.
-        head.append((KEEPOUT, np.hstack([-a, np.zeros((count, 1))]), -a_dot_v + gamma * (d_target - rho_min)))
-    robots = np.arange(count)
-    matrices = [rows for _, rows, _ in head]
-    uppers = [bounds for _, _, bounds in head]
-    kinds_out = [np.full(count, kind, dtype=np.int8) for kind, _, _ in head]
-    owners = [robots] * len(head)
-    indices = [np.full(count, -1)] * len(head)
-    barriers = [np.full(count, math.inf)] * len(head)
-
-    if kinds.shape[1]:
-        offsets = positions[:, None, :] - (others if others.ndim == 3 else others[None, :, :])
-        distances = np.sqrt(np.einsum('bki,bki->bk', offsets, offsets))
-        owner, index = np.nonzero((kinds != ABSENT) & (distances <= params.sensing_radius))
-        d, e = _offsets_to_rows(offsets[owner, index])
-        standing = kinds[owner, index] == STANDING
-        bound = -gamma * (r - d)
-        # Static things: relative to v_hat as the paper writes it (faithful), or
-        # to the robot's own velocity (standoff: exact for something that stands).
-        relative = ~standing if standoff is not None else np.ones(len(owner), dtype=bool)
-        bound = bound - np.where(relative, np.einsum('ij,ij->i', e, v[owner]), 0.0)
-        matrices.append(np.hstack([-e, np.zeros((len(owner), 1))]))
-        uppers.append(bound)
-        kinds_out.append(np.where(standing, STATIC, NEIGHBOUR).astype(np.int8))
-        owners.append(owner)
-        indices.append(index)
-        barriers.append(d - r)
-    if len(obstacle_radii):
-        offsets = positions[:, None, :] - obstacle_centers[None, :, :]
-        owner, index = np.divmod(np.arange(count * len(obstacle_radii)), len(obstacle_radii))
-        d, e = _offsets_to_rows(offsets.reshape(-1, n))
-        radii = obstacle_radii[index]
-        bound = -gamma * (radii - d)
-        if standoff is None:
-            bound = bound - np.einsum('ij,ij->i', e, v[owner])
-        matrices.append(np.hstack([-e, np.zeros((len(owner), 1))]))
-        uppers.append(bound)
-        kinds_out.append(np.full(len(owner), OBSTACLE, dtype=np.int8))
-        owners.append(owner)
-        indices.append(index)
-        barriers.append(d - radii)
-    return RowBatch(np.concatenate(owners), np.vstack(matrices), np.concatenate(uppers),
-                    np.concatenate(kinds_out), np.concatenate(indices), np.concatenate(barriers), count)
+        matrix[count:2 * count, :n] = -a
+        upper[count:2 * count] = -a_dot_v + gamma * (d_target - rho_min)
+    matrix[:count, n] = -1.0
+    first = head_count * count
+    # Collision rows -e . (u - v) + gamma (radius - d) <= 0. Standing robots
+    # and obstacles: v = v_hat as the paper writes it (faithful), or v = 0
+    # (standoff: exact for something that stands).
+    matrix[first:, :n] = -direction[count:]
+    relative = e_dot_v[count:]
+    if standoff is not None:
+        relative = np.where(kind[count:] == NEIGHBOUR, relative, 0.0)
+    upper[first:] = -gamma * (radius[count:] - distance[count:]) - relative
+    barrier = distance[count:] - radius[count:]
+    if head_count == 2:
+        owner = np.concatenate([robots, owner])
+        kind = np.concatenate([kind[:count], np.full(count, KEEPOUT, dtype=np.int8), kind[count:]])
+        indices.insert(0, np.full(count, -1))
+    return RowBatch(owner, matrix, upper, kind, np.concatenate(indices),
+                    np.concatenate([np.full(first, math.inf), barrier]), count)
 
 
 def _row_label(kind: int, index: int, moving_count: int) -> str:
@@ -683,7 +696,7 @@ class FleetController:
 
     def step(self, positions: np.ndarray, others: np.ndarray, kinds: np.ndarray, target: np.ndarray,
              velocity_estimates: np.ndarray, centroid: np.ndarray | None = None,
-             slots: Sequence[int] | None = None) -> FleetStep:
+             slots: Sequence[int] | None = None, check_inputs: bool = True) -> FleetStep:
         """Solve B robots' QPs.
 
         positions (B, n) controlled points, m; others (K, n) m and kinds (B, K)
@@ -692,15 +705,15 @@ class FleetController:
         centroid for the standoff formulation (default per robot: itself and
         the moving robots it sees); slots: a stable id per robot for the
         'osqp' solver's warm start (default 0..B-1). Raises ConvoyInputError
-        on NaN or infinity.
+        on NaN or infinity (``check_inputs=False``: the caller has checked).
         """
         params = self.params
         n = params.dimension
-        for what, values in (('positions', positions), ('other robots', others), ('target', target),
+        for what, values in () if not check_inputs else (('positions', positions), ('other robots', others), ('target', target),
                              ('velocity estimates', velocity_estimates)):
             if not np.isfinite(values).all():
                 raise ConvoyInputError(f'{what}: contains NaN or infinity')
-        if centroid is not None and not np.isfinite(centroid).all():
+        if check_inputs and centroid is not None and not np.isfinite(centroid).all():
             raise ConvoyInputError('fleet centroid: contains NaN or infinity')
         standoff = (self.standoff_radius, self.keepout_radius) if params.formulation == 'standoff' else None
         rows = build_rows(params, positions, others, kinds, target, velocity_estimates,
@@ -708,48 +721,60 @@ class FleetController:
         nominal = self.nominal_velocity(rows, positions, others, kinds, target, velocity_estimates, centroid)
         count = rows.count
         started = time.perf_counter()
-        # The relaxation with only the target row and the box, in closed form
-        # (exact): if it satisfies every other row it is the optimum.
-        u, slack = target_and_box_optimum(rows.matrix[:count, :n], rows.upper[:count], nominal,
-                                          params.input_limit, params.slack_weight)
-        pending = ~self._feasible(rows, u, slack)
+        if count >= RELAXATION_MIN_BATCH or params.qp_solver == 'osqp':
+            # The relaxation with only the target row and the box, in closed
+            # form (exact): if it satisfies every other row it is the optimum.
+            u, slack = target_and_box_optimum(rows.matrix[:count, :n], rows.upper[:count], nominal,
+                                              params.input_limit, params.slack_weight)
+            pending = ~self._feasible(rows, u, slack)
+        else:
+            u, slack = np.zeros_like(nominal), np.zeros(count)
+            pending = np.ones(count, dtype=bool)
         status = ['solved'] * count
         iterations = np.zeros(count, dtype=int)
         fallback = np.zeros(count, dtype=bool)
         reasons = [''] * count
         violation = np.zeros(count)
-        if pending.any():
-            failed = pending.copy()
-            for robot in np.flatnonzero(pending):
-                chosen = rows.select(robot)
-                z, status[robot], iterations[robot] = self._solve_one(
-                    rows.matrix[chosen], rows.upper[chosen], nominal[robot],
-                    robot if slots is None else int(slots[robot]))
-                if z is not None:
-                    u[robot], slack[robot] = z[:n], z[n]
-                    failed[robot] = False
-            failed |= pending & ~self._feasible(rows, u, slack)
-            for robot in np.flatnonzero(failed):
-                if status[robot] == 'solved':  # solved, yet the final check on (u, slack) failed
-                    status[robot] = 'constraint check failed'
-                constraints = _constraint_set(rows, robot, 0)
-                u_fb, rule = fallback_command(constraints, params, velocity_estimates[robot], nominal[robot])
-                # The slack that makes the target row hold for the fallback command.
-                slack_fb = max(0.0, float(rows.matrix[robot, :n] @ u_fb - rows.upper[robot]))
-                u[robot], slack[robot] = u_fb, slack_fb
-                fallback[robot] = True
-                reasons[robot] = f'QP {status[robot]}; {rule}'
-                violation[robot] = hard_violation(constraints, params, u_fb, slack_fb)
+        solved_by_solver = []
+        for robot in np.flatnonzero(pending).tolist():
+            chosen = rows.select(robot) if count > 1 else slice(None)
+            z, status[robot], iterations[robot] = self._solve_one(
+                rows.matrix[chosen], rows.upper[chosen], nominal[robot],
+                robot if slots is None else int(slots[robot]))
+            if z is not None:
+                u[robot], slack[robot] = z[:n], z[n]
+                solved_by_solver.append(robot)
+        if solved_by_solver:
+            failed = pending & ~self._feasible(rows, u, slack)
+        else:
+            failed = pending
+        for robot in np.flatnonzero(failed).tolist():
+            if status[robot] == 'solved':  # solved, yet the final check on (u, slack) failed
+                status[robot] = 'constraint check failed'
+            constraints = _constraint_set(rows, robot, 0)
+            u_fb, rule = fallback_command(constraints, params, velocity_estimates[robot], nominal[robot])
+            # The slack that makes the target row hold for the fallback command.
+            slack_fb = max(0.0, float(rows.matrix[robot, :n] @ u_fb - rows.upper[robot]))
+            u[robot], slack[robot] = u_fb, slack_fb
+            fallback[robot] = True
+            reasons[robot] = f'QP {status[robot]}; {rule}'
+            violation[robot] = hard_violation(constraints, params, u_fb, slack_fb)
         elapsed = time.perf_counter() - started
-        min_barrier = np.full(count, math.inf)
-        collision = rows.kind >= NEIGHBOUR
-        if collision.any():
-            np.minimum.at(min_barrier, rows.owner[collision], rows.barrier[collision])
+        if count == 1:
+            min_barrier = np.array([rows.barrier.min()])
+        else:
+            min_barrier = np.full(count, math.inf)
+            np.minimum.at(min_barrier, rows.owner, rows.barrier)  # head rows have inf
         return FleetStep(u, slack, fallback, status, reasons, min_barrier, violation, iterations, rows, elapsed)
 
     def _feasible(self, rows: RowBatch, u: np.ndarray, slack: np.ndarray) -> np.ndarray:
         """(B,) bool: every row, the box and delta >= 0 hold (to FEASIBILITY_TOL)."""
         n = self.params.dimension
+        if rows.count == 1:  # the same test, without the per-owner bookkeeping
+            z = np.append(u[0], slack[0])
+            ok = bool(np.all(rows.matrix @ z - rows.upper <= FEASIBILITY_TOL * np.maximum(1.0, np.abs(rows.upper)))
+                      and np.abs(u[0]).max() <= self.params.input_limit * (1 + FEASIBILITY_TOL) and slack[0] >= 0)
+            return np.array([ok])
         residual = (np.einsum('ij,ij->i', rows.matrix[:, :n], u[rows.owner]) + rows.matrix[:, n] * slack[rows.owner]
                     - rows.upper)
         bad = residual > FEASIBILITY_TOL * np.maximum(1.0, np.abs(rows.upper))
@@ -793,6 +818,7 @@ class ConvoyController:
         self.obstacles = self.fleet.obstacles
         self.fleet_size = self.fleet.fleet_size
         self.standoff_radius, self.keepout_radius = self.fleet.standoff_radius, self.fleet.keepout_radius
+        self._kinds: dict[tuple[int, int], np.ndarray] = {}
 
     def step(self, position: object, neighbours: object, target: object,
              velocity_estimate: object, static_neighbours: object = (),
@@ -815,24 +841,25 @@ class ConvoyController:
         x_d = as_point(target, n, 'target position')
         v_hat = as_point(velocity_estimate, n, 'target velocity estimate')
         c_bar = None if centroid is None else as_point(centroid, n, 'fleet centroid')[None, :]
-        kinds = np.empty((1, len(moving) + len(static)), dtype=np.int8)
-        kinds[0, :len(moving)] = MOVING
-        kinds[0, len(moving):] = STANDING
+        key = (len(moving), len(static))
+        kinds = self._kinds.get(key)
+        if kinds is None:
+            kinds = self._kinds[key] = np.array([[MOVING] * key[0] + [STANDING] * key[1]], dtype=np.int8)
         others = np.vstack([moving, static]) if len(static) else moving
-        out = self.fleet.step(x[None, :], others, kinds, x_d, v_hat[None, :], c_bar)
+        out = self.fleet.step(x[None, :], others, kinds, x_d, v_hat[None, :], c_bar, check_inputs=False)
         rows = out.rows
         u, slack = out.u[0], float(out.slack[0])
-        in_range = tuple(int(j) for j in rows.index[rows.kind == NEIGHBOUR])
+        in_range = tuple(rows.index[rows.kind == NEIGHBOUR].tolist())
         if out.fallback[0]:
             return StepResult(u=u, slack=slack, fallback=True, status=out.status[0], reason=out.reasons[0],
                               min_barrier=float(out.min_barrier[0]), neighbours_in_range=in_range,
                               iterations=int(out.iterations[0]), solve_time_s=out.solve_time_s,
                               max_violation=float(out.max_violation[0]))
-        gap = rows.upper - rows.matrix @ np.append(u, slack)
-        active = [_row_label(int(rows.kind[k]), int(rows.index[k]), len(moving))
-                  for k in np.flatnonzero(gap <= ACTIVE_TOL)]
-        zeta = self.params.input_limit
-        active += [f'box:{axis}' for axis in range(n) if abs(abs(u[axis]) - zeta) <= ACTIVE_TOL]
+        tight = np.flatnonzero(rows.upper - rows.matrix[:, :n] @ u - rows.matrix[:, n] * slack <= ACTIVE_TOL)
+        active = [_row_label(kind, index, len(moving))
+                  for kind, index in zip(rows.kind[tight].tolist(), rows.index[tight].tolist())]
+        box = np.abs(np.abs(u) - self.params.input_limit) <= ACTIVE_TOL
+        active += [f'box:{axis}' for axis in np.flatnonzero(box).tolist()]
         return StepResult(u=u, slack=slack, fallback=False, status='solved', active=tuple(active),
                           min_barrier=float(out.min_barrier[0]), neighbours_in_range=in_range,
                           iterations=int(out.iterations[0]), solve_time_s=out.solve_time_s)
