@@ -71,9 +71,9 @@ class ConvoyParams:
     """standoff: rho, the sphere the robots are attracted to (m); 0 = derived from N and r."""
     keepout_radius: float = 0.0
     """standoff: rho_min, hard minimum robot-target distance (m); 0 = rho / 2."""
-    centring_gain: float = 0.5
+    centring_gain: float = 4.0
     """standoff: k, gain of the centring term v_hat - k (centroid - target) (1/s)."""
-    spreading_gain: float = 0.1
+    spreading_gain: float = 0.3
     """standoff: k_s, the push away from neighbours inside R, as a fraction of zeta (-)."""
     qp_solver: str = 'daqp'
     """The QP solver: 'daqp' (dense exact active set, default: README "Performance") or

@@ -41,9 +41,10 @@ r). In order of preference:
 
 1. ``u = v_hat`` if it satisfies every hard constraint (c), obstacles and (d):
    the paper's own feasible point (Remark re_feasibility), it moves with the target;
-2. otherwise (no u satisfies every barrier: the robot is squeezed) the
-   least-violation command: the same QP with every barrier softened, a
-   collision weighted 100 times more than the target keep-out;
+2. otherwise (no u satisfies every barrier: the robot is squeezed) the same
+   QP with the target keep-out softened and every collision barrier kept;
+   if that is infeasible too, the least-violation command: every barrier
+   softened, a collision weighted 100 times more than the keep-out;
 3. if that solve fails, move away from the violated barriers: the sum of their
    outward unit normals, scaled so that |u|_inf = zeta;
 4. otherwise (the normals cancel) stop: u = 0.
@@ -294,7 +295,10 @@ def build_rows(params: ConvoyParams, positions: np.ndarray, others: np.ndarray, 
         # phi = |d - rho|: grad = sign(d - rho) a_i.
         sign = np.sign(d_target - rho)
         matrix[:count, :n] = sign[:, None] * a
-        upper[:count] = sign * a_dot_v - eta1 * np.abs(d_target - rho)
+        # The class-K gain saturates at zeta: far from the sphere the demanded
+        # approach speed stays what the box allows, so the target row does
+        # not drown the nominal's sideways terms (the centring).
+        upper[:count] = sign * a_dot_v - np.minimum(eta1 * np.abs(d_target - rho), zeta)
         # h = d - rho_min >= 0, no slack: -a . (u - v_hat) <= gamma h.
         matrix[count:2 * count, :n] = -a
         upper[count:2 * count] = -a_dot_v + gamma * (d_target - rho_min)
@@ -415,25 +419,44 @@ class DenseSolver:
 
 
 def least_violation_command(constraints: ConstraintSet, params: ConvoyParams,
-                            nominal: np.ndarray) -> np.ndarray | None:
-    """When no u satisfies every barrier: min |u - nominal|^2 + sum_k w_k s_k^2
-    subject to G_k u <= h_k + s_k, s >= 0, |u|_inf <= zeta. Always feasible;
-    returns None only if the solver fails (then the simpler rules apply)."""
+                            nominal: np.ndarray) -> tuple[np.ndarray, str] | None:
+    """When no u satisfies every barrier, in order of preference:
+
+    1. keep every collision barrier (robots, obstacles) hard and soften only
+       the target keep-out: min |u - nominal|^2 + w s^2, s >= 0;
+    2. soften every barrier: min |u - nominal|^2 + sum_k w_k s_k^2 subject to
+       G_k u <= h_k + s_k, a collision weighted 100 times the keep-out.
+
+    Both keep |u|_inf <= zeta. (u, which one) or None if the solver fails
+    (then the simpler rules apply).
+    """
     n = params.dimension
     zeta = params.input_limit
     hard = [k for k, label in enumerate(constraints.labels) if not label.startswith('target')]
     if not hard:
         return None
-    m = len(hard)
-    weights = np.array([RELAXED_WEIGHTS[constraints.labels[k].split(':')[0]] for k in hard])
-    matrix = np.hstack([constraints.matrix[hard, :n], -np.eye(m)])
-    z, _, _ = solve_dense(np.concatenate([np.full(n, 2.0), 2.0 * weights]),
-                          np.concatenate([-2.0 * nominal, np.zeros(m)]), matrix, constraints.upper[hard],
-                          np.concatenate([np.full(n, -zeta), np.zeros(m)]),
-                          np.concatenate([np.full(n, zeta), np.full(m, _INF)]))
-    if z is None:
-        return None
-    return np.clip(z[:n], -zeta, zeta)
+    kinds = [constraints.labels[k].split(':')[0] for k in hard]
+    for stage, softened in ((1, {'keepout'}), (2, set(RELAXED_WEIGHTS))):
+        soft = [k for k, kind in zip(hard, kinds) if kind in softened]
+        if stage == 1 and not soft:
+            continue
+        kept = [k for k in hard if k not in soft]
+        m = len(soft)
+        weights = np.array([RELAXED_WEIGHTS[constraints.labels[k].split(':')[0]] for k in soft])
+        matrix = np.zeros((len(soft) + len(kept), n + m))
+        matrix[:m, :n] = constraints.matrix[soft, :n]
+        matrix[:m, n:] = -np.eye(m)
+        matrix[m:, :n] = constraints.matrix[kept, :n]
+        z, _, _ = solve_dense(np.concatenate([np.full(n, 2.0), 2.0 * weights]),
+                              np.concatenate([-2.0 * nominal, np.zeros(m)]), matrix,
+                              np.concatenate([constraints.upper[soft], constraints.upper[kept]]),
+                              np.concatenate([np.full(n, -zeta), np.zeros(m)]),
+                              np.concatenate([np.full(n, zeta), np.full(m, _INF)]))
+        if z is not None:
+            rule = ('keep-out softened, collision barriers kept' if stage == 1
+                    else 'least-violation QP (every barrier softened, collisions weighted most)')
+            return np.clip(z[:n], -zeta, zeta), rule
+    return None
 
 
 def fallback_command(constraints: ConstraintSet, params: ConvoyParams,
@@ -451,7 +474,7 @@ def fallback_command(constraints: ConstraintSet, params: ConvoyParams,
         return candidate, 'moving with the target estimate (u = v_hat)'
     relaxed = least_violation_command(constraints, params, candidate if nominal is None else nominal)
     if relaxed is not None:
-        return relaxed, 'least-violation QP (every barrier softened, collisions weighted most)'
+        return relaxed
     # Rows are -e . u <= ...; the outward normal of a violated barrier is e = -row.
     outward = -matrix[residual > 0].sum(axis=0)
     peak = float(np.max(np.abs(outward)))
@@ -678,7 +701,8 @@ class FleetController:
             return velocity_estimates
         if centroid is None:  # this robot and the moving robots it knows of
             moving = (kinds == MOVING).astype(float)
-            centroid = (positions + moving @ others) / (1.0 + moving.sum(axis=1))[:, None]
+            seen = moving @ others if others.ndim == 2 else np.einsum('bk,bkn->bn', moving, others)
+            centroid = (positions + seen) / (1.0 + moving.sum(axis=1))[:, None]
         # Centring: the tangential part of this pull spreads the robots
         # around the sphere until the centroid sits on the target.
         nominal = velocity_estimates - self.params.centring_gain * (centroid - target)
