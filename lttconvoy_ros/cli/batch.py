@@ -34,10 +34,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument('--chunk', type=int, default=25, metavar='K',
                         help='seeds of one case simulated side by side in one job (default 25)')
     parser.add_argument('--out', default='runs/batch', metavar='DIR')
+    parser.add_argument('--blocked', action='store_true',
+                        help="add the 'breakdown-in-the-way' cases (a robot breaks down in the target's path)")
     parser.add_argument('--list', action='store_true', help='list the cases and exit')
     parser.add_argument('--no-progress', action='store_true')
     args = parser.parse_args(argv)
-    cases = select(all_cases(), args.cases)
+    cases = select(all_cases(blocked=args.blocked), args.cases)
     if args.list:
         print('\n'.join(case.name for case in cases))
         return 0

@@ -3,6 +3,12 @@
 A case is (dimension, N, robot model, target motion, variant), variant one of
 'plain', 'obstacles', 'breakdown'. Each run starts the robots uniformly in a
 box of half-width 6 m around the target, pairwise more than 1.6 m apart.
+'breakdown': a third of the robots (leaving at least n + 1) stop for good at
+0.5 s, as in the paper, chosen among those standing clear of the target's
+path (farther than keep-out + r + 0.3 m from it all run). The opt-in variant
+'breakdown-in-the-way' breaks the robot nearest to the path instead: the
+target itself then drives within keep-out + r of a robot that cannot move,
+leaving no room for an escort between them (README: a limitation, measured).
 
 Success of one run means all of (``SuccessCriteria``, r the collision radius):
   * final |e| <= 0.05 r, the centroid of the working robots on the target;
@@ -30,6 +36,9 @@ from .simulator import SimResult, simulate_many
 
 FORMULATIONS = ('faithful', 'standoff')
 VARIANTS = ('plain', 'obstacles', 'breakdown')
+# Opt-in (lttconvoy-batch --blocked): a robot breaks down in the target's way,
+# so the target itself drives within keep-out + r of it (README).
+BLOCKED = 'breakdown-in-the-way'
 MIN_SEPARATION_M = 1.6
 HALF_WIDTH_M = 6.0
 
@@ -51,7 +60,7 @@ class Case:
     def broken_count(self) -> int:
         """Robots that break down in the 'breakdown' variant: a third, leaving
         at least n + 1 working robots (a hull with an interior)."""
-        if self.variant != 'breakdown':
+        if self.variant not in ('breakdown', BLOCKED):
             return 0
         return max(0, min(self.robots // 3, self.robots - (self.dimension + 1)))
 
@@ -64,18 +73,20 @@ class SuccessCriteria:
     converge_fraction: float = 0.8     # converged within this fraction of the run
 
 
-def all_cases() -> list[Case]:
+def all_cases(blocked: bool = False) -> list[Case]:
     """Every case of the issue: 2D N = 3..8 (single integrator and unicycle),
-    3D N = 4..8, line and circle targets, plain, obstacles, breakdown."""
+    3D N = 4..8, line and circle targets, plain, obstacles, breakdown; with
+    ``blocked`` also the breakdown-in-the-way variant."""
     cases = []
+    variants = VARIANTS + ((BLOCKED,) if blocked else ())
     for dimension, sizes, models in ((2, range(3, 9), ('single_integrator', 'unicycle')),
                                      (3, range(4, 9), ('single_integrator',))):
         for robots in sizes:
             for model in models:
                 for target in ('line', 'circle'):
-                    for variant in VARIANTS:
+                    for variant in variants:
                         case = Case(dimension, robots, model, target, variant)
-                        if variant == 'breakdown' and case.broken_count == 0:
+                        if variant in ('breakdown', BLOCKED) and case.broken_count == 0:
                             continue  # no robot can break and leave a hull
                         cases.append(case)
     return cases
@@ -121,17 +132,32 @@ def build_scenario(case: Case, seed: int, formulation: str) -> Scenario:
     # Start outside the keep-out (plus the NID look-ahead): a run must not
     # begin in violation of what it is judged on.
     _, keepout = standoff_radii(params, case.robots)
+    path = np.array([target.position(t) for t in np.arange(0.0, case_duration_s(case), 0.25)])
+    # A robot standing nearer the target's path than this leaves no room for
+    # an escort between the target's keep-out and itself (0.3 m: how far a
+    # robot moves before it breaks at 0.5 s).
+    in_the_way_m = keepout + params.collision_radius + 0.3
+    broken: list[int] = []
     for _ in range(1000):
         positions = random_positions(case.robots, start, HALF_WIDTH_M, MIN_SEPARATION_M,
                                      seed=int(rng.integers(2**31)), keepout=keepout + params.lookahead + 0.1)
         clear = all(np.linalg.norm(positions - np.array(o.center), axis=1).min() > o.radius + 0.3
                     for o in obstacles)
-        if clear:
+        clearance = np.linalg.norm(positions[:, None, :] - path[None, :, :], axis=2).min(axis=1)
+        off_path = [i for i in range(case.robots) if clearance[i] >= in_the_way_m]
+        if case.variant == 'breakdown':
+            broken = off_path[:case.broken_count]
+        elif case.variant == BLOCKED:
+            # The nearest robot to the path and the next ones by index.
+            nearest = int(np.argmin(clearance))
+            broken = [nearest] + [i for i in range(case.robots) if i != nearest][:case.broken_count - 1]
+            clear = clear and clearance[nearest] < in_the_way_m
+        if clear and len(broken) == case.broken_count:
             break
     headings = rng.uniform(-math.pi, math.pi, case.robots)
     robots = tuple(RobotSpec(f'robot{i + 1}', tuple(float(x) for x in p), float(h), case.model)
                    for i, (p, h) in enumerate(zip(positions, headings)))
-    breakdowns = tuple(Breakdown(f'robot{i + 1}', 0.5) for i in range(case.broken_count))
+    breakdowns = tuple(Breakdown(f'robot{i + 1}', 0.5) for i in sorted(broken))
     return Scenario(name=f'{case.name} seed {seed}', params=params, robots=robots, target=target,
                     duration_s=case_duration_s(case), obstacles=obstacles, breakdowns=breakdowns)
 
@@ -208,7 +234,7 @@ def summarize(records: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
             'fallbacks': sum(r['fallbacks'] for r in runs),
             'failed_checks': {k: v for k, v in failures.items() if v},
         })
-    order = {case.name: k for k, case in enumerate(all_cases())}
+    order = {case.name: k for k, case in enumerate(all_cases(blocked=True))}
     return sorted(rows, key=lambda row: (order.get(row['case'], 1 << 30), row['formulation']))
 
 
