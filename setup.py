@@ -46,10 +46,12 @@ setup(
             'lttconvoy-analyze = lttconvoy_ros.cli.analyze:main',
             'lttconvoy-batch = lttconvoy_ros.cli.batch:main',
             'lttconvoy-bench = lttconvoy_ros.cli.bench:main',
+            'lttconvoy-faults = lttconvoy_ros.cli.faults:main',
             'convoy_node = lttconvoy_ros.nodes.convoy_node:main',
             'fake_robot = lttconvoy_ros.nodes.fake_robot:main',
             'virtual_target = lttconvoy_ros.nodes.virtual_target:main',
             'recorder = lttconvoy_ros.nodes.recorder:main',
+            'link_relay = lttconvoy_ros.nodes.link_relay:main',
         ],
     },
 )

@@ -14,7 +14,7 @@ from conftest import requires_isolation
 pytestmark = requires_isolation
 
 rclpy = pytest.importorskip('rclpy', reason='rclpy is installed by scripts/setup')
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
@@ -113,6 +113,8 @@ def collect(ros: Ros, msg_type: Any, topic: str) -> list[Any]:
 
 
 def convoy_node(ros: Ros, **extra: Any) -> ConvoyNode:
+    # The Feeder's robots never move: off, the frozen-odometry watchdog would stop the node.
+    extra.setdefault('frozen_odom_timeout_s', 0.0)
     overrides = [Parameter('robot_name', value='a'), Parameter('fleet', value=['a', 'b', 'c'])]
     overrides += [Parameter(k, value=v) for k, v in extra.items()]
     return ros.add(ConvoyNode(context=ros.context, parameter_overrides=overrides))
@@ -370,3 +372,18 @@ def test_steps_follow_own_odometry_at_the_control_rate(ros):
     # Event-driven: the median step used odometry far younger than a 20 ms odometry period.
     ages = sorted(float(s['odom_to_cmd_ms']) for s in steps)
     assert ages[len(ages) // 2] < 5.0, ages
+
+
+def test_frozen_own_odometry_stops_the_robot_with_an_error(ros):
+    """The Feeder's odometry never moves while the node commands motion: after
+    frozen_odom_timeout_s the node sends zeros and reports an ERROR."""
+    commands = collect(ros, Twist, '/a/cmd_vel')
+    diagnostics = collect(ros, DiagnosticArray, '/diagnostics')
+    convoy_node(ros, frozen_odom_timeout_s=0.5)
+    Feeder(ros, FLEET)
+    wait_for(lambda: any('own odometry frozen' in d.status[0].message for d in diagnostics), what='a frozen report')
+    frozen = [d for d in diagnostics if 'own odometry frozen' in d.status[0].message][0]
+    assert frozen.status[0].level == DiagnosticStatus.ERROR
+    count = len(commands)
+    wait_for(lambda: len(commands) > count + 5, what='more commands')
+    assert all(c.linear.x == 0.0 and c.angular.z == 0.0 for c in commands[count:])

@@ -18,7 +18,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import IO, Any, Sequence
+from typing import IO, Any, Callable, Sequence
 
 import yaml
 from tqdm import tqdm
@@ -28,15 +28,22 @@ from ..core.simulator import MODEL_LIMITS
 from ..core.scenarios import Scenario, load_builtin, load_scenario_file, scenario_to_dict, with_overrides
 from ..isolation import ensure_isolated
 from ..recording.bag import prepare_output
+from ..testbed import TestBed
 
 STOP_TIMEOUT_S = 10.0
 
 
 class _NoAliasDumper(yaml.SafeDumper):
-    """rcl's parameter-file parser refuses YAML anchors/aliases."""
+    """rcl's parameter-file parser refuses YAML anchors/aliases, and reads some
+    plain strings PyYAML leaves unquoted ('nan', 'inf') as numbers."""
 
     def ignore_aliases(self, data: Any) -> bool:
         return True
+
+
+_NoAliasDumper.add_representer(
+    str, lambda dumper, text: dumper.represent_scalar('tag:yaml.org,2002:str', text,
+                                                      style='|' if '\n' in text else "'"))
 
 
 def executable(name: str) -> list[str]:
@@ -47,8 +54,10 @@ def executable(name: str) -> list[str]:
     return [sys.executable, '-m', f'lttconvoy_ros.nodes.{name}']
 
 
-def node_parameters(scenario: Scenario, output: Path) -> dict[str, Any]:
-    """One ROS parameter file for every node of the run, keyed by node name."""
+def node_parameters(scenario: Scenario, output: Path,
+                    overrides: dict[str, dict[str, Any]] | None = None) -> dict[str, Any]:
+    """One ROS parameter file for every node of the run, keyed by node name;
+    ``overrides`` (node name -> parameters) are merged in last (and may add nodes)."""
     params = scenario.params
     algorithm = params.to_dict()
     names = scenario.robot_names
@@ -86,26 +95,36 @@ def node_parameters(scenario: Scenario, output: Path) -> dict[str, Any]:
     result['recorder'] = {'ros__parameters': {
         'output': str(output), 'fleet': names, 'overwrite': False,
         'scenario_yaml': yaml.safe_dump(scenario_to_dict(scenario), sort_keys=False)}}
+    for node, values in (overrides or {}).items():
+        result.setdefault(node, {'ros__parameters': {}})['ros__parameters'].update(values)
     return result
 
 
 class Fleet:
     """The processes of one run, their logs, and an orderly stop."""
 
-    def __init__(self, params_file: Path, log_dir: Path) -> None:
+    def __init__(self, params_file: Path, log_dir: Path, testbed: TestBed | None = None,
+                 host_of: dict[str, str] | None = None) -> None:
+        """With a ``testbed``, node ``name`` runs on host ``host_of[name]``."""
         self.params_file = params_file
         self.log_dir = log_dir
+        self.testbed = testbed
+        self.host_of = host_of or {}
         self.processes: dict[str, subprocess.Popen[bytes]] = {}
         self.logs: dict[str, IO[bytes]] = {}
+        self.expected_exits: set[str] = set()   # killed on purpose (run_fleet events)
 
     def start(self, node_name: str, program: str) -> subprocess.Popen[bytes]:
         log = open(self.log_dir / f'{node_name}.log', 'wb')
         command = executable(program) + ['--ros-args', '-r', f'__node:={node_name}',
                                          '--params-file', str(self.params_file)]
+        env = dict(os.environ, PYTHONUNBUFFERED='1')
+        if self.testbed is not None:
+            command = self.testbed.command(self.host_of[node_name], command)
+            env.update(self.testbed.environment())
         # A session of its own: a Ctrl-C in the terminal reaches only the
         # runner, which then stops the nodes in order.
-        process = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT,
-                                   env=dict(os.environ, PYTHONUNBUFFERED='1'), start_new_session=True)
+        process = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT, env=env, start_new_session=True)
         self.processes[node_name] = process
         self.logs[node_name] = log
         return process
@@ -121,6 +140,12 @@ class Fleet:
             time.sleep(0.05)
         raise ConvoyError(f'{node_name} did not start (no "{text}" within {timeout_s} s); '
                           f'see {path}:\n{path.read_text(errors="replace")[-2000:]}')
+
+    def kill(self, name: str) -> None:
+        """SIGKILL a node on purpose (fault injection): not an error of the run."""
+        self.expected_exits.add(name)
+        self.processes[name].kill()
+        self.processes[name].wait()
 
     def dead(self) -> list[str]:
         return [name for name, p in self.processes.items() if p.poll() is not None]
@@ -158,16 +183,25 @@ class Fleet:
             log.close()
 
 
-def run_fleet(scenario: Scenario, output: Path, overwrite: bool = False,
-              progress: bool = True) -> dict[str, Any]:
-    """Run ``scenario`` on ROS nodes; returns exit codes, paths and timing."""
+def run_fleet(scenario: Scenario, output: Path, overwrite: bool = False, progress: bool = True,
+              overrides: dict[str, dict[str, Any]] | None = None,
+              extra_nodes: Sequence[tuple[str, str]] = (), testbed: TestBed | None = None,
+              host_of: dict[str, str] | None = None,
+              events: Sequence[tuple[float, Callable[['Fleet'], None]]] = ()) -> dict[str, Any]:
+    """Run ``scenario`` on ROS nodes; returns exit codes, paths and timing.
+
+    overrides: node name -> parameters merged into the generated file;
+    extra_nodes: (node name, program) started after the recorder (e.g. a
+    link_relay); testbed/host_of: run each node on a test-bed host; events:
+    (seconds after the target started, action on the fleet), e.g. a SIGKILL.
+    """
     output = prepare_output(output, overwrite)
     log_dir = output.parent / f'{output.name}_logs'
     log_dir.mkdir(parents=True, exist_ok=True)
     params_file = log_dir / 'params.yaml'
-    params_file.write_text(yaml.dump(node_parameters(scenario, output), Dumper=_NoAliasDumper,
+    params_file.write_text(yaml.dump(node_parameters(scenario, output, overrides), Dumper=_NoAliasDumper,
                                      sort_keys=False))
-    fleet = Fleet(params_file, log_dir)
+    fleet = Fleet(params_file, log_dir, testbed, host_of)
     convoy = [f'convoy_{name}' for name in scenario.robot_names]
     bases = [f'fake_{name}' for name in scenario.robot_names]
     started = time.monotonic()
@@ -179,6 +213,8 @@ def run_fleet(scenario: Scenario, output: Path, overwrite: bool = False,
         try:
             fleet.start('recorder', 'recorder')
             fleet.wait_for_log('recorder', 'recording', 30.0)
+            for name, program in extra_nodes:
+                fleet.start(name, program)
             for name in bases:
                 fleet.start(name, 'fake_robot')
             for name in convoy:
@@ -190,8 +226,11 @@ def run_fleet(scenario: Scenario, output: Path, overwrite: bool = False,
             cpu_at_start = {name: fleet.cpu_seconds(name) or 0.0 for name in fleet.processes}
             with tqdm(total=round(scenario.duration_s), unit='s', desc=f'fleet {scenario.name}',
                       disable=not progress, file=sys.stderr) as bar:
+                pending = sorted(events, key=lambda event: event[0])
                 while (elapsed := time.monotonic() - started) < scenario.duration_s:
-                    dead = fleet.dead()
+                    while pending and pending[0][0] <= elapsed:
+                        pending.pop(0)[1](fleet)
+                    dead = [name for name in fleet.dead() if name not in fleet.expected_exits]
                     if dead:
                         failure = f'process(es) {dead} exited during the run; logs in {log_dir}'
                         break
@@ -211,7 +250,8 @@ def run_fleet(scenario: Scenario, output: Path, overwrite: bool = False,
         # Orderly stop in every case: convoy nodes first (their last zero
         # command reaches the bases), the recorder last (it finalizes the file).
         codes = fleet.stop([n for n in convoy if n in fleet.processes])
-        codes.update(fleet.stop([n for n in ['virtual_target', *bases] if n in fleet.processes]))
+        extras = [name for name, _ in extra_nodes]
+        codes.update(fleet.stop([n for n in ['virtual_target', *bases, *extras] if n in fleet.processes]))
         codes.update(fleet.stop([n for n in ['recorder'] if n in fleet.processes]))
     finally:
         signal.signal(signal.SIGTERM, previous)

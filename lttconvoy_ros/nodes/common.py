@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import importlib
+
 import signal
 import sys
 import time
@@ -86,3 +88,11 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
             node.destroy_node()
         rclpy.try_shutdown()
     return code
+
+
+def message_class(msgtype: str) -> Any:
+    """The Python class of a ROS message type named 'package/msg/Name'."""
+    package, kind, name = msgtype.split('/')
+    if kind != 'msg':
+        raise ValueError(f'{msgtype!r} is not a message type (package/msg/Name)')
+    return getattr(importlib.import_module(f'{package}.msg'), name)

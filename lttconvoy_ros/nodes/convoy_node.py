@@ -31,7 +31,14 @@ throttled):
 * NaN/inf, wrong frame_id, out-of-order or duplicate stamps, stamps more than
   ``future_tolerance_s`` ahead, and jumps faster than ``max_plausible_speed``:
   the message is dropped;
+* own odometry that stays put for ``frozen_odom_timeout_s`` while every
+  command asks for motion (localization lost): zero commands and an ERROR
+  diagnostic, until the odometry moves again;
 * every command is checked finite and inside the limits before it is sent.
+
+Only the fleet's own topics are subscribed (``fleet``, ``odom_topic_pattern``,
+``neighbour_odom_topic_pattern``, ``target_topic``); README, "Security", says
+how to keep anyone else from publishing on them.
 """
 
 from __future__ import annotations
@@ -85,6 +92,9 @@ _UNITS = {'collision_radius': 'm', 'sensing_radius': 'm', 'eta1': '1/s', 'eta2':
           'standoff_radius': 'm', 'keepout_radius': 'm', 'centring_gain': '1/s', 'spreading_gain': '-'}
 
 
+FROZEN_MOTION_M = 0.01  # a controlled point that moved less than this has not moved
+
+
 class ConvoyNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('convoy_node', **kwargs)
@@ -134,8 +144,10 @@ class ConvoyNode(Node):
         self._reset_core()
 
         pattern = self.get_parameter('odom_topic_pattern').value
+        neighbour_pattern = self.get_parameter('neighbour_odom_topic_pattern').value or pattern
         for name in fleet:
-            self.create_subscription(Odometry, pattern.format(robot=name),
+            topic = (pattern if name == self.robot else neighbour_pattern).format(robot=name)
+            self.create_subscription(Odometry, topic,
                                      lambda msg, name=name: self._on_odom(name, msg),
                                      qos_profile_sensor_data)
         target_topic = self.get_parameter('target_topic').value
@@ -148,6 +160,9 @@ class ConvoyNode(Node):
         self.v_pub = self.create_publisher(Vector3Stamped, topics.velocity_estimate_topic(self.robot), STATE_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS_TOPIC, STATE_QOS)
         self._next_step_ns: int | None = None   # own-odometry stamp at which a step is due
+        self.frozen_timeout = self.get_parameter('frozen_odom_timeout_s').value
+        self._motion_start: tuple[float, np.ndarray] | None = None
+        self._frozen_at: np.ndarray | None = None
         self._last_tick_s = -math.inf
         self.timer = self.create_timer(self.params.control_period_s, self._watchdog)
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -164,6 +179,10 @@ class ConvoyNode(Node):
         d('fleet', [''], descriptor('names of every robot of the fleet, this one included', read_only=True))
         d('world_frame', topics.WORLD_FRAME, descriptor('shared world frame of all odometry and the target (REP 105 map)', read_only=True))
         d('odom_topic_pattern', '/{robot}/odom', descriptor('odometry topic of each robot; {robot} is replaced by its name', read_only=True))
+        d('neighbour_odom_topic_pattern', '', descriptor("the other robots' odometry topic, if not odom_topic_pattern "
+                                                          '(e.g. relayed over the fleet network)', read_only=True))
+        d('frozen_odom_timeout_s', 1.0, descriptor('own odometry still for this long while the commands ask '
+                                                   'for motion: zero commands (0: never)', unit='s', low=0.0, read_only=True))
         d('cmd_vel_topic_pattern', '/{robot}/cmd_vel', descriptor('command topic; AgileX drivers want /cmd_vel (remap or set it)', read_only=True))
         d('cmd_vel_stamped', False, descriptor('publish geometry_msgs/TwistStamped (ros2_control diff_drive_controller) instead of Twist', read_only=True))
         d('target_topic', topics.TARGET_POSE_TOPIC, descriptor('target pose topic', read_only=True))
@@ -364,6 +383,12 @@ class ConvoyNode(Node):
             self.publish_stop()
             self._diagnose(DiagnosticStatus.ERROR, f'control step failed: {exc}', values)
             return
+        if self._odometry_frozen(now_s, position, result.u):
+            self._set_state('own odometry frozen', 'own odometry does not move although the robot is '
+                            'commanded to (localization lost?): sending zero commands')
+            self.publish_stop()
+            self._diagnose(DiagnosticStatus.ERROR, 'stopped: own odometry frozen while commanding motion', values)
+            return
         self._set_state('running', 'receiving odometry and target: convoying')
         self._publish_command(result.u, own.yaw)
         sent_s = time.monotonic()
@@ -381,6 +406,28 @@ class ConvoyNode(Node):
         level = DiagnosticStatus.WARN if (result.fallback or stale) else DiagnosticStatus.OK
         message = result.reason if result.fallback else (f'stale neighbours: {stale}' if stale else 'ok')
         self._diagnose(level, message, values)
+
+    def _odometry_frozen(self, now_s: float, point: np.ndarray, u: np.ndarray) -> bool:
+        """True while the own controlled point has stayed put (< 1 cm) for
+        ``frozen_odom_timeout_s`` although every command asked it to move at
+        more than a quarter of zeta; cleared when the odometry moves again."""
+        if self.frozen_timeout <= 0:
+            return False
+        if self._frozen_at is not None:
+            if np.linalg.norm(point - self._frozen_at) <= FROZEN_MOTION_M:
+                return True
+            self._frozen_at = None
+            self.get_logger().info('own odometry moves again: resuming')
+        if np.max(np.abs(u)) < 0.25 * self.params.input_limit:
+            self._motion_start = None
+            return False
+        if self._motion_start is None or np.linalg.norm(point - self._motion_start[1]) > FROZEN_MOTION_M:
+            self._motion_start = (now_s, point.copy())
+            return False
+        if now_s - self._motion_start[0] >= self.frozen_timeout:
+            self._frozen_at, self._motion_start = point.copy(), None
+            return True
+        return False
 
     def _publish_command(self, u: np.ndarray, yaw: float) -> None:
         twist = Twist()

@@ -10,7 +10,17 @@ and publishes nav_msgs/Odometry in the world frame, like a real base:
 * breaks down at ``breakdown_time_s`` (stops moving for good; with
   ``breakdown_silent`` it also stops publishing);
 * ``position_noise_std_m``, ``publish_delay_s`` and ``drop_fraction`` degrade
-  its odometry like a lossy link.
+  its odometry like a lossy link;
+* fault injection for tests (README, "Faults"): from ``odom_freeze_time_s``
+  the published pose stays where it was (localization lost; stamps go on,
+  the base keeps obeying commands); from ``corrupt_time_s``, for
+  ``corrupt_duration_s``, each odometry message is followed by a bad one of
+  ``corrupt_kind``: 'nan' (NaN position), 'jump' (50 m away), 'frame' (wrong
+  frame_id), 'future' (stamped 10 s ahead) or 'duplicate' (the previous
+  message again, then an older one: duplicated and out-of-order stamps).
+
+Whatever the faults, ``/<robot>/ground_truth`` (nav_msgs/Odometry) carries the
+true pose, like motion capture, for the analysis.
 """
 
 from __future__ import annotations
@@ -21,6 +31,7 @@ from collections import deque
 from typing import Any, Sequence
 
 import numpy as np
+from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
@@ -31,6 +42,7 @@ from ..recording import topics
 from .common import NodeStartError, descriptor, run_node
 
 MODELS = ('unicycle', 'car_like', 'holonomic')
+CORRUPT_KINDS = ('nan', 'jump', 'frame', 'future', 'duplicate')
 
 
 class FakeRobot(Node):
@@ -55,6 +67,12 @@ class FakeRobot(Node):
         d('publish_delay_s', 0.0, descriptor('odometry published this much later', unit='s', low=0.0))
         d('drop_fraction', 0.0, descriptor('fraction of odometry messages never sent', low=0.0, high=1.0))
         d('seed', 0, descriptor('seed of the noise and drop generator', integer=True))
+        d('odom_freeze_time_s', -1.0, descriptor('from this long after start the published pose freezes; '
+                                                  'negative: never', unit='s', read_only=True))
+        d('corrupt_time_s', -1.0, descriptor('from this long after start, bad odometry messages follow the '
+                                              'good ones; negative: never', unit='s', read_only=True))
+        d('corrupt_duration_s', 2.0, descriptor('how long bad messages are sent', unit='s', low=0.0, read_only=True))
+        d('corrupt_kind', 'nan', descriptor(f'one of {", ".join(CORRUPT_KINDS)}', read_only=True))
         g = lambda name: self.get_parameter(name).value  # noqa: E731
         self.robot = g('robot_name')
         self.model = g('model')
@@ -69,6 +87,8 @@ class FakeRobot(Node):
         pose = [float(x) for x in g('initial_pose')]
         if len(pose) != 3 or not all(math.isfinite(x) for x in pose):
             problems.append(f'initial_pose must be 3 finite numbers, got {pose}')
+        if g('corrupt_kind') not in CORRUPT_KINDS:
+            problems.append(f'corrupt_kind must be one of {CORRUPT_KINDS}, got {g("corrupt_kind")!r}')
         if problems:
             raise NodeStartError('fake_robot: cannot start:\n  - ' + '\n  - '.join(problems))
         if self.model == 'car_like':
@@ -93,6 +113,9 @@ class FakeRobot(Node):
         self.create_subscription(TwistStamped if stamped else Twist, topics.cmd_vel_topic(self.robot),
                                  self._on_cmd, QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
         self.odom_pub = self.create_publisher(Odometry, topics.odom_topic(self.robot), qos_profile_sensor_data)
+        self.truth_pub = self.create_publisher(Odometry, topics.ground_truth_topic(self.robot), qos_profile_sensor_data)
+        self.frozen_pose: tuple[np.ndarray, float] | None = None
+        self.previous: list[Odometry] = []
         self.period = 1.0 / g('rate_hz')
         self.last_step = time.monotonic()
         self.create_timer(self.period, self._step)
@@ -138,26 +161,66 @@ class FakeRobot(Node):
             return
         self._publish(now)
 
-    def _publish(self, now: float) -> None:
+    def _odometry(self, stamp: Any, position: np.ndarray, yaw: float) -> Odometry:
         msg = Odometry()
-        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.stamp = stamp
         msg.header.frame_id = self.world_frame
         msg.child_frame_id = topics.child_frame(self.robot)
-        noise = self.get_parameter('position_noise_std_m').value
-        position = self.position + (self.rng.normal(0.0, noise, 3) if noise > 0 else 0.0)
+        position = position.copy()
         if self.dimension == 2:
             position[2] = 0.0
         msg.pose.pose.position.x, msg.pose.pose.position.y, msg.pose.pose.position.z = (float(x) for x in position)
-        msg.pose.pose.orientation.z = math.sin(self.yaw / 2)
-        msg.pose.pose.orientation.w = math.cos(self.yaw / 2)
+        msg.pose.pose.orientation.z = math.sin(yaw / 2)
+        msg.pose.pose.orientation.w = math.cos(yaw / 2)
         linear, omega = self.twist
         msg.twist.twist.linear.x, msg.twist.twist.linear.y, msg.twist.twist.linear.z = (float(x) for x in linear)
         msg.twist.twist.angular.z = float(omega)
-        if self.rng.random() < self.get_parameter('drop_fraction').value:
-            return
-        self.pending.append((now + self.get_parameter('publish_delay_s').value, msg))
+        return msg
+
+    def _publish(self, now: float) -> None:
+        stamp = self.get_clock().now().to_msg()
+        self.truth_pub.publish(self._odometry(stamp, self.position, self.yaw))
+        elapsed = now - self.started
+        freeze = self.get_parameter('odom_freeze_time_s').value
+        position, yaw = self.position, self.yaw
+        if 0 <= freeze <= elapsed:
+            if self.frozen_pose is None:
+                self.frozen_pose = (self.position.copy(), self.yaw)
+                self.get_logger().warning(f'{self.robot}: odometry frozen (injected fault)')
+            position, yaw = self.frozen_pose
+        noise = self.get_parameter('position_noise_std_m').value
+        if noise > 0:
+            position = position + self.rng.normal(0.0, noise, 3)
+        msg = self._odometry(stamp, position, yaw)
+        outgoing = [msg]
+        corrupt = self.get_parameter('corrupt_time_s').value
+        if 0 <= corrupt <= elapsed < corrupt + self.get_parameter('corrupt_duration_s').value:
+            outgoing += self._corrupted(msg, position, yaw)
+        self.previous = (self.previous + [msg])[-3:]
+        for message in outgoing:
+            if self.rng.random() < self.get_parameter('drop_fraction').value:
+                continue
+            self.pending.append((now + self.get_parameter('publish_delay_s').value, message))
         while self.pending and self.pending[0][0] <= now:
             self.odom_pub.publish(self.pending.popleft()[1])
+
+    def _corrupted(self, good: Odometry, position: np.ndarray, yaw: float) -> list[Odometry]:
+        """Bad copies of ``good`` (fault injection, ``corrupt_kind``); new
+        messages, so that ``good`` itself stays intact."""
+        kind = self.get_parameter('corrupt_kind').value
+        if kind == 'duplicate':  # the last message again, then an older one
+            return list(self.previous[-1:]) + list(self.previous[:1])
+        stamp = Time(sec=good.header.stamp.sec + (10 if kind == 'future' else 0),
+                     nanosec=good.header.stamp.nanosec)
+        shifted = position.copy()
+        if kind == 'nan':
+            shifted[0] = math.nan
+        elif kind == 'jump':
+            shifted[0] += 50.0
+        bad = self._odometry(stamp, shifted, yaw)
+        if kind == 'frame':
+            bad.header.frame_id = 'wrong_frame'
+        return [bad]
 
 
 def main(args: Sequence[str] | None = None) -> int:

@@ -11,13 +11,15 @@ convoy/target_velocity_estimate; plus /target/pose, /diagnostics and any
 ``extra_topics`` ("topic:package/msg/Type"). Messages are stored as received
 (serialized CDR), stamped with their receive time, like ``ros2 bag record``.
 
-On SIGINT/SIGTERM the file is finalized, so nothing received is lost. An
-existing output is refused unless ``overwrite`` is true.
+On SIGINT/SIGTERM the file is finalized, so nothing received is lost. Every
+``flush_period_s`` what was received is written to disk as a complete MCAP
+chunk, so a SIGKILL (or a power cut) loses at most that much: the analysis
+reads a file without its summary up to its last complete chunk. An existing
+output is refused unless ``overwrite`` is true.
 """
 
 from __future__ import annotations
 
-import importlib
 from typing import Any, Sequence
 
 from rclpy.node import Node
@@ -26,7 +28,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from ..core.errors import ConvoyError
 from ..recording import topics
 from ..recording.bag import BagWriter
-from .common import NodeStartError, descriptor, run_node
+from .common import NodeStartError, descriptor, message_class, run_node
 
 RECORD_DEPTH = 1000
 
@@ -34,18 +36,15 @@ RECORD_DEPTH = 1000
 def fleet_topics(fleet: Sequence[str], cmd_vel_type: str = topics.TWIST) -> dict[str, tuple[str, bool]]:
     """topic -> (message type, reliable) of everything a fleet run publishes."""
     result = {topics.TARGET_POSE_TOPIC: (topics.POSE_STAMPED, False),
+              topics.TARGET_TRUTH_TOPIC: (topics.POSE_STAMPED, False),
               topics.DIAGNOSTICS_TOPIC: (topics.DIAGNOSTIC_ARRAY, True)}
     for robot in fleet:
         result[topics.odom_topic(robot)] = (topics.ODOMETRY, False)
+        result[topics.ground_truth_topic(robot)] = (topics.ODOMETRY, False)
         result[topics.cmd_vel_topic(robot)] = (cmd_vel_type, True)
         result[topics.desired_velocity_topic(robot)] = (topics.VECTOR3_STAMPED, True)
         result[topics.velocity_estimate_topic(robot)] = (topics.VECTOR3_STAMPED, True)
     return result
-
-
-def message_class(msgtype: str) -> Any:
-    package, _, name = msgtype.split('/')
-    return getattr(importlib.import_module(f'{package}.msg'), name)
 
 
 class Recorder(Node):
@@ -58,6 +57,9 @@ class Recorder(Node):
         d('cmd_vel_stamped', False, descriptor('cmd_vel is TwistStamped', read_only=True))
         d('extra_topics', [''], descriptor('more topics as "topic:package/msg/Type"', read_only=True))
         d('scenario_yaml', '', descriptor('scenario (YAML text) stored in metadata.yaml for the analysis', read_only=True))
+        d('flush_period_s', 1.0, descriptor('write what was received to disk at least this often: a SIGKILL '
+                                            'loses at most this much (0: only when 1 MiB is buffered)',
+                                            unit='s', low=0.0, read_only=True))
         g = lambda name: self.get_parameter(name).value  # noqa: E731
         output = g('output')
         if not output:
@@ -88,6 +90,8 @@ class Recorder(Node):
             self._subscribe(topic, msgtype, reliable)
         self._subscribe_to_publishers()
         self.create_timer(0.2, self._subscribe_to_publishers)
+        if g('flush_period_s') > 0:
+            self.create_timer(g('flush_period_s'), self._flush)
         self.get_logger().info(f'recording {len(wanted)} topics to {output}')
 
     def _subscribe_to_publishers(self) -> None:
@@ -111,6 +115,10 @@ class Recorder(Node):
     def _on_message(self, topic: str, msgtype: str, data: bytes) -> None:
         if self.writer is not None:
             self.writer.write_cdr(topic, msgtype, self.get_clock().now().nanoseconds, data)
+
+    def _flush(self) -> None:
+        if self.writer is not None:
+            self.writer.flush()
 
     def finalize(self) -> None:
         if self.writer is not None:

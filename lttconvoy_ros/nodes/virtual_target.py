@@ -3,6 +3,8 @@
 Paths as in the paper: 'static', 'line' (constant velocity) and 'circle'
 (centre, radius, angular rate: speed = radius * omega; the paper's circle is
 radius 2 m around [6, 10, 0] at 0.1 rad/s). Time counts from the node's start.
+The true pose also goes to ``/target/ground_truth``, even while ``pause_at_s``
+silences the pose stream (fault injection).
 """
 
 from __future__ import annotations
@@ -34,6 +36,9 @@ class VirtualTarget(Node):
         d('rate_hz', 20.0, descriptor('publishing rate', unit='Hz', low=0.1, high=1000.0, read_only=True))
         d('topic', topics.TARGET_POSE_TOPIC, descriptor('output topic', read_only=True))
         d('world_frame', topics.WORLD_FRAME, descriptor('frame of the pose', read_only=True))
+        d('pause_at_s', -1.0, descriptor('fault injection: stop publishing this long after start '
+                                         '(the target keeps moving); negative: never', unit='s', read_only=True))
+        d('pause_s', 2.0, descriptor('how long the pose stream stays silent', unit='s', low=0.0, read_only=True))
         g = lambda name: self.get_parameter(name).value  # noqa: E731
         spec = {'motion': g('motion'), 'start': list(g('start')), 'velocity': list(g('velocity')),
                 'center': list(g('center')), 'radius': g('radius'), 'angular_rate': g('angular_rate'),
@@ -47,17 +52,23 @@ class VirtualTarget(Node):
             raise NodeStartError(f'virtual_target: cannot start: {exc}') from None
         self.frame = g('world_frame')
         self.publisher = self.create_publisher(PoseStamped, g('topic'), qos_profile_sensor_data)
+        self.truth = self.create_publisher(PoseStamped, topics.TARGET_TRUTH_TOPIC, qos_profile_sensor_data)
         self.started = time.monotonic()
         self.create_timer(1.0 / g('rate_hz'), self._publish)
         self.get_logger().info(f"virtual_target: {self.motion.motion} path on {g('topic')}")
 
     def _publish(self) -> None:
-        position = self.motion.position(time.monotonic() - self.started)
+        elapsed = time.monotonic() - self.started
+        pause_at = self.get_parameter('pause_at_s').value
+        position = self.motion.position(elapsed)
         msg = PoseStamped()
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.header.frame_id = self.frame
         msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = (float(x) for x in position)
         msg.pose.orientation.w = 1.0
+        self.truth.publish(msg)
+        if 0 <= pause_at <= elapsed < pause_at + self.get_parameter('pause_s').value:
+            return  # the stream is lost; the target itself moves on
         self.publisher.publish(msg)
 
 

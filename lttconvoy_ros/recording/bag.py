@@ -71,6 +71,22 @@ class BagWriter:
         self._writer.write(self._connection(topic, msgtype), int(stamp_ns), data)
         self.message_count += 1
 
+    def flush(self) -> None:
+        """Write the messages buffered so far to disk as a complete MCAP chunk.
+
+        rosbags 0.11 closes a chunk only at 1 MiB; a file killed before its
+        summary is written is read back up to its last complete chunk, so this
+        bounds what a SIGKILL loses. Uses the MCAP storage's close_chunk (no
+        public flush in rosbags 0.11; checked, a no-op if it is missing).
+        """
+        storage = getattr(self._writer, 'storage', None)
+        chunk = getattr(storage, 'chunk', None)
+        if storage is None or chunk is None or not hasattr(storage, 'close_chunk'):
+            return
+        if chunk.bio.tell():
+            storage.close_chunk()
+        storage.bio.flush()
+
     def set_scenario(self, scenario: Any) -> None:
         """Store the scenario (or its YAML text) in metadata.yaml, for the analysis."""
         import yaml

@@ -4,9 +4,11 @@
 topic                                          type                                who
 =============================================  ==================================  ===========
 /<robot>/odom                                  nav_msgs/msg/Odometry               base / fake_robot
+/<robot>/ground_truth                          nav_msgs/msg/Odometry               fake_robot (true pose)
 /<robot>/cmd_vel                               geometry_msgs/msg/Twist (or         convoy_node
                                                TwistStamped)
 /target/pose                                   geometry_msgs/msg/PoseStamped       virtual_target
+/target/ground_truth                           geometry_msgs/msg/PoseStamped       virtual_target (true pose)
 /<robot>/convoy/desired_velocity               geometry_msgs/msg/Vector3Stamped    convoy_node: u*
 /<robot>/convoy/target_velocity_estimate       geometry_msgs/msg/Vector3Stamped    convoy_node: v_hat
 /diagnostics                                   diagnostic_msgs/msg/DiagnosticArray convoy_node
@@ -21,6 +23,7 @@ import math
 
 WORLD_FRAME = 'map'
 TARGET_POSE_TOPIC = '/target/pose'
+TARGET_TRUTH_TOPIC = '/target/ground_truth'  # the true pose, whatever the faults
 DIAGNOSTICS_TOPIC = '/diagnostics'
 
 ODOMETRY = 'nav_msgs/msg/Odometry'
@@ -36,6 +39,11 @@ DIAGNOSTIC_PREFIX = 'lttconvoy/'
 
 def odom_topic(robot: str) -> str:
     return f'/{robot}/odom'
+
+
+def ground_truth_topic(robot: str) -> str:
+    """The simulated base's true pose, unaffected by injected faults (like motion capture)."""
+    return f'/{robot}/ground_truth'
 
 
 def cmd_vel_topic(robot: str) -> str:

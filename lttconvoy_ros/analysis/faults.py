@@ -1,0 +1,113 @@
+"""What a fault did to a recorded run: safety, convoy error, recovery, commands.
+
+Positions come from the simulated bases' ground truth (``/<robot>/ground_truth``,
+``/target/ground_truth``), not from the odometry the nodes received: a frozen
+or corrupted odometry must not hide a collision. ROS-free (reads the recording).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Sequence
+
+import numpy as np
+
+from ..core.nid import VehicleLimits
+from .replay import Run
+
+
+def recovery_time(times: np.ndarray, error: np.ndarray, onset_s: float, tolerance_m: float) -> float | None:
+    """Seconds from ``onset_s`` until |e| <= tolerance for good (0 if it never
+    left the band after the onset); None if it is outside at the end."""
+    after = times >= onset_s
+    if not after.any() or error[after][-1] > tolerance_m:
+        return None
+    outside = np.flatnonzero(after & (error > tolerance_m))
+    if not len(outside):
+        return 0.0
+    last = outside[-1]
+    return float(times[min(last + 1, len(times) - 1)] - onset_s)
+
+
+def command_checks(run: Run, limits: dict[str, VehicleLimits], input_limit: float) -> dict[str, int]:
+    """Counts over every recorded cmd_vel: non-finite ones and those beyond
+    the robot's limits (unicycles: |v|, |omega| and the turning radius;
+    holonomic: each component within zeta)."""
+    nan = out_of_limits = total = 0
+    for name, series in run.commands.items():
+        values = series.values
+        total += len(values)
+        finite = np.all(np.isfinite(values), axis=1)
+        nan += int(np.count_nonzero(~finite))
+        values = values[finite]
+        if name in limits and values.shape[1] == 2:
+            limit = limits[name]
+            v, omega = np.abs(values[:, 0]), np.abs(values[:, 1])
+            bad = (v > limit.max_speed * (1 + 1e-9)) | (omega > limit.max_yaw_rate * (1 + 1e-9))
+            if limit.min_turning_radius > 0:
+                bad |= omega > v / limit.min_turning_radius * (1 + 1e-9) + 1e-12
+        else:
+            bad = np.any(np.abs(values) > input_limit * (1 + 1e-9), axis=1)
+        out_of_limits += int(np.count_nonzero(bad))
+    return {'commands': total, 'nan_commands': nan, 'commands_out_of_limits': out_of_limits}
+
+
+def fault_metrics(run: Run, onset_s: float, gone: Sequence[str] = (), tolerance_ratio: float = 0.05,
+                  limits: dict[str, VehicleLimits] | None = None) -> dict[str, Any]:
+    """The row of the faults table for one run.
+
+    onset_s: when the fault starts (s from the run start); gone: robots that
+    stop for good at the onset (a breakdown), excluded from the convoy error
+    and the robot-target distance from then on.
+    """
+    params = run.scenario.params
+    r = params.collision_radius
+    points, target, times = run.points, run.target, run.times
+    count = points.shape[1]
+    pairs = np.linalg.norm(points[:, :, None, :] - points[:, None, :, :], axis=3)
+    pairs[:, np.arange(count), np.arange(count)] = math.inf
+    k, i, j = np.unravel_index(np.argmin(pairs), pairs.shape)
+    working = np.ones((len(times), count), dtype=bool)
+    for name in gone:
+        working[times >= onset_s, run.robots.index(name)] = False
+    to_target = np.linalg.norm(points - target[:, None, :], axis=2)
+    centroid = (points * working[:, :, None]).sum(axis=1) / working.sum(axis=1)[:, None]
+    error = np.linalg.norm(centroid - target, axis=1)
+    recovered = recovery_time(times, error, onset_s, tolerance_ratio * r)
+    return {
+        'min_inter_robot_m': float(pairs[k, i, j]),
+        'min_inter_robot_at_s': float(times[k]),
+        'min_inter_robot_pair': [run.robots[i], run.robots[j]],
+        'min_robot_target_m': float(np.min(np.where(working, to_target, math.inf))),
+        'final_error_m': float(error[-1]),
+        'error_before_onset_m': float(error[times < onset_s][-1]) if np.any(times < onset_s) else None,
+        'recovery_s': recovered,
+        **command_checks(run, limits or {}, params.input_limit),
+        # Stops while the fleet starts up (before the target's first pose) are not the fault's.
+        'watchdog_stops': [f"{s['robot']}: {s['reason']} {s['start_s']:.1f}-{s['end_s']:.1f} s"
+                           for s in run.watchdog_stops if s['end_s'] >= max(onset_s, 1.0)],
+        'fallbacks': len([f for f in run.fallbacks if f['time_s'] >= onset_s]),
+        **diagnostic_summary(run),
+    }
+
+
+def diagnostic_summary(run: Run) -> dict[str, Any]:
+    """From the convoy nodes' /diagnostics: messages dropped per robot (the
+    node's counter at its last report) and every distinct ERROR message."""
+    from ..recording import topics
+    from ..recording.reader import read_recording
+
+    dropped: dict[str, int] = {}
+    errors: set[str] = set()
+    entry = read_recording(run.path).topics.get(topics.DIAGNOSTICS_TOPIC)
+    for message in (entry.messages if entry else []):
+        for status in message.status:
+            if not status.name.startswith(topics.DIAGNOSTIC_PREFIX):
+                continue
+            robot = status.name[len(topics.DIAGNOSTIC_PREFIX):]
+            values = {kv.key: kv.value for kv in status.values}
+            if values.get('dropped_messages', '').isdigit():
+                dropped[robot] = max(dropped.get(robot, 0), int(values['dropped_messages']))
+            if status.level == 2:  # DiagnosticStatus.ERROR
+                errors.add(f'{robot}: {status.message}')
+    return {'dropped_messages': {k: v for k, v in sorted(dropped.items()) if v}, 'errors': sorted(errors)}
