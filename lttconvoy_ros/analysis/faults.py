@@ -78,6 +78,7 @@ def fault_metrics(run: Run, onset_s: float, gone: Sequence[str] = (), tolerance_
         'min_inter_robot_m': float(pairs[k, i, j]),
         'min_inter_robot_at_s': float(times[k]),
         'min_inter_robot_pair': [run.robots[i], run.robots[j]],
+        'final_min_inter_robot_m': float(pairs[-1].min()),
         'min_robot_target_m': float(np.min(np.where(working, to_target, math.inf))),
         'final_error_m': float(error[-1]),
         'error_before_onset_m': float(error[times < onset_s][-1]) if np.any(times < onset_s) else None,

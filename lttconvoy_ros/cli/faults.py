@@ -33,7 +33,7 @@ from ..recording import topics
 
 ONSET_S, DURATION_S = 25.0, 50.0
 QUICK_ONSET_S, QUICK_DURATION_S = 12.0, 30.0
-QUICK = ('bad-messages', 'target-pause', 'infeasible-start')
+QUICK = ('bad-messages', 'target-pause', 'infeasible-start', 'recorder-sigkill')
 
 
 @dataclass(frozen=True)

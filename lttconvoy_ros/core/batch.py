@@ -2,7 +2,8 @@
 
 A case is (dimension, N, robot model, target motion, variant), variant one of
 'plain', 'obstacles', 'breakdown'. Each run starts the robots uniformly in a
-box of half-width 6 m around the target, pairwise more than 1.6 m apart.
+box of half-width 6 m around the target, pairwise more than 1.6 m apart (the
+unicycles' controlled points too).
 'breakdown': a third of the robots (leaving at least n + 1) stop for good at
 0.5 s, as in the paper, chosen among those standing clear of the target's
 path (farther than keep-out + r + 0.3 m from it all run). The opt-in variant
@@ -29,6 +30,7 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 
 from .metrics import convergence_time, hull_margin
+from .nid import lookahead_point
 from .params import ConvoyParams
 from .qp import Obstacle, standoff_radii
 from .scenarios import Breakdown, RobotSpec, Scenario, TargetMotion, random_positions
@@ -152,9 +154,14 @@ def build_scenario(case: Case, seed: int, formulation: str) -> Scenario:
             nearest = int(np.argmin(clearance))
             broken = [nearest] + [i for i in range(case.robots) if i != nearest][:case.broken_count - 1]
             clear = clear and clearance[nearest] < in_the_way_m
+        headings = rng.uniform(-math.pi, math.pi, case.robots)
+        if case.model == 'unicycle':
+            # The controlled points (look-ahead) must start apart too, not only the centres.
+            points = lookahead_point(positions, headings, params.lookahead)
+            gaps = np.linalg.norm(points[:, None] - points[None], axis=2) + np.eye(case.robots) * 1e9
+            clear = clear and gaps.min() > MIN_SEPARATION_M
         if clear and len(broken) == case.broken_count:
             break
-    headings = rng.uniform(-math.pi, math.pi, case.robots)
     robots = tuple(RobotSpec(f'robot{i + 1}', tuple(float(x) for x in p), float(h), case.model)
                    for i, (p, h) in enumerate(zip(positions, headings)))
     breakdowns = tuple(Breakdown(f'robot{i + 1}', 0.5) for i in sorted(broken))

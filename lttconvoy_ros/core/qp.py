@@ -733,12 +733,12 @@ class FleetController:
         """
         params = self.params
         n = params.dimension
-        for what, values in () if not check_inputs else (('positions', positions), ('other robots', others), ('target', target),
-                             ('velocity estimates', velocity_estimates)):
-            if not np.isfinite(values).all():
-                raise ConvoyInputError(f'{what}: contains NaN or infinity')
-        if check_inputs and centroid is not None and not np.isfinite(centroid).all():
-            raise ConvoyInputError('fleet centroid: contains NaN or infinity')
+        if check_inputs:
+            named = {'positions': positions, 'other robots': others, 'target': target,
+                     'velocity estimates': velocity_estimates, 'fleet centroid': centroid}
+            for what, values in named.items():
+                if values is not None and not np.isfinite(values).all():
+                    raise ConvoyInputError(f'{what}: contains NaN or infinity')
         standoff = (self.standoff_radius, self.keepout_radius) if params.formulation == 'standoff' else None
         rows = build_rows(params, positions, others, kinds, target, velocity_estimates,
                           self._obstacle_centers, self._obstacle_radii, standoff)

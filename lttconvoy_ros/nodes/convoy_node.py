@@ -460,6 +460,8 @@ class ConvoyNode(Node):
     def publish_stop(self) -> None:
         """Send a zero command (watchdogs, shutdown)."""
         self._send(Twist())
+        # Standing still by order is not frozen odometry: the motion window restarts.
+        self._motion_start = None
 
     def _publish_vector(self, publisher: Any, stamp: int, values: np.ndarray) -> None:
         msg = Vector3Stamped()

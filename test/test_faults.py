@@ -1,0 +1,76 @@
+"""Faults and hostile input on the real nodes over DDS (the CI subset of
+lttconvoy-faults), the multi-host test bed, and the metrics' logic."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import requires_isolation
+from lttconvoy_ros.analysis.faults import recovery_time
+
+BIN = Path(sys.executable).parent
+R, TOLERANCE = 1.5, 0.015   # collision radius of the fleets, discrete-time tolerance (m)
+
+
+def test_recovery_time_counts_from_the_onset_until_the_error_stays_small():
+    times = np.arange(0.0, 10.0, 0.5)
+    error = np.where((times >= 4.0) & (times < 6.0), 0.5, 0.01)
+    assert recovery_time(times, error, 3.0, 0.075) == pytest.approx(3.0)   # back at 6.0 s
+    assert recovery_time(times, np.full_like(times, 0.01), 3.0, 0.075) == 0.0
+    assert recovery_time(times, np.where(times > 8.0, 0.5, 0.01), 3.0, 0.075) is None
+
+
+def run_faults(tmp_path, *args):
+    out = tmp_path / 'faults'
+    done = subprocess.run([str(BIN / 'lttconvoy-faults'), '--quick', '--out', str(out), *args],
+                          capture_output=True, text=True, timeout=900)
+    rows = json.loads((out / 'faults.json').read_text())['rows']
+    return done, {row['scenario']: row for row in rows}
+
+
+def assert_safe(row):
+    """Nothing crashed, no command was NaN or beyond the limits, no collision."""
+    assert 'error' not in row, row.get('error')
+    assert row['crashed'] == {}, row['crashed']
+    assert row['nan_commands'] == 0 and row['commands_out_of_limits'] == 0, row
+    assert row['commands'] > 0
+    if row['scenario'] == 'infeasible-start':
+        # Started 0.82 m apart (below r): pushed apart, never closer, and at r at the end.
+        assert row['min_inter_robot_m'] >= 0.8 and row['final_min_inter_robot_m'] >= R - TOLERANCE, row
+    else:
+        assert row['min_inter_robot_m'] >= R - TOLERANCE, row
+
+
+@requires_isolation
+def test_quick_fault_scenarios_are_safe_and_reported(tmp_path):
+    done, rows = run_faults(tmp_path)
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert set(rows) == {'bad-messages', 'target-pause', 'infeasible-start', 'recorder-sigkill'}
+    for row in rows.values():
+        assert_safe(row)
+    # Every bad message was dropped by the nodes, and they said so.
+    assert sum(rows['bad-messages']['dropped_messages'].values()) > 50, rows['bad-messages']
+    assert rows['bad-messages']['final_error_m'] <= 0.05 * R
+    # The target stream stopped for 2 s: the nodes stopped, and the fleet recovered.
+    assert any('stale target pose' in stop for stop in rows['target-pause']['watchdog_stops'])
+    assert rows['target-pause']['recovery_s'] is not None
+    # SIGKILL of the recorder: the file is readable; at most ~1 flush period (1 s) lost.
+    kill = rows['recorder-sigkill']['sigkill']
+    assert kill['kept_messages'] > 0.5 * kill['reference_messages_before_kill']
+    assert kill['kept_until_s_before_kill'] <= 1.5, kill
+
+
+@requires_isolation
+def test_multi_host_test_bed_carries_the_fleet_across_namespaces(tmp_path):
+    """Each robot on a host (network namespace) of its own, the target and
+    the recorder on another, joined by veth pairs to a bridge."""
+    done, rows = run_faults(tmp_path, '--hosts', '--only', 'target-pause')
+    assert done.returncode == 0, done.stderr[-3000:]
+    row = rows['target-pause']
+    assert row['hosts'] is True
+    assert_safe(row)
+    assert row['final_error_m'] <= 0.05 * R, row
