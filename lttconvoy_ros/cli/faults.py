@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 import time
 from dataclasses import dataclass, field, replace
@@ -47,6 +48,8 @@ class FaultScenario:
     whole_run: bool = False      # the fault is there from the start (onset 0)
     kill_recorder: bool = False
     starts: dict[str, tuple[float, float]] = field(default_factory=dict)
+    # The node whose start the onset counts from (its own clock).
+    faulted: Callable[[Scenario], str] = lambda s: 'virtual_target'
 
 
 def _second(scenario: Scenario) -> str:
@@ -60,12 +63,13 @@ SCENARIOS = [
                   relay={'delay_s': 0.1, 'jitter_s': 0.02, 'loss': 0.1}, whole_run=True),
     *[FaultScenario(f'odometry-freezes-n{n}', fleet,
                     "robot2's base: its published pose freezes (stamps go on) while it keeps obeying cmd_vel",
-                    overrides=lambda onset, s: {f'fake_{_second(s)}': {'odom_freeze_time_s': onset}})
+                    overrides=lambda onset, s: {f'fake_{_second(s)}': {'odom_freeze_time_s': onset}},
+                    faulted=lambda s: f'fake_{_second(s)}')
       for n, fleet in ((3, 'demo_2d'), (6, 'fleet_2d_n6'))],
     *[FaultScenario(f'robot-dies-n{n}', fleet, "robot2's base: stops for good and stops publishing",
                     overrides=lambda onset, s: {f'fake_{_second(s)}': {'breakdown_time_s': onset,
                                                                        'breakdown_silent': True}},
-                    gone=lambda s: [_second(s)])
+                    gone=lambda s: [_second(s)], faulted=lambda s: f'fake_{_second(s)}')
       for n, fleet in ((3, 'demo_2d'), (6, 'fleet_2d_n6'))],
     FaultScenario('target-pause', 'demo_2d', 'virtual_target: no pose for 2 s (the target moves on), then again',
                   overrides=lambda onset, s: {'virtual_target': {'pause_at_s': onset, 'pause_s': 2.0}}),
@@ -75,7 +79,8 @@ SCENARIOS = [
                   overrides=lambda onset, s: {f'fake_{name}': {'corrupt_time_s': onset, 'corrupt_duration_s': 5.0,
                                                                'corrupt_kind': kind}
                                               for name, kind in zip(s.robot_names[1:],
-                                                                    ('nan', 'jump', 'frame', 'future', 'duplicate'))}),
+                                                                    ('nan', 'jump', 'frame', 'future', 'duplicate'))},
+                  faulted=lambda s: f'fake_{_second(s)}'),
     FaultScenario('infeasible-start', 'demo_2d',
                   'the start: robot1 and robot2 placed 1.0 m apart, below r = 1.5 m (every QP of theirs infeasible)',
                   starts={'robot1': (3.0, 0.6), 'robot2': (2.0, 0.6)}, whole_run=True),
@@ -107,14 +112,23 @@ def build(fault: FaultScenario, onset_s: float, duration_s: float) -> tuple[Scen
     return scenario, overrides, extra
 
 
-def sigkill_loss(killed: Path, reference: Path, kill_s: float) -> dict[str, Any]:
-    """What the SIGKILLed recording kept of what the reference recorded before the kill."""
+def node_start_s(log: Path) -> float:
+    """Wall time (s) of a node's first log line ('[INFO] [<seconds>] ...')."""
+    for line in log.read_text(errors='replace').splitlines():
+        match = re.match(r'\[\w+\] \[(\d+\.\d+)\]', line)
+        if match:
+            return float(match.group(1))
+    raise ConvoyError(f'{log}: no ROS log line with a time stamp')
+
+
+def sigkill_loss(killed: Path, reference: Path, kill_ns: int) -> dict[str, Any]:
+    """What the SIGKILLed recording kept of what the reference recorded before
+    the kill (``kill_ns``: wall time of the SIGKILL, the recorders' clock)."""
     from ..recording.reader import read_recording
     kept = read_recording(killed)
     ref = read_recording(reference)
     start = min(min(e.log_times_ns) for e in ref.topics.values() if e.log_times_ns)
     last_kept = max((max(e.log_times_ns) for e in kept.topics.values() if e.log_times_ns), default=start)
-    kill_ns = start + int(kill_s * 1e9)
     before = sum(sum(1 for t in e.log_times_ns if t <= kill_ns) for e in ref.topics.values())
     count = sum(len(e.log_times_ns) for e in kept.topics.values())
     return {'reference_messages_before_kill': before, 'kept_messages': count,
@@ -135,7 +149,12 @@ def run_fault(fault: FaultScenario, out: Path, quick: bool, hosts: bool) -> dict
         reference = dict(node_parameters(scenario, output)['recorder']['ros__parameters'])
         overrides['recorder_reference'] = dict(reference, output=str(out / f'{fault.name}_reference'),
                                                overwrite=True)
-    events = [(onset_s, lambda fleet: fleet.kill('recorder'))] if fault.kill_recorder else []
+    killed_at: list[float] = []
+
+    def kill(fleet: Any) -> None:
+        killed_at.append(time.time())
+        fleet.kill('recorder')
+    events = [(onset_s, kill)] if fault.kill_recorder else []
     testbed = host_of = None
     if hosts:
         from ..testbed import TestBed
@@ -155,12 +174,19 @@ def run_fault(fault: FaultScenario, out: Path, quick: bool, hosts: bool) -> dict
     source = out / f'{fault.name}_reference' if fault.kill_recorder else output
     run = load_run(source, odom_pattern='/{robot}/ground_truth', target_topic=topics.TARGET_TRUTH_TOPIC)
     limits = {robot.name: MODEL_LIMITS[robot.model] for robot in scenario.robots if robot.model in MODEL_LIMITS}
-    onset = 0.0 if fault.whole_run else onset_s
+    # The onset in the run's time (0 = the first sample of the recording's
+    # common grid): the faulted node counted onset_s from its own start.
+    if fault.whole_run:
+        onset = 0.0
+    elif fault.kill_recorder:
+        onset = killed_at[0] - run.start_ns * 1e-9
+    else:
+        onset = node_start_s(Path(result['logs']) / f'{fault.faulted(scenario)}.log') + onset_s - run.start_ns * 1e-9
     row = {'scenario': fault.name, 'robots': len(scenario.robots), 'where': fault.where, 'onset_s': onset,
            'hosts': hosts, 'crashed': crashed,
            **fault_metrics(run, onset, fault.gone(scenario), limits=limits)}
     if fault.kill_recorder:
-        row['sigkill'] = sigkill_loss(output, source, onset_s)
+        row['sigkill'] = sigkill_loss(output, source, int(killed_at[0] * 1e9))
     r = scenario.params.collision_radius
     safe = (row['min_inter_robot_m'] >= r - 0.01 * r or fault.starts) and not crashed \
         and row['nan_commands'] == 0 and row['commands_out_of_limits'] == 0

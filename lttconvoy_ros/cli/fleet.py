@@ -27,6 +27,7 @@ from ..core.errors import ConvoyError
 from ..core.simulator import MODEL_LIMITS
 from ..core.scenarios import Scenario, load_builtin, load_scenario_file, scenario_to_dict, with_overrides
 from ..isolation import ensure_isolated
+from ..recording import topics
 from ..recording.bag import prepare_output
 from ..testbed import TestBed
 
@@ -221,6 +222,10 @@ def run_fleet(scenario: Scenario, output: Path, overwrite: bool = False, progres
                 fleet.start(name, 'convoy_node')
             for name in convoy:
                 fleet.wait_for_log(name, 'convoy_node for', 30.0)
+            # The recorder hears every base before the target starts: the
+            # recording then holds the fleet's start (discovery takes ~1 s).
+            for name in scenario.robot_names:
+                fleet.wait_for_log('recorder', f'first message on {topics.odom_topic(name)}', 30.0)
             fleet.start('virtual_target', 'virtual_target')
             started = time.monotonic()
             cpu_at_start = {name: fleet.cpu_seconds(name) or 0.0 for name in fleet.processes}

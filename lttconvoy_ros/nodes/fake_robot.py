@@ -157,9 +157,12 @@ class FakeRobot(Node):
                 self.twist = (np.array([v, 0.0, 0.0]), omega)
         else:
             self.twist = (np.zeros(3), 0.0)
+        stamp = self.get_clock().now().to_msg()
+        # Ground truth, like motion capture: whatever the base or its faults do.
+        self.truth_pub.publish(self._odometry(stamp, self.position, self.yaw))
         if self.broken and self.get_parameter('breakdown_silent').value:
             return
-        self._publish(now)
+        self._publish(now, stamp)
 
     def _odometry(self, stamp: Any, position: np.ndarray, yaw: float) -> Odometry:
         msg = Odometry()
@@ -177,9 +180,7 @@ class FakeRobot(Node):
         msg.twist.twist.angular.z = float(omega)
         return msg
 
-    def _publish(self, now: float) -> None:
-        stamp = self.get_clock().now().to_msg()
-        self.truth_pub.publish(self._odometry(stamp, self.position, self.yaw))
+    def _publish(self, now: float, stamp: Any) -> None:
         elapsed = now - self.started
         freeze = self.get_parameter('odom_freeze_time_s').value
         position, yaw = self.position, self.yaw

@@ -86,6 +86,7 @@ class Recorder(Node):
         self.wanted = extra
         self.classes = classes
         self.subscribed: set[str] = set()
+        self.heard: set[str] = set()    # topics a message has arrived on (logged once)
         for topic, (msgtype, reliable) in known.items():
             self._subscribe(topic, msgtype, reliable)
         self._subscribe_to_publishers()
@@ -113,6 +114,9 @@ class Recorder(Node):
         self.get_logger().info(f'subscribed to {topic} ({"reliable" if reliable else "best effort"})')
 
     def _on_message(self, topic: str, msgtype: str, data: bytes) -> None:
+        if topic not in self.heard:
+            self.heard.add(topic)
+            self.get_logger().info(f'first message on {topic}')
         if self.writer is not None:
             self.writer.write_cdr(topic, msgtype, self.get_clock().now().nanoseconds, data)
 
