@@ -16,6 +16,10 @@
     odom_topic_pattern: /{robot}/odom
     cmd_vel_topic_pattern: /{robot}/cmd_vel
     target_topic: /target/pose
+    # 'standoff' reaches the paper's three objectives (README, "Beyond the
+    # paper"); 'faithful' is the paper's QP as written.
+    formulation: standoff
+    qp_solver: daqp
     collision_radius: 1.5
     sensing_radius: 4.0
     input_limit: 0.2

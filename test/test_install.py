@@ -16,7 +16,8 @@ from conftest import requires_isolation
 
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
-EXECUTABLES = ['convoy_node', 'fake_robot', 'virtual_target', 'recorder', 'lttconvoy-sim', 'lttconvoy-fleet']
+EXECUTABLES = ['convoy_node', 'fake_robot', 'virtual_target', 'recorder', 'link_relay', 'lttconvoy-sim', 'lttconvoy-fleet',
+               'lttconvoy-faults']
 
 
 def source_tree(destination: Path) -> None:
@@ -69,6 +70,9 @@ def test_installed_package_is_the_one_imported(workspace):
 @pytest.mark.parametrize('program,args,banner', [
     ('convoy_node', ['-p', 'robot_name:=a', '-p', 'fleet:=[a, b]'], 'convoy_node for'),
     ('recorder', ['-p', 'fleet:=[a]'], 'recording'),
+    ('link_relay', ['-p', 'topics:=[/a/odom]', '-p', 'types:=[nav_msgs/msg/Odometry]'], 'link_relay: 1 topics'),
+    ('fake_robot', ['-p', 'robot_name:=a'], 'fake_robot a'),
+    ('virtual_target', [], 'virtual_target:'),
 ])
 def test_installed_executables_run_and_stop_on_sigint(workspace, tmp_path, program, args, banner):
     lib = workspace / 'install' / 'lttconvoy_ros' / 'lib' / 'lttconvoy_ros'

@@ -134,3 +134,28 @@ def test_core_never_imports_rclpy():
             'lttconvoy_ros.cli.sim; print("rclpy" in sys.modules)')
     done = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=60)
     assert done.stdout.strip() == 'False'
+
+
+@pytest.mark.parametrize('case,formulation', [
+    (('2D', 6, 'unicycle', 'circle', 'breakdown'), 'standoff'),
+    (('3D', 5, 'single_integrator', 'line', 'obstacles'), 'faithful')])
+def test_runs_side_by_side_equal_runs_one_at_a_time(case, formulation):
+    """simulate_many shares only the array work: every run is bit-identical
+    to the same scenario simulated alone."""
+    from lttconvoy_ros.core.batch import Case, build_scenario
+    from lttconvoy_ros.core.simulator import simulate_many
+    dimension, robots, model, target, variant = case
+    spec = Case(int(dimension[0]), robots, model, target, variant)
+    scenarios = [replace(build_scenario(spec, seed, formulation), duration_s=8.0) for seed in range(3)]
+    together = simulate_many(scenarios)
+    for scenario, result in zip(scenarios, together):
+        alone = simulate(scenario)
+        assert np.array_equal(alone.points, result.points) and np.array_equal(alone.u, result.u)
+        assert np.array_equal(alone.broken, result.broken) and np.array_equal(alone.fallback, result.fallback)
+
+
+def test_simulate_many_refuses_runs_that_cannot_share_a_step():
+    from lttconvoy_ros.core.simulator import simulate_many
+    a = load_builtin('demo_2d')
+    with pytest.raises(ValueError, match='differs'):
+        simulate_many([a, replace(a, name='other', duration_s=a.duration_s + 1)])

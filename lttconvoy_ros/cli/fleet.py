@@ -1,7 +1,8 @@
 """``lttconvoy-fleet``: run a simulated fleet on the real ROS nodes over real DDS.
 
 From a scenario, starts as separate OS processes: the recorder, one
-``fake_robot`` and one ``convoy_node`` per robot, and the ``virtual_target``;
+``fake_robot`` per robot, the ``virtual_target`` and, once the recorder hears
+them all, one ``convoy_node`` per robot;
 shows progress; after the duration stops them cleanly (convoy nodes first, so
 their last zero command reaches the bases; the recorder last, so it finalizes
 the file); then replays the recording, prints the paper's objectives and
@@ -218,15 +219,17 @@ def run_fleet(scenario: Scenario, output: Path, overwrite: bool = False, progres
                 fleet.start(name, program)
             for name in bases:
                 fleet.start(name, 'fake_robot')
+            fleet.start('virtual_target', 'virtual_target')
+            # The recorder hears every base and the target before any robot
+            # can move (a convoy node needs the target): the recording then
+            # holds the fleet's start (discovery takes a few seconds).
+            for topic in [topics.TARGET_POSE_TOPIC, topics.TARGET_TRUTH_TOPIC] + [
+                    t for name in scenario.robot_names for t in (topics.odom_topic(name), topics.ground_truth_topic(name))]:
+                fleet.wait_for_log('recorder', f'first message on {topic}', 30.0)
             for name in convoy:
                 fleet.start(name, 'convoy_node')
             for name in convoy:
                 fleet.wait_for_log(name, 'convoy_node for', 30.0)
-            # The recorder hears every base before the target starts: the
-            # recording then holds the fleet's start (discovery takes ~1 s).
-            for name in scenario.robot_names:
-                fleet.wait_for_log('recorder', f'first message on {topics.odom_topic(name)}', 30.0)
-            fleet.start('virtual_target', 'virtual_target')
             started = time.monotonic()
             cpu_at_start = {name: fleet.cpu_seconds(name) or 0.0 for name in fleet.processes}
             with tqdm(total=round(scenario.duration_s), unit='s', desc=f'fleet {scenario.name}',

@@ -11,7 +11,7 @@ from typing import Any, Callable, Sequence
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
@@ -46,7 +46,8 @@ class NodeStartError(ConvoyError):
 
 
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
-             on_shutdown: Callable[[Node], None] | None = None, drain_s: float = 0.0) -> int:
+             on_shutdown: Callable[[Node], None] | None = None, drain_s: float = 0.0,
+             events_executor: bool = False) -> int:
     """Init rclpy, spin the node until SIGINT/SIGTERM, keep spinning for
     ``drain_s`` seconds (to take messages already on their way), run
     ``on_shutdown`` (e.g. publish a last zero command) while the context is
@@ -68,10 +69,13 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
         except ConvoyError as exc:
             print(f'[FATAL] {exc}', file=sys.stderr)
             return 2
-        # rclpy's C++ events executor: measured with 6 convoy nodes at 20 Hz,
-        # 7.3 % of a core per node instead of 13.8 % with the Python
-        # SingleThreadedExecutor, p99 latency 4.5 ms instead of 7.8 ms.
-        executor = EventsExecutor()
+        # rclpy's C++ events executor (``events_executor``, the convoy node):
+        # measured with 6 convoy nodes at 20 Hz, 7.3 % of a core per node
+        # instead of 13.8 % with the Python SingleThreadedExecutor, p99
+        # latency 4.5 ms instead of 7.8 ms. The test stand-ins keep the
+        # SingleThreadedExecutor: with the events executor a fake robot or the
+        # virtual target sometimes did not stop within 10 s of a SIGTERM.
+        executor = EventsExecutor() if events_executor else SingleThreadedExecutor()
         executor.add_node(node)
         while not stop['requested'] and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)

@@ -485,7 +485,7 @@ def main(args: Sequence[str] | None = None) -> int:
     def shutdown(node: Any) -> None:
         node.publish_stop()
         node.get_logger().info('shutting down: sent a last zero command')
-    return run_node(ConvoyNode, args, on_shutdown=shutdown)
+    return run_node(ConvoyNode, args, on_shutdown=shutdown, events_executor=True)
 
 
 if __name__ == '__main__':
