@@ -49,14 +49,16 @@ def as_point(values: object, dimension: int, what: str) -> np.ndarray:
 
 
 def unit_vectors(vectors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Norms (K,) and unit vectors (K, n) of rows; a zero row gets the first axis.
+    """Norms (...,) and unit vectors (..., n) along the last axis; a zero
+    vector gets the first axis.
 
     The first axis is an arbitrary but deterministic choice for an undefined
     direction (two robots at the same point, a robot exactly on the target).
     """
-    norms = np.linalg.norm(vectors, axis=1)
-    units = np.zeros_like(vectors)
-    ok = norms > COINCIDENT_M
-    units[ok] = vectors[ok] / norms[ok, None]
-    units[~ok, 0] = 1.0
+    norms = np.sqrt(np.einsum('...i,...i->...', vectors, vectors))
+    units = vectors / np.where(norms > COINCIDENT_M, norms, 1.0)[..., None]
+    degenerate = norms <= COINCIDENT_M
+    if degenerate.any():
+        units[degenerate] = 0.0
+        units[degenerate, 0] = 1.0
     return norms, units

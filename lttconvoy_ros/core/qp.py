@@ -67,7 +67,7 @@ import osqp
 import scipy.sparse as sparse
 
 from .errors import ConvoyInputError
-from .geometry import COINCIDENT_M, as_point, as_points
+from .geometry import as_point, as_points, unit_vectors
 from .params import ConvoyParams, validate
 
 # A constraint is satisfied if A z <= b + FEASIBILITY_TOL * max(1, |b|).
@@ -221,18 +221,6 @@ class RowBatch:
         return np.flatnonzero(self.owner == robot)
 
 
-def _offsets_to_rows(offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Norms and unit vectors of the last axis (a zero offset gets the first axis,
-    the same deterministic choice as :func:`geometry.unit_vectors`)."""
-    norms = np.sqrt(np.einsum('...i,...i->...', offsets, offsets))
-    units = offsets / np.where(norms > COINCIDENT_M, norms, 1.0)[..., None]
-    degenerate = norms <= COINCIDENT_M
-    if degenerate.any():
-        units[degenerate] = 0.0
-        units[degenerate, 0] = 1.0
-    return norms, units
-
-
 def build_rows(params: ConvoyParams, positions: np.ndarray, others: np.ndarray, kinds: np.ndarray,
                target: np.ndarray, velocity_estimates: np.ndarray, obstacle_centers: np.ndarray,
                obstacle_radii: np.ndarray, standoff: tuple[float, float] | None) -> RowBatch:
@@ -279,7 +267,7 @@ def build_rows(params: ConvoyParams, positions: np.ndarray, others: np.ndarray, 
         indices.append(index)
         radii.append(obstacle_radii[index])
     owner = np.concatenate(owners)
-    distance, direction = _offsets_to_rows(np.concatenate(offsets))
+    distance, direction = unit_vectors(np.concatenate(offsets))
     kind = np.concatenate(kinds_out)
     radius = np.concatenate(radii)
     e_dot_v = np.einsum('ij,ij->i', direction, velocity_estimates[owner])
