@@ -100,4 +100,4 @@ def test_every_body_stays_inside_the_walls_in_both_formulations():
         result = simulate(scenario_from_dict(data))
         objective = result.evaluate().objectives['arena']
         assert objective.passed, objective.value
-        assert objective.value['min_clearance_m'] >= -0.015
+        assert objective.value['min_room_beyond_margin_m'] >= -0.015

@@ -111,12 +111,16 @@ def test_the_papers_mixed_fleet_converges_from_any_hunter_heading_without_walls(
     assert np.all(np.abs(omega) <= np.abs(v) / R_MIN + 1e-9)
 
 
-def test_the_walls_keep_every_body_inside():
+def test_the_papers_fleet_inside_the_walls_reaches_every_objective():
+    """paper_2d_case1 as shipped (5 m x 5 m arena, 40 s): Objectives 1-3,
+    the input bound and the walls, with every body inside them."""
     arena = Arena(((0.0, 0.0), (5.0, 0.0), (5.0, 5.0), (0.0, 5.0)), margin=0.3)
     result = simulate(with_overrides(load_builtin('paper_2d_case1'), formulation='standoff'))
     assert result.scenario.arena == arena
     assert float(arena.clearance(result.poses[..., :2]).min()) >= -0.015
-    assert 'arena' in result.evaluate().objectives and result.evaluate().objectives['arena'].passed
+    evaluation = result.evaluate()
+    assert 'arena' in evaluation.objectives
+    assert evaluation.passed, {k: (o.passed, o.value) for k, o in evaluation.objectives.items()}
 
 
 def test_a_car_that_cannot_stay_safe_forwards_backs_away_if_it_may():

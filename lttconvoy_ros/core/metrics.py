@@ -260,7 +260,7 @@ def arena_verdict(times: np.ndarray, bodies: np.ndarray, arena: Arena, tolerance
     clearance = arena.clearance(bodies)                       # (T, N)
     left = [{'robot': i, 'time_s': float(times[np.argmax(column < -tolerance_m)]), 'deepest_m': float(-column.min())}
             for i, column in enumerate(clearance.T) if np.any(column < -tolerance_m)]
-    return Objective(passed=not left, value={'min_clearance_m': float(clearance.min()), 'left': left},
+    return Objective(passed=not left, value={'min_room_beyond_margin_m': float(clearance.min()), 'left': left},
                      threshold=f'every body >= {arena.margin:.4g} m inside the walls (- {tolerance_m:.4g} m)',
                      description='no robot left the arena')
 

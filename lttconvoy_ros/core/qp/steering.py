@@ -59,8 +59,13 @@ TURN_SPEED_RATIO = 0.5
 # The reference keeps this much room (m) from the walls beyond the margin:
 # a car cannot back away from a wall sideways.
 WALL_ROOM_M = 0.05
-# Half-width of the band around the standoff sphere, as a fraction of its radius.
-BAND_RATIO = 0.3
+# The band around the standoff sphere a car's reference stays in, as
+# fractions of its radius inwards and outwards. Wide outwards: at the target's
+# speed a car corrects a sideways offset only over tens of seconds (its yaw
+# rate is at most v / R_min), so where it already is should count as its
+# place; the robots that can move sideways balance the hull around it.
+BAND_INNER_RATIO = 0.3
+BAND_OUTER_RATIO = 0.5
 
 
 @dataclass
@@ -109,7 +114,7 @@ def reference_points(given: TrackingInput, lookahead: float) -> np.ndarray:
     relative = given.points - given.centroid_errors - given.targets
     distance = np.linalg.norm(relative, axis=1)
     rho = given.standoff_radius
-    clipped = np.clip(distance, (1 - BAND_RATIO) * rho, (1 + BAND_RATIO) * rho)
+    clipped = np.clip(distance, (1 - BAND_INNER_RATIO) * rho, (1 + BAND_OUTER_RATIO) * rho)
     scale = np.where(distance > 1e-9, clipped / np.maximum(distance, 1e-9), 0.0)
     points = given.targets + relative * scale[:, None]
     if given.arena is not None:
