@@ -11,7 +11,7 @@ from typing import Any, Callable
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PoseStamped, Vector3Stamped
+from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
@@ -76,30 +76,46 @@ def target_pose(node: Any, x: float, y: float) -> PoseStamped:
 class Feeder:
     """Publishes the fleet's odometry and the target from the probe node."""
 
-    def __init__(self, ros: Ros, positions: dict[str, tuple[float, float]]) -> None:
+    def __init__(self, ros: Ros, positions: dict[str, tuple[float, float]], fleet_namespace: str = '',
+                 pose_type: Any = Odometry, frame: str = 'map') -> None:
+        """Robots' poses under ``<fleet_namespace>/<name>/odom`` (or ``pose``
+        with ``pose_type`` PoseWithCovarianceStamped), in ``frame``."""
         self.ros = ros
+        self.frame = frame
+        self.pose_type = pose_type
         self.positions = dict(positions)
         self.silent: set[str] = set()
-        self.pubs = {name: ros.probe.create_publisher(Odometry, f'/{name}/odom', qos_profile_sensor_data)
-                     for name in positions}
-        self.target = ros.probe.create_publisher(PoseStamped, '/target/pose', qos_profile_sensor_data)
+        leaf = 'odom' if pose_type is Odometry else 'pose'
+        self.pubs = {name: ros.probe.create_publisher(pose_type, f'{fleet_namespace}/{name}/{leaf}',
+                                                      qos_profile_sensor_data) for name in positions}
+        self.target = ros.probe.create_publisher(PoseStamped, f'{fleet_namespace}/target/pose', qos_profile_sensor_data)
         self.target_silent = False
         # Stand-ins for the neighbours' convoy nodes: u* = 0, the evidence that they are alive.
-        self.commands = {name: ros.probe.create_publisher(Vector3Stamped, f'/{name}/convoy/desired_velocity', 10)
-                         for name in positions}
+        self.commands = {name: ros.probe.create_publisher(
+            Vector3Stamped, f'{fleet_namespace}/{name}/convoy/desired_velocity', 10) for name in positions}
         self.hung: set[str] = set()
         self.timer = ros.probe.create_timer(0.05, self.publish)
 
     def publish(self) -> None:
         for name, (x, y) in self.positions.items():
             if name not in self.silent:
-                self.pubs[name].publish(odometry(self.ros.probe, x, y))
+                self.pubs[name].publish(self.pose(x, y))
             if name not in self.silent | self.hung:
                 command = Vector3Stamped()
                 command.header.stamp = self.ros.probe.get_clock().now().to_msg()
                 self.commands[name].publish(command)
         if not self.target_silent:
-            self.target.publish(target_pose(self.ros.probe, 1.0, 1.0))
+            target = target_pose(self.ros.probe, 1.0, 1.0)
+            target.header.frame_id = self.frame
+            self.target.publish(target)
+
+    def pose(self, x: float, y: float) -> Any:
+        msg = odometry(self.ros.probe, x, y, frame=self.frame)
+        if self.pose_type is Odometry:
+            return msg
+        pose = PoseWithCovarianceStamped()
+        pose.header, pose.pose.pose = msg.header, msg.pose.pose
+        return pose
 
 
 def collect(ros: Ros, msg_type: Any, topic: str) -> list[Any]:
@@ -114,9 +130,12 @@ def convoy_node(ros: Ros, **extra: Any) -> ConvoyNode:
     extra.setdefault('frozen_odom_timeout_s', 0.0)
     # Unicycles: r holds between bodies only with R >= r + 2 lookahead + eta2.
     extra.setdefault('sensing_radius', 4.4)
-    overrides = [Parameter('robot_name', value='a'), Parameter('fleet', value=['a', 'b', 'c'])]
+    # These tests are about convoying: enabled from the start (the enable step has tests of its own).
+    extra.setdefault('start_enabled', True)
+    namespace = extra.pop('namespace', '/a')
+    overrides = [Parameter('fleet', value=['a', 'b', 'c'])]
     overrides += [Parameter(k, value=v) for k, v in extra.items()]
-    return ros.add(ConvoyNode(context=ros.context, parameter_overrides=overrides))
+    return ros.add(ConvoyNode(context=ros.context, namespace=namespace, parameter_overrides=overrides))
 
 
 FLEET = {'a': (0.0, 0.0), 'b': (3.0, 0.0), 'c': (0.0, 3.0)}
@@ -128,7 +147,7 @@ def status_of(array: DiagnosticArray) -> dict[str, str]:
 
 def fake_robot(ros: Ros, **extra: Any) -> FakeRobot:
     overrides = [Parameter('robot_name', value='r1')] + [Parameter(k, value=v) for k, v in extra.items()]
-    return ros.add(FakeRobot(context=ros.context, parameter_overrides=overrides))
+    return ros.add(FakeRobot(context=ros.context, namespace='/r1', parameter_overrides=overrides))
 
 
 def wait_for_more(messages: list[Any], count: int, timeout_s: float = 10.0) -> None:

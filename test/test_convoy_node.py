@@ -31,7 +31,7 @@ from ros_harness import (  # noqa: E402
 
 def test_commands_are_finite_and_within_limits_and_diagnostics_published(ros):
     commands = collect(ros, Twist, '/a/cmd_vel')
-    diagnostics = collect(ros, DiagnosticArray, '/diagnostics')
+    diagnostics = collect(ros, DiagnosticArray, '/a/convoy/state')
     convoy_node(ros)
     Feeder(ros, FLEET)
     wait_for(lambda: any(abs(c.linear.x) > 1e-6 or abs(c.angular.z) > 1e-6 for c in commands), what='a moving command')
@@ -44,7 +44,7 @@ def test_commands_are_finite_and_within_limits_and_diagnostics_published(ros):
 
 def test_stale_own_odometry_gives_zero_commands(ros):
     commands = collect(ros, Twist, '/a/cmd_vel')
-    diagnostics = collect(ros, DiagnosticArray, '/diagnostics')
+    diagnostics = collect(ros, DiagnosticArray, '/a/convoy/state')
     convoy_node(ros)
     feeder = Feeder(ros, FLEET)
     wait_for(lambda: any(abs(c.angular.z) > 1e-6 for c in commands), what='a moving command')
@@ -57,7 +57,7 @@ def test_stale_own_odometry_gives_zero_commands(ros):
     assert all(c.linear.x == 0.0 and c.angular.z == 0.0 for c in commands[count:])
 
 def test_silent_neighbour_is_kept_and_reported_stale(ros):
-    diagnostics = collect(ros, DiagnosticArray, '/diagnostics')
+    diagnostics = collect(ros, DiagnosticArray, '/a/convoy/state')
     convoy_node(ros, neighbour_timeout_s=0.3)
     feeder = Feeder(ros, FLEET)
     wait_for(lambda: any(status_of(d).get('qp_status') == 'solved' for d in diagnostics), what='a solve')
@@ -68,7 +68,7 @@ def test_silent_neighbour_is_kept_and_reported_stale(ros):
 
 def test_bad_messages_are_dropped_without_crashing(ros):
     commands = collect(ros, Twist, '/a/cmd_vel')
-    diagnostics = collect(ros, DiagnosticArray, '/diagnostics')
+    diagnostics = collect(ros, DiagnosticArray, '/a/convoy/state')
     node = convoy_node(ros)
     Feeder(ros, FLEET)
     wait_for(lambda: any(abs(c.angular.z) > 1e-6 for c in commands), what='a moving command')
@@ -103,7 +103,7 @@ def test_twist_stamped_option(ros):
     assert stamped.header.frame_id == 'a/base_link'
 
 def test_target_as_odometry_uses_its_twist_as_known_velocity(ros):
-    diagnostics = collect(ros, DiagnosticArray, '/diagnostics')
+    diagnostics = collect(ros, DiagnosticArray, '/a/convoy/state')
     velocity = collect(ros, Vector3Stamped, '/a/convoy/target_velocity_estimate')
     convoy_node(ros, target_type='odometry', target_topic='/target/odom')
     feeder = Feeder(ros, FLEET)
@@ -133,7 +133,7 @@ def record_steps(node: Any) -> list[dict[str, int]]:
 
 
 def test_standoff_formulation_in_the_node_treats_silent_robots_as_static(ros):
-    diagnostics = collect(ros, DiagnosticArray, '/diagnostics')
+    diagnostics = collect(ros, DiagnosticArray, '/a/convoy/state')
     node = convoy_node(ros, formulation='standoff', neighbour_timeout_s=0.3)
     calls = record_steps(node)
     feeder = Feeder(ros, FLEET)
@@ -148,7 +148,7 @@ def test_steps_follow_own_odometry_at_the_control_rate(ros):
     """Odometry at 50 Hz, control at 20 Hz: the node steps on its own odometry,
     never faster than the control rate by the stamps of what it publishes (the
     schedule itself is unit-tested in test_fleet_view)."""
-    diagnostics = collect(ros, DiagnosticArray, '/diagnostics')
+    diagnostics = collect(ros, DiagnosticArray, '/a/convoy/state')
     own = collect(ros, Odometry, '/a/odom')
     convoy_node(ros)
     feeder = Feeder(ros, FLEET)
@@ -168,7 +168,7 @@ def test_frozen_own_odometry_stops_the_robot_with_an_error(ros):
     """The Feeder's odometry never moves while the node commands motion: after
     frozen_odom_timeout_s the node sends zeros and reports an ERROR."""
     commands = collect(ros, Twist, '/a/cmd_vel')
-    diagnostics = collect(ros, DiagnosticArray, '/diagnostics')
+    diagnostics = collect(ros, DiagnosticArray, '/a/convoy/state')
     convoy_node(ros, frozen_odom_timeout_s=0.5)
     Feeder(ros, FLEET)
     wait_for(lambda: any('own odometry frozen' in d.status[0].message for d in diagnostics), what='a frozen report')
@@ -192,7 +192,7 @@ def test_a_neighbour_whose_controller_hangs_is_no_longer_trusted_to_share_a_pair
     """Its base keeps publishing odometry, but its convoy node falls silent
     (SIGSTOP, crash): the standoff formulation then treats it as standing,
     with its measured velocity, until its u* comes back."""
-    diagnostics = collect(ros, DiagnosticArray, '/diagnostics')
+    diagnostics = collect(ros, DiagnosticArray, '/a/convoy/state')
     node = convoy_node(ros, formulation='standoff')
     calls = record_steps(node)
     feeder = Feeder(ros, FLEET)
@@ -206,7 +206,7 @@ def test_a_neighbour_whose_controller_hangs_is_no_longer_trusted_to_share_a_pair
 
 def test_a_second_publisher_on_a_fleet_topic_stops_the_robot_with_an_error_until_it_leaves(ros):
     commands = collect(ros, Twist, '/a/cmd_vel')
-    diagnostics = collect(ros, DiagnosticArray, '/diagnostics')
+    diagnostics = collect(ros, DiagnosticArray, '/a/convoy/state')
     convoy_node(ros)
     Feeder(ros, FLEET)
     wait_for(lambda: any(abs(c.angular.z) > 1e-6 for c in commands), what='a moving command')
@@ -222,7 +222,7 @@ def test_a_second_publisher_on_a_fleet_topic_stops_the_robot_with_an_error_until
 
 
 def test_one_absurd_target_pose_is_dropped_and_the_node_keeps_convoying(ros):
-    diagnostics = collect(ros, DiagnosticArray, '/diagnostics')
+    diagnostics = collect(ros, DiagnosticArray, '/a/convoy/state')
     node = convoy_node(ros)
     Feeder(ros, FLEET)
     wait_for(lambda: any(status_of(d).get('qp_status') == 'solved' for d in diagnostics), what='a solve')

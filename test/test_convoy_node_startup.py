@@ -12,7 +12,8 @@ from conftest import dds_test
 
 pytestmark = dds_test
 NODE = str(Path(sys.executable).parent / 'convoy_node')
-BASE = ['-p', 'robot_name:=a', '-p', 'sensing_radius:=4.4']
+BASE = ['-p', 'sensing_radius:=4.4']
+NAMESPACE = ['-r', '__ns:=/a']
 FLEET = ['-p', 'fleet:=[a, b, c]']
 
 
@@ -20,7 +21,7 @@ def cases(tmp_path: Path) -> dict[str, tuple[list[str], str]]:
     not_yaml = tmp_path / 'not_yaml.yaml'
     not_yaml.write_text('convoy_node: {ros__parameters: [unclosed\n')
     misspelt = tmp_path / 'misspelt.yaml'
-    misspelt.write_text('convoy_node:\n  ros__parameters:\n    collision_radus: 2.0\n')
+    misspelt.write_text('/**:\n  ros__parameters:\n    collision_radus: 2.0\n')
     return {
         'negative radius': (['-p', 'collision_radius:=-1.0'], 'collision_radius'),
         'nan': (['-p', 'eta1:=nan'], 'eta1'),
@@ -29,6 +30,10 @@ def cases(tmp_path: Path) -> dict[str, tuple[list[str], str]]:
         'not yaml': (['--params-file', str(not_yaml)], 'params-file'),
         'missing file': (['--params-file', str(tmp_path / 'missing.yaml')], 'params-file'),
         'empty fleet': (['-p', 'fleet:=[]'], 'fleet'),
+        'no namespace': (['-p', 'robot_name:=a'], '__ns'),
+        'robot_name not the namespace': (['-r', '__ns:=/fleet/a', '-p', 'robot_name:=b'], '/fleet/a'),
+        'unknown pose type': (['-p', 'pose_type:=pose'], 'pose_type'),
+        'unknown target type': (['-p', 'target_type:=twist'], 'target_type'),
         'bad robot name': (['-p', 'robot_name:=a/b', '-p', 'fleet:=[a/b, c, d]'], 'fleet'),
         'misspelt key': (['--params-file', str(misspelt)], 'collision_radus'),
         'rate too low': (['-p', 'control_rate_hz:=1e-9'], 'control_rate_hz'),
@@ -43,7 +48,8 @@ def cases(tmp_path: Path) -> dict[str, tuple[list[str], str]]:
 
 
 def test_bad_parameters_give_one_line_and_exit_2(tmp_path):
-    processes = {name: subprocess.Popen([NODE, '--ros-args', *BASE, *([] if 'fleet' in str(args) else FLEET), *args],
+    processes = {name: subprocess.Popen([NODE, '--ros-args', *BASE, *([] if 'fleet' in str(args) else FLEET),
+                                         *([] if '__ns' in str(args) or name == 'no namespace' else NAMESPACE), *args],
                                         stdout=subprocess.PIPE,
                                         stderr=subprocess.PIPE, text=True)
                  for name, (args, _) in cases(tmp_path).items()}

@@ -70,7 +70,7 @@ def test_installed_package_is_the_one_imported(workspace):
 @requires_isolation
 @pytest.mark.dds
 @pytest.mark.parametrize('program,args,banner', [
-    ('convoy_node', ['-p', 'robot_name:=a', '-p', 'fleet:=[a, b]'], 'convoy_node for'),
+    ('convoy_node', ['-r', '__ns:=/a', '-p', 'fleet:=[a, b]'], 'convoy_node for'),
     ('recorder', ['-p', 'fleet:=[a]'], 'recording'),
     ('link_relay', ['-p', 'topics:=[/a/odom]', '-p', 'types:=[nav_msgs/msg/Odometry]'], 'link_relay: 1 topics'),
     ('fake_robot', ['-p', 'robot_name:=a'], 'fake_robot a'),

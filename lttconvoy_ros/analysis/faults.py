@@ -88,12 +88,13 @@ def fault_metrics(run: Run, onset_s: float, gone: Sequence[str] = (), tolerance_
 
 
 def diagnostic_summary(run: Run) -> dict[str, Any]:
-    """From the convoy nodes' /diagnostics: messages dropped per robot (the
+    """From the convoy nodes' per-tick states: messages dropped per robot (the
     node's counter at its last report) and every distinct ERROR message."""
     dropped: dict[str, int] = {}
     errors: set[str] = set()
-    entry = read_recording(run.path).topics.get(schema.DIAGNOSTICS_TOPIC)
-    for message in (entry.messages if entry else []):
+    recording = read_recording(run.path)
+    states = schema.controller_state_topics(recording.topics, run.robots)
+    for message in (m for topic in states for m in recording.topics[topic].messages):
         for status in message.status:
             robot = diagnostic_robot(status.name)
             if robot is None:

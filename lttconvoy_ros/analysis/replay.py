@@ -37,7 +37,7 @@ from ..recording.schema import SCENARIO_KEY, DiagnosticKey, NodeState, diagnosti
 
 GAP_FACTOR = 5.0
 
-__all__ = ['Run', 'RecordingError', 'load_run', 'evaluate_run', 'safety_events']
+__all__ = ['RecordingError', 'Run', 'evaluate_run', 'load_run', 'safety_events']
 
 
 @dataclass
@@ -280,11 +280,11 @@ def _command_row(stamped: bool, planar: bool) -> Any:
 
 def _diagnostics(run: Run, recording: Recording, start: int) -> None:
     """Fallbacks, watchdog stops (by the node's reported state) and the slack."""
-    diagnostics = recording.topics.get(topics.DIAGNOSTICS_TOPIC)
     slack: dict[str, list[tuple[int, float]]] = {}
     stops: dict[tuple[str, str], list[float]] = {}
     unreadable = 0
-    for message in (diagnostics.messages if diagnostics is not None else []):
+    states = topics.controller_state_topics(recording.topics, run.robots)
+    for message in (m for topic in states for m in recording.topics[topic].messages):
         stamp = _stamp_ns(message)
         for status in message.status:
             robot = diagnostic_robot(status.name)

@@ -34,7 +34,8 @@ def fleet_timing(duration_s: float) -> dict[str, Any]:
         recording = read_recording(out)
         ticks, latency = [], []
         stamps: dict[str, list[float]] = {}
-        for message in recording.topics[schema.DIAGNOSTICS_TOPIC].messages:
+        states = schema.controller_state_topics(recording.topics)
+        for message in (m for topic in states for m in recording.topics[topic].messages):
             for status in message.status:
                 values = {kv.key: kv.value for kv in status.values}
                 if DiagnosticKey.TICK_US in values:

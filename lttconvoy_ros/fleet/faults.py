@@ -132,7 +132,7 @@ def build(fault: FaultScenario, onset_s: float, duration_s: float) -> tuple[Scen
                                        suffix='_link')
         for name in scenario.robot_names:
             overrides.setdefault(f'convoy_{name}', {}).update(
-                neighbour_odom_topic_pattern='/{robot}/odom_link', target_topic=schema.TARGET_POSE_TOPIC + '_link')
+                neighbour_pose_topic=schema.ODOM + '_link', target_topic=schema.TARGET_POSE_TOPIC + '_link')
         extra.append(('link_relay', 'link_relay'))
     if fault.kill_recorder:
         extra.append(('recorder_reference', 'recorder'))

@@ -67,7 +67,8 @@ def node_parameters(scenario: Scenario, output: Path,
     result: dict[str, Any] = {}
     for robot in scenario.robots:
         model = RobotModel(robot.model)
-        convoy = dict(algorithm, robot_name=robot.name, fleet=names, robot_model=model.value,
+        # A simulated fleet needs no operator: enabled from the start.
+        convoy = dict(algorithm, robot_name=robot.name, fleet=names, robot_model=model.value, start_enabled=True,
                       fleet_models=[r.model for r in scenario.robots], obstacles=flat_obstacles or [0.0])
         if scenario.arena is not None:
             convoy.update(arena=scenario.arena.to_flat(), arena_margin=float(scenario.arena.margin))
@@ -106,6 +107,18 @@ def node_parameters(scenario: Scenario, output: Path,
     return result
 
 
+def robot_namespace(robot: str) -> str:
+    """The namespace a simulated robot's nodes run in."""
+    return f'/{robot}'
+
+
+def qualified(parameters: dict[str, Any], robots: Sequence[str]) -> dict[str, Any]:
+    """The parameter file keyed by fully qualified node names: each robot's
+    convoy and fake nodes run in its namespace."""
+    spaces = {f'{kind}_{robot}': robot_namespace(robot) for robot in robots for kind in ('convoy', 'fake')}
+    return {f'{spaces.get(node, "")}/{node}': values for node, values in parameters.items()}
+
+
 class Fleet:
     """The processes of one run, their logs, and an orderly stop."""
 
@@ -122,10 +135,13 @@ class Fleet:
         self.status_dir = log_dir / 'status'
         self.status_dir.mkdir(parents=True, exist_ok=True)
 
-    def start(self, node_name: str, program: str) -> subprocess.Popen[bytes]:
+    def start(self, node_name: str, program: str, namespace: str = '') -> subprocess.Popen[bytes]:
+        """Start ``program`` as node ``node_name`` (in ``namespace``, e.g. '/robot1')."""
         log = open(self.log_dir / f'{node_name}.log', 'wb')
         command = executable(program) + ['--ros-args', '-r', f'__node:={node_name}',
                                          '--params-file', str(self.params_file)]
+        if namespace:
+            command[-4:-4] = ['-r', f'__ns:={namespace}']
         env = dict(os.environ, PYTHONUNBUFFERED='1', **{status.STATUS_DIR_ENV: str(self.status_dir)})
         if self.testbed is not None:
             command = self.testbed.command(self.host_of[node_name], command)
@@ -205,7 +221,7 @@ def run_fleet(scenario: Scenario, output: Path, overwrite: bool = False, progres
               overrides: dict[str, dict[str, Any]] | None = None,
               extra_nodes: Sequence[tuple[str, str]] = (), testbed: TestBed | None = None,
               host_of: dict[str, str] | None = None,
-              events: Sequence[tuple[float, Callable[['Fleet'], None]]] = ()) -> dict[str, Any]:
+              events: Sequence[tuple[float, Callable[[Fleet], None]]] = ()) -> dict[str, Any]:
     """Run ``scenario`` on ROS nodes; returns exit codes, paths, timing, CPU
     per node and each node's start (wall time, s).
 
@@ -219,8 +235,8 @@ def run_fleet(scenario: Scenario, output: Path, overwrite: bool = False, progres
     log_dir = output.parent / f'{output.name}_logs'
     log_dir.mkdir(parents=True, exist_ok=True)
     params_file = log_dir / 'params.yaml'
-    params_file.write_text(yaml.dump(node_parameters(scenario, output, overrides), Dumper=_NoAliasDumper,
-                                     sort_keys=False))
+    params_file.write_text(yaml.dump(qualified(node_parameters(scenario, output, overrides), scenario.robot_names),
+                                     Dumper=_NoAliasDumper, sort_keys=False))
     fleet = Fleet(params_file, log_dir, testbed, host_of)
     convoy = [f'convoy_{name}' for name in scenario.robot_names]
     bases = [f'fake_{name}' for name in scenario.robot_names]
@@ -272,13 +288,13 @@ def _start(fleet: Fleet, scenario: Scenario, extra_nodes: Sequence[tuple[str, st
     for name, program in extra_nodes:
         fleet.start(name, program)
     for name in scenario.robot_names:
-        fleet.start(f'fake_{name}', 'fake_robot')
+        fleet.start(f'fake_{name}', 'fake_robot', namespace=robot_namespace(name))
     fleet.start('virtual_target', 'virtual_target')
     for topic in [schema.TARGET_POSE_TOPIC, schema.TARGET_TRUTH_TOPIC] + [
             t for name in scenario.robot_names for t in (schema.odom_topic(name), schema.ground_truth_topic(name))]:
         fleet.wait_for('recorder', status.Event.FIRST_MESSAGE, topic=topic)
     for name in scenario.robot_names:
-        fleet.start(f'convoy_{name}', 'convoy_node')
+        fleet.start(f'convoy_{name}', 'convoy_node', namespace=robot_namespace(name))
     for name in scenario.robot_names:
         fleet.wait_for(f'convoy_{name}', status.Event.STARTED)
 

@@ -1,43 +1,45 @@
 """``convoy_node``: one robot's ordering-flexible convoy controller.
 
-Subscribes to every fleet robot's odometry (nav_msgs/Odometry, shared world
-frame) and to the target pose (geometry_msgs/PoseStamped, or nav_msgs/Odometry
-with ``target_type: odometry``); each control step it estimates the target
-velocity, solves the robot's CBF QP, turns u* into a base command and
-publishes ``cmd_vel``. A translator: every decision on incoming data (the
-message gate, staleness, who cooperates, when to step, frozen odometry) is
-:mod:`lttconvoy_ros.core.fleet_view`'s.
+Runs in its robot's namespace (``ros2 run lttconvoy_ros convoy_node --ros-args
+-r __ns:=/scout2 --params-file fleet.yaml``); the robot's name is the last
+part of the namespace, and the robots' namespaces share a parent, the fleet
+namespace (``/``, or ``/fleet`` for ``/fleet/scout2``). It hears its own pose
+(``odom``: Odometry; or ``pose``: PoseWithCovarianceStamped), the other
+robots' under ``<fleet namespace>/<name>/``, the target and the enable
+topics, and publishes ``cmd_vel``, u*, v_hat, the per-tick state, RViz
+markers and a summary on ``/diagnostics`` (the table in
+:mod:`lttconvoy_ros.recording.schema`).
 
-A step runs when the robot's own odometry arrives, once per control period on
-average; a timer at the control rate steps anyway when own odometry is late,
-and the watchdogs then send zero commands.
+One clock: the node's (ROS time; ``/clock`` with ``use_sim_time``) for ages,
+timers and stamps. Every robot's clock must agree with it to well under
+``future_tolerance_s`` (chrony or NTP on every robot): a stamp further ahead
+is dropped and counted, and the summary names the last one.
 
-Published, besides ``cmd_vel`` (Twist, or TwistStamped with ``cmd_vel_stamped``):
-``/<robot>/convoy/desired_velocity`` (u*, Vector3Stamped, m/s),
-``/<robot>/convoy/target_velocity_estimate`` (v_hat), and ``/diagnostics``:
-one status ``lttconvoy/<robot>`` per tick with the keys of
-:class:`~lttconvoy_ros.recording.schema.DiagnosticKey` (its ``state`` a
-:class:`~lttconvoy_ros.recording.schema.NodeState`).
-
-Reactions: own odometry or target older than its timeout, a frozen own
-odometry (ERROR) or a failed step (ERROR): zero commands until fresh data; a
-silent neighbour is kept at its last position and reported stale; NaN/inf,
-wrong frame, old, duplicate or future stamps and implausible jumps: dropped
+A step runs when the robot's own pose arrives, once per control period on
+average; a timer at the control rate steps anyway when it is late. Every
+decision on incoming data is :mod:`lttconvoy_ros.core.fleet_view`'s.
+Reactions: not enabled, own pose or target older than its timeout, a frozen
+own pose, a second publisher on a fleet topic or a failed step: zero
+commands, the state named in the diagnostics; a silent neighbour is kept at
+its last position and reported stale; NaN/inf, wrong frame, invalid
+quaternion, old, duplicate or future stamps and implausible jumps: dropped
 and counted. Every command is finite and inside the limits.
 """
 
 from __future__ import annotations
 
-import time
 from typing import Any, Sequence
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import PoseStamped, Twist, TwistStamped, Vector3Stamped
-from nav_msgs.msg import Odometry
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import (
+    Twist,
+    TwistStamped,
+    Vector3Stamped,
+)
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from std_msgs.msg import Bool
 
 from ..core.errors import ConvoyError, ConvoyParamError, NodeStartError
 from ..core.estimator import TargetVelocityEstimator
@@ -50,34 +52,43 @@ from ..core.geometry import arena_from_flat, obstacles_from_flat, yaw_of_quatern
 from ..core.nid import lookahead_point, vehicle_command
 from ..core.params import NUMERIC_FIELDS, ConvoyParams, body_problems, check
 from ..core.qp import ConvoyController
-from ..core.vehicles import VehicleLimits, model_limits, reference_offset
+from ..core.vehicles import VehicleLimits, reference_offset
 from ..core.vocabulary import RobotModel
 from ..core.watchdogs import FrozenOdometryDetector, StepSchedule
 from ..recording import schema
 from ..recording.schema import DiagnosticKey as Key
 from ..recording.schema import DiagnosticLevel, NodeState
 from .common import run_node, vector3_stamped
+from .convoy_io import (
+    create_interfaces,
+    pose_of,
+)
 from .convoy_parameters import (
     NODE_LIMITS,
     declare_parameters,
     fleet_models,
     identity_problems,
     limit_problems,
+    namespace_problems,
     params_from_node,
+    speed_bounds,
 )
+from .convoy_reports import Summary, status_message
+from .markers import convoy_markers
 
 TARGET = 'target'  # the target's track in the fleet view
-# Reliable, as the AgileX drivers subscribe to cmd_vel.
-COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-STATE_QOS = COMMAND_QOS
+
+
 class ConvoyNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('convoy_node', **kwargs)
         self._declare()
         g = self._value
-        self.robot, fleet, self.model = g('robot_name'), list(g('fleet')), g('robot_model')
-        self.world_frame, self.target_type = g('world_frame'), g('target_type')
-        problems = identity_problems(self.robot, fleet, self.model, self.target_type)
+        self.robot, self.fleet_namespace, problems = namespace_problems(self.get_namespace(), g('robot_name'))
+        self.fleet_namespace = g('fleet_namespace').rstrip('/') or self.fleet_namespace
+        fleet, self.model = list(g('fleet')), g('robot_model')
+        self.world_frame, self.target_type, self.pose_type = g('world_frame'), g('target_type'), g('pose_type')
+        problems += identity_problems(self.robot, fleet, self.model, self.target_type, self.pose_type)
         models, model_problems = fleet_models(fleet, self.model, list(g('fleet_models')))
         problems += model_problems
         self.fleet = fleet
@@ -110,55 +121,29 @@ class ConvoyNode(Node):
                               input_limit=self.params.input_limit)
         self.schedule = StepSchedule(self.params.control_period_s)
         self.frozen = FrozenOdometryDetector(g('frozen_odom_timeout_s'), self.params.input_limit)
-        self._create_interfaces()
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.enabled = bool(g('start_enabled'))
         self._state = NodeState.STARTING
+        self.summary = Summary(self.robot, self._now_s())
+        self._last_u: np.ndarray | None = None
+        create_interfaces(self)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
         self.get_logger().info(
-            f'convoy_node for {self.robot} in fleet {fleet}: {self.params.control_rate_hz:g} Hz, '
-            f'r={self.params.collision_radius} m, R={self.params.sensing_radius} m, '
-            f'zeta={self.params.input_limit} m/s, cmd_vel on {self.cmd_topic}')
+            f'convoy_node for {self.robot} in fleet {fleet} (fleet namespace {self.fleet_namespace or "/"}): '
+            f'{self.params.control_rate_hz:g} Hz, r={self.params.collision_radius} m, '
+            f'R={self.params.sensing_radius} m, zeta={self.params.input_limit} m/s, cmd_vel on {self.cmd_topic}, '
+            + ('enabled' if self.enabled else f'holding until true on {self.enable_topics}'))
 
-    def _create_interfaces(self) -> None:
-        """Subscriptions, publishers and timers."""
-        g = self._value
-        pattern = g('odom_topic_pattern')
-        neighbour_pattern = g('neighbour_odom_topic_pattern') or pattern
-        for name in self.fleet:
-            self.create_subscription(Odometry, self._odom_topic(pattern, neighbour_pattern, name),
-                                     lambda msg, name=name: self._on_odom(name, msg), qos_profile_sensor_data)
-        self.create_subscription(PoseStamped if self.target_type == 'pose' else Odometry, g('target_topic'),
-                                 self._on_target, qos_profile_sensor_data)
-        # The neighbours' u*: the evidence that their controllers are alive.
-        for name in self.view.others:
-            self.create_subscription(Vector3Stamped, schema.desired_velocity_topic(name),
-                                     lambda msg, name=name: self._on_neighbour_command(name, msg), STATE_QOS)
-        self.cmd_topic = cmd_topic = g('cmd_vel_topic_pattern').format(robot=self.robot)
-        self.stamped = bool(g('cmd_vel_stamped'))
-        self.cmd_pub = self.create_publisher(TwistStamped if self.stamped else Twist, cmd_topic, COMMAND_QOS)
-        self.u_pub = self.create_publisher(Vector3Stamped, schema.desired_velocity_topic(self.robot), STATE_QOS)
-        self.v_pub = self.create_publisher(Vector3Stamped, schema.velocity_estimate_topic(self.robot), STATE_QOS)
-        self.diag_pub = self.create_publisher(DiagnosticArray, schema.DIAGNOSTICS_TOPIC, STATE_QOS)
-        self.timer = self.create_timer(self.params.control_period_s, self._watchdog)
-        # Topics only the fleet may publish on, checked once a second for a second publisher.
-        self.guarded = [self._odom_topic(pattern, neighbour_pattern, name) for name in self.fleet] + [g('target_topic')]
-        self.duplicated: list[str] = []
-        self.create_timer(1.0, self._check_publishers)
+    def _now_s(self) -> float:
+        """The node's clock (ROS time; simulated with use_sim_time), seconds."""
+        return self.get_clock().now().nanoseconds * 1e-9
 
-    def _odom_topic(self, pattern: str, neighbour_pattern: str, name: str) -> str:
-        return (pattern if name == self.robot else neighbour_pattern).format(robot=name)
+    def robot_topic(self, name: str, topic: str) -> str:
+        """Topic ``topic`` of robot ``name``: relative for this robot, under the fleet namespace for the others."""
+        return topic if name == self.robot else f'{self.fleet_namespace}/{name}/{topic}'
 
     def _speed_bounds(self) -> dict[str, float]:
-        """Each robot's reference-point speed bound from its vehicle's limits
-        (this robot: max_speed), 1.5 times for margin; the target's from the
-        paper's assumption |v_d|_inf < zeta. max_plausible_speed > 0 overrides."""
-        fixed = self._value('max_plausible_speed')
-        p = self.params
-        bounds = {name: 1.5 * model_limits(model, p.input_limit, p.dimension).max_speed
-                  for name, model in self.models.items()}
-        bounds[self.robot] = 1.5 * self.limits.max_speed
-        bounds = {name: fixed or bound for name, bound in bounds.items()}
-        bounds[TARGET] = 1.5 * p.input_limit * p.dimension ** 0.5
-        return bounds
+        return speed_bounds(self.models, self.robot, self.limits.max_speed, self.params,
+                            self._value('max_plausible_speed'), TARGET)
 
     def _check_publishers(self) -> None:
         """More than one publisher on a fleet topic (a spoofer, a misconfigured
@@ -218,29 +203,41 @@ class ConvoyNode(Node):
     # -- message intake ------------------------------------------------------------
     def _drop(self, why: str) -> None:
         self.get_logger().warning(f'dropped a message: {why}', throttle_duration_sec=2.0)
+        self.summary.fault(f'dropped: {why}', self._now_s())
 
-    def _on_odom(self, name: str, msg: Odometry) -> None:
+    def _on_pose(self, name: str, msg: Any) -> None:
         if msg.header.frame_id != self.world_frame:
             self.view.drop()
-            self._drop(f'{name} odometry in frame {msg.header.frame_id!r}, expected {self.world_frame!r}')
+            self._drop(f'{name} pose in frame {msg.header.frame_id!r}, expected {self.world_frame!r}')
             return
-        p = msg.pose.pose.position
+        pose = pose_of(msg)
+        p = pose.position
         stamp = schema.stamp_ns(msg.header.stamp)
+        now = self.get_clock().now().nanoseconds
         problem = self.view.accept_odometry(name, stamp, np.array([p.x, p.y, p.z], dtype=float),
-                                            yaw_of_quaternion(msg.pose.pose.orientation), time.monotonic(),
-                                            self.get_clock().now().nanoseconds)
+                                            yaw_of_quaternion(pose.orientation), now * 1e-9, now)
         if problem is not None:
             self._drop(problem)
-        elif name == self.robot and self.schedule.due_on_odometry(stamp):
-            self._tick()
+        elif name == self.robot:
+            self.summary.odometry += 1
+            if self.schedule.due_on_odometry(stamp):
+                self._tick()
 
     def _on_neighbour_command(self, name: str, msg: Vector3Stamped) -> None:
         u = np.array([msg.vector.x, msg.vector.y, msg.vector.z])[:self.params.dimension]
         point = self._point(name) if name in self.tracks else None
-        self.view.heard_controller(name, u, time.monotonic(), point)
+        self.view.heard_controller(name, u, self._now_s(), point)
+
+    def _on_enable(self, msg: Bool) -> None:
+        enabled = bool(msg.data)
+        if enabled != self.enabled:
+            self.get_logger().info('enabled: convoying' if enabled else 'disabled: holding the robot')
+        self.enabled = enabled
+        if not enabled:
+            self.publish_stop()  # at once, not at the next tick
 
     def _watchdog(self) -> None:
-        if self.schedule.due_on_timer(time.monotonic()):
+        if self.schedule.due_on_timer(self._now_s()):
             self._tick()
 
     def _on_target(self, msg: Any) -> None:
@@ -249,7 +246,7 @@ class ConvoyNode(Node):
             self._drop(f'target in frame {msg.header.frame_id!r}, expected {self.world_frame!r}')
             return
         n = self.params.dimension
-        pose = msg.pose.pose if self.target_type == 'odometry' else msg.pose
+        pose = pose_of(msg)
         position = np.array([pose.position.x, pose.position.y, pose.position.z])[:n]
         velocity = None
         if self.target_type == 'odometry':
@@ -259,12 +256,13 @@ class ConvoyNode(Node):
         stamp, clock = schema.stamp_ns(msg.header.stamp), self.get_clock().now().nanoseconds
         padded = np.zeros(3)
         padded[:n] = position
-        problem = self.view.accept_odometry(TARGET, stamp, padded, 0.0, time.monotonic(), clock)
+        problem = self.view.accept_odometry(TARGET, stamp, padded, 0.0, clock * 1e-9, clock)
         if problem is not None:
             self._drop(problem)
             if 'the track follows them' not in problem:
                 return
             self.estimator.reset()  # the target stream was re-anchored: start the estimate again
+        self.summary.target += 1
         track = self.view.tracks[TARGET]
         self.estimator.update(track.stamp_ns, track.position[:n], known_velocity=velocity)
         self.view.target_received_s = track.received_s
@@ -278,10 +276,13 @@ class ConvoyNode(Node):
         return lookahead_point(track.position[:2], track.yaw, self.params.lookahead)
 
     def _tick(self) -> None:
-        now_s = time.monotonic()
+        now_s = self._now_s()
         self.schedule.last_step_s = now_s
         values = {Key.ODOM_AGE_S: f'{self.view.own_age_s(now_s):.3f}',
                   Key.TARGET_AGE_S: f'{self.view.target_age_s(now_s):.3f}', Key.DROPPED_MESSAGES: str(self.dropped)}
+        if not self.enabled:
+            return self._stop(NodeState.DISABLED, DiagnosticLevel.OK,
+                              f'disabled: holding until true on {self.enable_topics}', values)
         stale_input = self.view.stale_input(now_s)
         if stale_input is not None:
             state = NodeState.STALE_ODOMETRY if stale_input == 'own odometry' else NodeState.STALE_TARGET
@@ -314,7 +315,8 @@ class ConvoyNode(Node):
         self._set_state(NodeState.RUNNING, 'receiving odometry and target: convoying')
         self._send(*vehicle_command(self.model, result.u, own.yaw, self.params.lookahead, self.params.input_limit,
                                     self.limits))
-        sent_s = time.monotonic()
+        sent_s = self._now_s()
+        self._last_u = result.u
         self.u_pub.publish(vector3_stamped(stamp, self.world_frame, result.u))
         self.v_pub.publish(vector3_stamped(stamp, self.world_frame, v_hat))
         values.update(schema.diagnostic_values(result.slack, result.min_barrier, result.fallback, result.reason,
@@ -327,7 +329,7 @@ class ConvoyNode(Node):
                        Key.ODOM_TO_CMD_MS: f'{(sent_s - own.received_s) * 1e3:.3f}'})
         level = DiagnosticLevel.WARN if (result.fallback or stale) else DiagnosticLevel.OK
         message = result.reason if result.fallback else (f'stale neighbours: {stale}' if stale else 'ok')
-        self._diagnose(level, message, values)
+        self._report(level, message, values, result.fallback)
 
     def _set_state(self, state: NodeState, message: str) -> None:
         if state != self._state:
@@ -341,7 +343,8 @@ class ConvoyNode(Node):
     def _stop(self, state: NodeState, level: DiagnosticLevel, message: str, values: dict[str, str]) -> None:
         self._set_state(state, f'{message}: sending zero commands')
         self.publish_stop()
-        self._diagnose(level, message, values)
+        self._last_u = None
+        self._report(level, message, values, False)
 
     def _send(self, vx: float, vy: float, vz: float, yaw_rate: float) -> None:
         twist = Twist()
@@ -360,15 +363,29 @@ class ConvoyNode(Node):
         self._send(0.0, 0.0, 0.0, 0.0)
         self.frozen.commanded_stop()
 
-    def _diagnose(self, level: DiagnosticLevel, message: str, values: dict[str, str]) -> None:
+    def _report(self, level: DiagnosticLevel, message: str, values: dict[str, str], fallback: bool) -> None:
+        """This tick's controller state on convoy/state; counted for the summary."""
         array = DiagnosticArray()
         array.header.stamp = self.get_clock().now().to_msg()
-        status = DiagnosticStatus(level=bytes([int(level)]), name=schema.DIAGNOSTIC_PREFIX + self.robot,
-                                  message=message, hardware_id=self.robot)
-        values = {Key.STATE: self._state.value, **values}
-        status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
-        array.status = [status]
-        self.diag_pub.publish(array)
+        array.status = [status_message(self.robot, level, message, {Key.STATE: self._state.value, **values})]
+        self.state_pub.publish(array)
+        self.summary.tick(level, message, fallback, self._now_s())
+
+    def _publish_summary(self) -> None:
+        self.summary_pub.publish(self.summary.report(self.get_clock().now().to_msg(), self._now_s(), self._state,
+                                                     self.enabled, self.dropped))
+
+    def _publish_markers(self) -> None:
+        if self.robot not in self.tracks:
+            return
+        n = self.params.dimension
+        target = self.tracks[TARGET].position[:n] if TARGET in self.tracks else None
+        bodies = np.array([self.tracks[name].position[:n] for name in self.fleet if name in self.tracks])
+        standoff = (self.controller.standoff_radius, self.controller.keepout_radius) if self.params.standoff else None
+        self.marker_pub.publish(convoy_markers(
+            self.get_clock().now().to_msg(), self.world_frame, self.robot, self.tracks[self.robot].position[:n],
+            self._point(self.robot), self._last_u, target, bodies, self.params.collision_radius,
+            self.params.sensing_radius, standoff))
 
 
 def main(args: Sequence[str] | None = None) -> int:

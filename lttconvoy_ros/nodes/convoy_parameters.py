@@ -11,9 +11,14 @@ from typing import Any
 from rclpy.node import Node
 
 from ..core.params import NUMERIC_FIELDS, ConvoyParams, from_mapping, spec
+from ..core.vehicles import model_limits
 from ..core.vocabulary import RobotModel, choice
 from ..recording import schema
 from .common import descriptor
+
+TARGET_TYPES = ('pose', 'pose_with_covariance', 'odometry')
+POSE_TYPES = {'odometry': schema.ODOM, 'pose_with_covariance': schema.POSE}
+"""pose_type -> the topic under each robot's namespace."""
 
 # Node parameters besides the algorithm's: (name, default, description, unit).
 NODE_LIMITS = [('odom_timeout_s', 0.5, 'own odometry older than this: zero command', 's'),
@@ -29,15 +34,22 @@ def declare_parameters(node: Node) -> None:
     """Declare every parameter of the convoy node, with description, unit and range."""
     d = node.declare_parameter
     fixed: list[tuple[str, Any, str]] = [
-        ('robot_name', '', "this robot's name, as in fleet"),
+        ('robot_name', '', "this robot's name, as in fleet; '' for the last part of the node's namespace "
+         '(the node runs in its robot\'s namespace, e.g. /scout2 or /fleet/scout2)'),
         ('fleet', [''], 'names of every robot of the fleet, this one included'),
-        ('world_frame', schema.WORLD_FRAME, 'shared world frame of all odometry and the target (REP 105 map)'),
-        ('odom_topic_pattern', '/{robot}/odom', 'odometry topic of each robot; {robot} is replaced by its name'),
-        ('neighbour_odom_topic_pattern', '', "the other robots' odometry topic, if not odom_topic_pattern"),
-        ('cmd_vel_topic_pattern', '/{robot}/cmd_vel', 'command topic; AgileX drivers want /cmd_vel'),
+        ('fleet_namespace', '', "the namespace the robots' namespaces are in; '' for the parent of this "
+         "node's (/fleet for /fleet/scout2)"),
+        ('world_frame', schema.WORLD_FRAME, 'shared world frame of every pose (REP 105 map); messages in '
+         'another frame are dropped'),
+        ('pose_type', 'odometry', "robots' poses: 'odometry' (nav_msgs/Odometry on odom) or "
+         "'pose_with_covariance' (geometry_msgs/PoseWithCovarianceStamped on pose)"),
+        ('neighbour_pose_topic', '', "the other robots' pose topic under their namespaces; '' for the own "
+         "one's (odom or pose)"),
         ('cmd_vel_stamped', False, 'publish geometry_msgs/TwistStamped instead of Twist'),
-        ('target_topic', schema.TARGET_POSE_TOPIC, 'target pose topic'),
-        ('target_type', 'pose', "'pose' (PoseStamped) or 'odometry' (Odometry, its twist the known velocity)"),
+        ('target_topic', '', "target pose topic; '' for <fleet_namespace>/target/pose"),
+        ('target_type', 'pose', "'pose' (PoseStamped), 'pose_with_covariance' (PoseWithCovarianceStamped) or "
+         "'odometry' (Odometry, its twist the known velocity)"),
+        ('start_enabled', False, 'command motion without waiting for true on convoy/enable'),
         ('robot_model', RobotModel.UNICYCLE.value, 'one of ' + ', '.join(m.value for m in RobotModel)),
         ('fleet_models', [''], "every robot's model, in the order of fleet; [''] when all are robot_model "
          '(planar robots are kept lookahead further apart: r holds between bodies)'),
@@ -106,9 +118,11 @@ def limit_problems(limits: dict[str, float], period_s: float) -> list[str]:
     return problems
 
 
-def identity_problems(robot: str, fleet: list[str], model: str, target_type: str) -> list[str]:
-    """What is wrong with the node's name, fleet, model and target type (one sentence each)."""
+def identity_problems(robot: str, fleet: list[str], model: str, target_type: str, pose_type: str) -> list[str]:
+    """What is wrong with the node's name, fleet, model and input types (one sentence each)."""
     problems = []
+    if pose_type not in POSE_TYPES:
+        problems.append(f'pose_type must be one of {tuple(POSE_TYPES)}, got {pose_type!r}')
     bad = [name for name in fleet if not re.fullmatch(r'[A-Za-z][A-Za-z0-9_]*', name)]
     if bad or not fleet or fleet == ['']:
         problems.append(f'fleet must list the robot names (letters, digits, _; starting with a letter), got {fleet}: '
@@ -125,6 +139,34 @@ def identity_problems(robot: str, fleet: list[str], model: str, target_type: str
     for problem in (choice(RobotModel, model, 'robot_model'),):
         if problem:
             problems.append(problem)
-    if target_type not in ('pose', 'odometry'):
-        problems.append(f"target_type must be 'pose' or 'odometry', got {target_type!r}")
+    if target_type not in TARGET_TYPES:
+        problems.append(f'target_type must be one of {TARGET_TYPES}, got {target_type!r}')
     return problems
+
+
+def namespace_problems(namespace: str, robot: str) -> tuple[str, str, list[str]]:
+    """(robot name, fleet namespace, problems) from the node's namespace and
+    its robot_name parameter: the robot's namespace must end in its name, so
+    that the robots find each other's topics."""
+    parent, _, last = namespace.rstrip('/').rpartition('/')
+    if not last:
+        return robot, '', ["convoy_node runs in its robot's namespace: add --ros-args -r __ns:=/<robot_name> "
+                           '(or the launch file\'s namespace)']
+    if robot and robot != last:
+        return robot, parent, [f'robot_name {robot!r} differs from the last part of the namespace {namespace!r}: '
+                               f'run it in {parent}/{robot}, or leave robot_name empty']
+    return robot or last, parent, []
+
+
+def speed_bounds(models: dict[str, str], robot: str, own_max_speed: float, params: ConvoyParams,
+                 fixed: float, target: str) -> dict[str, float]:
+    """Each robot's reference-point speed bound (m/s) from its vehicle's limits
+    (this robot: its max_speed), 1.5 times for margin; the target's (key
+    ``target``) from the paper's assumption |v_d|_inf < zeta; ``fixed`` > 0
+    (max_plausible_speed) overrides the robots'."""
+    bounds = {name: 1.5 * model_limits(model, params.input_limit, params.dimension).max_speed
+              for name, model in models.items()}
+    bounds[robot] = 1.5 * own_max_speed
+    bounds = {name: fixed or bound for name, bound in bounds.items()}
+    bounds[target] = 1.5 * params.input_limit * params.dimension ** 0.5
+    return bounds

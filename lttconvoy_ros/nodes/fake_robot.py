@@ -55,7 +55,7 @@ class FakeRobot(Node):
         super().__init__('fake_robot', **kwargs)
         self._declare()
         g = lambda name: self.get_parameter(name).value  # noqa: E731
-        self.robot = g('robot_name')
+        self.robot = g('robot_name') or self.get_namespace().rstrip('/').rpartition('/')[2]
         self.model = g('model')
         self.dimension = g('dimension')
         pose = [float(x) for x in g('initial_pose')]
@@ -85,10 +85,10 @@ class FakeRobot(Node):
         self.pending: deque[tuple[float, Odometry]] = deque()
         self.world_frame = g('world_frame')
         stamped = g('cmd_vel_stamped')
-        self.create_subscription(TwistStamped if stamped else Twist, topics.cmd_vel_topic(self.robot),
+        self.create_subscription(TwistStamped if stamped else Twist, topics.CMD_VEL,
                                  self._on_cmd, QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
-        self.odom_pub = self.create_publisher(Odometry, topics.odom_topic(self.robot), qos_profile_sensor_data)
-        self.truth_pub = self.create_publisher(Odometry, topics.ground_truth_topic(self.robot), qos_profile_sensor_data)
+        self.odom_pub = self.create_publisher(Odometry, topics.ODOM, qos_profile_sensor_data)
+        self.truth_pub = self.create_publisher(Odometry, topics.GROUND_TRUTH, qos_profile_sensor_data)
         self.frozen_pose: tuple[np.ndarray, float] | None = None
         self.previous: list[Odometry] = []
         self.period = 1.0 / g('rate_hz')
@@ -98,12 +98,12 @@ class FakeRobot(Node):
         if g('spoof_time_s') >= 0:
             self.create_timer(1.0 / g('spoof_rate_hz'), self._spoof)
         self.get_logger().info(f'fake_robot {self.robot}: {self.model} at {pose}, '
-                               f'odometry on {topics.odom_topic(self.robot)}')
+                               f'odometry on {self.odom_pub.topic_name}')
 
     def _problems(self, pose: list[float], corrupt_kind: str) -> list[str]:
         problems = []
         if not self.robot:
-            problems.append('robot_name is empty: e.g. -p robot_name:=robot1')
+            problems.append('robot_name is empty and the node runs in no namespace: add --ros-args -r __ns:=/robot1')
         if self.model not in MODELS:
             problems.append(f'model must be one of {MODELS}, got {self.model!r}')
         if self.model != RobotModel.HOLONOMIC and self.dimension != 2:
@@ -116,7 +116,8 @@ class FakeRobot(Node):
 
     def _declare(self) -> None:
         d = self.declare_parameter
-        d('robot_name', '', descriptor('robot name; topics /<robot>/odom and /<robot>/cmd_vel', read_only=True))
+        d('robot_name', '', descriptor("robot name (its frame <robot>/base_link); '' for the last part of the "
+                                       'namespace. Topics odom, ground_truth and cmd_vel, relative', read_only=True))
         d('model', 'unicycle', descriptor("'unicycle', 'car_like' or 'holonomic'", read_only=True))
         d('dimension', 2, descriptor('2, or 3 for a holonomic aerial robot', low=2, high=3, integer=True,
                                      read_only=True))
@@ -262,7 +263,7 @@ class FakeRobot(Node):
                 self.spoof_pub = None
             return
         if self.spoof_pub is None:
-            self.spoof_pub = self.create_publisher(Odometry, topics.odom_topic(self.robot), qos_profile_sensor_data)
+            self.spoof_pub = self.create_publisher(Odometry, topics.ODOM, qos_profile_sensor_data)
             self.get_logger().warning(f'{self.robot}: a second publisher spoofs the odometry (injected fault)')
         ahead_ns = int(self.get_parameter('spoof_ahead_s').value * 1e9) + self.get_clock().now().nanoseconds
         shifted = self.position.copy()

@@ -3,7 +3,7 @@
 Forwards topics ``<in>`` -> ``<in><suffix>`` (serialized, never decoded) with
 a delay, a jitter and a loss rate, like the access point of a WiFi LAN that
 every robot talks through. The convoy nodes then subscribe to the relayed
-topics (``neighbour_odom_topic_pattern``, ``target_topic``): the fault sits
+topics (``neighbour_pose_topic``, ``target_topic``): the fault sits
 between each publisher and all of its remote subscribers, so every robot sees
 the same delayed or lost copy of a message. A robot's own odometry and its
 ``cmd_vel`` stay local (on a real robot they never cross the WiFi).

@@ -4,21 +4,26 @@ keys, and the convoy node's diagnostic keys, levels and states.
 Every module that writes or reads a recording, and the node that publishes
 its diagnostics, names these; none spells a key or a level itself.
 
-Topics and message types of the fleet (defaults; the nodes can remap):
+Topics and message types of the fleet. Each robot's nodes run in the robot's
+namespace (``/<robot>``, or nested: ``/<fleet>/<robot>``) and name their own
+topics relatively; the table shows the simulated fleet's absolute names:
 
-=============================================  ==================================  ===========
-topic                                          type                                who
-=============================================  ==================================  ===========
-/<robot>/odom                                  nav_msgs/msg/Odometry               base / fake_robot
-/<robot>/ground_truth                          nav_msgs/msg/Odometry               fake_robot (true pose)
-/<robot>/cmd_vel                               geometry_msgs/msg/Twist (or         convoy_node
+=============================================  ====================================  ===========
+topic                                          type                                  who
+=============================================  ====================================  ===========
+/<robot>/odom                                  nav_msgs/msg/Odometry                 base / fake_robot
+/<robot>/ground_truth                          nav_msgs/msg/Odometry                 fake_robot (true pose)
+/<robot>/cmd_vel                               geometry_msgs/msg/Twist (or           convoy_node
                                                TwistStamped)
-/target/pose                                   geometry_msgs/msg/PoseStamped       virtual_target
-/target/ground_truth                           geometry_msgs/msg/PoseStamped       virtual_target (true pose)
-/<robot>/convoy/desired_velocity               geometry_msgs/msg/Vector3Stamped    convoy_node: u*
-/<robot>/convoy/target_velocity_estimate       geometry_msgs/msg/Vector3Stamped    convoy_node: v_hat
-/diagnostics                                   diagnostic_msgs/msg/DiagnosticArray convoy_node
-=============================================  ==================================  ===========
+/target/pose                                   geometry_msgs/msg/PoseStamped         virtual_target
+/target/ground_truth                           geometry_msgs/msg/PoseStamped         virtual_target (true pose)
+/<robot>/convoy/desired_velocity               geometry_msgs/msg/Vector3Stamped      convoy_node: u*
+/<robot>/convoy/target_velocity_estimate       geometry_msgs/msg/Vector3Stamped      convoy_node: v_hat
+/<robot>/convoy/state                          diagnostic_msgs/msg/DiagnosticArray   convoy_node, every tick
+/<robot>/convoy/markers                        visualization_msgs/msg/MarkerArray    convoy_node (RViz)
+/<robot>/convoy/enable, /convoy/enable         std_msgs/msg/Bool                     the operator
+/diagnostics                                   diagnostic_msgs/msg/DiagnosticArray   convoy_node, 1 Hz
+=============================================  ====================================  ===========
 
 All positions are in one shared world frame (REP 105 ``map``).
 """
@@ -53,6 +58,7 @@ TWIST_STAMPED = 'geometry_msgs/msg/TwistStamped'
 POSE_STAMPED = 'geometry_msgs/msg/PoseStamped'
 VECTOR3_STAMPED = 'geometry_msgs/msg/Vector3Stamped'
 DIAGNOSTIC_ARRAY = 'diagnostic_msgs/msg/DiagnosticArray'
+DIAGNOSTIC_STATUS = 'diagnostic_msgs/msg/DiagnosticStatus'
 
 # diagnostic_msgs/DiagnosticStatus names of the convoy nodes: 'lttconvoy/<robot>'.
 DIAGNOSTIC_PREFIX = 'lttconvoy/'
@@ -74,6 +80,20 @@ ground_truth_topic = partial(robot_topic, name='ground_truth')
 cmd_vel_topic = partial(robot_topic, name='cmd_vel')
 desired_velocity_topic = partial(robot_topic, name='convoy/desired_velocity')
 velocity_estimate_topic = partial(robot_topic, name='convoy/target_velocity_estimate')
+controller_state_topic = partial(robot_topic, name='convoy/state')
+"""Every control tick: a DiagnosticArray of one status with the keys of :class:`DiagnosticKey`."""
+
+# The convoy node's own topics, relative to its robot's namespace.
+ODOM = 'odom'
+GROUND_TRUTH = 'ground_truth'
+POSE = 'pose'
+CMD_VEL = 'cmd_vel'
+DESIRED_VELOCITY = 'convoy/desired_velocity'
+VELOCITY_ESTIMATE = 'convoy/target_velocity_estimate'
+CONTROLLER_STATE = 'convoy/state'
+MARKERS = 'convoy/markers'
+ENABLE = 'convoy/enable'
+"""std_msgs/Bool, under a robot's namespace (that robot) and under the fleet's (every robot)."""
 
 
 def child_frame(robot: str) -> str:
@@ -93,6 +113,8 @@ class NodeState(Choice):
     """What a convoy node is doing, reported with every diagnostic ('state' key)."""
 
     STARTING = 'starting'
+    DISABLED = 'disabled'
+    """Holding the robot (zero commands) until enabled on convoy/enable."""
     RUNNING = 'running'
     STALE_ODOMETRY = 'stale own odometry'
     STALE_TARGET = 'stale target pose'
@@ -129,6 +151,13 @@ class DiagnosticKey:
     TICK_US = 'tick_us'
     ODOM_TO_CMD_MS = 'odom_to_cmd_ms'
     BROKEN = 'broken'
+    # The once-a-second summary on /diagnostics (also STATE, DROPPED_MESSAGES).
+    ENABLED = 'enabled'
+    ODOM_HZ = 'odometry_hz'
+    TARGET_HZ = 'target_hz'
+    COMMAND_HZ = 'command_hz'
+    FALLBACKS = 'fallbacks'
+    LAST_FAULT = 'last_fault'
 
 
 def diagnostic_values(slack: float, min_barrier: float, fallback: bool, reason: str,
@@ -141,6 +170,17 @@ def diagnostic_values(slack: float, min_barrier: float, fallback: bool, reason: 
         DiagnosticKey.FALLBACK: 'true' if fallback else 'false',
         DiagnosticKey.FALLBACK_REASON: reason,
     }
+
+
+def controller_state_topics(recording_topics: Any, robots: Any = None) -> list[str]:
+    """The topics of a recording with the convoy nodes' per-tick states: each
+    robot's convoy/state (every robot's when ``robots`` is None), or
+    (recordings of earlier versions) /diagnostics."""
+    if robots is None:
+        per_robot = sorted(t for t in recording_topics if t.endswith('/' + CONTROLLER_STATE))
+    else:
+        per_robot = [controller_state_topic(r) for r in robots if controller_state_topic(r) in recording_topics]
+    return per_robot or ([DIAGNOSTICS_TOPIC] if DIAGNOSTICS_TOPIC in recording_topics else [])
 
 
 def diagnostic_robot(status_name: str) -> str | None:

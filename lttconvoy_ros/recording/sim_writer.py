@@ -26,7 +26,6 @@ def write_sim_recording(result: SimResult, path: str | Path, overwrite: bool = F
             stamp = SIM_EPOCH_NS + int(round(t * 1e9))
             writer.write(topics.TARGET_POSE_TOPIC, topics.POSE_STAMPED, stamp,
                          bag.pose_stamped(stamp, frame, result.target[k]))
-            statuses = []
             for i, name in enumerate(names):
                 centre = result.poses[k, i, :n]
                 yaw = float(result.poses[k, i, n])
@@ -40,9 +39,11 @@ def write_sim_recording(result: SimResult, path: str | Path, overwrite: bool = F
                                           linear, angular))
                 writer.write(topics.cmd_vel_topic(name), topics.TWIST, stamp,
                              bag.twist(linear, angular))
+                state = topics.controller_state_topic(name)
                 if result.broken[k, i]:
-                    statuses.append((DiagnosticLevel.ERROR, topics.DIAGNOSTIC_PREFIX + name, 'broken down', name,
-                                     {DiagnosticKey.STATE: NodeState.BROKEN.value, DiagnosticKey.BROKEN: 'true'}))
+                    writer.write(state, topics.DIAGNOSTIC_ARRAY, stamp, bag.diagnostic_array(stamp, [(
+                        DiagnosticLevel.ERROR, topics.DIAGNOSTIC_PREFIX + name, 'broken down', name,
+                        {DiagnosticKey.STATE: NodeState.BROKEN.value, DiagnosticKey.BROKEN: 'true'})]))
                     continue
                 writer.write(topics.desired_velocity_topic(name), topics.VECTOR3_STAMPED, stamp,
                              bag.vector3_stamped(stamp, frame, result.u[k, i]))
@@ -52,10 +53,9 @@ def write_sim_recording(result: SimResult, path: str | Path, overwrite: bool = F
                 values = {DiagnosticKey.STATE: NodeState.RUNNING.value,
                           **diagnostic_values(float(result.slack[k, i]), float(result.min_barrier[k, i]),
                                               fallback, '', 'fallback' if fallback else 'solved')}
-                statuses.append((DiagnosticLevel.WARN if fallback else DiagnosticLevel.OK,
-                                 topics.DIAGNOSTIC_PREFIX + name, 'QP fallback' if fallback else 'ok', name, values))
-            writer.write(topics.DIAGNOSTICS_TOPIC, topics.DIAGNOSTIC_ARRAY, stamp,
-                         bag.diagnostic_array(stamp, statuses))
+                writer.write(state, topics.DIAGNOSTIC_ARRAY, stamp, bag.diagnostic_array(stamp, [(
+                    DiagnosticLevel.WARN if fallback else DiagnosticLevel.OK, topics.DIAGNOSTIC_PREFIX + name,
+                    'QP fallback' if fallback else 'ok', name, values)]))
     return Path(path)
 
 

@@ -1,0 +1,73 @@
+"""The convoy node's message types and QoS."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, Twist, TwistStamped, Vector3Stamped
+from nav_msgs.msg import Odometry
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from std_msgs.msg import Bool
+from visualization_msgs.msg import MarkerArray
+
+from ..recording import schema
+from .convoy_parameters import POSE_TYPES
+
+# Reliable, as the AgileX drivers subscribe to cmd_vel.
+COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+STATE_QOS = COMMAND_QOS
+# Enable/stop: reliable and latched, so a node started later gets the last word.
+ENABLE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+SUMMARY_PERIOD_S = 1.0
+MARKER_PERIOD_S = 0.5
+POSE_MESSAGES = {'odometry': Odometry, 'pose_with_covariance': PoseWithCovarianceStamped}
+"""pose_type -> the robots' pose message."""
+TARGET_MESSAGES = {'pose': PoseStamped, 'pose_with_covariance': PoseWithCovarianceStamped, 'odometry': Odometry}
+"""target_type -> the target's message."""
+
+
+def pose_of(msg: Any) -> Any:
+    """The geometry_msgs/Pose of a PoseStamped, PoseWithCovarianceStamped or Odometry."""
+    pose = msg.pose
+    return pose.pose if hasattr(pose, 'pose') else pose
+
+
+def create_interfaces(node: Any) -> None:
+    """The convoy node's subscriptions, publishers and timers (its attributes)."""
+    g = node._value
+    own_topic = POSE_TYPES[node.pose_type]
+    neighbour_topic = g('neighbour_pose_topic') or own_topic
+    pose_message = POSE_MESSAGES[node.pose_type]
+    guarded = []
+    for name in node.fleet:
+        topic = own_topic if name == node.robot else node.robot_topic(name, neighbour_topic)
+        subscription = node.create_subscription(
+            pose_message, topic, lambda msg, name=name: node._on_pose(name, msg), qos_profile_sensor_data)
+        guarded.append(subscription.topic_name)
+    target_topic = g('target_topic') or f'{node.fleet_namespace}/target/pose'
+    subscription = node.create_subscription(TARGET_MESSAGES[node.target_type], target_topic, node._on_target,
+                                            qos_profile_sensor_data)
+    guarded.append(subscription.topic_name)
+    # The neighbours' u*: the evidence that their controllers are alive.
+    for name in node.view.others:
+        node.create_subscription(Vector3Stamped, node.robot_topic(name, schema.DESIRED_VELOCITY),
+                                 lambda msg, name=name: node._on_neighbour_command(name, msg), STATE_QOS)
+    node.enable_topics = []
+    for topic in (schema.ENABLE, f'{node.fleet_namespace}/{schema.ENABLE}'):
+        node.enable_topics.append(node.create_subscription(Bool, topic, node._on_enable, ENABLE_QOS).topic_name)
+    node.stamped = bool(g('cmd_vel_stamped'))
+    node.cmd_pub = node.create_publisher(TwistStamped if node.stamped else Twist, schema.CMD_VEL, COMMAND_QOS)
+    node.cmd_topic = node.cmd_pub.topic_name
+    node.u_pub = node.create_publisher(Vector3Stamped, schema.DESIRED_VELOCITY, STATE_QOS)
+    node.v_pub = node.create_publisher(Vector3Stamped, schema.VELOCITY_ESTIMATE, STATE_QOS)
+    node.state_pub = node.create_publisher(DiagnosticArray, schema.CONTROLLER_STATE, STATE_QOS)
+    node.summary_pub = node.create_publisher(DiagnosticArray, schema.DIAGNOSTICS_TOPIC, STATE_QOS)
+    node.marker_pub = node.create_publisher(MarkerArray, schema.MARKERS, STATE_QOS)
+    node.timer = node.create_timer(node.params.control_period_s, node._watchdog)
+    # Topics only the fleet may publish on, checked once a second for a second publisher.
+    node.guarded = guarded
+    node.duplicated: list[str] = []
+    node.create_timer(1.0, node._check_publishers)
+    node.create_timer(SUMMARY_PERIOD_S, node._publish_summary)
+    node.create_timer(MARKER_PERIOD_S, node._publish_markers)
