@@ -11,22 +11,32 @@
   <maintainer email="maintainers@lttconvoy.invalid">lttconvoy_ros maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- Every key resolves with rosdep: ROS packages and rosdistro's python
+       keys, plus the three pip keys of rosdep/lttconvoy.yaml (register that
+       file first: README, "Install on a robot"). -->
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>visualization_msgs</exec_depend>
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
-  <!-- Not in rosdep's Debian keys on every platform: installed with pip. -->
+  <exec_depend>python3-rosbags-pip</exec_depend>
   <exec_depend>python3-osqp-pip</exec_depend>
   <exec_depend>python3-daqp-pip</exec_depend>
-  <exec_depend>python3-rosbags-pip</exec_depend>
+  <exec_depend>python3-mcap-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>rosgraph_msgs</test_depend>
+  <test_depend>quadprog-pip</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

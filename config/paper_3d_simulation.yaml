@@ -1,4 +1,6 @@
 # The paper's 3D simulations (Sec. 4.2): six holonomic robots, zeta = 6 m/s.
+# Use (each robot in its namespace; the robot's name is its last part):
+#   ros2 run lttconvoy_ros convoy_node --ros-args -r __ns:=/robot4 --params-file paper_3d_simulation.yaml
 /**:
   ros__parameters:
     fleet: [robot1, robot2, robot3, robot4, robot5, robot6]
@@ -12,9 +14,3 @@
     input_limit: 6.0
     max_speed: 20.0
     control_rate_hz: 50.0
-convoy_robot1: {ros__parameters: {robot_name: robot1}}
-convoy_robot2: {ros__parameters: {robot_name: robot2}}
-convoy_robot3: {ros__parameters: {robot_name: robot3}}
-convoy_robot4: {ros__parameters: {robot_name: robot4}}
-convoy_robot5: {ros__parameters: {robot_name: robot5}}
-convoy_robot6: {ros__parameters: {robot_name: robot6}}

@@ -1,14 +1,25 @@
-# A real fleet: one Hunter 1.0 and two Scout Mini on one WiFi LAN, all
-# odometry in one shared `map` frame (e.g. from a common localization).
+# A real fleet: one Hunter 1.0 and two Scout Mini on one WiFi LAN, every pose
+# in one shared `map` frame (a common localization).
 #
-# The AgileX drivers use the absolute topics /cmd_vel and /odom. On a shared
-# LAN every robot would then command every other: remap each driver into the
-# robot's own names, e.g. on hunter1
-#   ros2 run hunter_base hunter_base_node --ros-args -r /cmd_vel:=/hunter1/cmd_vel -r /odom:=/hunter1/odom
-# (the driver's /odom is in its own odom frame: republish the localization's
-# map-frame pose as /hunter1/odom, or point odom_topic_pattern at that topic).
-# Then, on hunter1's Jetson:
-#   ros2 run lttconvoy_ros convoy_node --ros-args -r __node:=convoy_hunter1 --params-file real_fleet_example.yaml
+# Each robot's nodes run in the robot's namespace (/hunter1, /scout2, /scout3;
+# or nested, e.g. /lab/hunter1). On hunter1's Jetson:
+#   ros2 launch lttconvoy_ros robot.launch.py robot:=hunter1 params_file:=real_fleet_example.yaml
+# or
+#   ros2 run lttconvoy_ros convoy_node --ros-args -r __ns:=/hunter1 --params-file real_fleet_example.yaml
+#
+# The AgileX drivers use the absolute topics /cmd_vel and /odom, and their
+# odometry is in their own `odom` frame. Run the driver in the robot's
+# namespace with its command remapped there (-r /cmd_vel:=/hunter1/cmd_vel),
+# and give the convoy the localization's map-frame pose instead of the
+# driver's odometry: pose_type pose_with_covariance reads
+# /hunter1/pose (geometry_msgs/PoseWithCovarianceStamped; remap your
+# localization's output, e.g. amcl_pose, onto it). One publisher per topic:
+# the node stops the robot when it sees two.
+#
+# Nothing moves until enabled: ros2 topic pub --once /convoy/enable
+# std_msgs/msg/Bool "{data: true}" (every robot), or /hunter1/convoy/enable
+# (one robot). The same with false stops them (latched: a node started later
+# hears it too).
 /**:
   ros__parameters:
     fleet: [hunter1, scout2, scout3]
@@ -16,11 +27,9 @@
     # with the Hunter in full (the Hunter cannot always move sideways).
     fleet_models: [car_like, unicycle, unicycle]
     world_frame: map
-    odom_topic_pattern: /{robot}/odom
-    cmd_vel_topic_pattern: /{robot}/cmd_vel
-    target_topic: /target/pose
-    # 'standoff' reaches the paper's three objectives (README, "Beyond the
-    # paper"); 'faithful' is the paper's QP as written.
+    pose_type: pose_with_covariance
+    # formulation 'standoff' reaches the paper's three objectives
+    # (docs/formulation.md); 'faithful' is the paper's QP as written.
     formulation: standoff
     qp_solver: daqp
     collision_radius: 1.5
@@ -32,10 +41,9 @@
     # every base_link keeps arena_margin inside them.
     arena: [0.0, 0.0, 5.0, 0.0, 5.0, 5.0, 0.0, 5.0]
     arena_margin: 0.3
-convoy_hunter1:
-  ros__parameters: {robot_name: hunter1, robot_model: car_like, min_turning_radius: 1.37, max_speed: 1.5,
-                    allow_reversing: true}
-convoy_scout2:
-  ros__parameters: {robot_name: scout2, robot_model: unicycle, max_speed: 2.7, max_yaw_rate: 2.0}
-convoy_scout3:
-  ros__parameters: {robot_name: scout3, robot_model: unicycle, max_speed: 2.7, max_yaw_rate: 2.0}
+/hunter1/convoy_node:
+  ros__parameters: {robot_model: car_like, min_turning_radius: 1.37, max_speed: 1.5, allow_reversing: true}
+/scout2/convoy_node:
+  ros__parameters: {robot_model: unicycle, max_speed: 2.7, max_yaw_rate: 2.0}
+/scout3/convoy_node:
+  ros__parameters: {robot_model: unicycle, max_speed: 2.7, max_yaw_rate: 2.0}

@@ -92,8 +92,8 @@ def test_a_mixed_fleet_inside_walls_keeps_its_bodies_apart_and_the_hunter_inside
 
 @pytest.mark.parametrize('program', ['convoy_node', 'fake_robot', 'virtual_target', 'recorder'])
 def test_every_node_starts_and_exits_cleanly_on_sigint(program, tmp_path):
-    args = {'convoy_node': ['-p', 'robot_name:=a', '-p', 'fleet:=[a, b, c]'],
-            'fake_robot': ['-p', 'robot_name:=a'],
+    args = {'convoy_node': ['-r', '__ns:=/a', '-p', 'fleet:=[a, b, c]'],
+            'fake_robot': ['-r', '__ns:=/a'],
             'virtual_target': [],
             'recorder': ['-p', f'output:={tmp_path / "bag"}', '-p', 'fleet:=[a]']}[program]
     log = tmp_path / 'log.txt'
@@ -115,27 +115,28 @@ def test_every_node_starts_and_exits_cleanly_on_sigint(program, tmp_path):
 
 
 def test_convoy_node_refuses_bad_parameters_with_a_reason():
-    done = subprocess.run([str(BIN / 'convoy_node'), '--ros-args', '-p', 'robot_name:=a', '-p', 'fleet:=[a, b]',
+    done = subprocess.run([str(BIN / 'convoy_node'), '--ros-args', '-r', '__ns:=/a', '-p', 'fleet:=[a, b]',
                            '-p', 'sensing_radius:=3.0'], capture_output=True, text=True, timeout=60)
     assert done.returncode == 2
     assert 'Assumption 3' in done.stderr and 'Traceback' not in done.stderr
-    done = subprocess.run([str(BIN / 'convoy_node'), '--ros-args', '-p', 'robot_name:=z', '-p', 'fleet:=[a, b]'],
+    done = subprocess.run([str(BIN / 'convoy_node'), '--ros-args', '-r', '__ns:=/z', '-p', 'fleet:=[a, b]'],
                           capture_output=True, text=True, timeout=60)
     assert done.returncode == 2 and 'not in fleet' in done.stderr
 
 
-@pytest.mark.parametrize('config,node', [('paper_2d_experiment.yaml', 'convoy_robot1'),
-                                         ('paper_3d_simulation.yaml', 'convoy_robot4'),
-                                         ('real_fleet_example.yaml', 'convoy_scout2')])
-def test_shipped_parameter_files_start_a_convoy_node(config, node, tmp_path):
+@pytest.mark.parametrize('config,robot', [('paper_2d_experiment.yaml', 'robot1'),
+                                          ('paper_3d_simulation.yaml', 'robot4'),
+                                          ('real_fleet_example.yaml', 'hunter1')])
+def test_shipped_parameter_files_start_a_convoy_node(config, robot, tmp_path):
+    """Each shipped file, as its header says to run it, in the robot's namespace."""
     path = Path(__file__).resolve().parents[1] / 'config' / config
     log = tmp_path / 'log.txt'
     with open(log, 'wb') as handle:
-        process = subprocess.Popen([str(BIN / 'convoy_node'), '--ros-args', '-r', f'__node:={node}',
+        process = subprocess.Popen([str(BIN / 'convoy_node'), '--ros-args', '-r', f'__ns:=/{robot}',
                                     '--params-file', str(path)], stdout=handle, stderr=subprocess.STDOUT,
                                    env=dict(os.environ, PYTHONUNBUFFERED='1'))
         deadline = time.monotonic() + 30
-        while 'convoy_node for' not in log.read_text(errors='replace'):
+        while f'convoy_node for {robot} ' not in log.read_text(errors='replace'):
             assert process.poll() is None, log.read_text()
             assert time.monotonic() < deadline, log.read_text()
             time.sleep(0.05)

@@ -53,5 +53,7 @@ def ensure_isolated(argv: list[str] | None = None) -> None:
     env.setdefault('ROS_DOMAIN_ID', str(os.getpid() % 90 + 10))
     env['LTTCONVOY_ISOLATED'] = '1'
     command = argv or [sys.executable, *sys.orig_argv[1:]]
-    os.execvpe(unshare, [unshare, '-n', 'sh', '-c', 'ip link set lo up && exec "$@"', 'isolated',
+    # A user other than root needs a user namespace of its own to make a network namespace.
+    flags = '-n' if os.geteuid() == 0 else '-rn'
+    os.execvpe(unshare, [unshare, flags, 'sh', '-c', 'ip link set lo up && exec "$@"', 'isolated',
                          *command], env)

@@ -119,6 +119,11 @@ def qualified(parameters: dict[str, Any], robots: Sequence[str]) -> dict[str, An
     return {f'{spaces.get(node, "")}/{node}': values for node, values in parameters.items()}
 
 
+def write_parameter_file(path: Path, parameters: dict[str, Any], robots: Sequence[str]) -> None:
+    """The ROS parameter file of a run (:func:`node_parameters`), keyed by fully qualified node names."""
+    path.write_text(yaml.dump(qualified(parameters, robots), Dumper=_NoAliasDumper, sort_keys=False))
+
+
 class Fleet:
     """The processes of one run, their logs, and an orderly stop."""
 
@@ -235,8 +240,7 @@ def run_fleet(scenario: Scenario, output: Path, overwrite: bool = False, progres
     log_dir = output.parent / f'{output.name}_logs'
     log_dir.mkdir(parents=True, exist_ok=True)
     params_file = log_dir / 'params.yaml'
-    params_file.write_text(yaml.dump(qualified(node_parameters(scenario, output, overrides), scenario.robot_names),
-                                     Dumper=_NoAliasDumper, sort_keys=False))
+    write_parameter_file(params_file, node_parameters(scenario, output, overrides), scenario.robot_names)
     fleet = Fleet(params_file, log_dir, testbed, host_of)
     convoy = [f'convoy_{name}' for name in scenario.robot_names]
     bases = [f'fake_{name}' for name in scenario.robot_names]
