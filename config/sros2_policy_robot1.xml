@@ -1,27 +1,35 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<!-- SROS 2 access-control policy for robot1's convoy_node (README, "Security").
-     Not tested on this machine (no sros2 here): generate the permissions with
-       ros2 security create_permission ~/convoy_keystore /convoy/robot1 config/sros2_policy_robot1.xml
-     and write one such file per robot (replace robot1; list the fleet's odometry topics). -->
+<!-- SROS 2 access-control policy for robot1's convoy_node (docs/security.md),
+     the fleet of config/paper_2d_experiment.yaml: robot1..robot3 in namespaces
+     /robot1.. /robot3, the target on /target/pose. Not tested here (no sros2):
+       ros2 security create_permission ~/convoy_keystore /convoy/robot1 sros2_policy_robot1.xml
+     Write one such file per robot (replace robot1, list the other robots). -->
 <policy version="0.2.0">
   <enclaves>
     <enclave path="/convoy/robot1">
       <profiles>
-        <profile ns="/" node="convoy_robot1">
+        <profile ns="/robot1" node="convoy_node">
           <topics subscribe="ALLOW">
-            <topic>robot1/odom</topic>
-            <topic>robot2/odom</topic>
-            <topic>robot3/odom</topic>
-            <topic>target/pose</topic>
-            <topic>parameter_events</topic>
+            <topic>odom</topic>
+            <topic>/robot2/odom</topic>
+            <topic>/robot3/odom</topic>
+            <topic>/robot2/convoy/desired_velocity</topic>
+            <topic>/robot3/convoy/desired_velocity</topic>
+            <topic>/target/pose</topic>
+            <topic>convoy/enable</topic>
+            <topic>/convoy/enable</topic>
+            <topic>/parameter_events</topic>
+            <topic>/clock</topic>
           </topics>
           <topics publish="ALLOW">
-            <topic>robot1/cmd_vel</topic>
-            <topic>robot1/convoy/desired_velocity</topic>
-            <topic>robot1/convoy/target_velocity_estimate</topic>
-            <topic>diagnostics</topic>
-            <topic>rosout</topic>
-            <topic>parameter_events</topic>
+            <topic>cmd_vel</topic>
+            <topic>convoy/desired_velocity</topic>
+            <topic>convoy/target_velocity_estimate</topic>
+            <topic>convoy/state</topic>
+            <topic>convoy/markers</topic>
+            <topic>/diagnostics</topic>
+            <topic>/rosout</topic>
+            <topic>/parameter_events</topic>
           </topics>
           <services reply="ALLOW">
             <service>~/describe_parameters</service>
@@ -30,6 +38,7 @@
             <service>~/list_parameters</service>
             <service>~/set_parameters</service>
             <service>~/set_parameters_atomically</service>
+            <service>~/get_type_description</service>
           </services>
         </profile>
       </profiles>

@@ -76,7 +76,10 @@ def test_bad_messages_are_dropped_without_crashing(ros):
     bad.publish(odometry(ros.probe, math.nan, 0.0))
     bad.publish(odometry(ros.probe, 3.0, 0.0, frame='odom'))
     bad.publish(odometry(ros.probe, 53.0, 0.0))  # a 50 m jump
-    wait_for(lambda: node.dropped >= 3, what='three drops')
+    no_orientation = odometry(ros.probe, 3.0, 0.0)
+    no_orientation.pose.pose.orientation.w = 0.0  # all four zero: no rotation at all
+    bad.publish(no_orientation)
+    wait_for(lambda: node.dropped >= 4, what='four drops')
     wait_for(lambda: any(int(status_of(d).get('dropped_messages', '0')) >= 3 for d in diagnostics),
              what='drops reported')
     assert abs(node.tracks['b'].position[0] - 3.0) < 1e-9

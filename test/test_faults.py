@@ -64,3 +64,16 @@ def test_multi_host_test_bed_carries_the_fleet_across_namespaces(tmp_path):
     assert row['hosts'] is True
     assert_safe(row)
     assert row['stopped_at_end'] == [], row
+
+
+def test_the_fleet_discovers_itself_through_a_discovery_server_on_the_test_bed(tmp_path):
+    """The WiFi set-up: no multicast, no static peers, every participant a
+    client of one Fast DDS discovery server on the infrastructure host."""
+    done, rows = run_faults(tmp_path, '--hosts', '--discovery-server', '--only', 'target-pause')
+    assert done.returncode == 0, done.stderr[-3000:]
+    row = rows['target-pause']
+    assert row['hosts'] is True and row['discovery_server'] is True
+    assert_safe(row)
+    # The target's pause was heard and recovered from across the hosts.
+    assert any('stale target pose' in stop for stop in row['watchdog_stops'])
+    assert row['stopped_at_end'] == [], row

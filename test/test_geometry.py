@@ -15,6 +15,7 @@ from lttconvoy_ros.core.geometry import (
     arena_from_flat,
     as_point,
     obstacles_from_flat,
+    quaternion_problem,
     unit_vectors,
     yaw_of_quaternion,
 )
@@ -29,6 +30,14 @@ def test_unit_vectors_of_a_zero_vector_take_the_first_axis():
 def test_yaw_of_a_planar_quaternion(yaw):
     q = SimpleNamespace(x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2))
     assert yaw_of_quaternion(q) == pytest.approx(yaw)
+
+
+@pytest.mark.parametrize('q,bad', [((0.0, 0.0, 0.0, 1.0), False), ((0.0, 0.0, 0.6, 0.8 + 1e-6), False),
+                                   ((0.0, 0.0, 0.0, 0.0), True), ((0.0, 0.0, 1.0, 1.0), True),
+                                   ((0.0, 0.0, math.nan, 1.0), True), ((0.0, 0.0, 0.0, math.inf), True)])
+def test_only_unit_quaternions_are_orientations(q, bad):
+    problem = quaternion_problem(SimpleNamespace(x=q[0], y=q[1], z=q[2], w=q[3]))
+    assert (problem is not None) == bad, problem
 
 
 def test_obstacles_from_a_flat_parameter_list():

@@ -3,6 +3,7 @@
     lttconvoy-faults                    # every scenario (~12 min); runs/faults/faults.{json,md}
     lttconvoy-faults --quick            # the subset CI runs (~2 min)
     lttconvoy-faults --hosts            # every robot on a host (network namespace) of its own
+    lttconvoy-faults --hosts --discovery-server   # ... discovering each other through a discovery server
     lttconvoy-faults --only wifi dies   # scenarios whose name contains one of these words
 
 The scenarios and what is measured: :mod:`lttconvoy_ros.fleet.faults`.
@@ -29,6 +30,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help=f'shorter runs, and (without --only) only {", ".join(QUICK)} (CI)')
     parser.add_argument('--hosts', action='store_true', help='each robot in a network namespace of its own, '
                         'joined by veth pairs to a bridge (multi-host test bed)')
+    parser.add_argument('--discovery-server', action='store_true',
+                        help='with --hosts: DDS discovery through a Fast DDS discovery server on the '
+                        "infrastructure host, not static peers (the set-up for WiFi fleets)")
     parser.add_argument('--only', nargs='+', metavar='WORD', help='scenarios whose name contains one of these')
     parser.add_argument('--out', default='runs/faults', metavar='DIR')
     parser.add_argument('--list', action='store_true', help='list the scenarios and exit')
@@ -46,6 +50,8 @@ def _run(args: argparse.Namespace) -> int:
         return 0
     if not chosen:
         raise ConvoyError('no scenario matches; see --list')
+    if args.discovery_server and not args.hosts:
+        raise ConvoyError('--discovery-server needs --hosts (the multi-host test bed)')
     ensure_isolated()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -55,7 +61,7 @@ def _run(args: argparse.Namespace) -> int:
         for k, fault in enumerate(chosen, 1):
             print(f'[{k}/{len(chosen)}] {fault.name} ...', file=sys.stderr, flush=True)
             try:
-                rows.append(run_fault(fault, out, args.quick, args.hosts))
+                rows.append(run_fault(fault, out, args.quick, args.hosts, args.discovery_server))
             except ConvoyError as exc:
                 rows.append({'scenario': fault.name, 'error': str(exc)})
                 print(f'lttconvoy-faults: {fault.name} failed: {exc}', file=sys.stderr)
@@ -72,7 +78,8 @@ def _run(args: argparse.Namespace) -> int:
         print('lttconvoy-faults: interrupted; writing what finished', file=sys.stderr)
     done = [row for row in rows if 'error' not in row]
     header = (f"{len(done)} fault scenarios in {time.monotonic() - started:.0f} s"
-              f"{' (quick)' if args.quick else ''}{', multi-host test bed' if args.hosts else ''}")
+              f"{' (quick)' if args.quick else ''}{', multi-host test bed' if args.hosts else ''}"
+              f"{', discovery server' if args.discovery_server else ''}")
     (out / 'faults.json').write_text(json.dumps({'note': header, 'rows': rows}, indent=1))
     table = markdown(done)
     (out / 'faults.md').write_text(header + '\n\n' + table + '\n')

@@ -55,6 +55,22 @@ def yaw_of_quaternion(q: object) -> float:
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
+# A pose's orientation further than this from a unit quaternion is refused:
+# rounding leaves 1e-6, a zero or garbage quaternion does not.
+QUATERNION_NORM_TOLERANCE = 0.05
+
+
+def quaternion_problem(q: object) -> str | None:
+    """Why a quaternion (fields x, y, z, w) is not an orientation, or None."""
+    values = [float(getattr(q, name)) for name in 'xyzw']
+    if not all(math.isfinite(v) for v in values):
+        return f'orientation {values} is not finite'
+    norm = math.sqrt(sum(v * v for v in values))
+    if abs(norm - 1.0) > QUATERNION_NORM_TOLERANCE:
+        return f'orientation {values} is not a unit quaternion (norm {norm:.3g})'
+    return None
+
+
 def unit_vectors(vectors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Norms (...,) and unit vectors (..., n) along the last axis; a zero
     vector gets the first axis.

@@ -153,7 +153,8 @@ def sigkill_loss(killed: Path, reference: Path, kill_ns: int) -> dict[str, Any]:
             'truncated_file_readable': True}
 
 
-def run_fault(fault: FaultScenario, out: Path, quick: bool, hosts: bool) -> dict[str, Any]:
+def run_fault(fault: FaultScenario, out: Path, quick: bool, hosts: bool,
+              discovery_server: bool = False) -> dict[str, Any]:
     onset_s, duration_s = (QUICK_ONSET_S, QUICK_DURATION_S) if quick else (ONSET_S, DURATION_S)
     scenario, overrides, extra = build(fault, onset_s, duration_s)
     output = out / fault.name
@@ -176,7 +177,7 @@ def run_fault(fault: FaultScenario, out: Path, quick: bool, hosts: bool) -> dict
         host_of = {name: 'infrastructure' for name in nodes}
         for name in scenario.robot_names:
             host_of[f'fake_{name}'] = host_of[f'convoy_{name}'] = name
-        testbed = TestBed(['infrastructure', *scenario.robot_names])
+        testbed = TestBed(['infrastructure', *scenario.robot_names], discovery_server=discovery_server)
     try:
         result = run_fleet(scenario, output, overwrite=True, progress=False, overrides=overrides,
                            extra_nodes=extra, testbed=testbed, host_of=host_of, events=events)
@@ -195,7 +196,7 @@ def run_fault(fault: FaultScenario, out: Path, quick: bool, hosts: bool) -> dict
     # The onset in the run's time (0 = the first sample of the recording's grid).
     onset = _onset(fault, scenario, result, onset_s, (killed_at + signalled_at)[:1], run.start_ns * 1e-9)
     row = {'scenario': fault.name, 'robots': len(scenario.robots), 'where': fault.where, 'onset_s': onset,
-           'hosts': hosts, 'crashed': crashed, 'hung_in_tear_down': hung,
+           'hosts': hosts, 'discovery_server': discovery_server, 'crashed': crashed, 'hung_in_tear_down': hung,
            **fault_metrics(run, onset, fault.gone(scenario), limits=limits)}
     if fault.kill_recorder:
         row['sigkill'] = sigkill_loss(output, source, int(killed_at[0] * 1e9))

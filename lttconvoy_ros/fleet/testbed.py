@@ -8,8 +8,10 @@ plugged into a bridge in the caller's namespace; hosts get 10.77.0.11,
 namespace that has no route anywhere else, so no DDS traffic can leave.
 
 DDS between the hosts: ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` (no
-multicast at all) and ``ROS_STATIC_PEERS`` listing every host, the unicast
-set-up a fleet on a WiFi LAN would use. Processes are started in a host with
+multicast at all) and either ``ROS_STATIC_PEERS`` listing every host, or,
+with ``discovery_server``, a Fast DDS discovery server on the first host and
+``ROS_DISCOVERY_SERVER`` pointing at it: the two unicast set-ups a fleet on a
+WiFi LAN would use. Processes are started in a host with
 ``nsenter -n`` (:meth:`TestBed.command`). Needs root (CAP_NET_ADMIN), as the
 rest of the isolation does.
 """
@@ -19,14 +21,39 @@ from __future__ import annotations
 import os
 import shutil
 import subprocess
+import sys
 import time
+from pathlib import Path
 from typing import Sequence
 
 from ..core.errors import TestBedError
 
 SUBNET = '10.77.0.'
+DISCOVERY_PORT = 11811
 BRIDGE = 'ltt0'
 
+
+
+def discovery_server_command(address: str, port: int) -> list[str]:
+    """A Fast DDS discovery server (server id 0) listening on ``address``:``port``:
+    the PyPI wheels' ``fast-discovery-server`` beside this Python, else the
+    system's ``fastdds discovery``."""
+    wheel = Path(sys.executable).parent / 'fast-discovery-server'
+    if wheel.exists():
+        return [str(wheel), '-i', '0', '-l', address, '-p', str(port)]
+    fastdds = shutil.which('fastdds')
+    if fastdds is None:
+        raise TestBedError('test bed: no Fast DDS discovery server (fast-discovery-server or fastdds) found')
+    return [fastdds, 'discovery', '-i', '0', '-l', address, '-p', str(port)]
+
+
+def discovery_server_environment() -> dict[str, str]:
+    """The wheels' server binary finds Fast DDS's libraries in the wheels' folders."""
+    prefix = Path(sys.executable).parent.parent
+    folders = [prefix / 'lib', *sorted((prefix / 'lib').glob('python3*/site-packages/ros_fastrtps.libs'))]
+    found = ':'.join(str(f) for f in folders if f.is_dir())
+    previous = os.environ.get('LD_LIBRARY_PATH', '')
+    return dict(os.environ, LD_LIBRARY_PATH=':'.join(p for p in (found, previous) if p))
 
 
 def _run(*command: str) -> None:
@@ -38,13 +65,15 @@ def _run(*command: str) -> None:
 class TestBed:
     """Hosts joined by a bridge; ``close()`` (or the context manager) removes them."""
 
-    def __init__(self, hosts: Sequence[str]) -> None:
+    def __init__(self, hosts: Sequence[str], discovery_server: bool = False) -> None:
+        """``discovery_server``: run a Fast DDS discovery server on ``hosts[0]``."""
         for tool in ('ip', 'unshare', 'nsenter'):
             if shutil.which(tool) is None:
                 raise TestBedError(f'test bed: `{tool}` is needed (iproute2 / util-linux)')
         self.hosts = list(dict.fromkeys(hosts))
         self.addresses: dict[str, str] = {}
         self._holders: dict[str, subprocess.Popen[bytes]] = {}
+        self._server: subprocess.Popen[bytes] | None = None
         try:
             _run('ip', 'link', 'add', BRIDGE, 'type', 'bridge')
             _run('ip', 'link', 'set', BRIDGE, 'up')
@@ -61,6 +90,10 @@ class TestBed:
                 _run(*inside, 'ip', 'addr', 'add', f'{address}/24', 'dev', 'eth0')
                 _run(*inside, 'ip', 'link', 'set', 'eth0', 'up')
                 self.addresses[host] = address
+            if discovery_server:
+                self._server = subprocess.Popen(self.command(self.hosts[0], discovery_server_command(
+                    self.addresses[self.hosts[0]], DISCOVERY_PORT)), env=discovery_server_environment(),
+                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         except BaseException:
             self.close()
             raise
@@ -84,11 +117,18 @@ class TestBed:
         return ['nsenter', '-t', str(self._holders[host].pid), '-n', '--', *command]
 
     def environment(self) -> dict[str, str]:
-        """DDS settings for every process of the bed: unicast to the hosts only."""
+        """DDS settings for every process of the bed: unicast to the hosts only
+        (through the discovery server, if there is one)."""
+        if self._server is not None:
+            return {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST', 'ROS_STATIC_PEERS': '',
+                    'ROS_DISCOVERY_SERVER': f'{self.addresses[self.hosts[0]]}:{DISCOVERY_PORT}'}
         return {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
                 'ROS_STATIC_PEERS': ';'.join(self.addresses.values())}
 
     def close(self) -> None:
+        if self._server is not None and self._server.poll() is None:
+            self._server.kill()
+            self._server.wait()
         for holder in self._holders.values():
             if holder.poll() is None:
                 holder.kill()

@@ -48,7 +48,7 @@ from ..core.fleet_view import (
     Track,
     ViewLimits,
 )
-from ..core.geometry import arena_from_flat, obstacles_from_flat, yaw_of_quaternion
+from ..core.geometry import arena_from_flat, obstacles_from_flat, quaternion_problem, yaw_of_quaternion
 from ..core.nid import lookahead_point, vehicle_command
 from ..core.params import NUMERIC_FIELDS, ConvoyParams, body_problems, check
 from ..core.qp import ConvoyController
@@ -82,7 +82,7 @@ TARGET = 'target'  # the target's track in the fleet view
 class ConvoyNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('convoy_node', **kwargs)
-        self._declare()
+        declare_parameters(self)
         g = self._value
         self.robot, self.fleet_namespace, problems = namespace_problems(self.get_namespace(), g('robot_name'))
         self.fleet_namespace = g('fleet_namespace').rstrip('/') or self.fleet_namespace
@@ -165,9 +165,6 @@ class ConvoyNode(Node):
     def _value(self, name: str) -> Any:
         return self.get_parameter(name).value
 
-    def _declare(self) -> None:
-        declare_parameters(self)
-
     def _params_from_ros(self, overrides: dict[str, Any] | None = None) -> ConvoyParams:
         return params_from_node(self, overrides, self._planar_fleet)
 
@@ -211,6 +208,10 @@ class ConvoyNode(Node):
             self._drop(f'{name} pose in frame {msg.header.frame_id!r}, expected {self.world_frame!r}')
             return
         pose = pose_of(msg)
+        invalid = quaternion_problem(pose.orientation)
+        if invalid is not None:
+            self.view.drop()
+            return self._drop(f'{name} pose: {invalid}')
         p = pose.position
         stamp = schema.stamp_ns(msg.header.stamp)
         now = self.get_clock().now().nanoseconds
