@@ -8,19 +8,21 @@ The node holds the robot (zero commands) until true arrives on
 start_enabled:=true.
 """
 
-from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
 from launch_ros.substitutions import FindPackageShare
 
+from launch import LaunchDescription
+
 ARGUMENTS = [
     ('robot', None, "this robot's name: its namespace under fleet_namespace, as listed in the fleet parameter"),
     ('fleet_namespace', '', "the namespace the robots' namespaces are in ('' for /)"),
     ('params_file', PathJoinSubstitution([FindPackageShare('lttconvoy_ros'), 'config', 'real_fleet_example.yaml']),
      'the fleet parameter file (shared /** block, per robot /<robot>/convoy_node blocks)'),
-    ('cmd_vel', 'cmd_vel', "where the commands go: the driver's topic (relative to the robot's namespace, or absolute)"),
+    ('cmd_vel', 'cmd_vel', "where the commands go: the driver's topic (relative to the robot's namespace, "
+     'or absolute)'),
     ('cmd_vel_stamped', 'false', 'publish geometry_msgs/TwistStamped instead of Twist'),
     ('start_enabled', 'false', 'command motion without waiting for convoy/enable'),
     ('use_sim_time', 'false', 'take time from /clock'),

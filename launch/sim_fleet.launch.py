@@ -8,11 +8,11 @@ simulated convoy nodes start enabled. Analyse the recording with
 lttconvoy-analyze runs/today.
 """
 
-from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction, SetEnvironmentVariable
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
+from launch import LaunchDescription
 from lttconvoy_ros.fleet.launch_plan import sim_fleet_plan
 
 ARGUMENTS = [

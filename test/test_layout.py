@@ -39,3 +39,9 @@ def test_the_parameter_reference_is_generated_from_the_parameters():
     from lttconvoy_ros.core.params import markdown_reference
     text = (ROOT / 'docs' / 'parameters.md').read_text()
     assert markdown_reference() in text, 'regenerate docs/parameters.md: python -m lttconvoy_ros.core.params'
+
+
+def test_the_node_parameter_reference_is_generated_from_the_declarations():
+    from lttconvoy_ros.nodes.convoy_parameters import node_reference
+    text = (ROOT / 'docs' / 'parameters.md').read_text()
+    assert node_reference() in text, 'regenerate docs/parameters.md: python -m lttconvoy_ros.nodes.convoy_parameters'

@@ -115,8 +115,9 @@ def test_launch_files_name_existing_executables_files_and_declared_arguments():
         assert set(keyword_strings(tree, 'package')) == {'lttconvoy_ros'}
         assert set(keyword_strings(tree, 'executable')) <= scripts
         declared = argument_names(tree)
-        used = {n.args[0].value for n in ast.walk(tree) if isinstance(n, ast.Call)
-                and getattr(n.func, 'id', '') in ('LaunchConfiguration', 'value') and isinstance(n.args[0], ast.Constant)}
+        used = {n.args[0].value for n in ast.walk(tree) if isinstance(n, ast.Call) and n.args
+                and getattr(n.func, 'id', '') in ('LaunchConfiguration', 'value')
+                and isinstance(n.args[0], ast.Constant)}
         assert used and used <= declared, (name, used - declared)
     robot = (ROOT / 'launch' / 'robot.launch.py').read_text()
     assert "'convoy_node'" in robot and (ROOT / 'config' / 'real_fleet_example.yaml').exists()

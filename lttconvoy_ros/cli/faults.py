@@ -39,19 +39,23 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _run(args: argparse.Namespace) -> int:
+def _chosen(args: argparse.Namespace) -> list[Any]:
+    """The fault scenarios the arguments select (ConvoyError for arguments that do not go together)."""
+    if args.discovery_server and not args.hosts:
+        raise ConvoyError('--discovery-server needs --hosts (the multi-host test bed)')
     if args.only:
-        chosen = [f for f in SCENARIOS if any(word in f.name for word in args.only)]
-    else:
-        chosen = [f for f in SCENARIOS if not args.quick or f.name in QUICK]
+        return [f for f in SCENARIOS if any(word in f.name for word in args.only)]
+    return [f for f in SCENARIOS if not args.quick or f.name in QUICK]
+
+
+def _run(args: argparse.Namespace) -> int:
+    chosen = _chosen(args)
     if args.list:
         for fault in chosen:
             print(f'{fault.name:24s} {fault.where}')
         return 0
     if not chosen:
         raise ConvoyError('no scenario matches; see --list')
-    if args.discovery_server and not args.hosts:
-        raise ConvoyError('--discovery-server needs --hosts (the multi-host test bed)')
     ensure_isolated()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

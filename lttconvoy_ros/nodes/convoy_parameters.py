@@ -170,3 +170,26 @@ def speed_bounds(models: dict[str, str], robot: str, own_max_speed: float, param
     bounds = {name: fixed or bound for name, bound in bounds.items()}
     bounds[target] = 1.5 * params.input_limit * params.dimension ** 0.5
     return bounds
+
+
+def node_reference() -> str:
+    """The table of the convoy node's own parameters (besides the algorithm's), from its declarations."""
+    from ..core.params import NUMERIC_FIELDS
+
+    class Recorder:
+        def __init__(self) -> None:
+            self.rows: list[tuple[str, Any, str]] = []
+
+        def declare_parameter(self, name: str, default: Any, text: Any) -> None:
+            if name not in NUMERIC_FIELDS and name not in ('dimension', 'formulation', 'qp_solver'):
+                self.rows.append((name, default, text.description))
+
+    recorder = Recorder()
+    declare_parameters(recorder)  # type: ignore[arg-type]
+    lines = ['| parameter | default | meaning |', '|---|---|---|']
+    lines += [f'| `{name}` | `{default!r}` | {text.replace("|", "/")} |' for name, default, text in recorder.rows]
+    return '\n'.join(lines)
+
+
+if __name__ == '__main__':
+    print(node_reference())
