@@ -109,7 +109,8 @@ def test_a_namespaced_two_robot_fleet_holds_until_enabled_then_convoys(tmp_path)
         wait_for(lambda: all(moved(poses[n], s) > 0.3 for n, s in STARTS.items()), 40.0, 'both robots under way')
         time.sleep(5.0)
         count = min(len(p) for p in poses.values())
-        closest = min(math.hypot(a[0] - b[0], a[1] - b[1]) for a, b in zip(poses['r1'][:count], poses['r2'][:count], strict=True))
+        pairs = zip(poses['r1'][:count], poses['r2'][:count], strict=True)
+        closest = min(math.hypot(a[0] - b[0], a[1] - b[1]) for a, b in pairs)
         assert closest >= 1.5 - 0.015, closest
     finally:
         bad = processes.stop()
