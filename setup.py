@@ -31,7 +31,7 @@ setup(
         'tqdm>=4.60',
     ],
     extras_require={
-        'test': ['pytest>=8', 'quadprog>=0.1.13', 'ruff>=0.6', 'mypy>=1.10', 'colcon-core>=0.15',
+        'test': ['pytest>=8', 'quadprog>=0.1.13', 'rosdep>=0.25', 'ruff>=0.6', 'mypy>=1.10', 'colcon-core>=0.15',
                  'colcon-ros>=0.4', 'colcon-python-setup-py>=0.2'],
         # Baselines of lttconvoy-bench only; never needed at run time.
         'bench': ['cvxpy>=1.5', 'quadprog>=0.1.13'],

@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import ast
 import importlib.metadata
+import os
 import re
+import subprocess
 import sys
 import xml.etree.ElementTree as ElementTree
 from pathlib import Path
@@ -152,3 +154,25 @@ def test_the_sim_fleet_plan_starts_every_robot_in_its_namespace(tmp_path):
     # Without an output, no recorder.
     _, quiet = sim_fleet_plan('demo_2d', folder=tmp_path)
     assert not any(n.executable == 'recorder' for n in quiet)
+
+
+def test_the_shipped_rosdep_file_resolves_with_rosdep_itself(tmp_path):
+    """rosdep, given only the shipped file as a source (offline), resolves
+    every key of it to its pip package on Ubuntu 24.04 and Debian."""
+    sources = tmp_path / 'sources.list.d'
+    sources.mkdir()
+    (sources / '50-lttconvoy.list').write_text(f"yaml file://{ROOT / 'rosdep' / 'lttconvoy.yaml'}\n")
+    index = tmp_path / 'index-v4.yaml'
+    index.write_text('%YAML 1.1\n---\ndistributions: {}\ntype: index\nversion: 4\n')
+    env = dict(os.environ, ROSDEP_SOURCE_PATH=str(sources), ROS_HOME=str(tmp_path / 'home'),
+               ROSDISTRO_INDEX_URL=f'file://{index}', ROS_PYTHON_VERSION='3')
+    rosdep = str(Path(sys.executable).parent / 'rosdep')
+    done = subprocess.run([rosdep, 'update'], capture_output=True, text=True, env=env, timeout=120)
+    assert done.returncode == 0, done.stdout + done.stderr
+    for key, rules in shipped_rosdep().items():
+        for os_name in ('ubuntu:noble', 'debian:bookworm'):
+            done = subprocess.run([rosdep, 'resolve', key, f'--os={os_name}'], capture_output=True, text=True,
+                                  env=env, timeout=60)
+            assert done.returncode == 0, done.stdout + done.stderr
+            lines = done.stdout.split('\n')
+            assert lines[0] == '#pip' and lines[1].split() == rules['ubuntu']['pip']['packages'], done.stdout

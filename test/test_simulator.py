@@ -54,7 +54,7 @@ def test_recording_has_the_fleet_topics(tmp_path):
     assert topics['/robot1/odom'] == ('nav_msgs/msg/Odometry', 21)
     assert topics['/robot2/cmd_vel'][0] == 'geometry_msgs/msg/Twist'
     assert topics['/target/pose'] == ('geometry_msgs/msg/PoseStamped', 21)
-    assert topics['/diagnostics'][0] == 'diagnostic_msgs/msg/DiagnosticArray'
+    assert topics['/robot1/convoy/state'] == ('diagnostic_msgs/msg/DiagnosticArray', 21)
     assert '/robot3/convoy/desired_velocity' in topics
 
 
