@@ -59,14 +59,12 @@ TURN_SPEED_RATIO = 0.5
 # The reference keeps this much room (m) from the walls beyond the margin:
 # a car cannot back away from a wall sideways.
 WALL_ROOM_M = 0.05
-# The band around the standoff circle a car's reference stays in, as
-# fractions of its radius: inwards; outwards, reached by moving along the
-# direction of travel; and how far out sideways still counts as the car's
-# place. Wide sideways: at the target's speed a car corrects a sideways
-# offset only over tens of seconds (its yaw rate is at most v / R_min); the
-# robots that can move sideways balance the hull around it.
+# The band around the standoff sphere a car's reference stays in, as
+# fractions of its radius inwards and outwards. Wide outwards: at the target's
+# speed a car corrects a sideways offset only over tens of seconds (its yaw
+# rate is at most v / R_min), so where it already is should count as its
+# place; the robots that can move sideways balance the hull around it.
 BAND_INNER_RATIO = 0.3
-BAND_ALONG_RATIO = 0.3
 BAND_OUTER_RATIO = 0.5
 
 
@@ -110,32 +108,15 @@ def axes(headings: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.stack([c, s], axis=-1), np.stack([-s, c], axis=-1)
 
 
-def reference_points(given: TrackingInput, lookahead: float, headings: np.ndarray) -> np.ndarray:
+def reference_points(given: TrackingInput, lookahead: float) -> np.ndarray:
     """(S, n) where each car should be: its own point shifted by the centroid
-    error, then brought into the band around the standoff circle by moving it
-    along the direction of travel only (the target's, or the car's heading
-    when the target stands): a car changes its place along its path in
-    seconds, by its speed, but across it only over tens of seconds. Across,
-    the reference is clipped to the wide band's outer edge and no further."""
-    relative = (given.points - given.centroid_errors - given.targets)[:, :2]
-    velocity = given.target_velocities[:, :2]
-    speed = np.linalg.norm(velocity, axis=1)
-    own = np.stack([np.cos(headings), np.sin(headings)], axis=-1)
-    forward = np.where((speed > STANDSTILL_MPS)[:, None], velocity / np.maximum(speed, 1e-12)[:, None], own)
-    side = np.stack([-forward[:, 1], forward[:, 0]], axis=-1)
-    along = np.einsum('ij,ij->i', relative, forward)
-    across = np.einsum('ij,ij->i', relative, side)
+    error, clipped radially into the band around the standoff sphere."""
+    relative = given.points - given.centroid_errors - given.targets
+    distance = np.linalg.norm(relative, axis=1)
     rho = given.standoff_radius
-    inner, outer, wide = (1 - BAND_INNER_RATIO) * rho, (1 + BAND_ALONG_RATIO) * rho, (1 + BAND_OUTER_RATIO) * rho
-    across = np.clip(across, -wide, wide)
-    # The along-track offsets that put the point between inner and outer.
-    reach_out = np.sqrt(np.maximum(outer ** 2 - across ** 2, 0.0))
-    reach_in = np.sqrt(np.maximum(inner ** 2 - across ** 2, 0.0))
-    magnitude = np.clip(np.abs(along), reach_in, reach_out)
-    # Ahead or behind as it is (ahead when exactly beside and too close).
-    along = np.where(along < 0, -magnitude, magnitude)
-    points = given.points.copy()
-    points[:, :2] = given.targets[:, :2] + along[:, None] * forward + across[:, None] * side
+    clipped = np.clip(distance, (1 - BAND_INNER_RATIO) * rho, (1 + BAND_OUTER_RATIO) * rho)
+    scale = np.where(distance > 1e-9, clipped / np.maximum(distance, 1e-9), 0.0)
+    points = given.targets + relative * scale[:, None]
     if given.arena is not None:
         points = inside_walls(points, given.arena, given.arena.margin + lookahead + WALL_ROOM_M)
     return points
@@ -168,7 +149,7 @@ def tracking_reference(steering: Steering, given: TrackingInput, lookahead: floa
     mirrored = np.where(behind, ~mirrored, mirrored) & steering.can_reverse
     travel = headings + np.where(mirrored, np.pi, 0.0)
     forward, side = axes(travel)
-    error = (reference_points(given, lookahead, headings) - given.points)[:, :2]
+    error = (reference_points(given, lookahead) - given.points)[:, :2]
     along = np.einsum('ij,ij->i', error, forward)
     across = np.einsum('ij,ij->i', error, side)
     heading_error = np.where(moving, reference_heading - travel, 0.0)
