@@ -25,3 +25,26 @@ def test_cli_json_summary_and_errors(tmp_path):
     again = run_cli('--scenario', 'paper_2d_case1', '--duration', '1', '--out', str(out))
     assert again.returncode == 2 and '--overwrite' in again.stderr
     assert 'paper_3d_obstacles' in run_cli('--list').stdout
+
+
+def test_bad_scenario_files_and_arguments_give_one_line_and_exit_2(tmp_path):
+    fleet = ('robots: [{name: a, position: [0, -3]}, {name: b, position: [3, 0]}, {name: c, position: [-3, 2]}]\n'
+             'target: {motion: line, start: [0, 0], velocity: [0.05, 0]}\n')
+    files = {
+        'breakdowns as a mapping': fleet + 'breakdowns: {robot: a, time_s: 1.0}\n',
+        'every robot broken': fleet + 'breakdowns: [{robot: a, time_s: 1}, {robot: b, time_s: 1}, '
+                                      '{robot: c, time_s: 1}]\n',
+        'misspelt target key': fleet.replace('velocity', 'vel'),
+        'two robots in one place': fleet.replace('[3, 0]', '[0, -3]'),
+        'not a mapping': '- just\n- a list\n',
+    }
+    for what, text in files.items():
+        path = tmp_path / f'{len(what)}.yaml'
+        path.write_text(text)
+        done = run_cli('--scenario-file', str(path), '--duration', '1', '--no-progress')
+        assert done.returncode == 2 and 'Traceback' not in done.stderr, (what, done.stderr)
+        assert len(done.stderr.strip().splitlines()) == 1, (what, done.stderr)
+    for args in (['--duration', '-5'], ['--duration', 'nan'], ['--seed', '-1', '--scenario', 'random_2d_n3']):
+        done = run_cli('--scenario', 'demo_2d', *args, '--no-progress') if '--scenario' not in args else \
+            run_cli(*args, '--no-progress')
+        assert done.returncode == 2 and 'Traceback' not in done.stderr, (args, done.stderr)

@@ -101,3 +101,71 @@ def test_every_body_stays_inside_the_walls_in_both_formulations():
         objective = result.evaluate().objectives['arena']
         assert objective.passed, objective.value
         assert objective.value['min_room_beyond_margin_m'] >= -0.015
+
+
+GOOD = {'name': 'ok', 'duration_s': 20, 'params': {'dimension': 2},
+        'robots': [{'name': 'a', 'position': [0.0, -3.0]}, {'name': 'b', 'position': [3.0, 0.0]},
+                   {'name': 'c', 'position': [-3.0, 2.0]}, {'name': 'd', 'position': [-3.0, -2.0]}],
+        'target': {'motion': 'line', 'start': [0.0, 0.0], 'velocity': [0.05, 0.0]},
+        'obstacles': [{'center': [8.0, 8.0], 'radius': 0.5}],
+        'breakdowns': [{'robot': 'a', 'time_s': 5.0}]}
+
+
+def changed(path: str, value):
+    """GOOD with one entry replaced (path 'key' or 'key.index.key'); value None deletes it."""
+    import copy
+    data = copy.deepcopy(GOOD)
+    *parents, leaf = [int(p) if p.isdigit() else p for p in path.split('.')]
+    node = data
+    for key in parents:
+        node = node[key]
+    if value is None:
+        del node[leaf]
+    else:
+        node[leaf] = value
+    return data
+
+
+@pytest.mark.parametrize('path,value,needle', [
+    ('target.vel', [0.05, 0.0], "unknown keys ['vel']"),
+    ('target', {'motion': 'static', 'start': [0.0, 0.0], 'velocity': [1.0, 0.0]}, "unknown keys ['velocity']"),
+    ('robots.0.headng', 1.0, "unknown keys ['headng']"),
+    ('obstacles.0.radus', 1.0, "unknown keys ['radus']"),
+    ('breakdowns.0.tme_s', 1.0, "unknown keys ['tme_s']"),
+    ('breakdowns', {'robot': 'a', 'time_s': 1.0}, 'breakdowns must be a list'),
+    ('breakdowns.0.time_s', -1.0, 'outside the run'),
+    ('breakdowns', [{'robot': 'a', 'time_s': 1.0}, {'robot': 'a', 'time_s': 2.0}], 'breaks down once'),
+    ('breakdowns', [{'robot': r, 'time_s': 1.0} for r in 'ab'], 'keep working'),
+    ('robots.1.position', [0.0, -3.0], 'closer than collision_radius'),
+    ('robots', [{'name': 'a', 'position': [0.0, -3.0]}, {'name': 'b', 'position': [3.0, 0.0]}], 'at least 3 robots'),
+    ('obstacles.0', {'center': [3.0, 0.2], 'radius': 0.5}, 'inside the obstacle'),
+    ('robots', 'three', 'robots must be a list'),
+    ('duration_s', -5, 'duration_s'),
+])
+def test_mistakes_in_a_scenario_file_are_named(path, value, needle):
+    scenario_from_dict(GOOD)  # the unchanged one is fine
+    with pytest.raises(ScenarioError, match=None) as caught:
+        scenario_from_dict(changed(path, value))
+    assert needle in str(caught.value), str(caught.value)
+
+
+@pytest.mark.parametrize('random_start,needle', [({'cnt': 3}, "unknown keys ['cnt']"),
+                                                 ({'count': 'three'}, 'random_start.count'),
+                                                 ({'count': 2}, 'at least 3 robots'),
+                                                 ({'count': 3, 'min_separation': 0.3}, 'closer than')])
+def test_mistakes_in_random_start_are_named(random_start, needle):
+    data = {k: v for k, v in GOOD.items() if k not in ('robots', 'breakdowns')}
+    data['random_start'] = {'seed': 0, 'half_width': 0.8, **random_start}
+    with pytest.raises(ScenarioError) as caught:
+        scenario_from_dict(data)
+    assert needle in str(caught.value), str(caught.value)
+
+
+def test_overrides_meet_the_same_checks():
+    from lttconvoy_ros.core.scenarios import with_overrides
+    with pytest.raises(ScenarioError, match='duration_s'):
+        with_overrides(load_builtin('demo_2d'), duration_s=-5.0)
+    # The paper's arena: its target reaches the east wall's margin at 65 s.
+    with pytest.raises(ScenarioError, match='leaves the arena'):
+        with_overrides(load_builtin('paper_2d_case1'), duration_s=80.0)
+    assert with_overrides(load_builtin('demo_2d'), duration_s=5.0).duration_s == 5.0

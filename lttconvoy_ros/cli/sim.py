@@ -7,6 +7,7 @@ import json
 import sys
 from typing import Any
 
+from ..core.params import check
 from ..core.scenarios import Scenario, builtin_names, describe, load_builtin, load_scenario_file, with_overrides
 from ..core.simulator import simulate
 from ..core.vocabulary import Formulation
@@ -85,6 +86,9 @@ def _run(args: argparse.Namespace) -> int:
         print(describe(builtin_names()))
         return 0
     scenario = load_scenario(args)
+    # The warnings a convoy node logs at start-up for the same parameters.
+    for warning in check(scenario.params).warnings:
+        print(f'lttconvoy-sim: warning: {warning}', file=sys.stderr)
     if args.out:
         from ..recording.bag import prepare_output
         prepare_output(args.out, args.overwrite)  # fail before a long run, not after

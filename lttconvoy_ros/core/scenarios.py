@@ -25,6 +25,12 @@ through the same parser as user files (:func:`load_scenario_file`). Schema::
 
 With an arena, every robot's start (base_link) and the target's whole path
 must lie at least ``margin`` inside it; random starts are drawn inside it.
+Refused, with one sentence naming the key and the fix
+(:mod:`.scenario_checks`): an unknown key at any level (the target's by its
+motion), fewer than n + 1 robots, two starts closer than r, a start inside an
+obstacle, a robot broken twice or outside the run, breakdowns that leave
+fewer than n + 1 working robots. :func:`with_overrides` reads its result
+back through the same checks.
 """
 
 from __future__ import annotations
@@ -38,6 +44,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 import yaml
 
+from . import scenario_checks as checks
 from .errors import ConvoyError, ScenarioError
 from .geometry import Arena, Obstacle
 from .params import ConvoyParams, body_problems, check_target_speed, from_mapping
@@ -191,7 +198,7 @@ def scenario_from_dict(data: Mapping[str, Any], seed: int | None = None) -> Scen
         raise ScenarioError(f'scenario {name}: {exc}') from None
     n = params.dimension
     duration = _number(data.get('duration_s', 60.0), 'duration_s', positive=True)
-    target = _target(dict(data.get('target') or {'motion': 'static', 'start': [0.0] * n}), n)
+    target = _target(data.get('target') or {'motion': 'static', 'start': [0.0] * n}, n)
     speed_problems = check_target_speed(params, target.speed_bound_inf())
     if speed_problems:
         raise ScenarioError(f'scenario {name}: {speed_problems[0]}')
@@ -202,15 +209,18 @@ def scenario_from_dict(data: Mapping[str, Any], seed: int | None = None) -> Scen
     if body:
         raise ScenarioError(f'scenario {name}: {body[0]}')
     names = [robot.name for robot in robots]
+    listed = checks.entries(data.get('obstacles'), 'obstacles', checks.OBSTACLE_KEYS)
     obstacles = [Obstacle(_vector(entry.get('center'), n, f'obstacles[{index}].center'),
                           _number(entry.get('radius'), f'obstacles[{index}].radius', positive=True))
-                 for index, entry in enumerate(data.get('obstacles') or [])]
+                 for index, entry in enumerate(listed)]
+    checks.check_fleet(names, np.array([robot.position for robot in robots]), n, params.collision_radius, obstacles)
     breakdowns = []
-    for index, entry in enumerate(data.get('breakdowns') or []):
+    for index, entry in enumerate(checks.entries(data.get('breakdowns'), 'breakdowns', checks.BREAKDOWN_KEYS)):
         robot = str(entry.get('robot'))
         if robot not in names:
             raise ScenarioError(f'breakdowns[{index}]: unknown robot {robot!r}; robots: {names}')
         breakdowns.append(Breakdown(robot, _number(entry.get('time_s'), f'breakdowns[{index}].time_s')))
+    checks.check_breakdowns(names, [(b.robot, b.time_s) for b in breakdowns], duration, n)
     if arena is not None:
         _check_inside(arena, robots, target, duration, params.control_period_s)
     return Scenario(name=name, params=params, robots=tuple(robots), target=target,
@@ -249,10 +259,11 @@ def _check_inside(arena: Arena, robots: Sequence[RobotSpec], target: TargetMotio
                             f'at {path[worst].round(3).tolist()}: shorten duration_s or change its path or the walls')
 
 
-def _target(target_data: dict[str, Any], n: int) -> TargetMotion:
-    motion = target_data.get('motion', 'static')
+def _target(given: Any, n: int) -> TargetMotion:
+    motion = given.get('motion', 'static') if isinstance(given, Mapping) else None
     if motion not in TARGET_MOTIONS:
         raise ScenarioError(f'target.motion must be one of {TARGET_MOTIONS}, got {motion!r}')
+    target_data = checks.mapping(given, f'target (motion {motion})', checks.TARGET_KEYS[motion])
     if motion == 'circle':
         return TargetMotion(
             motion='circle', center=_vector(target_data.get('center'), n, 'target.center'),
@@ -284,8 +295,9 @@ def _robots(data: Mapping[str, Any], target: TargetMotion, n: int,
     if random_start is not None:
         if data.get('robots'):
             raise ScenarioError('give either robots or random_start, not both')
-        count = int(random_start.get('count', 3))
-        start_seed = int(seed if seed is not None else random_start.get('seed', 0))
+        random_start = checks.mapping(random_start, 'random_start', checks.RANDOM_START_KEYS)
+        count = checks.integer(random_start.get('count', 3), 'random_start.count', 1)
+        start_seed = checks.integer(seed if seed is not None else random_start.get('seed', 0), 'random_start.seed', 0)
         positions = random_positions(
             count, target.position(0.0), _number(random_start.get('half_width', 6.0),
                                                  'random_start.half_width', positive=True),
@@ -298,9 +310,7 @@ def _robots(data: Mapping[str, Any], target: TargetMotion, n: int,
                   for i, (p, h) in enumerate(zip(positions, headings, strict=True))]
         random_start = dict(random_start, seed=start_seed)
     else:
-        for index, entry in enumerate(data.get('robots') or []):
-            if not isinstance(entry, Mapping):
-                raise ScenarioError(f'robots[{index}] must be a mapping')
+        for index, entry in enumerate(checks.entries(data.get('robots'), 'robots', checks.ROBOT_KEYS)):
             name = str(entry.get('name', f'robot{index + 1}'))
             robots.append(RobotSpec(
                 name=name, position=_vector(entry.get('position'), n, f'robots[{index}].position'),
@@ -351,8 +361,10 @@ def with_overrides(scenario: Scenario, duration_s: float | None = None,
         params = params.replace(control_rate_hz=float(control_rate_hz))
     if formulation is not None:
         params = params.replace(formulation=formulation)
-    return replace(scenario, params=params,
-                   duration_s=scenario.duration_s if duration_s is None else float(duration_s))
+    changed = replace(scenario, params=params,
+                      duration_s=scenario.duration_s if duration_s is None else float(duration_s))
+    # Read back through the parser: a new duration meets every check a file does (walls, breakdown times).
+    return replace(scenario_from_dict(scenario_to_dict(changed)), random_start=scenario.random_start)
 
 
 def describe(scenarios: Sequence[str]) -> str:
@@ -369,7 +381,7 @@ def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
                                        'start_angle': target.start_angle}
     else:
         target_data = {'motion': target.motion, 'start': list(target.start),
-                       'velocity': list(target.velocity)}
+                       **({'velocity': list(target.velocity)} if target.motion == 'line' else {})}
     return {
         'name': scenario.name,
         'description': scenario.description,
