@@ -92,3 +92,47 @@ def test_prediction_moves_the_last_measurement_on():
     estimator = TargetVelocityEstimator(PAPER_2D)
     estimator.update(NS, [1, 1], known_velocity=[0.1, 0.0])
     assert np.allclose(estimator.predicted_target(3 * NS), [1.2, 1.0])
+
+
+def fed(params, position, duration_s=40.0, rate_hz=50.0):
+    """An estimator fed position(t) at rate_hz for duration_s; returns it."""
+    estimator = TargetVelocityEstimator(params)
+    for k in range(int(duration_s * rate_hz) + 1):
+        estimator.update(int(round(k * 1e9 / rate_hz)), position(k / rate_hz))
+    return estimator
+
+
+def test_the_acceleration_state_removes_the_lag_behind_a_constant_acceleration():
+    """x(t) = a t^2 / 2: the paper's estimator lags by a / chi2, chi3 > 0 by nothing."""
+    a = np.array([0.01, -0.005])
+    params = PAPER_2D.replace(input_limit=10.0)
+    truth = a * 40.0
+    paper = fed(params, lambda t: 0.5 * a * t ** 2)
+    assert np.allclose(truth - paper.raw_velocity(), a / params.chi2, rtol=0.02)
+    tracking = fed(params.replace(chi3=0.5), lambda t: 0.5 * a * t ** 2)
+    assert np.abs(tracking.raw_velocity() - truth).max() < 1e-4
+    assert np.allclose(tracking.acceleration(), a, atol=1e-4)
+
+
+def test_chi3_zero_is_the_papers_estimator():
+    path = lambda t: np.array([np.cos(0.3 * t), np.sin(0.3 * t)])  # noqa: E731
+    params = PAPER_2D.replace(input_limit=10.0)
+    assert np.array_equal(fed(params, path).raw_velocity(), fed(params.replace(chi3=0.0), path).raw_velocity())
+    assert np.all(fed(params, path).acceleration() == 0.0)
+
+
+def test_fast_gains_with_the_acceleration_state_follow_a_turning_target():
+    """The paper's 3D circle at omega = 0.5 (a = 0.5 m/s^2): the velocity error."""
+    omega, radius = 0.5, 2.0
+    path = lambda t: radius * np.array([np.cos(omega * t), np.sin(omega * t), 0.0])  # noqa: E731
+    velocity = radius * omega * np.array([-np.sin(omega * 40.0), np.cos(omega * 40.0), 0.0])
+    paper = fed(PAPER_3D, path)
+    fast = fed(PAPER_3D.replace(chi1=8.0, chi2=4.0, chi3=2.0), path)
+    assert np.linalg.norm(paper.raw_velocity() - velocity) > 0.3
+    assert np.linalg.norm(fast.raw_velocity() - velocity) < 0.05
+
+
+def test_an_unstable_acceleration_gain_is_refused():
+    from lttconvoy_ros.core.errors import ConvoyParamError
+    with pytest.raises(ConvoyParamError, match='chi3'):
+        PAPER_2D.replace(chi3=PAPER_2D.chi1)

@@ -1,12 +1,20 @@
-"""Position-only target velocity estimator, eq. (example_estimator) of the paper.
+"""Position-only target velocity estimator: eq. (example_estimator) of the
+paper, optionally with an acceleration state.
 
-Per axis, with measured target position x_d::
+Per axis, with measured target position x_d and e = x_hat - x_d::
 
-    d/dt x_hat = -chi1 (x_hat - x_d) + v_hat
-    d/dt v_hat = -chi1 chi2 (x_hat - x_d)
+    d/dt x_hat = -chi1 e + v_hat
+    d/dt v_hat = -chi1 chi2 e + a_hat
+    d/dt a_hat = -chi1 chi2 chi3 e
 
-The error dynamics are linear with the Hurwitz matrix A = [[-chi1, 1],
-[-chi1 chi2, 0]], so for a constant-velocity target v_hat -> v_d exponentially.
+With chi3 = 0 (the default) a_hat stays 0 and this is the paper's
+estimator: for a constant-velocity target v_hat -> v_d exponentially, but a
+target accelerating at a leaves v_hat behind by a / chi2 (m/s), which the
+standoff formulation turns into a centroid error of about a / centring_gain.
+With 0 < chi3 < chi1 (the characteristic polynomial s^3 + chi1 s^2 +
+chi1 chi2 s + chi1 chi2 chi3 is then Hurwitz) the estimator follows a
+constant acceleration without a steady error, and a target on a circle with
+a small one.
 
 Discretization is exact for variable time steps: between two measurement
 stamps the target position is taken as the straight line joining the two
@@ -33,19 +41,21 @@ from .params import ConvoyParams, validate
 
 
 @lru_cache(maxsize=256)
-def _transition(chi1: float, chi2: float, step_ns: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _transition(chi1: float, chi2: float, chi3: float, step_ns: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(Phi, Gamma0, Gamma1) of one first-order-hold step of ``step_ns`` nanoseconds.
 
     z(t + h) = Phi z(t) + Gamma0 x_d(t) + Gamma1 * slope, with slope the
-    target velocity along the segment (m/s) and z = [x_hat, v_hat].
+    target velocity along the segment (m/s) and z = [x_hat, v_hat, a_hat].
     """
     h = step_ns * 1e-9
-    augmented = np.zeros((4, 4))
-    augmented[0, 0], augmented[0, 1], augmented[0, 2] = -chi1, 1.0, chi1
-    augmented[1, 0], augmented[1, 2] = -chi1 * chi2, chi1 * chi2
-    augmented[2, 3] = 1.0
+    gains = np.array([chi1, chi1 * chi2, chi1 * chi2 * chi3])
+    augmented = np.zeros((5, 5))
+    augmented[:3, 0] = -gains
+    augmented[0, 1] = augmented[1, 2] = 1.0
+    augmented[:3, 3] = gains
+    augmented[3, 4] = 1.0
     exponential = expm(augmented * h)
-    return exponential[:2, :2].copy(), exponential[:2, 2].copy(), exponential[:2, 3].copy()
+    return exponential[:3, :3].copy(), exponential[:3, 3].copy(), exponential[:3, 4].copy()
 
 
 class TargetVelocityEstimator:
@@ -53,7 +63,7 @@ class TargetVelocityEstimator:
 
     def __init__(self, params: ConvoyParams) -> None:
         self.params = validate(params)
-        self._state: np.ndarray | None = None        # (2, n): rows x_hat, v_hat
+        self._state: np.ndarray | None = None        # (3, n): rows x_hat, v_hat, a_hat
         self._last_position: np.ndarray | None = None
         self._last_stamp_ns: int | None = None
         self._known_velocity: np.ndarray | None = None
@@ -94,16 +104,16 @@ class TargetVelocityEstimator:
         if self._last_stamp_ns is not None and stamp_ns <= self._last_stamp_ns:
             return False
         if self._state is None or self._last_stamp_ns is None or self._last_position is None:
-            self._state = np.vstack([x_d, np.zeros(n)])
+            self._state = np.vstack([x_d, np.zeros((2, n))])
         else:
             step_ns = stamp_ns - self._last_stamp_ns
             slope = (x_d - self._last_position) / (step_ns * 1e-9)
-            phi, gamma0, gamma1 = _transition(self.params.chi1, self.params.chi2, step_ns)
+            phi, gamma0, gamma1 = _transition(self.params.chi1, self.params.chi2, self.params.chi3, step_ns)
             with np.errstate(all='ignore'):  # an overflow is caught below
                 state = phi @ self._state + np.outer(gamma0, self._last_position) + np.outer(gamma1, slope)
             # A state that overflowed (an absurd measurement got through) starts
             # again from this measurement instead of poisoning every later step.
-            self._state = state if np.all(np.isfinite(state)) else np.vstack([x_d, np.zeros(n)])
+            self._state = state if np.all(np.isfinite(state)) else np.vstack([x_d, np.zeros((2, n))])
         self._last_position = x_d
         self._last_stamp_ns = stamp_ns
         self._known_velocity = velocity
@@ -122,6 +132,12 @@ class TargetVelocityEstimator:
         limit = self.params.estimate_limit_ratio * self.params.input_limit
         return np.clip(source, -limit, limit)
 
+    def acceleration(self) -> np.ndarray:
+        """The observer's a_hat (m/s^2); zeros with chi3 = 0 or before the first measurement."""
+        if self._state is None or self._known_velocity is not None:
+            return np.zeros(self.params.dimension)
+        return self._state[2].copy()
+
     def position(self) -> np.ndarray:
         """The observer's x_hat, metres."""
         if self._state is None:
@@ -129,11 +145,10 @@ class TargetVelocityEstimator:
         return self._state[0].copy()
 
     def predicted_target(self, stamp_ns: int) -> np.ndarray:
-        """Last measured target position moved on by v_hat to ``stamp_ns`` (metres).
-
-        Used when the control tick is later than the last measurement.
+        """Last measured target position moved on by v_hat (and a_hat) to
+        ``stamp_ns`` (metres). Used when the control tick is later than the last measurement.
         """
         if self._last_position is None or self._last_stamp_ns is None:
             raise ConvoyInputError('no target measurement received yet')
         age_s = max(0, int(stamp_ns) - self._last_stamp_ns) * 1e-9
-        return self._last_position + self.velocity() * age_s
+        return self._last_position + self.velocity() * age_s + 0.5 * self.acceleration() * age_s ** 2

@@ -4,7 +4,8 @@ Every field carries its unit, its range and a description of what it does
 and what goes wrong when it is wrong (:func:`spec`); the ROS node's parameter
 descriptors and the parameter table in the docs are made from them. Symbols
 follow the paper (eq. ``constrain_convoying_problem``): r, R, eta_1, eta_2,
-zeta, l (the slack weight; the NID look-ahead is ``lookahead``), chi_1, chi_2.
+zeta, l (the slack weight; the NID look-ahead is ``lookahead``), chi_1, chi_2
+(and chi_3, this package's acceleration gain of the estimator).
 
 Defaults are the paper's 2D experiment (Section 4.1). :func:`validate` checks
 every value and the paper's assumptions and raises :class:`ConvoyParamError`
@@ -62,6 +63,10 @@ class ConvoyParams:
         2.0, '-', 'l: weight of the slack in the QP cost; the paper asks l > 1')
     chi1: float = _number(2.0, '1/s', 'chi_1: target velocity estimator gain')
     chi2: float = _number(1.0, '1/s', 'chi_2: target velocity estimator gain')
+    chi3: float = _number(
+        0.0, '1/s', "chi_3: the estimator's acceleration gain; 0 = the paper's constant-velocity estimator "
+        '(lags a turning or accelerating target), > 0 (< chi_1; e.g. 0.5) also tracks accelerations',
+        positive=False)
     lookahead: float = _number(
         0.2, 'm', 'near-identity diffeomorphism look-ahead; small against r')
     dimension: int = 2
@@ -138,6 +143,10 @@ def check(params: ConvoyParams) -> ParamCheck:
         value = getattr(params, name)
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
             problems.append(f'{name} must be a finite number >= 0, got {value!r}')
+    if not params.chi3 < params.chi1:
+        problems.append(f'chi3={params.chi3} must be smaller than chi1={params.chi1}: otherwise the estimator is '
+                        'unstable (s^3 + chi1 s^2 + chi1 chi2 s + chi1 chi2 chi3 is Hurwitz iff chi3 < chi1); '
+                        'use e.g. chi3 = chi1 / 4')
     if (params.standoff_radius and params.keepout_radius
             and not params.keepout_radius < params.standoff_radius):
         problems.append(f'keepout_radius={params.keepout_radius} must be smaller than '
