@@ -29,6 +29,7 @@ from ..geometry import Arena, Obstacle
 from ..params import ConvoyParams, body_problems, validate
 from ..vocabulary import NeighbourKind, QpSolver, RowKind
 from .fallback import fallback_command, hard_violation
+from .lift import lift
 from .relaxation import target_and_box_optimum
 from .rows import (
     BodyOffsets,
@@ -133,6 +134,11 @@ class FleetController:
             push = np.zeros_like(nominal)
             np.add.at(push, rows.owner[pairs], -weights[:, None] * rows.matrix[pairs, :-1])
             nominal = nominal + self.params.spreading_gain * self.params.input_limit * push
+        if self.params.dimension == 3 and self.params.spreading_gain:
+            # A flat fleet stays flat: lift it out of its plane (.lift).
+            counted = (kinds == NeighbourKind.MOVING) | (kinds == NeighbourKind.STEERED)
+            nominal = nominal + lift(positions, others, np.broadcast_to(counted, (len(positions), counted.shape[-1])),
+                                     target, self.params.spreading_gain * self.params.input_limit)
         return nominal
 
     def step(self, positions: np.ndarray, others: np.ndarray, kinds: np.ndarray, target: np.ndarray,
