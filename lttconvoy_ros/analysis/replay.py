@@ -112,7 +112,7 @@ def _scenario(recording: Recording, given: Scenario | None, robots: list[str],
     stored = recording.custom_data.get(SCENARIO_KEY)
     if stored:
         try:
-            return scenario_from_dict(yaml.safe_load(stored)), 'stored in the recording'
+            return scenario_from_dict(yaml.safe_load(stored), feasible=False), 'stored in the recording'
         except (ConvoyError, yaml.YAMLError) as exc:
             recording.notes.append(f'the stored scenario could not be read ({exc}); using defaults')
     if given is not None:

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import ConvoyInputError
+from .errors import ConvoyInputError, ScenarioError
 
 # Below this distance (metres) a direction between two points is undefined.
 COINCIDENT_M = 1e-9
@@ -185,3 +185,24 @@ def arena_from_flat(flat: object, margin: float) -> Arena | None:
         raise ConvoyInputError(f'arena must be a flat list of vertices [x1, y1, x2, y2, ...] in metres, '
                                f'got {len(values)} numbers')
     return Arena(tuple((values[k], values[k + 1]) for k in range(0, len(values), 2)), float(margin))
+
+
+def random_positions(count: int, center: np.ndarray, half_width: float, min_separation: float,
+                     seed: int, keepout: float = 0.0, max_tries: int = 100000,
+                     arena: Arena | None = None) -> np.ndarray:
+    """``count`` points uniform in center +- half_width (m), pairwise > min_separation,
+    farther than ``keepout`` from the center and inside ``arena``; reproducible from ``seed``."""
+    rng = np.random.default_rng(seed)
+    points: list[np.ndarray] = []
+    for _ in range(max_tries):
+        candidate = center + rng.uniform(-half_width, half_width, size=len(center))
+        if np.linalg.norm(candidate - center) <= keepout:
+            continue
+        if arena is not None and arena.clearance(candidate) < 0:
+            continue
+        if all(np.linalg.norm(candidate - p) > min_separation for p in points):
+            points.append(candidate)
+            if len(points) == count:
+                return np.array(points)
+    raise ScenarioError(f'could not place {count} robots {min_separation} m apart in a box of '
+                        f'half-width {half_width} m: enlarge half_width or lower min_separation')

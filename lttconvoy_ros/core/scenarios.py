@@ -46,7 +46,7 @@ import yaml
 
 from . import scenario_checks as checks
 from .errors import ConvoyError, ScenarioError
-from .geometry import Arena, Obstacle
+from .geometry import Arena, Obstacle, random_positions
 from .params import ConvoyParams, body_problems, check_target_speed, from_mapping
 from .vehicles import reference_offset
 from .vocabulary import RobotModel, choice
@@ -159,33 +159,14 @@ def _number(value: Any, what: str, positive: bool = False) -> float:
     return number
 
 
-def random_positions(count: int, center: np.ndarray, half_width: float, min_separation: float,
-                     seed: int, keepout: float = 0.0, max_tries: int = 100000,
-                     arena: Arena | None = None) -> np.ndarray:
-    """``count`` points uniform in center +- half_width (m), pairwise > min_separation,
-    farther than ``keepout`` from the center and inside ``arena``; reproducible from ``seed``."""
-    rng = np.random.default_rng(seed)
-    points: list[np.ndarray] = []
-    for _ in range(max_tries):
-        candidate = center + rng.uniform(-half_width, half_width, size=len(center))
-        if np.linalg.norm(candidate - center) <= keepout:
-            continue
-        if arena is not None and arena.clearance(candidate) < 0:
-            continue
-        if all(np.linalg.norm(candidate - p) > min_separation for p in points):
-            points.append(candidate)
-            if len(points) == count:
-                return np.array(points)
-    raise ScenarioError(f'could not place {count} robots {min_separation} m apart in a box of '
-                        f'half-width {half_width} m: enlarge half_width or lower min_separation')
-
-
 KNOWN_KEYS = {'name', 'description', 'duration_s', 'params', 'robot_model', 'robots',
               'random_start', 'target', 'obstacles', 'breakdowns', 'arena'}
 
 
-def scenario_from_dict(data: Mapping[str, Any], seed: int | None = None) -> Scenario:
-    """Parse and validate a scenario mapping; ``seed`` overrides random_start.seed."""
+def scenario_from_dict(data: Mapping[str, Any], seed: int | None = None, feasible: bool = True) -> Scenario:
+    """Parse and validate a scenario mapping; ``seed`` overrides random_start.seed.
+    ``feasible=False`` skips the checks that a fleet can convoy (a recording's
+    scenario is what ran, a fault's infeasible start included)."""
     if not isinstance(data, Mapping):
         raise ScenarioError('a scenario must be a mapping (YAML dictionary)')
     unknown = sorted(set(data) - KNOWN_KEYS)
@@ -198,7 +179,7 @@ def scenario_from_dict(data: Mapping[str, Any], seed: int | None = None) -> Scen
         raise ScenarioError(f'scenario {name}: {exc}') from None
     n = params.dimension
     duration = _number(data.get('duration_s', 60.0), 'duration_s', positive=True)
-    target = _target(data.get('target') or {'motion': 'static', 'start': [0.0] * n}, n)
+    target = target_motion(data.get('target') or {'motion': 'static', 'start': [0.0] * n}, n)
     speed_problems = check_target_speed(params, target.speed_bound_inf())
     if speed_problems:
         raise ScenarioError(f'scenario {name}: {speed_problems[0]}')
@@ -213,19 +194,27 @@ def scenario_from_dict(data: Mapping[str, Any], seed: int | None = None) -> Scen
     obstacles = [Obstacle(_vector(entry.get('center'), n, f'obstacles[{index}].center'),
                           _number(entry.get('radius'), f'obstacles[{index}].radius', positive=True))
                  for index, entry in enumerate(listed)]
-    checks.check_fleet(names, np.array([robot.position for robot in robots]), n, params.collision_radius, obstacles)
-    breakdowns = []
-    for index, entry in enumerate(checks.entries(data.get('breakdowns'), 'breakdowns', checks.BREAKDOWN_KEYS)):
-        robot = str(entry.get('robot'))
-        if robot not in names:
-            raise ScenarioError(f'breakdowns[{index}]: unknown robot {robot!r}; robots: {names}')
-        breakdowns.append(Breakdown(robot, _number(entry.get('time_s'), f'breakdowns[{index}].time_s')))
-    checks.check_breakdowns(names, [(b.robot, b.time_s) for b in breakdowns], duration, n)
+    if feasible:
+        checks.check_fleet(names, np.array([robot.position for robot in robots]), n, params.collision_radius,
+                           obstacles)
+    breakdowns = _breakdowns(data.get('breakdowns'), names)
+    if feasible:
+        checks.check_breakdowns(names, [(b.robot, b.time_s) for b in breakdowns], duration, n)
     if arena is not None:
         _check_inside(arena, robots, target, duration, params.control_period_s)
     return Scenario(name=name, params=params, robots=tuple(robots), target=target,
                     duration_s=duration, obstacles=tuple(obstacles), breakdowns=tuple(breakdowns),
                     description=str(data.get('description', '')), random_start=random_start, arena=arena)
+
+
+def _breakdowns(data: Any, names: Sequence[str]) -> list[Breakdown]:
+    breakdowns = []
+    for index, entry in enumerate(checks.entries(data, 'breakdowns', checks.BREAKDOWN_KEYS)):
+        robot = str(entry.get('robot'))
+        if robot not in names:
+            raise ScenarioError(f'breakdowns[{index}]: unknown robot {robot!r}; robots: {list(names)}')
+        breakdowns.append(Breakdown(robot, _number(entry.get('time_s'), f'breakdowns[{index}].time_s')))
+    return breakdowns
 
 
 def _arena(data: Any) -> Arena | None:
@@ -259,7 +248,8 @@ def _check_inside(arena: Arena, robots: Sequence[RobotSpec], target: TargetMotio
                             f'at {path[worst].round(3).tolist()}: shorten duration_s or change its path or the walls')
 
 
-def _target(given: Any, n: int) -> TargetMotion:
+def target_motion(given: Any, n: int) -> TargetMotion:
+    """A target path from its mapping (the scenario file's ``target``), validated."""
     motion = given.get('motion', 'static') if isinstance(given, Mapping) else None
     if motion not in TARGET_MOTIONS:
         raise ScenarioError(f'target.motion must be one of {TARGET_MOTIONS}, got {motion!r}')

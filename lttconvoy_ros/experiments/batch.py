@@ -33,7 +33,7 @@ from typing import Any, Iterable, Sequence
 
 import numpy as np
 
-from ..core.geometry import Arena, Obstacle
+from ..core.geometry import Arena, Obstacle, random_positions
 from ..core.metrics import (
     COLLISION_TOLERANCE_RATIO,
     closest_approach,
@@ -45,7 +45,7 @@ from ..core.metrics import (
 from ..core.nid import lookahead_point
 from ..core.params import PAPER_3D, ConvoyParams
 from ..core.qp import standoff_radii
-from ..core.scenarios import Breakdown, RobotSpec, Scenario, TargetMotion, random_positions
+from ..core.scenarios import Breakdown, RobotSpec, Scenario, TargetMotion
 from ..core.simulator import SimResult, simulate_many
 from ..core.vehicles import MODEL_LIMITS, reference_offset
 from ..core.vocabulary import RobotModel

@@ -376,8 +376,8 @@ class ConvoyNode(Node):
         self.summary_pub.publish(self.summary.report(self.get_clock().now().to_msg(), self._now_s(), self._state,
                                                      self.enabled, self.dropped))
 
-    def _publish_markers(self) -> None:
-        if self.robot not in self.tracks:
+    def _publish_markers(self) -> None:  # built only while someone (RViz) subscribes
+        if self.robot not in self.tracks or self.marker_pub.get_subscription_count() == 0:
             return
         n = self.params.dimension
         target = self.tracks[TARGET].position[:n] if TARGET in self.tracks else None

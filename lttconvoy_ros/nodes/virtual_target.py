@@ -17,7 +17,8 @@ from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 
 from ..core.errors import ConvoyError, NodeStartError
-from ..core.scenarios import scenario_from_dict
+from ..core.scenario_checks import TARGET_KEYS
+from ..core.scenarios import target_motion
 from ..recording import schema as topics
 from .common import descriptor, run_node
 
@@ -43,14 +44,14 @@ class VirtualTarget(Node):
                                             'start; negative: never', unit='s', read_only=True))
         g = lambda name: self.get_parameter(name).value  # noqa: E731
         self.overflowed = False
-        spec = {'motion': g('motion'), 'start': list(g('start')), 'velocity': list(g('velocity')),
-                'center': list(g('center')), 'radius': g('radius'), 'angular_rate': g('angular_rate'),
-                'start_angle': g('start_angle')}
+        given = {'motion': g('motion'), 'start': list(g('start')), 'velocity': list(g('velocity')),
+                 'center': list(g('center')), 'radius': g('radius'), 'angular_rate': g('angular_rate'),
+                 'start_angle': g('start_angle')}
+        # Every path parameter is declared; the motion uses its own ones.
+        spec = {key: value for key, value in given.items() if key in TARGET_KEYS.get(g('motion'), given)}
         try:
             # The scenario parser validates the path; a 3D check admits 2D paths padded with z = 0.
-            self.motion = scenario_from_dict({'params': {'dimension': 3, 'input_limit': 1e6},
-                                              'robots': [{'position': [0, 0, 0]}],
-                                              'target': spec}).target
+            self.motion = target_motion(spec, 3)
         except ConvoyError as exc:
             raise NodeStartError(f'virtual_target: cannot start: {exc}') from None
         self.frame = g('world_frame')
