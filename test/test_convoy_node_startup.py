@@ -7,7 +7,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
 from conftest import dds_test
 
 pytestmark = dds_test
@@ -47,19 +46,31 @@ def cases(tmp_path: Path) -> dict[str, tuple[list[str], str]]:
     }
 
 
+# At most this many nodes start at once: two cores, and each start imports rclpy and numpy.
+PARALLEL = 4
+# A refusal comes within seconds; a node that started runs until killed.
+REFUSAL_TIMEOUT_S = 120
+
+
+def refuse(args: list[str], name: str) -> tuple[int | None, str]:
+    """(exit code, stderr) of the node started with ``args``; None if it did not end (it started)."""
+    command = [NODE, '--ros-args', *BASE, *([] if 'fleet' in str(args) else FLEET),
+               *([] if '__ns' in str(args) or name == 'no namespace' else NAMESPACE), *args]
+    try:
+        done = subprocess.run(command, capture_output=True, text=True, timeout=REFUSAL_TIMEOUT_S)
+    except subprocess.TimeoutExpired as exc:
+        return None, str(exc.stderr or '')
+    return done.returncode, done.stderr
+
+
 def test_bad_parameters_give_one_line_and_exit_2(tmp_path):
-    processes = {name: subprocess.Popen([NODE, '--ros-args', *BASE, *([] if 'fleet' in str(args) else FLEET),
-                                         *([] if '__ns' in str(args) or name == 'no namespace' else NAMESPACE), *args],
-                                        stdout=subprocess.PIPE,
-                                        stderr=subprocess.PIPE, text=True)
-                 for name, (args, _) in cases(tmp_path).items()}
-    for name, process in processes.items():
-        try:
-            out, err = process.communicate(timeout=60)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            pytest.fail(f'{name}: the node started instead of refusing')
-        needle = cases(tmp_path)[name][1]
+    from concurrent.futures import ThreadPoolExecutor
+    table = cases(tmp_path)
+    with ThreadPoolExecutor(PARALLEL) as pool:
+        outcomes = dict(zip(table, pool.map(lambda item: refuse(item[1][0], item[0]), table.items()), strict=True))
+    for name, (code, err) in outcomes.items():
+        assert code is not None, f'{name}: the node started instead of refusing'
+        needle = table[name][1]
         fatal = [line for line in err.splitlines() if line.startswith('[FATAL]')]
-        assert process.returncode == 2, (name, err[-2000:])
+        assert code == 2, (name, err[-2000:])
         assert 'Traceback' not in err and len(fatal) == 1 and needle in fatal[0], (name, err[-2000:])
