@@ -65,3 +65,24 @@ def test_the_command_says_what_it_kept(tmp_path):
     missing = subprocess.run([sys.executable, '-m', 'lttconvoy_ros.cli.recover', str(tmp_path / 'nope'),
                               str(tmp_path / 'out2')], capture_output=True, text=True, timeout=60)
     assert missing.returncode == 2 and 'no such file' in missing.stderr and 'Traceback' not in missing.stderr
+
+
+def test_a_file_cut_at_any_byte_is_read_and_recovered_without_an_error(tmp_path):
+    """A disk fills, or power goes, at any byte: the reader and recover keep
+    the complete chunks before the cut and never raise (whatever record the
+    cut falls in: a chunk, a message index, a header's fixed fields)."""
+    killed = cut_short(tmp_path, messages=600)
+    (mcap,) = killed.glob('*.mcap')
+    whole = mcap.read_bytes()
+    # Every byte of the last 600 (the index records and the end of the last chunk), and 60 spread over the rest.
+    cuts = sorted(set(range(max(0, len(whole) - 600), len(whole))) | set(range(0, len(whole), len(whole) // 60)))
+    kept = []
+    for k, cut in enumerate(cuts):
+        source = tmp_path / f'cut{k}'
+        source.mkdir()
+        (source / mcap.name).write_bytes(whole[:cut])
+        read = read_recording(source)
+        result = recover(source, tmp_path / f'recovered{k}')
+        assert result.messages == sum(len(t.messages) for t in read.topics.values()), cut
+        kept.append(result.messages)
+    assert kept == sorted(kept) and kept[-1] == 600   # more file, never fewer messages; the whole file, all

@@ -9,6 +9,7 @@ uses are decoded, other topics are listed and skipped.
 
 from __future__ import annotations
 
+import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -20,6 +21,10 @@ from mcap.reader import NonSeekingReader
 from ..core.errors import RecordingError
 from . import schema
 from .schema import SCENARIO_FILE, SCENARIO_KEY, TYPESTORE
+
+# What the mcap reader raises on a file cut short, wherever the cut falls (a
+# record's header, its body, an index record's fixed fields).
+TRUNCATION_ERRORS = (McapError, EOFError, ValueError, OSError, struct.error)
 
 DECODED_TYPES = {schema.ODOMETRY, schema.POSE_STAMPED, schema.VECTOR3_STAMPED, schema.TWIST,
                  schema.TWIST_STAMPED, schema.DIAGNOSTIC_ARRAY}
@@ -105,7 +110,7 @@ def read_recording(path: str | Path) -> Recording:
                     entry.messages.append(decoded)
                     count += 1
                     last_ns = message.log_time
-        except (McapError, EOFError, ValueError, OSError) as exc:
+        except TRUNCATION_ERRORS as exc:
             result.truncated = True
             where = 'at the start' if last_ns is None else f'after {count} messages'
             notes.append(f'{file.name}: truncated or damaged {where} ({type(exc).__name__}); '

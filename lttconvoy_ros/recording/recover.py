@@ -12,12 +12,11 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from mcap.exceptions import McapError
 from mcap.reader import NonSeekingReader
 
 from ..core.errors import RecordingError
 from .bag import BagWriter
-from .reader import mcap_files
+from .reader import TRUNCATION_ERRORS, mcap_files
 from .schema import SCENARIO_FILE, SCENARIO_KEY, TYPESTORE
 
 
@@ -62,7 +61,7 @@ def _copy(file: Path, writer: BagWriter, result: Recovered) -> None:
                     skipped.add(f'{channel.topic} ({msgtype or "no schema"})')
                     continue
                 writer.write_cdr(channel.topic, msgtype, message.log_time, message.data)
-    except (McapError, EOFError, ValueError, OSError) as exc:
+    except TRUNCATION_ERRORS as exc:
         result.truncated = True
         result.notes.append(f'{file.name}: cut short ({type(exc).__name__}); kept every complete chunk before it')
     result.notes += [f'left out {topic}: a type rosbags does not know' for topic in sorted(skipped)]
