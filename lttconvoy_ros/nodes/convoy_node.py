@@ -16,14 +16,14 @@ timers and stamps. Every robot's clock must agree with it to well under
 is dropped and counted, and the summary names the last one.
 
 A step runs when the robot's own pose arrives, once per control period on
-average; a timer at the control rate steps anyway when it is late. Every
-decision on incoming data is :mod:`lttconvoy_ros.core.fleet_view`'s.
-Reactions: not enabled, own pose or target older than its timeout, a frozen
-own pose, a second publisher on a fleet topic or a failed step: zero
-commands, the state named in the diagnostics; a silent neighbour is kept at
-its last position and reported stale; NaN/inf, wrong frame, invalid
-quaternion, old, duplicate or future stamps and implausible jumps: dropped
-and counted. Every command is finite and inside the limits.
+average; a timer steps anyway when it is late. Decisions on incoming data
+are :mod:`lttconvoy_ros.core.fleet_view`'s. Reactions: not yet heard, not
+enabled, own pose or target older than its timeout, a frozen own pose, a
+second publisher on a fleet topic or a failed step: zero commands, the state
+named in the diagnostics; a silent neighbour is kept at its last position
+and reported stale; NaN/inf, wrong frame, invalid quaternion, old, duplicate
+or future stamps and implausible jumps: dropped and counted. Every command
+is finite and inside the limits.
 """
 
 from __future__ import annotations
@@ -45,7 +45,6 @@ from ..core.errors import ConvoyError, ConvoyParamError, NodeStartError
 from ..core.estimator import TargetVelocityEstimator
 from ..core.fleet_view import (
     FleetView,
-    Track,
     ViewLimits,
 )
 from ..core.geometry import arena_from_flat, obstacles_from_flat, quaternion_problem, yaw_of_quaternion
@@ -153,13 +152,8 @@ class ConvoyNode(Node):
             self.get_logger().error(f'more than one publisher on {duplicated}: sending zero commands')
         self.duplicated = duplicated
 
-    @property
-    def tracks(self) -> dict[str, Track]:
-        return self.view.tracks
-
-    @property
-    def dropped(self) -> int:
-        return self.view.dropped
+    tracks = property(lambda self: self.view.tracks, doc='What the fleet view knows of each robot and the target.')
+    dropped = property(lambda self: self.view.dropped, doc='Messages dropped so far.')
 
     # -- parameters ----------------------------------------------------------------
     def _value(self, name: str) -> Any:
@@ -286,6 +280,9 @@ class ConvoyNode(Node):
                               f'disabled: holding until true on {self.enable_topics}', values)
         stale_input = self.view.stale_input(now_s)
         if stale_input is not None:
+            if (self.robot if stale_input == 'own odometry' else TARGET) not in self.tracks:  # never heard yet
+                return self._stop(NodeState.STARTING, DiagnosticLevel.OK, f'starting: waiting for {stale_input}',
+                                  values)
             state = NodeState.STALE_ODOMETRY if stale_input == 'own odometry' else NodeState.STALE_TARGET
             return self._stop(state, DiagnosticLevel.WARN, f'stopped: stale {stale_input}', values)
         conflicts = self.view.conflicts(now_s)
