@@ -45,14 +45,19 @@ def test_nested_namespaces_find_the_neighbours_under_the_fleet_namespace(ros):
     assert {'b', 'c'} <= set(node.tracks)
 
 
+def holds(states: list[DiagnosticArray], commands: list[Twist], what: str) -> None:
+    """The node reports 'disabled' and its next 20 commands (and all before) are zero."""
+    wait_for(lambda: any(status_of(d).get('state') == 'disabled' for d in states), what=f'the disabled state: {what}')
+    wait_for_more(commands, 20)
+    assert commands and not any(moving(c) for c in commands), f'a command moved: {what}'
+
+
 def test_nothing_moves_until_enabled_and_a_fleet_stop_holds_every_robot(ros):
     commands = collect(ros, Twist, '/a/cmd_vel')
     states = collect(ros, DiagnosticArray, '/a/convoy/state')
     convoy_node(ros, start_enabled=False)
     Feeder(ros, FLEET)
-    wait_for(lambda: any(status_of(d).get('state') == 'disabled' for d in states), what='the disabled state')
-    wait_for_more(commands, 20)
-    assert commands and not any(moving(c) for c in commands), 'a command moved before the enable'
+    holds(states, commands, 'before the enable')
     fleet_enable = ros.probe.create_publisher(Bool, '/convoy/enable', LATCHED)
     fleet_enable.publish(Bool(data=True))
     wait_for(lambda: any(moving(c) for c in commands), what='motion after the fleet enable')
@@ -73,9 +78,7 @@ def test_a_node_started_after_a_fleet_stop_holds(ros):
     commands = collect(ros, Twist, '/a/cmd_vel')
     convoy_node(ros, start_enabled=True)
     Feeder(ros, FLEET)
-    wait_for(lambda: any(status_of(d).get('state') == 'disabled' for d in states), what='the latched stop')
-    wait_for_more(commands, 20)
-    assert not any(moving(c) for c in commands)
+    holds(states, commands, 'the latched stop')
 
 
 def test_pose_with_covariance_input_and_a_world_frame_parameter(ros):

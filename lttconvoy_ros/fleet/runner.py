@@ -143,10 +143,8 @@ class Fleet:
     def start(self, node_name: str, program: str, namespace: str = '') -> subprocess.Popen[bytes]:
         """Start ``program`` as node ``node_name`` (in ``namespace``, e.g. '/robot1')."""
         log = open(self.log_dir / f'{node_name}.log', 'wb')
-        command = executable(program) + ['--ros-args', '-r', f'__node:={node_name}',
-                                         '--params-file', str(self.params_file)]
-        if namespace:
-            command[-4:-4] = ['-r', f'__ns:={namespace}']
+        remaps = ['-r', f'__node:={node_name}'] + (['-r', f'__ns:={namespace}'] if namespace else [])
+        command = executable(program) + ['--ros-args', *remaps, '--params-file', str(self.params_file)]
         env = dict(os.environ, PYTHONUNBUFFERED='1', **{status.STATUS_DIR_ENV: str(self.status_dir)})
         if self.testbed is not None:
             command = self.testbed.command(self.host_of[node_name], command)

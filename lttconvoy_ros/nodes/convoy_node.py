@@ -32,21 +32,14 @@ from typing import Any, Sequence
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import (
-    Twist,
-    TwistStamped,
-    Vector3Stamped,
-)
+from geometry_msgs.msg import Twist, TwistStamped, Vector3Stamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from std_msgs.msg import Bool
 
 from ..core.errors import ConvoyError, ConvoyParamError, NodeStartError
 from ..core.estimator import TargetVelocityEstimator
-from ..core.fleet_view import (
-    FleetView,
-    ViewLimits,
-)
+from ..core.fleet_view import FleetView, Track, ViewLimits
 from ..core.geometry import arena_from_flat, obstacles_from_flat, quaternion_problem, yaw_of_quaternion
 from ..core.nid import lookahead_point, vehicle_command
 from ..core.params import NUMERIC_FIELDS, ConvoyParams, body_problems, check
@@ -58,10 +51,7 @@ from ..recording import schema
 from ..recording.schema import DiagnosticKey as Key
 from ..recording.schema import DiagnosticLevel, NodeState
 from .common import run_node, vector3_stamped
-from .convoy_io import (
-    create_interfaces,
-    pose_of,
-)
+from .convoy_io import create_interfaces, pose_of
 from .convoy_parameters import (
     NODE_LIMITS,
     declare_parameters,
@@ -152,8 +142,13 @@ class ConvoyNode(Node):
             self.get_logger().error(f'more than one publisher on {duplicated}: sending zero commands')
         self.duplicated = duplicated
 
-    tracks = property(lambda self: self.view.tracks, doc='What the fleet view knows of each robot and the target.')
-    dropped = property(lambda self: self.view.dropped, doc='Messages dropped so far.')
+    @property
+    def tracks(self) -> dict[str, Track]:
+        return self.view.tracks
+
+    @property
+    def dropped(self) -> int:
+        return self.view.dropped
 
     # -- parameters ----------------------------------------------------------------
     def _value(self, name: str) -> Any:
@@ -363,11 +358,12 @@ class ConvoyNode(Node):
 
     def _report(self, level: DiagnosticLevel, message: str, values: dict[str, str], fallback: bool) -> None:
         """This tick's controller state on convoy/state; counted for the summary."""
+        now = self.get_clock().now()
         array = DiagnosticArray()
-        array.header.stamp = self.get_clock().now().to_msg()
+        array.header.stamp = now.to_msg()
         array.status = [status_message(self.robot, level, message, {Key.STATE: self._state.value, **values})]
         self.state_pub.publish(array)
-        self.summary.tick(level, message, fallback, self._now_s())
+        self.summary.tick(level, message, fallback, now.nanoseconds * 1e-9)
 
     def _publish_summary(self) -> None:
         self.summary_pub.publish(self.summary.report(self.get_clock().now().to_msg(), self._now_s(), self._state,
