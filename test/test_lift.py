@@ -10,20 +10,23 @@ from lttconvoy_ros.core.scenarios import scenario_from_dict
 from lttconvoy_ros.core.simulator import simulate
 
 
-def ring(count: int, radius: float, normal: np.ndarray, centre: np.ndarray) -> np.ndarray:
-    """count points on a circle around centre, in the plane with this normal."""
+def ring(count: int, radius: float, normal: np.ndarray, centre: np.ndarray, stretch: float = 1.0) -> np.ndarray:
+    """count points on a circle around centre, in the plane with this normal
+    (``stretch``: an ellipse, its first axis that many times longer)."""
     normal = normal / np.linalg.norm(normal)
     first = np.cross(normal, [1.0, 0.0, 0.0] if abs(normal[0]) < 0.9 else [0.0, 1.0, 0.0])
     first /= np.linalg.norm(first)
     second = np.cross(normal, first)
     angles = 2 * np.pi * np.arange(count) / count + 0.2
-    return centre + radius * (np.cos(angles)[:, None] * first + np.sin(angles)[:, None] * second)
+    return centre + radius * (stretch * np.cos(angles)[:, None] * first + np.sin(angles)[:, None] * second)
 
 
 def test_a_flat_fleet_is_pushed_to_both_sides_of_its_plane_and_a_thick_one_is_not():
     target = np.array([1.0, 2.0, 3.0])
     normal = np.array([0.3, -0.2, 1.0])
-    points = ring(6, 3.0, normal, target)
+    # An ellipse: a circle's main axis is any direction in its plane, and which
+    # robots count as on which half would be up to the SVD's rounding.
+    points = ring(6, 3.0, normal, target, stretch=1.3)
     everyone = np.ones((6, 6), dtype=bool) & ~np.eye(6, dtype=bool)
     push = lift(points, points, everyone, target, speed=1.0)
     unit = normal / np.linalg.norm(normal)

@@ -11,10 +11,12 @@ from lttconvoy_ros.core.metrics import (
     evaluate,
     hull_margin,
     ordering_neighbour_distances,
+    ordering_pairs,
     recovery_time,
     spatial_ordering,
 )
-from lttconvoy_ros.core.params import PAPER_2D
+from lttconvoy_ros.core.ordering import ordering_graph, steady_pairs
+from lttconvoy_ros.core.params import PAPER_2D, PAPER_3D
 
 
 def hexagon(order_of_angles):
@@ -96,3 +98,52 @@ def test_recovery_time_counts_from_the_onset_until_the_error_stays_small():
     assert recovery_time(times, error, 3.0, 0.075) == pytest.approx(3.0)   # back at 6.0 s
     assert recovery_time(times, np.full_like(times, 0.01), 3.0, 0.075) == 0.0
     assert recovery_time(times, np.where(times > 8.0, 0.5, 0.01), 3.0, 0.075) is None
+
+
+def _octahedron() -> np.ndarray:
+    """Six robots at the vertices of an octahedron, 2 m from its centre."""
+    return np.array([[2, 0, 0], [-2, 0, 0], [0, 2, 0], [0, -2, 0], [0, 0, 2], [0, 0, -2]], dtype=float)
+
+
+def test_3d_ordering_pairs_are_the_hull_edges_of_a_spread_formation():
+    pairs = ordering_pairs(_octahedron())
+    # Each vertex of an octahedron touches the four that are not its opposite.
+    assert len(pairs) == 12
+    assert (0, 1) not in pairs and (2, 3) not in pairs and (4, 5) not in pairs
+    # A cube's square faces split into triangles by qhull: their diagonals are no ordering pairs.
+    cube = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=float)
+    assert len(ordering_pairs(cube)) == 12
+    assert all(np.isclose(np.linalg.norm(cube[i] - cube[j]), 2.0) for i, j in ordering_pairs(cube))
+
+
+def test_3d_ordering_is_steady_while_a_spread_formation_keeps_its_shape():
+    """The best-fit-plane order flips for a formation with no preferred plane
+    (1 cm of position noise turns the plane); the hull's adjacency does not."""
+    rng = np.random.default_rng(3)
+    samples = []
+    plane_orders = set()
+    for _ in range(40):
+        jittered = _octahedron() + rng.normal(scale=0.01, size=(6, 3))
+        samples.append(ordering_graph(jittered))
+        plane_orders.add(canonical_cycle(spatial_ordering(jittered)))
+    assert len(plane_orders) > 1            # what the earlier definition saw: a changing order
+    assert steady_pairs(samples, samples[-1])
+
+
+def test_3d_ordering_change_is_seen_when_two_robots_swap_sides():
+    formation = _octahedron()
+    swapped = formation.copy()
+    # Robot 4 moves off the top towards robot 0's side, past the 0-2 edge: new hull neighbours.
+    swapped[4] = [2.2, 2.2, 0.4]
+    assert not steady_pairs([ordering_graph(formation)], ordering_graph(swapped))
+
+
+def test_objective_2_in_3d_uses_the_hull_pairs():
+    times = np.linspace(0.0, 10.0, 101)
+    formation = _octahedron()
+    positions = np.repeat(formation[None], len(times), axis=0)
+    evaluation = evaluate(times, positions, np.zeros((len(times), 3)), PAPER_3D.replace(collision_radius=1.5))
+    objective = evaluation.objectives['objective_2_flexible_ordering']
+    assert objective.passed and evaluation.ordering_steady
+    assert len(evaluation.final_ordering_pairs) == 12
+    assert np.allclose(evaluation.final_ordering_distances, 2 * math.sqrt(2))

@@ -207,3 +207,27 @@ def test_target_and_box_relaxation_matches_a_dense_exact_solve():
             rhs = np.concatenate([[-b[k]], -np.full(2 * n, 0.2), [0.0]])
             z_ref = quadprog.solve_qp(hessian, np.r_[2 * w[k], 0.0], c_rows.T, rhs)[0]
             assert np.max(np.abs(np.r_[u[k], slack[k]] - z_ref)) <= 1e-9, k
+
+
+def test_a_squeezed_robot_keeps_every_barrier_taking_a_stuck_neighbour_at_its_measured_velocity():
+    """Between an obstacle ahead and a neighbour close behind, with the target
+    moving ahead at 0.95 zeta: the shared barrier asks this robot to move on
+    at nearly v_hat (it trusts the neighbour to move at v_hat too), the
+    obstacle lets it move on at 0.048 m/s at most: no u satisfies both. The
+    neighbour stands (measured velocity 0): taking its barrier in full against
+    that, every barrier holds, and none is softened."""
+    params = PAPER_2D.replace(formulation='standoff')
+    obstacle = Obstacle((1.3, 0.0), 1.0)
+    controller = ConvoyController(params, obstacles=[obstacle], fleet_size=4)
+    v_hat = [0.19, 0.0]
+    args = ([0.0, 0.0], [[-1.55, 0.0]], [0.0, 10.0], v_hat)
+    measured = controller.step(*args, neighbour_velocities=[[0.0, 0.0]])
+    assert measured.fallback and 'measured velocities' in measured.reason
+    u = measured.u
+    gamma = 2 * params.input_limit / params.eta2
+    assert u[0] <= gamma * 0.3 + 1e-9                   # the obstacle's barrier, hard
+    assert u[0] >= -2 * gamma * 0.05 - 1e-9             # the neighbour's, in full against v_j = 0
+    assert np.max(np.abs(u)) <= params.input_limit + 1e-12
+    # Without measured velocities only the least-violation command is left.
+    unknown = controller.step(*args)
+    assert unknown.fallback and 'least-violation' in unknown.reason

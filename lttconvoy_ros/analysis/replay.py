@@ -332,7 +332,7 @@ def evaluate_run(run: Run, tolerances: Tolerances | None = None) -> Evaluation:
     members = members_after(run.robots, [b.robot for b in run.scenario.breakdowns])
     evaluation = evaluate(run.times, run.points, run.target, run.scenario.params,
                           inputs=run.desired_on_grid(), members=members, tolerances=tolerances, bodies=run.centres,
-                          arena=run.scenario.arena)
+                          arena=run.scenario.arena, obstacles=run.scenario.obstacles)
     maximum = run.max_input_inf_norm()
     if maximum is not None and 'input_bound' in evaluation.objectives:
         # Judge every recorded u*, not only the resampled ones.

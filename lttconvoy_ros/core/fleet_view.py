@@ -248,7 +248,8 @@ class FleetView:
                            -bounds, bounds)
         offset = np.array([offsets[name] for name in known])
         return NeighbourSet(stacked[moving], stacked[standing], np.concatenate([offset[moving], offset[standing]]),
-                            measured[standing], self.stale_neighbours(now_s), passive, stacked[cooperating])
+                            measured[standing], self.stale_neighbours(now_s), passive, stacked[cooperating],
+                            measured[moving])
 
     def conflicts(self, now_s: float) -> list[str]:
         """Streams with CONFLICT_REFUSALS or more refused messages in the last
@@ -302,6 +303,8 @@ class NeighbourSet:
     """Heard, but without evidence of a live controller that its base follows."""
     cooperating: np.ndarray | None = None
     """(C, n) the cooperating neighbours' points, for the centroid (default: ``moving``)."""
+    moving_velocities: np.ndarray | None = None
+    """(M, n) the moving ones' measured velocities, m/s (the squeezed fallback's)."""
 
     def centroid(self, own_point: np.ndarray) -> np.ndarray:
         """The centroid the standoff formulation centres: this robot and the cooperating neighbours."""

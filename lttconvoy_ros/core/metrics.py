@@ -19,16 +19,18 @@ from typing import Any, Sequence
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
-from .geometry import Arena
+from .geometry import Arena, Obstacle
 from .ordering import (
     canonical_cycle,
     ordering_angles,
+    ordering_measures,
     ordering_neighbour_distances,
+    ordering_pairs,
     spatial_ordering,
 )
 from .params import ConvoyParams
 
-__all__ = ['canonical_cycle', 'ordering_angles', 'ordering_neighbour_distances', 'spatial_ordering',
+__all__ = ['canonical_cycle', 'ordering_angles', 'ordering_neighbour_distances', 'ordering_pairs', 'spatial_ordering',
            'closest_approach', 'convoy_error', 'convoy_error_series', 'evaluate', 'hull_margin',
            'intervals_below', 'members_after', 'pairwise_distances', 'recovery_time', 'target_distances',
            'COLLISION_TOLERANCE_RATIO', 'Evaluation', 'Objective', 'Thresholds', 'Tolerances']
@@ -205,6 +207,8 @@ class Evaluation:
     convergence_time_s: float | None
     final_hull_margin: float
     final_ordering: list[int]
+    final_ordering_pairs: list[tuple[int, int]]
+    """The ordering neighbours at the end (:func:`.ordering.ordering_pairs`)."""
     ordering_steady: bool
     final_ordering_distances: list[float]
     max_relative_speed_mps: float
@@ -241,6 +245,7 @@ class Evaluation:
             'convergence_time_s': self.convergence_time_s,
             'final_hull_margin_m': finite(self.final_hull_margin),
             'final_ordering': [name(i) for i in self.final_ordering],
+            'final_ordering_pairs': [[name(i), name(j)] for i, j in self.final_ordering_pairs],
             'ordering_steady': self.ordering_steady,
             'final_ordering_distances_m': self.final_ordering_distances,
             'max_relative_speed_mps': self.max_relative_speed_mps,
@@ -265,6 +270,23 @@ def arena_verdict(times: np.ndarray, bodies: np.ndarray, arena: Arena, tolerance
                      description='no robot left the arena')
 
 
+def obstacle_verdict(times: np.ndarray, bodies: np.ndarray, obstacles: Sequence[Obstacle],
+                     tolerance_m: float) -> Objective:
+    """Every body (T, N, n) outside every obstacle (centre distance >= its
+    radius), to ``tolerance_m``; 'entered' lists (robot, obstacle, first time
+    s, deepest m) of the others."""
+    centres = np.array([o.center for o in obstacles], dtype=float)
+    radii = np.array([o.radius for o in obstacles], dtype=float)
+    clearance = np.linalg.norm(bodies[:, :, None, :] - centres[None, None], axis=-1) - radii  # (T, N, O)
+    entered = [{'robot': int(i), 'obstacle': int(k),
+                'time_s': float(times[np.argmax(clearance[:, i, k] < -tolerance_m)]),
+                'deepest_m': float(-clearance[:, i, k].min())}
+               for i, k in zip(*np.nonzero(np.any(clearance < -tolerance_m, axis=0)), strict=True)]
+    return Objective(passed=not entered, value={'min_clearance_m': float(clearance.min()), 'entered': entered},
+                     threshold=f'every body >= an obstacle\'s radius from its centre (- {tolerance_m:.4g} m)',
+                     description='no robot inside an obstacle')
+
+
 def convergence_time(times: np.ndarray, error_norms: np.ndarray, tolerance: float) -> float | None:
     """First time after which |e| stays <= tolerance to the end; None if it never does."""
     outside = np.flatnonzero(error_norms > tolerance)
@@ -274,30 +296,6 @@ def convergence_time(times: np.ndarray, error_norms: np.ndarray, tolerance: floa
     if last == len(times) - 1:
         return None
     return float(times[last + 1])
-
-
-def _ordering(times: np.ndarray, group: np.ndarray, member_idx: list[int],
-              window: np.ndarray) -> tuple[list[int], bool, np.ndarray, float]:
-    """Objective 2 over the window: the final ordering (robot indices), whether
-    one cyclic ordering held, the final ordering-neighbour distances (m) and
-    the largest steady relative speed of ordering neighbours (m/s)."""
-    orderings = {canonical_cycle([member_idx[i] for i in spatial_ordering(group[k])])
-                 for k in np.flatnonzero(window)}
-    final_ordering = [member_idx[i] for i in spatial_ordering(group[-1])]
-    local_final = [member_idx.index(i) for i in final_ordering]
-    ordering_distances = ordering_neighbour_distances(group[-1], local_final)
-    # Objective 2(a): the steady relative velocity of ordering neighbours,
-    # the least-squares slope of each relative position over the window (a
-    # per-sample finite difference would measure odometry noise instead).
-    max_rel_speed = 0.0
-    idx = np.flatnonzero(window)
-    if len(idx) >= 2:
-        ordered = group[idx][:, local_final, :]
-        relative = ordered - np.roll(ordered, -1, axis=1)          # (W, N, n)
-        t = times[idx] - times[idx].mean()
-        slopes = np.tensordot(t, relative - relative.mean(axis=0), axes=(0, 0)) / float(t @ t)
-        max_rel_speed = float(np.max(np.linalg.norm(slopes, axis=-1)))
-    return final_ordering, len(orderings) == 1, ordering_distances, max_rel_speed
 
 
 def _objectives(params: ConvoyParams, tol: Thresholds, final_error_norm: float, margin: float, steady: bool,
@@ -317,7 +315,7 @@ def _objectives(params: ConvoyParams, tol: Thresholds, final_error_norm: float, 
                         and np.all(ordering_distances < big_r)),
             value={'steady': steady, 'max_relative_speed_mps': max_rel_speed,
                    'ordering_distances_m': [float(x) for x in ordering_distances]},
-            threshold=(f'one cyclic ordering over the last {tol.steady_window_s:.4g} s, '
+            threshold=(f'the same ordering neighbours over the last {tol.steady_window_s:.4g} s, '
                        f'relative speed <= {tol.relative_speed_mps:.4g} m/s, '
                        f'r <= neighbour distance < R = {big_r:.4g} m'),
             description='steady ordering, ordering neighbours between r and R'),
@@ -343,7 +341,7 @@ def evaluate(times: np.ndarray, positions: np.ndarray, target: np.ndarray,
              params: ConvoyParams, inputs: np.ndarray | None = None,
              members: Sequence[int] | None = None,
              tolerances: Tolerances | None = None, bodies: np.ndarray | None = None,
-             arena: Arena | None = None) -> Evaluation:
+             arena: Arena | None = None, obstacles: Sequence[Obstacle] = ()) -> Evaluation:
     """Judge a run against the three objectives.
 
     times (T,) seconds; positions (T, N, n) metres, the points the controller
@@ -354,7 +352,9 @@ def evaluate(times: np.ndarray, positions: np.ndarray, target: np.ndarray,
     are judged on the controlled points, Objective 3 between bodies (and the
     controlled points' closest approach is reported beside it); it always
     covers every robot. With an ``arena``, an 'arena' verdict: every body
-    stayed at least its margin inside the walls (to the collision tolerance).
+    stayed at least its margin inside the walls (to the collision tolerance);
+    with ``obstacles``, an 'obstacles' verdict: no body inside one (to the
+    collision tolerance).
     """
     times = np.asarray(times, dtype=float)
     positions = np.asarray(positions, dtype=float)
@@ -371,7 +371,8 @@ def evaluate(times: np.ndarray, positions: np.ndarray, target: np.ndarray,
     margin = hull_margin(group[-1], target[-1])
 
     window = times >= times[-1] - tol.steady_window_s
-    final_ordering, steady, ordering_distances, max_rel_speed = _ordering(times, group, member_idx, window)
+    final_ordering, pairs, steady, ordering_distances, max_rel_speed = ordering_measures(
+        times, group, member_idx, window)
 
     body = positions if bodies is None else np.asarray(bodies, dtype=float)
     min_d, min_k, pair = closest_approach(body)
@@ -384,10 +385,13 @@ def evaluate(times: np.ndarray, positions: np.ndarray, target: np.ndarray,
                              ordering_distances, min_d, min_target, max_input)
     if arena is not None:
         objectives['arena'] = arena_verdict(times, body, arena, tol.collision_tolerance_m)
+    if obstacles:
+        objectives['obstacles'] = obstacle_verdict(times, body, obstacles, tol.collision_tolerance_m)
     return Evaluation(
         final_error=[float(x) for x in final_error], final_error_norm=float(error_norms[-1]),
         convergence_time_s=t_conv, final_hull_margin=margin, final_ordering=final_ordering,
-        ordering_steady=steady, final_ordering_distances=[float(x) for x in ordering_distances],
+        final_ordering_pairs=pairs, ordering_steady=steady,
+        final_ordering_distances=[float(x) for x in ordering_distances],
         max_relative_speed_mps=max_rel_speed, min_inter_robot_distance=min_d,
         min_inter_robot_pair=pair, min_inter_robot_time_s=min_t, min_target_distance=min_target,
         max_input_inf_norm=max_input, tolerances=tol, objectives=objectives,

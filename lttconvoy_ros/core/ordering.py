@@ -9,6 +9,17 @@ Spatial ordering s[1..N]:
     axis is the leading principal axis with its largest component made
     positive; the second completes a right-handed frame with the normal (the
     least principal axis, oriented with a non-negative z component, else +x).
+
+Objective 2 is judged on *ordering neighbours* (:func:`ordering_pairs`):
+  * 2D: consecutive robots of the cyclic order above;
+  * 3D: robots that share an edge of the formation's convex hull (edges
+    inside a face, between triangles less than ``FIRM_DEG`` apart, do not
+    count). The cyclic order in a best-fit plane is ill-posed for a
+    formation spread in 3D: robots spread over a sphere have no preferred
+    plane, and the order flips as the plane's axes wander while the
+    formation stands still. The hull's adjacency is what stays fixed while
+    the formation keeps its shape. A formation that is flat (degenerate hull)
+    uses the cyclic order in its plane.
 """
 
 from __future__ import annotations
@@ -17,6 +28,14 @@ import math
 from typing import Sequence
 
 import numpy as np
+from scipy.spatial import ConvexHull, QhullError
+
+# A hull edge whose two triangles' planes differ by less than EDGE_DEG lies
+# inside one face (a square face's diagonal: noise flips it), no adjacency;
+# above FIRM_DEG it is an ordering pair. Between the two it may come and
+# go without the ordering counting as changed (hysteresis).
+EDGE_DEG = 5.0
+FIRM_DEG = 15.0
 
 
 def _plane_axes(centred: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -63,3 +82,85 @@ def ordering_neighbour_distances(positions: np.ndarray, ordering: Sequence[int])
     """|x_s[i] - x_s[i+1]| for i = 1..N (cyclic), metres."""
     ordered = positions[list(ordering)]
     return np.linalg.norm(ordered - np.roll(ordered, -1, axis=0), axis=1)
+
+
+def ordering_pairs(positions: np.ndarray, min_angle_deg: float = FIRM_DEG) -> tuple[tuple[int, int], ...]:
+    """The ordering neighbours (module docstring) as sorted (i, j), i < j: in
+    3D the hull edges whose faces meet at more than ``min_angle_deg``."""
+    return tuple(pair for pair, angle in ordering_graph(positions).items() if angle > min_angle_deg)
+
+
+def ordering_graph(positions: np.ndarray) -> dict[tuple[int, int], float]:
+    """Every candidate ordering pair (i < j) with the angle (degrees) between
+    the hull faces that meet at it (3D); 180 for the 2D cycle's pairs."""
+    count, n = positions.shape
+    if n == 3 and count >= 4:
+        edges = _hull_edges(positions)
+        if edges is not None:
+            return edges
+    cycle = spatial_ordering(positions)
+    if count < 2:
+        return {}
+    pairs = zip(cycle, cycle[1:] + cycle[:1], strict=True) if count >= 3 else [tuple(cycle)]
+    return {(min(a, b), max(a, b)): 180.0 for a, b in pairs}
+
+
+def steady_pairs(samples: Sequence[dict[tuple[int, int], float]], final: dict[tuple[int, int], float]) -> bool:
+    """Objective 2(b)'s "steady ordering" over samples of :func:`ordering_graph`,
+    with hysteresis: every firm pair of a sample is a pair (above
+    ``EDGE_DEG``) at the end, and every firm pair at the end is a pair in
+    every sample. A face diagonal that flickers between nearly coplanar
+    triangles changes nothing."""
+    def firm(graph: dict[tuple[int, int], float]) -> set[tuple[int, int]]:
+        return {pair for pair, angle in graph.items() if angle > FIRM_DEG}
+
+    def present(graph: dict[tuple[int, int], float]) -> set[tuple[int, int]]:
+        return {pair for pair, angle in graph.items() if angle > EDGE_DEG}
+
+    final_firm, final_present = firm(final), present(final)
+    return all(firm(sample) <= final_present and final_firm <= present(sample) for sample in samples)
+
+
+def _hull_edges(positions: np.ndarray) -> dict[tuple[int, int], float] | None:
+    """The convex hull's edges, each with the angle (degrees) between the
+    normals of its two faces; None when the hull is flat."""
+    try:
+        hull = ConvexHull(positions)
+    except QhullError:
+        return None
+    normals = hull.equations[:, :3]
+    edges: dict[tuple[int, int], float] = {}
+    for facet, (vertices, across) in enumerate(zip(hull.simplices, hull.neighbors, strict=True)):
+        for k in range(3):
+            a, b = (int(v) for v in np.delete(vertices, k))
+            cosine = float(np.clip(normals[facet] @ normals[across[k]], -1.0, 1.0))
+            edges[(min(a, b), max(a, b))] = math.degrees(math.acos(cosine))
+    return edges
+
+
+def ordering_measures(times: np.ndarray, group: np.ndarray, member_idx: list[int],
+              window: np.ndarray) -> tuple[list[int], list[tuple[int, int]], bool, np.ndarray, float]:
+    """Objective 2 over the window (``window`` (T,) bool of ``times`` (T,) s;
+    ``group`` (T, M, n) m the members' positions, ``member_idx`` their robot
+    indices): the final ordering s[1..N] and ordering
+    neighbours (robot indices), whether the ordering neighbours stayed the same
+    pairs, the final ordering neighbours' distances (m) and their largest
+    steady relative speed (m/s)."""
+    idx = np.flatnonzero(window)
+    final_graph = ordering_graph(group[-1])
+    steady = steady_pairs([ordering_graph(group[k]) for k in idx], final_graph)
+    final_pairs = np.array([pair for pair, angle in final_graph.items() if angle > FIRM_DEG], dtype=int).reshape(-1, 2)
+    first, second = final_pairs[:, 0], final_pairs[:, 1]
+    distances = np.linalg.norm(group[-1, first] - group[-1, second], axis=1)
+    # Objective 2(a): the steady relative velocity of ordering neighbours,
+    # the least-squares slope of each relative position over the window (a
+    # per-sample finite difference would measure odometry noise instead).
+    max_rel_speed = 0.0
+    if len(idx) >= 2 and len(final_pairs):
+        relative = group[idx][:, first] - group[idx][:, second]         # (W, P, n)
+        t = times[idx] - times[idx].mean()
+        slopes = np.tensordot(t, relative - relative.mean(axis=0), axes=(0, 0)) / float(t @ t)
+        max_rel_speed = float(np.max(np.linalg.norm(slopes, axis=-1)))
+    final_ordering = [member_idx[i] for i in spatial_ordering(group[-1])]
+    pairs = [(member_idx[a], member_idx[b]) for a, b in final_pairs]
+    return final_ordering, pairs, steady, distances, max_rel_speed

@@ -86,6 +86,9 @@ class ConvoyParams:
         4.0, '1/s', 'standoff: pull of the fleet centroid onto the target', positive=False)
     spreading_gain: float = _number(
         0.3, '-', 'standoff: push away from neighbours inside R, as a fraction of zeta', positive=False)
+    detour_gain: float = _number(
+        0.5, '-', 'standoff: least speed, as a fraction of zeta, at which a robot follows the boundary of a '
+        'broken robot or obstacle in its way to the standoff sphere (0 = no detour)', positive=False)
     qp_solver: str = QpSolver.DAQP.value
     """The QP solver (:class:`~.vocabulary.QpSolver`): DAQP (dense, exact) or OSQP (certified)."""
 

@@ -72,7 +72,8 @@ class SimResult:
         n = self.scenario.params.dimension
         return evaluate(self.times, self.points, self.target, self.scenario.params,
                         inputs=self.u, members=self.survivors(), tolerances=tolerances,
-                        bodies=self.poses[..., :n], arena=self.scenario.arena)
+                        bodies=self.poses[..., :n], arena=self.scenario.arena,
+                        obstacles=self.scenario.obstacles)
 
     def summary(self, tolerances: Tolerances | None = None) -> dict[str, Any]:
         """One JSON-ready object: metrics and QP statistics."""
@@ -284,7 +285,14 @@ def _step(fleet: _Fleet, controller: FleetController, series: _Series, k: int, l
     by_run = points.reshape(runs, count, n)
     kinds = neighbour_kinds(params, broken_now).reshape(runs, count)[run_w]
     kinds[np.arange(len(working)), fleet.member_of[working]] = NeighbourKind.ABSENT
-    velocities = _car_like_pairs(fleet, kinds, working) if params.standoff and fleet.car_like.any() else None
+    velocities = None
+    if params.standoff:
+        if fleet.car_like.any():
+            kinds[:] = car_like_pair_kinds(kinds, fleet.car_like[working],
+                                           fleet.car_like.reshape(runs, count)[run_w])
+        # Every robot's measured controlled-point velocity: standing robots'
+        # barriers and the squeezed fallback use it.
+        velocities = fleet.point_velocities.reshape(runs, count, n)[run_w]
     centroid = None
     if params.standoff:
         centroid = cooperating_centroid(by_run, (~broken_now).reshape(runs, count))[run_w]
@@ -320,16 +328,6 @@ def _record(series: _Series, k: int, fleet: _Fleet, working: np.ndarray, result:
     for position, reason in enumerate(result.reasons):
         if reason:
             series.reasons[run_w[position]].append(reason)
-
-
-def _car_like_pairs(fleet: _Fleet, kinds: np.ndarray, working: np.ndarray) -> np.ndarray:
-    """Mark the pairs with a car-like robot in ``kinds`` (in place,
-    :func:`~.fleet_view.car_like_pair_kinds`) and return every robot's
-    measured controlled-point velocity (working, count, n)."""
-    runs, count, n = fleet.runs, fleet.count, fleet.params.dimension
-    kinds[:] = car_like_pair_kinds(kinds, fleet.car_like[working],
-                                   fleet.car_like.reshape(runs, count)[fleet.run_of[working]])
-    return fleet.point_velocities.reshape(runs, count, n)[fleet.run_of[working]]
 
 
 def _steering(fleet: _Fleet, working: np.ndarray) -> Steering | None:

@@ -16,7 +16,15 @@ Success of one run means all of (``SuccessCriteria``, r the collision radius):
   * final |e| <= 0.05 r, the centroid of the working robots on the target;
   * final hull margin >= 0.25 r, the target well inside their hull;
   * no working robot ever closer to the target than the keep-out rho_min(N)
-    (the standoff formulation's derived keep-out, the same number for both);
+    (the standoff formulation's derived keep-out, the same number for both),
+    except while its QP had no answer keeping both the keep-out and its
+    collision barriers (the fallback then gives up the keep-out: squeezed
+    between the target and an obstacle or a wreck);
+  * no working robot ever within 0.05 m of the target (Objective 3's "no
+    overlap");
+  * Objective 2 as :func:`..core.metrics.evaluate` judges it (steady
+    ordering neighbours, their relative speed and distances);
+  * with obstacles: no body ever inside one (to 0.01 r);
   * no two robots ever closer than r - 0.01 r (the metrics' collision tolerance);
   * every input within |u|_inf <= zeta;
   * converged (|e| <= 0.05 r from then on) within 80 % of the run;
@@ -29,13 +37,14 @@ from __future__ import annotations
 import math
 import sys
 from dataclasses import dataclass
-from typing import Any, Iterable, Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
 from ..core.geometry import Arena, Obstacle, random_positions
 from ..core.metrics import (
     COLLISION_TOLERANCE_RATIO,
+    Tolerances,
     closest_approach,
     convergence_time,
     convoy_error_series,
@@ -45,10 +54,12 @@ from ..core.metrics import (
 from ..core.nid import lookahead_point
 from ..core.params import PAPER_3D, ConvoyParams
 from ..core.qp import standoff_radii
+from ..core.qp.rows import working_radii
 from ..core.scenarios import Breakdown, RobotSpec, Scenario, TargetMotion
 from ..core.simulator import SimResult, simulate_many
 from ..core.vehicles import MODEL_LIMITS, reference_offset
 from ..core.vocabulary import RobotModel
+from .generalization import GeneralCase, run_general
 
 VARIANTS = ('plain', 'obstacles', 'breakdown')
 # Opt-in (lttconvoy-batch --blocked): a robot breaks down in the target's way,
@@ -225,102 +236,80 @@ def run_one(case: Case, seed: int, formulation: str,
     return run_many(case, [seed], formulation, criteria)[0]
 
 
-def run_many(case: Case, seeds: Sequence[int], formulation: str,
+def run_many(case: Case | GeneralCase, seeds: Sequence[int], formulation: str,
              criteria: SuccessCriteria = SuccessCriteria()) -> list[dict[str, Any]]:
     """Simulate the runs of one case side by side (:func:`simulate_many`; each
-    run is independent) and judge each; JSON-ready records in seed order."""
+    run is independent) and judge each; JSON-ready records in seed order.
+    A generalization case draws a fleet per seed: its runs go one by one."""
+    if isinstance(case, GeneralCase):
+        return run_general(case, seeds, formulation)
     scenarios = [build_scenario(case, seed, formulation) for seed in seeds]
     results = simulate_many(scenarios)
-    return [judge(case, seed, formulation, result, criteria) for seed, result in zip(seeds, results, strict=True)]
+    return [judge(case.name, seed, formulation, result, criteria) for seed, result in zip(seeds, results, strict=True)]
 
 
-def judge(case: Case, seed: int, formulation: str, result: SimResult,
+def fleet_radii(scenario: Scenario, working_counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(rho, rho_min) m of a scenario's fleet with this many robots working,
+    as its controllers derive them (:func:`..core.qp.rows.working_radii`)."""
+    offset = max(reference_offset(robot.model, scenario.params.lookahead) for robot in scenario.robots)
+    return working_radii(scenario.params, working_counts, offset)
+
+
+def judge(case_name: str, seed: int, formulation: str, result: SimResult,
           criteria: SuccessCriteria = SuccessCriteria()) -> dict[str, Any]:
     """The success criteria (module docstring) of one simulated run."""
-    params = result.scenario.params
+    scenario = result.scenario
+    params = scenario.params
     r = params.collision_radius
     working = result.survivors()
     points = result.points
     bodies = result.poses[..., :params.dimension]
     errors = np.linalg.norm(convoy_error_series(points[:, working], result.target), axis=1)
     margin = hull_margin(points[-1, working], result.target[-1])
-    _, keepout = case_radii(case, params)
-    min_target = float(np.min(target_distances(bodies[:, working], result.target)))
+    _, keepout = fleet_radii(scenario, (~result.broken).sum(axis=1))        # (T,)
+    to_target = target_distances(bodies[:, working], result.target)          # (T, W)
+    min_target = float(np.min(to_target))
+    # A robot squeezed between the target and an obstacle or a wreck keeps
+    # its collision barriers and gives up the keep-out (.core.qp.fallback):
+    # a breach during such a fallback is the designed reaction, not a failure.
+    squeezed = result.fallback[:, working]
+    squeezed = squeezed | np.roll(squeezed, 1, axis=0)
+    breached = to_target < keepout[:, None] - criteria.collision_ratio * r
     min_pair, _, _ = closest_approach(bodies)
     min_points, _, _ = closest_approach(points)
     max_input = float(np.max(np.abs(result.u)))
     converged = convergence_time(result.times, errors, criteria.error_ratio * r)
+    objectives = result.evaluate().objectives
     checks = {
         'error': bool(errors[-1] <= criteria.error_ratio * r),
         'hull': bool(margin >= criteria.hull_ratio * r),
-        'keepout': bool(min_target >= keepout - criteria.collision_ratio * r),
+        'ordering': objectives['objective_2_flexible_ordering'].passed,
+        'keepout': not bool(np.any(breached & ~squeezed)),
+        'overlap': bool(min_target > Tolerances().target_keepout_m),
         'collision': bool(min_pair >= r - criteria.collision_ratio * r),
         'input': bool(max_input <= params.input_limit + 1e-9),
-        'converged': converged is not None and converged <= criteria.converge_fraction * result.scenario.duration_s,
+        'converged': converged is not None and converged <= criteria.converge_fraction * scenario.duration_s,
     }
-    if result.scenario.arena is not None:
-        checks['arena'] = bool(result.scenario.arena.clearance(bodies).min() >= -criteria.collision_ratio * r)
-    if case.cars:
+    for extra in ('arena', 'obstacles'):
+        if extra in objectives:
+            checks[extra] = objectives[extra].passed
+    cars = [i for i, robot in enumerate(scenario.robots) if robot.model == RobotModel.CAR_LIKE.value]
+    if cars:
         # Every car-like base got commands it can execute: |omega| <= |v| / R_min.
-        commands = result.commands[:-1, :case.cars]
+        commands = result.commands[:-1, cars]
         radius = MODEL_LIMITS[RobotModel.CAR_LIKE].min_turning_radius
         checks['steering'] = bool(np.all(np.abs(commands[..., 1]) <= np.abs(commands[..., 0]) / radius + 1e-9))
     return {
-        'case': case.name, 'seed': seed, 'formulation': formulation, 'success': all(checks.values()),
+        'case': case_name, 'seed': seed, 'formulation': formulation, 'success': all(checks.values()),
         'checks': checks, 'final_error_m': float(errors[-1]), 'hull_margin_m': float(margin),
-        'min_target_distance_m': min_target, 'keepout_m': keepout, 'min_inter_robot_m': min_pair,
+        'min_target_distance_m': min_target, 'keepout_m': float(keepout.min()), 'min_inter_robot_m': min_pair,
         'min_controlled_point_m': min_points,
         'max_input_mps': max_input, 'convergence_time_s': converged,
         'fallbacks': int(result.fallback.sum()),
     }
 
 
-def summarize(records: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
-    """One row per (case, formulation): success rate and worst figures."""
-    groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
-    for record in records:
-        groups.setdefault((record['case'], record['formulation']), []).append(record)
-    rows = []
-    for (case, formulation), runs in groups.items():
-        times = [r['convergence_time_s'] for r in runs if r['convergence_time_s'] is not None]
-        failures: dict[str, int] = {}
-        for run in runs:
-            for check, ok in run['checks'].items():
-                failures[check] = failures.get(check, 0) + (not ok)
-        rows.append({
-            'case': case, 'formulation': formulation, 'runs': len(runs),
-            'success_rate': sum(r['success'] for r in runs) / len(runs),
-            'convergence_median_s': float(np.median(times)) if times else None,
-            'convergence_p95_s': float(np.percentile(times, 95)) if times else None,
-            'worst_final_error_m': max(r['final_error_m'] for r in runs),
-            'worst_hull_margin_m': min(r['hull_margin_m'] for r in runs),
-            'worst_min_inter_robot_m': min(r['min_inter_robot_m'] for r in runs),
-            'worst_min_target_m': min(r['min_target_distance_m'] for r in runs),
-            'fallbacks': sum(r['fallbacks'] for r in runs),
-            'failed_checks': {k: v for k, v in failures.items() if v},
-        })
-    order = {case.name: k for k, case in enumerate(all_cases(blocked=True))}
-    return sorted(rows, key=lambda row: (order.get(row['case'], 1 << 30), row['formulation']))
-
-
-def markdown_table(rows: list[dict[str, Any]]) -> str:
-    def num(value: float | None, digits: int = 3) -> str:
-        return '-' if value is None else f'{value:.{digits}f}'
-
-    lines = ['| case | formulation | runs | success | conv. median / p95 (s) | worst final \\|e\\| (m) '
-             '| worst hull margin (m) | worst min inter-robot (m) | worst min robot-target (m) | failed checks |',
-             '|---|---|---|---|---|---|---|---|---|---|']
-    for row in rows:
-        failed = ', '.join(f'{k} {v}' for k, v in row['failed_checks'].items()) or '-'
-        lines.append(
-            f"| {row['case']} | {row['formulation']} | {row['runs']} | {100 * row['success_rate']:.0f} % "
-            f"| {num(row['convergence_median_s'], 1)} / {num(row['convergence_p95_s'], 1)} "
-            f"| {num(row['worst_final_error_m'])} | {num(row['worst_hull_margin_m'])} "
-            f"| {num(row['worst_min_inter_robot_m'], 4)} | {num(row['worst_min_target_m'])} | {failed} |")
-    return '\n'.join(lines)
-
-
-def run_batch(cases: Sequence[Case], seeds: Sequence[int], formulations: Sequence[str], workers: int,
+def run_batch(cases: Sequence[Case | GeneralCase], seeds: Sequence[int], formulations: Sequence[str], workers: int,
               chunk: int, progress: bool) -> list[dict[str, Any]]:
     """Every (case, seed, formulation) run on ``workers`` processes, ``chunk``
     seeds of one case side by side per job; the records of the runs that
@@ -332,9 +321,7 @@ def run_batch(cases: Sequence[Case], seeds: Sequence[int], formulations: Sequenc
     seeds = list(seeds)
     # Longest jobs first (more robots, more steps) so the workers finish together.
     jobs = sorted(((case, seeds[k:k + chunk], formulation) for case in cases for formulation in formulations
-                   for k in range(0, len(seeds), chunk)),
-                  key=lambda job: (-job[0].robots * case_duration_s(job[0])
-                                   * case_params(job[0], job[2]).control_rate_hz))
+                   for k in range(0, len(seeds), chunk)), key=lambda job: -_cost(job[0], job[2]))
     records: list[dict[str, Any]] = []
     try:
         with ProcessPoolExecutor(max_workers=max(1, workers)) as pool:
@@ -349,14 +336,20 @@ def run_batch(cases: Sequence[Case], seeds: Sequence[int], formulations: Sequenc
     return records
 
 
-def select(cases: list[Case], spec: str | None) -> list[Case]:
+def _cost(case: Case | GeneralCase, formulation: str) -> float:
+    """Robot-steps of one run, roughly (the generalization cases draw theirs)."""
+    if isinstance(case, GeneralCase):
+        return 6 * (200 * 20 if case.dimension == 2 else 30 * 50)
+    return case.robots * case_duration_s(case) * case_params(case, formulation).control_rate_hz
+
+
+def select(cases: Sequence[Case | GeneralCase], spec: str | None) -> list[Case | GeneralCase]:
     """Cases whose name contains every space-separated word of ``spec``."""
     if not spec:
-        return cases
+        return list(cases)
     words = spec.split()
     return [case for case in cases if all(word in case.name.split() for word in words)]
 
 
 __all__ = ['Case', 'SuccessCriteria', 'all_cases', 'build_scenario', 'run_one', 'run_many', 'run_batch', 'judge',
-           'summarize',
-           'markdown_table', 'select']
+           'select']

@@ -296,7 +296,8 @@ class ConvoyNode(Node):
             result = self.controller.step(position, seen.moving, self.estimator.predicted_target(stamp), v_hat,
                                           static_neighbours=seen.static, offsets=seen.offsets,
                                           centroid=seen.centroid(position) if self.params.standoff else None,
-                                          static_velocities=seen.static_velocities, heading=own.yaw)
+                                          static_velocities=seen.static_velocities, heading=own.yaw,
+                                          neighbour_velocities=seen.moving_velocities)
         except ConvoyError as exc:  # validated inputs: should not happen, never crash
             self.estimator.reset()  # whatever went wrong, the estimate starts again from the next pose
             return self._stop(NodeState.CONTROL_ERROR, DiagnosticLevel.ERROR, f'control step failed: {exc}', values)

@@ -28,6 +28,7 @@ from ..errors import ConvoyInputError, ConvoyParamError
 from ..geometry import Arena, Obstacle
 from ..params import ConvoyParams, body_problems, validate
 from ..vocabulary import NeighbourKind, QpSolver, RowKind
+from .detour import detoured_nominal
 from .fallback import fallback_command, hard_violation
 from .lift import lift
 from .relaxation import target_and_box_optimum
@@ -39,6 +40,7 @@ from .rows import (
     constraint_set,
     obstacle_arrays,
     standoff_radii,
+    working_radii,
 )
 from .solvers import FEASIBILITY_TOL, INFINITY, DenseSolver, OsqpWorkspace
 from .steering import Steering, TrackingInput, steering_rows, tracking_reference
@@ -111,9 +113,10 @@ class FleetController:
 
     def nominal_velocity(self, rows: RowBatch, positions: np.ndarray, others: np.ndarray,
                          kinds: np.ndarray, target: np.ndarray, velocity_estimates: np.ndarray,
-                         centroid: np.ndarray | None) -> np.ndarray:
+                         centroid: np.ndarray | None, rho: np.ndarray | None = None) -> np.ndarray:
         """The velocity each robot's QP stays closest to: v_hat (faithful), or
-        with the standoff formulation's centring and spreading terms."""
+        with the standoff formulation's centring, spreading and detour terms
+        (rho (B,) m: each robot's standoff radius, default the fleet's)."""
         if not self.params.standoff:
             return velocity_estimates
         if centroid is None:  # this robot and the moving robots it knows of
@@ -134,6 +137,11 @@ class FleetController:
             push = np.zeros_like(nominal)
             np.add.at(push, rows.owner[pairs], -weights[:, None] * rows.matrix[pairs, :-1])
             nominal = nominal + self.params.spreading_gain * self.params.input_limit * push
+        if self.params.detour_gain:
+            # Around what stands in the way to the sphere (.detour).
+            nominal = detoured_nominal(rows, positions, target, nominal, velocity_estimates,
+                                       self.standoff_radius if rho is None else rho, self.params.collision_radius,
+                                       self.params.detour_gain * self.params.input_limit)
         if self.params.dimension == 3 and self.params.spreading_gain:
             # A flat fleet stays flat: lift it out of its plane (.lift).
             counted = (kinds == NeighbourKind.MOVING) | (kinds == NeighbourKind.STEERED)
@@ -166,11 +174,12 @@ class FleetController:
             for what, values in named.items():
                 if values is not None and not np.isfinite(values).all():
                     raise ConvoyInputError(f'{what}: contains NaN or infinity')
-        standoff = (self.standoff_radius, self.keepout_radius) if params.standoff else None
+        standoff = self._working_radii(kinds)
+        rho = None if standoff is None else standoff[0]
         rows = build_rows(params, positions, others, kinds, target, velocity_estimates,
                           self._obstacle_centers, self._obstacle_radii, standoff, body, other_velocities,
                           self.arena)
-        nominal = self.nominal_velocity(rows, positions, others, kinds, target, velocity_estimates, centroid)
+        nominal = self.nominal_velocity(rows, positions, others, kinds, target, velocity_estimates, centroid, rho)
         count = rows.count
         started = time.perf_counter()
         if count >= RELAXATION_MIN_BATCH or params.qp_solver == QpSolver.OSQP:
@@ -187,17 +196,26 @@ class FleetController:
         failed = self._solve_pending(result, pending, nominal, slots)
         for robot in np.flatnonzero(failed).tolist():
             self._fall_back(result, robot, velocity_estimates[robot], nominal[robot])
-        if steering is not None and len(steering.robots) and params.standoff:
+        if steering is not None and len(steering.robots) and rho is not None:
             # The paper's formulation stays as written: its car-like robots
             # get the NID's command clipped to what they can execute.
             self._steer(result, steering, self._tracking_input(steering, positions, target, velocity_estimates,
-                                                               centroid), velocity_estimates)
+                                                               centroid, rho), velocity_estimates)
         result.solve_time_s = time.perf_counter() - started
         if count == 1:
             result.min_barrier = np.array([rows.barrier.min()])
         else:
             np.minimum.at(result.min_barrier, rows.owner, rows.barrier)  # head rows have inf
         return result
+
+    def _working_radii(self, kinds: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """(rho, rho_min) (B,) m of the standoff formulation for the robots each
+        robot counts as working (itself and its cooperating neighbours), at
+        most the fleet's size; None for the paper's formulation."""
+        if not self.params.standoff:
+            return None
+        working = 1 + ((kinds == NeighbourKind.MOVING) | (kinds == NeighbourKind.STEERED)).sum(axis=1)
+        return working_radii(self.params, np.minimum(working, self.fleet_size), self.body_offset)
 
     def _solve_pending(self, result: FleetStep, pending: np.ndarray, nominal: np.ndarray,
                        slots: Sequence[int] | np.ndarray | None) -> np.ndarray:
@@ -218,14 +236,14 @@ class FleetController:
         return pending
 
     def _tracking_input(self, steering: Steering, positions: np.ndarray, target: np.ndarray,
-                        velocity_estimates: np.ndarray, centroid: np.ndarray | None) -> TrackingInput:
+                        velocity_estimates: np.ndarray, centroid: np.ndarray | None,
+                        rho: np.ndarray) -> TrackingInput:
         cars = steering.robots
         targets = np.broadcast_to(target, positions.shape)[cars]
         errors = np.zeros_like(targets)
         if centroid is not None:
             errors = np.broadcast_to(centroid, positions.shape)[cars] - targets
-        return TrackingInput(positions[cars], targets, velocity_estimates[cars], errors, self.standoff_radius,
-                             self.arena)
+        return TrackingInput(positions[cars], targets, velocity_estimates[cars], errors, rho[cars], self.arena)
 
     def _steer(self, result: FleetStep, steering: Steering, given: TrackingInput,
                velocity_estimates: np.ndarray) -> None:

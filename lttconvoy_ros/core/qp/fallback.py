@@ -7,8 +7,13 @@ In order of preference (each documented in the result's reason):
    re_feasibility), it moves with the target;
 2. otherwise (no u satisfies every barrier: the robot is squeezed) the same
    QP with the target keep-out softened and every collision barrier kept;
-   if that is infeasible too, the least-violation command: every barrier
-   softened, a collision weighted 100 times more than the keep-out;
+   if that is infeasible too and the neighbours' velocities are measured,
+   the same with each moving neighbour's barrier taken in full against
+   its measured velocity instead of shared around v_hat (a neighbour held
+   by a wreck does not move at v_hat, and the shared row then asks this
+   robot to flee from a robot that stands); if that is infeasible too, the
+   least-violation command: every barrier softened, a collision weighted
+   100 times more than the keep-out;
 3. if that solve fails, move away from the violated barriers: the sum of their
    outward unit normals, scaled so that |u|_inf = zeta (not for a car-like
    robot: it cannot move sideways);
@@ -33,6 +38,10 @@ from .solvers import FEASIBILITY_TOL, INFINITY, DenseSolver
 # would rather enter the target's keep-out than hit another robot or an obstacle.
 RELAXED_WEIGHTS = {RowKind.KEEPOUT: 10.0, RowKind.NEIGHBOUR: 1e3, RowKind.STATIC: 1e3, RowKind.OBSTACLE: 1e3,
                    RowKind.ARENA: 1e3}
+_STAGE_RULES = {1: 'keep-out softened, collision barriers kept',
+                2: "keep-out softened, collision barriers kept, moving neighbours' in full against their "
+                   'measured velocities',
+                3: 'least-violation QP (every barrier softened, collisions weighted most)'}
 _WEIGHT_OF_KIND = np.array([RELAXED_WEIGHTS.get(kind, 0.0) for kind in RowKind])
 
 
@@ -53,7 +62,10 @@ def least_violation_command(constraints: ConstraintSet, params: ConvoyParams,
 
     1. keep every collision barrier (robots, obstacles) hard and soften only
        the target keep-out: min |u - nominal|^2 + w s^2, s >= 0;
-    2. soften every barrier: min |u - nominal|^2 + sum_k w_k s_k^2 subject to
+    2. the same with the moving neighbours' rows in full against their
+       measured velocities (``ConstraintSet.measured_upper``), every
+       barrier still hard;
+    3. soften every barrier: min |u - nominal|^2 + sum_k w_k s_k^2 subject to
        G_k u <= h_k + s_k, a collision weighted 100 times the keep-out.
 
     Both keep |u|_inf <= zeta. (u, which one) or None if the solver fails
@@ -65,9 +77,16 @@ def least_violation_command(constraints: ConstraintSet, params: ConvoyParams,
     if not len(hard):
         return None
     kinds = constraints.kind[hard]
-    for stage, softened in ((1, kinds == RowKind.KEEPOUT), (2, kinds != RowKind.STEERING)):
-        if stage == 1 and not softened.any():
-            continue
+    upper = constraints.upper
+    measured = constraints.measured_upper
+    in_full = None
+    if measured is not None and np.isfinite(measured).any():
+        in_full = np.where(np.isfinite(measured), measured, upper)
+    stages = ((1, kinds == RowKind.KEEPOUT, upper), (2, kinds == RowKind.KEEPOUT, in_full),
+              (3, kinds != RowKind.STEERING, upper))
+    for stage, softened, bounds in stages:
+        if bounds is None or (not softened.any() and stage != 2):
+            continue  # no measured velocities to take in full, or nothing to soften
         soft, kept = hard[softened], hard[~softened]
         m = len(soft)
         weights = _WEIGHT_OF_KIND[constraints.kind[soft]]
@@ -77,13 +96,11 @@ def least_violation_command(constraints: ConstraintSet, params: ConvoyParams,
         matrix[m:, :n] = constraints.matrix[kept, :n]
         z, _, _ = DenseSolver.once(np.concatenate([np.full(n, 2.0), 2.0 * weights]),
                                    np.concatenate([-2.0 * nominal, np.zeros(m)]), matrix,
-                                   np.concatenate([constraints.upper[soft], constraints.upper[kept]]),
+                                   np.concatenate([bounds[soft], bounds[kept]]),
                                    np.concatenate([np.full(n, -zeta), np.zeros(m)]),
                                    np.concatenate([np.full(n, zeta), np.full(m, INFINITY)]))
         if z is not None:
-            rule = ('keep-out softened, collision barriers kept' if stage == 1
-                    else 'least-violation QP (every barrier softened, collisions weighted most)')
-            return np.clip(z[:n], -zeta, zeta), rule
+            return np.clip(z[:n], -zeta, zeta), _STAGE_RULES[stage]
     return None
 
 

@@ -92,7 +92,8 @@ class ConvoyController:
     def step(self, position: object, neighbours: object, target: object,
              velocity_estimate: object, static_neighbours: object = (),
              centroid: object | None = None, offsets: object | None = None,
-             static_velocities: object | None = None, heading: float | None = None) -> StepResult:
+             static_velocities: object | None = None, heading: float | None = None,
+             neighbour_velocities: object | None = None) -> StepResult:
         """Solve the QP for one robot.
 
         position: (n,) own position, metres; neighbours: (K, n) other working
@@ -105,9 +106,14 @@ class ConvoyController:
         neighbours); offsets: (K + S,) the others' controlled points' distances
         from their bodies, m, moving then static (default: all the own
         offset); static_velocities: (S, n) m/s, the measured velocities of
-        the static neighbours (default 0: they stand); heading: rad, the
+        the static neighbours (default 0: they stand); neighbour_velocities:
+        (K, n) m/s, the moving ones' measured velocities (for the squeezed
+        fallback; default: not known); heading: rad, the
         robot's (needed by a car-like robot). Raises ConvoyInputError on
         NaN/inf or wrong shapes.
+
+        Long because every argument is checked and shaped here, at the edge,
+        before the batched step that trusts them.
         """
         n = self.params.dimension
         x = as_point(position, n, 'own position')
@@ -128,9 +134,12 @@ class ConvoyController:
                              else np.asarray(offsets, dtype=float).reshape(len(others)))
             body = BodyOffsets(np.array([self.own_offset]), other_offsets)
         velocities = None
-        if static_velocities is not None and len(static):
+        if neighbour_velocities is not None or (static_velocities is not None and len(static)):
             velocities = np.zeros_like(others)
-            velocities[len(moving):] = as_points(static_velocities, n, 'static neighbour velocities')
+            if neighbour_velocities is not None:
+                velocities[:len(moving)] = as_points(neighbour_velocities, n, 'neighbour velocities')
+            if static_velocities is not None and len(static):
+                velocities[len(moving):] = as_points(static_velocities, n, 'static neighbour velocities')
         steering = self._steering_at(heading)
         out = self.fleet.step(x[None, :], others, kinds, x_d, v_hat[None, :], c_bar, check_inputs=False, body=body,
                               other_velocities=velocities, steering=steering)

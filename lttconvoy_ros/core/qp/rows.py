@@ -49,6 +49,20 @@ def standoff_radii(params: ConvoyParams, fleet_size: int, body_offset: float = 0
     return float(rho), float(rho_min)
 
 
+def working_radii(params: ConvoyParams, working_counts: np.ndarray,
+                  body_offset: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """(rho, rho_min) (B,) m, :func:`standoff_radii` for the number of robots
+    each robot counts as working (itself and the cooperating neighbours it
+    hears): after breakdowns the survivors close up on a smaller sphere, on
+    which their hull neighbours stay within sensing range of each other."""
+    count = np.maximum(3, np.asarray(working_counts, dtype=float))
+    spacing = params.collision_radius + 2.0 * body_offset
+    rho = (np.full(count.shape, params.standoff_radius) if params.standoff_radius
+           else STANDOFF_SPACING * spacing / (2 * np.sin(np.pi / count)))
+    rho_min = np.full(count.shape, params.keepout_radius) if params.keepout_radius else rho / 2
+    return rho, rho_min
+
+
 @dataclass
 class RowBatch:
     """The rows G z <= h of a batch of B robots' QPs, z = [u, delta] each.
@@ -71,6 +85,11 @@ class RowBatch:
     radius: np.ndarray | None = None
     """The collision rows' radius (m): r, or an obstacle's radius, plus the
     controlled points' offsets from the bodies; None for the head rows only."""
+    measured_upper: np.ndarray | None = None
+    """With measured velocities: for each moving neighbour's row, h of the
+    same barrier taken in full against the neighbour's measured velocity v_j,
+    -e . u <= 2 gamma h_ij - e . v_j (NaN on the other rows). The
+    fallback's squeezed stage uses it (.fallback)."""
 
     def select(self, robot: int) -> np.ndarray:
         """Indices of one robot's rows, target row first."""
@@ -138,7 +157,7 @@ class BodyOffsets:
 
 def build_rows(params: ConvoyParams, positions: np.ndarray, others: np.ndarray, kinds: np.ndarray,
                target: np.ndarray, velocity_estimates: np.ndarray, obstacle_centers: np.ndarray,
-               obstacle_radii: np.ndarray, standoff: tuple[float, float] | None,
+               obstacle_radii: np.ndarray, standoff: tuple[float | np.ndarray, float | np.ndarray] | None,
                body: BodyOffsets | None = None, other_velocities: np.ndarray | None = None,
                arena: Arena | None = None) -> RowBatch:
     """Every row of B robots' QPs at once.
@@ -209,6 +228,15 @@ def build_rows(params: ConvoyParams, positions: np.ndarray, others: np.ndarray, 
             relative[static] = np.einsum('ij,ij->i', direction[count:][static], velocity)
     upper[first:] = -gamma * (radius[count:] - distance[count:]) - relative
     barrier = distance[count:] - radius[count:]
+    measured_upper = None
+    if other_velocities is not None:
+        measured_upper = np.full(total, math.nan)
+        moving = np.flatnonzero(kind[count:] == _NEIGHBOUR)
+        index = np.concatenate(parts.index)[count:][moving]
+        owners = owner[count:][moving]
+        velocity = other_velocities[index] if other_velocities.ndim == 2 else other_velocities[owners, index]
+        measured_upper[first + moving] = (2 * gamma * barrier[moving]
+                                          - np.einsum('ij,ij->i', direction[count:][moving], velocity))
     indices = parts.index
     if head_count == 2:
         robots = np.arange(count)
@@ -218,7 +246,7 @@ def build_rows(params: ConvoyParams, positions: np.ndarray, others: np.ndarray, 
     barriers = np.concatenate([np.full(first, math.inf), barrier])
     radii = np.concatenate([np.full(first, math.nan), radius[count:]])
     if arena is None:
-        return RowBatch(owner, matrix, upper, kind, np.concatenate(indices), barriers, count, radii)
+        return RowBatch(owner, matrix, upper, kind, np.concatenate(indices), barriers, count, radii, measured_upper)
     walls = len(arena.offsets)
     wall_matrix, wall_upper, wall_barrier = arena_rows(params, positions, arena, None if body is None else body.own)
     inset = arena.margin + (0.0 if body is None else body.own)
@@ -227,7 +255,9 @@ def build_rows(params: ConvoyParams, positions: np.ndarray, others: np.ndarray, 
                     np.concatenate([kind, np.full(len(wall_upper), _ARENA, dtype=np.int8)]),
                     np.concatenate([*indices, np.tile(np.arange(walls), count)]),
                     np.concatenate([barriers, wall_barrier]), count,
-                    np.concatenate([radii, np.repeat(np.broadcast_to(inset, (count,)), walls)]))
+                    np.concatenate([radii, np.repeat(np.broadcast_to(inset, (count,)), walls)]),
+                    None if measured_upper is None else np.concatenate([measured_upper,
+                                                                        np.full(len(wall_upper), math.nan)]))
 
 
 def arena_rows(params: ConvoyParams, positions: np.ndarray, arena: Arena,
@@ -264,6 +294,8 @@ class ConstraintSet:
     index: np.ndarray
     moving_count: int = 0
     """How many of the neighbours handed in were moving (static indices follow them)."""
+    measured_upper: np.ndarray | None = None
+    """:attr:`RowBatch.measured_upper` of these rows, or None."""
 
     @property
     def hard(self) -> np.ndarray:
@@ -291,7 +323,7 @@ def constraint_set(rows: RowBatch, robot: int, moving_count: int = 0) -> Constra
     """One robot's rows out of a batch."""
     chosen = rows.select(robot)
     return ConstraintSet(rows.matrix[chosen], rows.upper[chosen], rows.kind[chosen], rows.index[chosen],
-                         moving_count)
+                         moving_count, None if rows.measured_upper is None else rows.measured_upper[chosen])
 
 
 def obstacle_arrays(obstacles: Sequence[Obstacle], dimension: int) -> tuple[np.ndarray, np.ndarray]:

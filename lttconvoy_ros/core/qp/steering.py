@@ -96,8 +96,8 @@ class TrackingInput:
     """(S, n) v_hat, m/s."""
     centroid_errors: np.ndarray
     """(S, n) fleet centroid minus target, m (0 for the paper's formulation)."""
-    standoff_radius: float
-    """rho, m."""
+    standoff_radius: float | np.ndarray
+    """rho, m (one, or (S,) one per car)."""
     arena: Arena | None = None
     """Walls the reference stays inside (with the margin, the look-ahead and ``WALL_ROOM_M``)."""
 

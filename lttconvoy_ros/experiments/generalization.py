@@ -1,0 +1,251 @@
+"""The generalization suite: starts, targets and fleets drawn the way real fleets meet them.
+
+A case is (dimension, start layout, variant); everything else is drawn per
+seed, so that no two runs share a fleet:
+
+* N: 3..8 robots in 2D (unicycles, the NID look-ahead l), 4..8 in 3D
+  (holonomic); the breakdown variant draws at least n + 2;
+* r uniform in [1, 2] m; R = r + 2 l + eta2 (Assumption 3 between bodies);
+* the target: in 2D, half the seeds a line at |v|_inf up to 0.9 zeta in a
+  random direction, half a circle at up to 0.8 zeta whose radius (at least
+  3 rho) keeps the outermost escort within 0.9 zeta; in 3D a line at up to 0.9 zeta or a
+  circle of radius 2..4 m with centripetal acceleration up to 0.5 m/s^2;
+  with the far starts (cluster, line) the 2D line speed is at most 0.5 zeta
+  (closing in at zeta - |v| from 12 m away would take the run's length many
+  times over);
+* start layouts: 'cluster' (robots a few mm beyond their barrier's reach of
+  one another, 8-12 m away in 2D, 10-20 m in 3D), 'line' (strung along a
+  line, 3-8 m to the side of the target), 'lattice' (a square or cubic
+  lattice as tight as the barrier allows, the target in a hole in it),
+  'coplanar' (3D: every robot on one plane through the target); the
+  controlled points r + 2 l plus 2-10 mm apart (the tightest start inside the
+  barrier's safe set), and every one clear of the target's keep-out by what
+  the target covers while the estimator learns its velocity (2 / chi2 s);
+* variants: 'plain'; 'post' (one obstacle, radius 0.2-0.6 m in 2D and
+  0.3-1.0 m in 3D, centred on the target's path); 'breakdown' (1 .. N - n - 1
+  robots, any of them, inner ones included, stop for good at random times).
+  With a post or a breakdown the target drives a line: on a circle it would
+  come back to the post or the wreck every lap, and no run would settle.
+
+A run has three parts: the approach (1.5 times the time to close the start
+distance at zeta - |v|_inf), then 30 s (2D) or 5 s (3D) in which the post
+is met or the robots break down, then ``SETTLE_S`` to settle. The 3D cases
+use the turning-target estimator gains (chi 8, 4, 2; docs/estimator.md),
+the 2D ones the paper's. Success is :func:`.batch.judge`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+import numpy as np
+from scipy.spatial import ConvexHull, QhullError
+
+from ..core.errors import ScenarioError
+from ..core.geometry import Obstacle
+from ..core.params import PAPER_3D, ConvoyParams
+from ..core.qp import standoff_radii
+from ..core.scenarios import Breakdown, RobotSpec, Scenario, TargetMotion
+from ..core.simulator import simulate
+from ..core.vehicles import reference_offset
+from ..core.vocabulary import RobotModel
+
+LAYOUTS_2D = ('cluster', 'line', 'lattice')
+LAYOUTS_3D = ('cluster', 'line', 'lattice', 'coplanar')
+VARIANTS = ('plain', 'post', 'breakdown')
+# The 3D cases' estimator: follows a target on a circle up to 0.5 m/s^2.
+TURNING_GAINS = {'chi1': 8.0, 'chi2': 4.0, 'chi3': 2.0}
+# How long a run goes on after the last event (approach, breakdown, post), s:
+# the 2D fleets (zeta = 0.2 m/s) take minutes to settle their spacing.
+SETTLE_S = {2: 120.0, 3: 20.0}
+
+
+@dataclass(frozen=True)
+class GeneralCase:
+    dimension: int
+    layout: str
+    variant: str
+
+    @property
+    def name(self) -> str:
+        return f'G {self.dimension}D {self.layout} {self.variant}'
+
+    @property
+    def model(self) -> str:
+        return (RobotModel.UNICYCLE if self.dimension == 2 else RobotModel.HOLONOMIC).value
+
+
+def general_cases() -> list[GeneralCase]:
+    return [GeneralCase(dimension, layout, variant)
+            for dimension, layouts in ((2, LAYOUTS_2D), (3, LAYOUTS_3D))
+            for layout in layouts for variant in VARIANTS]
+
+
+def _params(case: GeneralCase, rng: np.random.Generator, formulation: str) -> ConvoyParams:
+    r = float(rng.uniform(1.0, 2.0))
+    if case.dimension == 2:
+        base = ConvoyParams(formulation=formulation, collision_radius=r)
+        return base.replace(sensing_radius=r + 2 * base.lookahead + base.eta2)
+    return PAPER_3D.replace(control_rate_hz=50.0, formulation=formulation, collision_radius=r,
+                            sensing_radius=r + PAPER_3D.eta2, **TURNING_GAINS)
+
+
+def _direction(rng: np.random.Generator, n: int) -> np.ndarray:
+    d = rng.normal(size=n)
+    return d / np.linalg.norm(d)
+
+
+def _target(case: GeneralCase, params: ConvoyParams, rho: float, rng: np.random.Generator) -> TargetMotion:
+    n, zeta = case.dimension, params.input_limit
+    far = case.layout in ('cluster', 'line')
+    if case.variant != 'plain' or rng.uniform() < 0.5:
+        top = 0.5 if (far and n == 2) else 0.9
+        d = _direction(rng, n)
+        velocity = d * (rng.uniform(0.1, top) * zeta / np.max(np.abs(d)))
+        return TargetMotion(motion='line', start=(0.0,) * n, velocity=tuple(float(v) for v in velocity))
+    if n == 2:
+        speed = float(rng.uniform(0.3, 0.8)) * zeta
+        # The escort on the outside moves at speed (R + rho) / R: keep it within 0.9 zeta.
+        radius = max(3.0 * rho, 1.2 * rho * speed / (0.9 * zeta - speed))
+    else:
+        radius = float(rng.uniform(2.0, 4.0))
+        speed = math.sqrt(float(rng.uniform(0.05, 0.5)) * radius)
+    angle = float(rng.uniform(-math.pi, math.pi))
+    sense = 1.0 if rng.uniform() < 0.5 else -1.0
+    # The circle passes through the origin at t = 0.
+    center = np.zeros(n)
+    center[:2] = -radius * np.array([math.cos(angle), math.sin(angle)])
+    return TargetMotion(motion='circle', center=tuple(float(c) for c in center), radius=radius,
+                        angular_rate=sense * speed / radius, start_angle=angle)
+
+
+def _layout(case: GeneralCase, count: int, spacing: float, clear_m: float,
+            rng: np.random.Generator) -> np.ndarray:
+    """Start positions (count, n) of the controlled points, the target at the
+    origin; every one farther than ``clear_m`` from it."""
+    n = case.dimension
+    if case.layout == 'lattice':
+        side = 2 * math.ceil((clear_m / spacing) + count ** (1 / n)) + 2
+        cells = np.array(np.meshgrid(*[np.arange(side)] * n, indexing='ij')).reshape(n, -1).T.astype(float)
+        for _ in range(100):
+            grid = (cells - cells.mean(axis=0) + rng.uniform(-0.5, 0.5, n)) * spacing
+            distance = np.linalg.norm(grid, axis=1)
+            # The cells nearest the target outside its keep-out: the target stands in a hole of the lattice.
+            chosen = grid[np.argsort(np.where(distance > clear_m, distance, np.inf), kind='stable')[:count]]
+            if _surrounds(chosen):
+                break
+        return _rotate(chosen, rng)
+    if case.layout == 'line':
+        along = _direction(rng, n)
+        across = _direction(rng, n)
+        across -= (across @ along) * along
+        across /= np.linalg.norm(across)
+        offsets = (np.arange(count) - (count - 1) / 2)[:, None] * along[None, :] * spacing
+        return offsets + across * max(rng.uniform(3.0, 8.0), clear_m)
+    if case.layout == 'coplanar':
+        basis = np.linalg.svd(_direction(rng, 3)[None, :])[2][1:]
+        return _spread(count, 2, spacing, rng, half_width=2.0 * clear_m, keepout=clear_m) @ basis
+    distance = rng.uniform(8.0, 12.0) if n == 2 else rng.uniform(10.0, 20.0)
+    return _spread(count, n, spacing, rng, half_width=0.5 * spacing * count ** (1 / n),
+                   keepout=0.0) + _direction(rng, n) * distance
+
+
+def _surrounds(points: np.ndarray) -> bool:
+    """Whether the origin (the target) is inside the points' hull, by 5 cm."""
+    try:
+        hull = ConvexHull(points)
+    except QhullError:
+        return False
+    return bool(np.all(hull.equations[:, -1] < -0.05))
+
+
+def _rotate(points: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    q, _ = np.linalg.qr(rng.normal(size=(points.shape[1],) * 2))
+    return points @ q
+
+
+def _spread(count: int, n: int, spacing: float, rng: np.random.Generator, half_width: float,
+            keepout: float) -> np.ndarray:
+    """``count`` points in a box, pairwise at least ``spacing`` apart and
+    farther than ``keepout`` from its centre (the box grows by 10 % until
+    they fit: started small, the points come out packed)."""
+    points: list[np.ndarray] = []
+    while len(points) < count:
+        points = []
+        for _ in range(2000):
+            candidate = rng.uniform(-half_width, half_width, size=n)
+            if np.linalg.norm(candidate) > keepout and all(np.linalg.norm(candidate - p) >= spacing for p in points):
+                points.append(candidate)
+                if len(points) == count:
+                    break
+        half_width *= 1.1
+    return np.array(points)
+
+
+def _post(target: TargetMotion, events_end_s: float, points: np.ndarray, clear_m: float,
+          rng: np.random.Generator) -> tuple[Obstacle, float]:
+    """One obstacle on the target's path, clear of the starts, and when the
+    target reaches it (s): 30-100 % of ``events_end_s`` in, or later when the
+    path runs among the starts until then."""
+    radius = float(rng.uniform(0.2, 0.6) if points.shape[1] == 2 else rng.uniform(0.3, 1.0))
+    for attempt in range(200):
+        stretch = 1.0 + attempt // 50        # 1, 2, 3, 4 times the window
+        time_s = float(rng.uniform(0.3, stretch)) * events_end_s
+        center = target.position(time_s)
+        if np.linalg.norm(points - center, axis=1).min() > radius + clear_m:
+            return Obstacle(tuple(float(c) for c in center), radius), time_s
+    raise ScenarioError('no place on the target path clear of the starts for the post')
+
+
+def build_general_scenario(case: GeneralCase, seed: int, formulation: str) -> Scenario:
+    """The scenario of one run (deterministic in ``seed``)."""
+    rng = np.random.default_rng([case.dimension, LAYOUTS_3D.index(case.layout), VARIANTS.index(case.variant), seed])
+    n = case.dimension
+    params = _params(case, rng, formulation)
+    low = max(n + 2 if case.variant == 'breakdown' else n + 1, 3)
+    count = int(rng.integers(low, 9))
+    offset = reference_offset(case.model, params.lookahead)
+    rho, rho_min = standoff_radii(params, count, offset)
+    target = _target(case, params, rho, rng)
+    # The tightest start inside the barrier's safe set: controlled points r + 2 l + a few mm apart.
+    spacing = params.collision_radius + 2 * offset + float(rng.uniform(0.002, 0.010))
+    # Clear of the keep-out for as long as the estimator needs to learn the
+    # target's velocity (2 / chi2 s): until then a robot cannot know how
+    # fast the keep-out comes at it.
+    speed = float(np.linalg.norm(target.velocity_at(0.0)))
+    clear_m = rho_min + 2 * offset + 0.1 + speed * 2.0 / params.chi2
+    points = _layout(case, count, spacing, clear_m, rng)
+    closing = max(params.input_limit - target.speed_bound_inf(), 0.05 * params.input_limit)
+    far = float(np.max(np.linalg.norm(points, axis=1)))
+    events_end = 1.5 * max(far - rho, 0.0) / closing + (30.0 if n == 2 else 5.0)
+    obstacles: tuple[Obstacle, ...] = ()
+    if case.variant == 'post':
+        post, met_s = _post(target, events_end, points, offset + 0.3, rng)
+        obstacles, events_end = (post,), max(events_end, met_s)
+    duration = round(events_end + SETTLE_S[n], 1)
+    headings = rng.uniform(-math.pi, math.pi, count)
+    # The layout places the controlled points; a planar robot's body stands l behind its point.
+    bodies = points.copy()
+    if n == 2:
+        bodies -= offset * np.stack([np.cos(headings), np.sin(headings)], axis=1)
+    breakdowns: tuple[Breakdown, ...] = ()
+    if case.variant == 'breakdown':
+        chosen = rng.choice(count, size=int(rng.integers(1, count - n)), replace=False)
+        breakdowns = tuple(Breakdown(f'robot{i + 1}', round(float(rng.uniform(0.5, events_end)), 2))
+                           for i in sorted(int(c) for c in chosen))
+    robots = tuple(RobotSpec(f'robot{i + 1}', tuple(float(x) for x in bodies[i]), float(headings[i]), case.model)
+                   for i in range(count))
+    return Scenario(name=f'{case.name} seed {seed}', params=params, robots=robots, target=target,
+                    duration_s=duration, obstacles=obstacles, breakdowns=breakdowns)
+
+
+def run_general(case: GeneralCase, seeds: Sequence[int], formulation: str) -> list[dict[str, Any]]:
+    """Simulate and judge the runs of one case (each seed its own fleet, so one by one)."""
+    from .batch import judge  # batch runs these cases too
+    records = []
+    for seed in seeds:
+        scenario = build_general_scenario(case, seed, formulation)
+        records.append(judge(case.name, seed, formulation, simulate(scenario)))
+    return records

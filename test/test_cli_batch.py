@@ -1,0 +1,36 @@
+"""lttconvoy-batch as a user runs it: both suites, the table written into a doc."""
+
+import json
+import subprocess
+import sys
+
+
+def run_cli(*args):
+    return subprocess.run([sys.executable, '-m', 'lttconvoy_ros.cli.batch', *args], capture_output=True,
+                          text=True, timeout=300)
+
+
+def test_generalization_suite_runs_and_writes_its_table_into_the_doc(tmp_path):
+    listed = run_cli('--suite', 'generalization', '--list')
+    assert listed.returncode == 0 and len(listed.stdout.split('\n')) >= 21
+    assert 'G 3D coplanar breakdown' in listed.stdout
+    doc = tmp_path / 'doc.md'
+    doc.write_text('# title\n\n<!-- lttconvoy-batch: begin -->\nold\n<!-- lttconvoy-batch: end -->\n\ntail\n')
+    done = run_cli('--suite', 'generalization', '--cases', '3D lattice plain', '--seeds', '2',
+                   '--formulations', 'standoff', '--workers', '1', '--no-progress', '--out', str(tmp_path / 'out'),
+                   '--doc', str(doc))
+    assert done.returncode == 0, done.stderr
+    results = json.loads((tmp_path / 'out' / 'results.json').read_text())
+    assert [run['seed'] for run in results['runs']] == [0, 1]
+    assert all('ordering' in run['checks'] and 'overlap' in run['checks'] for run in results['runs'])
+    text = doc.read_text()
+    assert 'old' not in text and 'G 3D lattice plain | standoff | 2 |' in text and text.endswith('tail\n')
+
+
+def test_a_doc_without_markers_is_refused_in_one_line(tmp_path):
+    doc = tmp_path / 'doc.md'
+    doc.write_text('no markers\n')
+    done = run_cli('--suite', 'generalization', '--cases', '3D lattice plain', '--seeds', '1',
+                   '--formulations', 'standoff', '--workers', '1', '--no-progress', '--out', str(tmp_path / 'out'),
+                   '--doc', str(doc))
+    assert done.returncode == 2 and 'Traceback' not in done.stderr and 'lttconvoy-batch: begin' in done.stderr
