@@ -1,5 +1,7 @@
 """The generalization suite's draws, and one run of each failure class it was built for."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 from scipy.spatial import ConvexHull
@@ -8,10 +10,15 @@ from lttconvoy_ros.core.geometry import random_positions
 from lttconvoy_ros.core.nid import lookahead_point
 from lttconvoy_ros.core.params import ConvoyParams
 from lttconvoy_ros.core.qp import standoff_radii
-from lttconvoy_ros.core.scenarios import Breakdown, RobotSpec, Scenario, TargetMotion
+from lttconvoy_ros.core.scenarios import Breakdown, RobotSpec, Scenario, TargetMotion, load_builtin
 from lttconvoy_ros.core.simulator import simulate
 from lttconvoy_ros.experiments.batch import judge
-from lttconvoy_ros.experiments.generalization import GeneralCase, build_general_scenario, general_cases
+from lttconvoy_ros.experiments.generalization import (
+    TURNING_GAINS,
+    GeneralCase,
+    build_general_scenario,
+    general_cases,
+)
 
 
 def _points(scenario):
@@ -114,3 +121,30 @@ def test_a_cluster_is_packed_and_far_from_the_target():
             spread = np.linalg.norm(points - centre, axis=1).max()
             assert spread < 2.5 * scenario.params.collision_radius * len(points) ** (1 / dimension)
             assert np.linalg.norm(centre) > (7.0 if dimension == 2 else 9.0)
+
+
+def test_a_turning_target_is_followed_with_the_turning_target_estimator():
+    """The paper's 3D start with its circle driven at omega = 0.45 rad/s
+    (a = 0.41 m/s^2): the paper's constant-velocity estimator lags by about
+    0.1 m, beyond 0.05 r; the acceleration state with fast gains follows."""
+    base = load_builtin('paper_3d_circle_a')
+    fast = dataclasses.replace(base.target, angular_rate=0.45)
+    records = {}
+    for label, gains in (('paper', {}), ('turning', TURNING_GAINS)):
+        scenario = dataclasses.replace(base, target=fast, params=base.params.replace(formulation='standoff', **gains))
+        records[label] = judge('turning', 0, 'standoff', simulate(scenario))
+    assert not records['paper']['checks']['error']
+    assert records['turning']['success'], records['turning']
+
+
+def test_a_target_near_the_speed_bound_is_surrounded_with_room():
+    """Three robots, the target at 0.88 zeta: they close in at zeta - |v|
+    and must still end with the target well inside (hull margin >= 0.25 r)."""
+    params = ConvoyParams(formulation='standoff')
+    for seed in (0, 1):
+        positions = random_positions(3, np.zeros(2), 5.0, 2.0, seed=seed, keepout=2.0)
+        robots = tuple(RobotSpec(f'robot{i + 1}', tuple(positions[i])) for i in range(3))
+        target = TargetMotion(motion='line', start=(0.0, 0.0), velocity=(0.88 * params.input_limit, 0.0))
+        record = judge('fast target', seed, 'standoff', simulate(Scenario('fast', params, robots, target, 240.0)))
+        assert record['success'], record
+        assert record['hull_margin_m'] >= 0.25 * params.collision_radius
