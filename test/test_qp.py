@@ -228,6 +228,7 @@ def test_a_squeezed_robot_keeps_every_barrier_taking_a_stuck_neighbour_at_its_me
     assert u[0] <= gamma * 0.3 + 1e-9                   # the obstacle's barrier, hard
     assert u[0] >= -2 * gamma * 0.05 - 1e-9             # the neighbour's, in full against v_j = 0
     assert np.max(np.abs(u)) <= params.input_limit + 1e-12
-    # Without measured velocities only the least-violation command is left.
+    # Without measured velocities the neighbour's barrier yields, the obstacle's does not.
     unknown = controller.step(*args)
-    assert unknown.fallback and 'least-violation' in unknown.reason
+    assert unknown.fallback and 'barriers to standing things kept' in unknown.reason
+    assert unknown.u[0] <= gamma * 0.3 + 1e-9

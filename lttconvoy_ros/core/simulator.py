@@ -264,12 +264,15 @@ def _step(fleet: _Fleet, controller: FleetController, series: _Series, k: int, l
     series.target[k] = x_d
     series.target_velocity[k] = np.array([path.velocity_at(t) for path in fleet.target_paths])[fleet.path_of_run]
     points = fleet.controlled_points()
+    broken_now = t >= fleet.breakdown_times
     if k:  # the controlled points' velocities over the last period (what odometry measures)
         fleet.point_velocities = (points - series.points[k - 1].reshape(-1, n)) / params.control_period_s
+        # A broken robot stands from the moment it breaks (the finite
+        # difference would still show its last motion for one period).
+        fleet.point_velocities[broken_now] = 0.0
     series.points[k] = points.reshape(runs, count, n)
     series.poses[k, :, :, :n] = fleet.centres.reshape(runs, count, n)
     series.poses[k, :, :, n] = fleet.headings.reshape(runs, count)
-    broken_now = t >= fleet.breakdown_times
     series.broken[k] = broken_now.reshape(runs, count)
     stamp_ns = int(round(t * 1e9))
     for estimator, position in zip(fleet.estimators, path_positions, strict=True):

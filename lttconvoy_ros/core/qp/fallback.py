@@ -12,8 +12,10 @@ In order of preference (each documented in the result's reason):
    its measured velocity instead of shared around v_hat (a neighbour held
    by a wreck does not move at v_hat, and the shared row then asks this
    robot to flee from a robot that stands); if that is infeasible too, the
-   least-violation command: every barrier softened, a collision weighted
-   100 times more than the keep-out;
+   keep-out and the moving neighbours softened, every barrier to a standing
+   thing kept (a moving neighbour keeps the pair from its side too); and
+   only then the least-violation command: every barrier softened, a
+   collision weighted 100 times more than the keep-out;
 3. if that solve fails, move away from the violated barriers: the sum of their
    outward unit normals, scaled so that |u|_inf = zeta (not for a car-like
    robot: it cannot move sideways);
@@ -41,7 +43,8 @@ RELAXED_WEIGHTS = {RowKind.KEEPOUT: 10.0, RowKind.NEIGHBOUR: 1e3, RowKind.STATIC
 _STAGE_RULES = {1: 'keep-out softened, collision barriers kept',
                 2: "keep-out softened, collision barriers kept, moving neighbours' in full against their "
                    'measured velocities',
-                3: 'least-violation QP (every barrier softened, collisions weighted most)'}
+                3: 'keep-out and moving neighbours softened, barriers to standing things kept',
+                4: 'least-violation QP (every barrier softened, collisions weighted most)'}
 _WEIGHT_OF_KIND = np.array([RELAXED_WEIGHTS.get(kind, 0.0) for kind in RowKind])
 
 
@@ -65,7 +68,12 @@ def least_violation_command(constraints: ConstraintSet, params: ConvoyParams,
     2. the same with the moving neighbours' rows in full against their
        measured velocities (``ConstraintSet.measured_upper``), every
        barrier still hard;
-    3. soften every barrier: min |u - nominal|^2 + sum_k w_k s_k^2 subject to
+    3. soften the keep-out and the moving neighbours' rows (in full, when
+       measured), keep the barriers to standing things (obstacles, broken
+       robots, walls) hard: a moving neighbour keeps the pair from its side
+       too, a standing thing does not; u = 0 satisfies every standing
+       barrier that holds;
+    4. soften every barrier: min |u - nominal|^2 + sum_k w_k s_k^2 subject to
        G_k u <= h_k + s_k, a collision weighted 100 times the keep-out.
 
     Both keep |u|_inf <= zeta. (u, which one) or None if the solver fails
@@ -82,11 +90,12 @@ def least_violation_command(constraints: ConstraintSet, params: ConvoyParams,
     in_full = None
     if measured is not None and np.isfinite(measured).any():
         in_full = np.where(np.isfinite(measured), measured, upper)
+    moving = (kinds == RowKind.KEEPOUT) | (kinds == RowKind.NEIGHBOUR)
     stages = ((1, kinds == RowKind.KEEPOUT, upper), (2, kinds == RowKind.KEEPOUT, in_full),
-              (3, kinds != RowKind.STEERING, upper))
+              (3, moving, upper if in_full is None else in_full), (4, kinds != RowKind.STEERING, upper))
     for stage, softened, bounds in stages:
-        if bounds is None or (not softened.any() and stage != 2):
-            continue  # no measured velocities to take in full, or nothing to soften
+        if bounds is None or (not softened.any() and stage != 2) or (stage == 3 and softened.all()):
+            continue  # no measured velocities to take in full, nothing to soften, or stage 4 anyway
         soft, kept = hard[softened], hard[~softened]
         m = len(soft)
         weights = _WEIGHT_OF_KIND[constraints.kind[soft]]
