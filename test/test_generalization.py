@@ -103,8 +103,10 @@ def test_robots_behind_broken_ones_go_around_them():
 
 @pytest.mark.parametrize('case,seed', [(GeneralCase(2, 'lattice', 'breakdown'), 1),
                                        (GeneralCase(2, 'line', 'post'), 2),
+                                       (GeneralCase(2, 'lattice', 'post'), 40),
                                        (GeneralCase(3, 'coplanar', 'plain'), 0)],
-                         ids=['2D wrecks in a lattice', '2D post on the path', '3D coplanar start'])
+                         ids=['2D wrecks in a lattice', '2D post on the path',
+                              '2D squeezed between post and neighbours', '3D coplanar start'])
 def test_one_run_of_each_class_meets_every_objective(case, seed):
     scenario = build_general_scenario(case, seed, 'standoff')
     record = judge(case.name, seed, 'standoff', simulate(scenario))
