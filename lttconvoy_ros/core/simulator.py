@@ -267,9 +267,7 @@ def _step(fleet: _Fleet, controller: FleetController, series: _Series, k: int, l
     broken_now = t >= fleet.breakdown_times
     if k:  # the controlled points' velocities over the last period (what odometry measures)
         fleet.point_velocities = (points - series.points[k - 1].reshape(-1, n)) / params.control_period_s
-        # A broken robot stands from the moment it breaks (the finite
-        # difference would still show its last motion for one period).
-        fleet.point_velocities[broken_now] = 0.0
+        fleet.point_velocities[broken_now] = 0.0  # a broken robot stands from the moment it breaks
     series.points[k] = points.reshape(runs, count, n)
     series.poses[k, :, :, :n] = fleet.centres.reshape(runs, count, n)
     series.poses[k, :, :, n] = fleet.headings.reshape(runs, count)
