@@ -16,3 +16,23 @@ def test_errors_and_interrupts_end_without_a_traceback(capsys):
     assert run_cli('tool', interrupted) == EXIT_INTERRUPTED == 130
     assert 'interrupted' in capsys.readouterr().err
     assert run_cli('tool', lambda: 0) == 0
+
+
+def test_a_tool_started_with_sigint_ignored_still_stops_on_sigint():
+    """Started in the background of a script (SIGINT ignored, inherited), a
+    tool sent SIGINT ends with 130 and its one line, not silently later."""
+    import signal
+    import subprocess
+    import sys
+    code = ('import time\nfrom lttconvoy_ros.cli.common import run_cli\n'
+            'def body():\n'
+            "    print('ready', flush=True)  # inside the tool: its handler is set\n"
+            '    time.sleep(60)\n'
+            '    return 0\n'
+            "raise SystemExit(run_cli('tool', body))\n")
+    process = subprocess.Popen([sys.executable, '-c', code], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                               text=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+    assert process.stdout.readline().strip() == 'ready'
+    process.send_signal(signal.SIGINT)
+    assert process.wait(timeout=30) == 130
+    assert 'tool: interrupted' in process.stderr.read()

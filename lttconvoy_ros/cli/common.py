@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from typing import Callable, Sequence
 
@@ -15,6 +16,9 @@ EXIT_INTERRUPTED = 130
 def run_cli(prog: str, body: Callable[[], int]) -> int:
     """Run a tool's body: a :class:`ConvoyError` becomes one line on stderr
     and exit code 2, Ctrl-C exit code 130 (no traceback for either)."""
+    # A tool started in the background of a script inherits SIGINT ignored;
+    # sent one (by a supervisor, a test, kill -INT), it still stops cleanly.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         return body()
     except ConvoyError as exc:
