@@ -41,10 +41,10 @@ from dataclasses import dataclass
 from typing import Any, Sequence
 
 import numpy as np
-from scipy.spatial import ConvexHull, QhullError
 
 from ..core.errors import ScenarioError
 from ..core.geometry import Obstacle
+from ..core.metrics import hull_margin
 from ..core.params import PAPER_3D, ConvoyParams
 from ..core.qp import standoff_radii
 from ..core.scenarios import Breakdown, RobotSpec, Scenario, TargetMotion
@@ -134,7 +134,7 @@ def _layout(case: GeneralCase, count: int, spacing: float, clear_m: float,
             distance = np.linalg.norm(grid, axis=1)
             # The cells nearest the target outside its keep-out: the target stands in a hole of the lattice.
             chosen = grid[np.argsort(np.where(distance > clear_m, distance, np.inf), kind='stable')[:count]]
-            if _surrounds(chosen):
+            if hull_margin(chosen, np.zeros(n)) > 0.05:  # the target inside, by 5 cm
                 break
         return _rotate(chosen, rng)
     if case.layout == 'line':
@@ -150,15 +150,6 @@ def _layout(case: GeneralCase, count: int, spacing: float, clear_m: float,
     distance = rng.uniform(8.0, 12.0) if n == 2 else rng.uniform(10.0, 20.0)
     return _spread(count, n, spacing, rng, half_width=0.5 * spacing * count ** (1 / n),
                    keepout=0.0) + _direction(rng, n) * distance
-
-
-def _surrounds(points: np.ndarray) -> bool:
-    """Whether the origin (the target) is inside the points' hull, by 5 cm."""
-    try:
-        hull = ConvexHull(points)
-    except QhullError:
-        return False
-    return bool(np.all(hull.equations[:, -1] < -0.05))
 
 
 def _rotate(points: np.ndarray, rng: np.random.Generator) -> np.ndarray:
