@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from lttconvoy_ros.core.estimator import TargetVelocityEstimator
+from lttconvoy_ros.core.estimator import TargetVelocityEstimator, small_expm
 from lttconvoy_ros.core.params import PAPER_2D, PAPER_3D
 
 NS = 1_000_000_000
@@ -136,3 +136,16 @@ def test_an_unstable_acceleration_gain_is_refused():
     from lttconvoy_ros.core.errors import ConvoyParamError
     with pytest.raises(ConvoyParamError, match='chi3'):
         PAPER_2D.replace(chi3=PAPER_2D.chi1)
+
+
+def test_the_transition_exponential_matches_scipy():
+    """The estimator's own matrix exponential (no scipy.linalg at start-up)
+    against scipy's, over the step lengths and gains a node meets."""
+    for step_s in (1e-4, 0.01, 0.05, 0.2, 1.0):
+        for chi1, chi2, chi3 in ((1.0, 1.0, 0.0), (8.0, 4.0, 2.0), (20.0, 10.0, 5.0), (0.5, 0.2, 0.0)):
+            gains = np.array([chi1, chi1 * chi2, chi1 * chi2 * chi3])
+            augmented = np.zeros((5, 5))
+            augmented[:3, 0], augmented[:3, 3] = -gains, gains
+            augmented[0, 1] = augmented[1, 2] = augmented[3, 4] = 1.0
+            exact = expm(augmented * step_s)
+            assert np.allclose(small_expm(augmented * step_s), exact, rtol=1e-12, atol=1e-12 * np.abs(exact).max())

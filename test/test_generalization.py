@@ -14,6 +14,8 @@ from lttconvoy_ros.core.scenarios import Breakdown, RobotSpec, Scenario, TargetM
 from lttconvoy_ros.core.simulator import simulate
 from lttconvoy_ros.experiments.batch import judge
 from lttconvoy_ros.experiments.generalization import (
+    PASS_CAP_S,
+    SETTLE_S,
     TURNING_GAINS,
     GeneralCase,
     build_general_scenario,
@@ -49,6 +51,12 @@ def test_every_draw_starts_inside_the_safe_set_and_is_reproducible(case):
         if case.variant == 'breakdown':
             assert 1 <= len(scenario.breakdowns) <= len(points) - n - 1
             assert all(0.5 <= b.time_s < scenario.duration_s for b in scenario.breakdowns)
+            # Long enough after the last breakdown for the target to carry the
+            # formation past a wreck left inside it (or the cap).
+            rho, _ = standoff_radii(params, len(points), offset)
+            passing = min(PASS_CAP_S, 2 * (rho + params.sensing_radius) / np.linalg.norm(scenario.target.velocity))
+            last = max(b.time_s for b in scenario.breakdowns)
+            assert scenario.duration_s >= last + SETTLE_S[n] + passing - 0.1
         if case.variant == 'post':
             (post,) = scenario.obstacles
             path = np.array([scenario.target.position(t) for t in np.linspace(0, scenario.duration_s, 20001)])
@@ -102,11 +110,13 @@ def test_robots_behind_broken_ones_go_around_them():
 
 
 @pytest.mark.parametrize('case,seed', [(GeneralCase(2, 'lattice', 'breakdown'), 1),
+                                       (GeneralCase(2, 'cluster', 'breakdown'), 7),
                                        (GeneralCase(2, 'line', 'post'), 2),
                                        (GeneralCase(2, 'lattice', 'post'), 40),
                                        (GeneralCase(3, 'coplanar', 'plain'), 0)],
-                         ids=['2D wrecks in a lattice', '2D post on the path',
-                              '2D squeezed between post and neighbours', '3D coplanar start'])
+                         ids=['2D wrecks in a lattice', '2D robot in the notch between two wrecks',
+                              '2D post on the path', '2D squeezed between post and neighbours',
+                              '3D coplanar start'])
 def test_one_run_of_each_class_meets_every_objective(case, seed):
     scenario = build_general_scenario(case, seed, 'standoff')
     record = judge(case.name, seed, 'standoff', simulate(scenario))

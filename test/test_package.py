@@ -176,3 +176,16 @@ def test_the_shipped_rosdep_file_resolves_with_rosdep_itself(tmp_path):
             assert done.returncode == 0, done.stdout + done.stderr
             lines = done.stdout.split('\n')
             assert lines[0] == '#pip' and lines[1].split() == rules['ubuntu']['pip']['packages'], done.stdout
+
+
+def test_the_nodes_start_without_the_heavy_libraries_they_do_not_need():
+    """A convoy node imports neither scipy (its estimator has its own small
+    matrix exponential; the RViz hull imports scipy when first drawn) nor
+    rosbags (recording only) nor osqp (only when selected)."""
+    heavy = ('scipy', 'rosbags', 'osqp')
+    for module in ('lttconvoy_ros.nodes.convoy_node', 'lttconvoy_ros.nodes.fake_robot',
+                   'lttconvoy_ros.nodes.virtual_target'):
+        probe = (f'import sys, {module}; '
+                 f'print(",".join(m for m in {heavy!r} if m in sys.modules))')
+        loaded = subprocess.run([sys.executable, '-c', probe], capture_output=True, text=True, check=True)
+        assert loaded.stdout.strip() == '', f'{module} imports {loaded.stdout.strip()}'

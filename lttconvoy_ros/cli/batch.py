@@ -23,11 +23,10 @@ from ..core.vocabulary import Formulation
 from ..experiments.batch import all_cases, run_batch, select
 from ..experiments.batch_table import markdown_table, summarize
 from ..experiments.generalization import general_cases
-from .common import EXIT_INTERRUPTED, command
+from .common import EXIT_INTERRUPTED, command, doc_text, write_doc
 
 FORMULATIONS = [f.value for f in Formulation]
 SUITES = ('paper', 'generalization')
-DOC_BEGIN, DOC_END = '<!-- lttconvoy-batch: begin -->', '<!-- lttconvoy-batch: end -->'
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -47,7 +46,7 @@ def build_parser() -> argparse.ArgumentParser:
                         help="'paper': the fixed-fleet cases (default); 'generalization': fleets, "
                         'starts and targets drawn per seed (lttconvoy_ros.experiments.generalization)')
     parser.add_argument('--doc', metavar='FILE', help='also write the table into FILE between its '
-                        f'"{DOC_BEGIN}" and "{DOC_END}" lines')
+                        '"<!-- lttconvoy-batch: begin -->" and "<!-- lttconvoy-batch: end -->" lines')
     parser.add_argument('--list', action='store_true', help='list the cases and exit')
     parser.add_argument('--no-progress', action='store_true')
     return parser
@@ -55,24 +54,6 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _suite(args: argparse.Namespace) -> list:
     return general_cases() if args.suite == 'generalization' else all_cases(blocked=args.blocked)
-
-
-def _doc_text(path: Path) -> str:
-    """The doc's text, checked before the batch runs (it may take an hour)."""
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ConvoyError(f'--doc {path}: {exc.strerror}') from exc
-    if DOC_BEGIN not in text or DOC_END not in text:
-        raise ConvoyError(f'--doc {path}: no "{DOC_BEGIN}" ... "{DOC_END}" lines to write the table between')
-    return text
-
-
-def write_doc(path: Path, header: str, table: str) -> None:
-    """Replace what stands between the markers of ``path`` by the header and table."""
-    before, rest = _doc_text(path).split(DOC_BEGIN, 1)
-    after = rest.split(DOC_END, 1)[1]
-    path.write_text(f'{before}{DOC_BEGIN}\n{header}\n\n{table}\n{DOC_END}{after}')
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -86,7 +67,7 @@ def _run(args: argparse.Namespace) -> int:
         raise ConvoyError(f'nothing to run (unknown formulations {unknown}, '
                           f'{len(cases)} matching cases, {args.seeds} seeds)')
     if args.doc:
-        _doc_text(Path(args.doc))
+        doc_text(Path(args.doc), 'lttconvoy-batch')
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
     total_runs = len(cases) * len(seeds) * len(formulations)
     out = Path(args.out)
@@ -104,7 +85,7 @@ def _run(args: argparse.Namespace) -> int:
     (out / 'results.json').write_text(json.dumps({'summary': rows, 'runs': records, 'note': header}, indent=1))
     (out / 'table.md').write_text(header + '\n\n' + table + '\n')
     if args.doc and len(records) == total_runs:
-        write_doc(Path(args.doc), header, table)
+        write_doc(Path(args.doc), 'lttconvoy-batch', f'{header}\n\n{table}')
     print(header)
     print(table)
     print(f'\nresults in {out}/results.json and {out}/table.md')

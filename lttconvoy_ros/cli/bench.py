@@ -3,7 +3,8 @@
     lttconvoy-bench                    # everything, ~2 min; JSON + Markdown in runs/bench/
     lttconvoy-bench --quick            # fewer instances
 
-What is measured and against what: :mod:`lttconvoy_ros.experiments.bench`.
+What is measured and against what: :mod:`lttconvoy_ros.experiments.bench_step` (the control
+step) and :mod:`lttconvoy_ros.experiments.bench` (the simulator).
 """
 
 from __future__ import annotations
@@ -13,9 +14,10 @@ import json
 import sys
 from pathlib import Path
 
-from ..experiments.bench import control_step_groups, markdown, simulator_throughput
-from ..experiments.node_timing import fleet_timing, machine_note
-from .common import command
+from ..experiments.bench import markdown, simulator_throughput
+from ..experiments.bench_step import control_step_groups, step_breakdown
+from ..experiments.node_timing import fleet_timing, import_times, machine_note
+from .common import command, doc_text, write_doc
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -23,14 +25,19 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--quick', action='store_true', help='fewer instances and repeats')
     parser.add_argument('--out', default='runs/bench', metavar='DIR')
     parser.add_argument('--no-fleet', action='store_true', help='skip the ROS fleet measurement')
+    parser.add_argument('--doc', metavar='FILE', help='also write the tables into FILE between its "<!-- '
+                        'lttconvoy-bench: begin -->" and "<!-- lttconvoy-bench: end -->" lines')
     return parser
 
 
 def _run(args: argparse.Namespace) -> int:
+    if args.doc:
+        doc_text(Path(args.doc), 'lttconvoy-bench')
     if not args.no_fleet:
         from ..fleet.isolation import ensure_isolated
         ensure_isolated()  # the fleet part starts DDS
     report = {'machine': machine_note(), 'control_step': control_step_groups(args.quick),
+              'step_breakdown': step_breakdown(args.quick), 'imports': import_times(),
               'simulator': simulator_throughput(args.quick)}
     if not args.no_fleet:
         report['fleet'] = fleet_timing(10.0 if args.quick else 30.0)
@@ -39,6 +46,8 @@ def _run(args: argparse.Namespace) -> int:
     (out / 'bench.json').write_text(json.dumps(report, indent=2))
     table = markdown(report)
     (out / 'bench.md').write_text(table + '\n')
+    if args.doc:
+        write_doc(Path(args.doc), 'lttconvoy-bench', table)
     print(table)
     print(f'\nresults in {out}/bench.json and {out}/bench.md')
     return 0

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import signal
 import sys
+from pathlib import Path
 from typing import Callable, Sequence
 
 from ..core.errors import ConvoyError
@@ -38,3 +39,28 @@ def command(build_parser: Callable[[], argparse.ArgumentParser],
         args = parser.parse_args(argv)
         return run_cli(parser.prog, lambda: run(args))
     return main
+
+
+def _markers(tool: str) -> tuple[str, str]:
+    return f'<!-- {tool}: begin -->', f'<!-- {tool}: end -->'
+
+
+def doc_text(path: Path, tool: str) -> str:
+    """The text of a doc a tool writes its table into (``--doc``), checked
+    before the tool's long run: it must hold the tool's begin and end lines."""
+    begin, end = _markers(tool)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ConvoyError(f'--doc {path}: {exc.strerror}') from exc
+    if begin not in text or end not in text:
+        raise ConvoyError(f'--doc {path}: no "{begin}" ... "{end}" lines to write the table between')
+    return text
+
+
+def write_doc(path: Path, tool: str, text: str) -> None:
+    """Replace what stands between the tool's lines in ``path`` by ``text``."""
+    begin, end = _markers(tool)
+    before, rest = doc_text(path, tool).split(begin, 1)
+    after = rest.split(end, 1)[1]
+    path.write_text(f'{before}{begin}\n{text}\n{end}{after}')

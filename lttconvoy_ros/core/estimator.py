@@ -33,11 +33,28 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
-from scipy.linalg import expm
 
 from .errors import ConvoyInputError
 from .geometry import as_point
 from .params import ConvoyParams, validate
+
+
+def small_expm(matrix: np.ndarray) -> np.ndarray:
+    """exp(matrix) of a small square matrix: scaling and squaring with an
+    18-term Taylor series (to double precision once the scaled norm is
+    <= 1/2; tested against scipy.linalg.expm). Importing scipy.linalg for
+    the estimator's 5 x 5 exponential took 40 % of a node's start-up."""
+    norm = float(np.abs(matrix).sum(axis=0).max())
+    squarings = max(0, int(np.ceil(np.log2(norm / 0.5)))) if norm > 0.5 else 0
+    scaled = matrix / (2.0 ** squarings)
+    result = np.eye(len(matrix))
+    term = np.eye(len(matrix))
+    for k in range(1, 19):
+        term = term @ scaled / k
+        result = result + term
+    for _ in range(squarings):
+        result = result @ result
+    return result
 
 
 @lru_cache(maxsize=256)
@@ -54,7 +71,7 @@ def _transition(chi1: float, chi2: float, chi3: float, step_ns: int) -> tuple[np
     augmented[0, 1] = augmented[1, 2] = 1.0
     augmented[:3, 3] = gains
     augmented[3, 4] = 1.0
-    exponential = expm(augmented * h)
+    exponential = small_expm(augmented * h)
     return exponential[:3, :3].copy(), exponential[:3, 3].copy(), exponential[:3, 4].copy()
 
 
@@ -110,7 +127,7 @@ class TargetVelocityEstimator:
             slope = (x_d - self._last_position) / (step_ns * 1e-9)
             phi, gamma0, gamma1 = _transition(self.params.chi1, self.params.chi2, self.params.chi3, step_ns)
             with np.errstate(all='ignore'):  # an overflow is caught below
-                state = phi @ self._state + np.outer(gamma0, self._last_position) + np.outer(gamma1, slope)
+                state = phi @ self._state + gamma0[:, None] * self._last_position + gamma1[:, None] * slope
             # A state that overflowed (an absurd measurement got through) starts
             # again from this measurement instead of poisoning every later step.
             self._state = state if np.all(np.isfinite(state)) else np.vstack([x_d, np.zeros((2, n))])

@@ -29,7 +29,9 @@ seed, so that no two runs share a fleet:
 
 A run has three parts: the approach (1.5 times the time to close the start
 distance at zeta - |v|_inf), then 30 s (2D) or 5 s (3D) in which the post
-is met or the robots break down, then ``SETTLE_S`` to settle. The 3D cases
+is met or the robots break down, then ``SETTLE_S`` to settle; with
+breakdowns also the time the target takes to carry the formation past a
+wreck left inside it, 2 (rho + R) / |v_d| (at most ``PASS_CAP_S``). The 3D cases
 use the turning-target estimator gains (chi 8, 4, 2; docs/estimator.md),
 the 2D ones the paper's. Success is :func:`.batch.judge`.
 """
@@ -60,6 +62,9 @@ TURNING_GAINS = {'chi1': 8.0, 'chi2': 4.0, 'chi3': 2.0}
 # How long a run goes on after the last event (approach, breakdown, post), s:
 # the 2D fleets (zeta = 0.2 m/s) take minutes to settle their spacing.
 SETTLE_S = {2: 120.0, 3: 20.0}
+# With breakdowns, at most this much longer (s): the time the formation
+# needs to pass over a wreck left inside it, 2 (rho + R) / |v_d|.
+PASS_CAP_S = 300.0
 
 
 @dataclass(frozen=True)
@@ -215,7 +220,13 @@ def build_general_scenario(case: GeneralCase, seed: int, formulation: str) -> Sc
     if case.variant == 'post':
         post, met_s = _post(target, events_end, points, offset + 0.3, rng)
         obstacles, events_end = (post,), max(events_end, met_s)
-    duration = round(events_end + SETTLE_S[n], 1)
+    settle = SETTLE_S[n]
+    if case.variant == 'breakdown':
+        # A wreck inside the formation stays there until the target has
+        # carried the formation past it: the formation cannot be steady
+        # before (at 0.03 m/s that takes minutes).
+        settle += min(PASS_CAP_S, 2.0 * (rho + params.sensing_radius) / max(speed, 1e-9))
+    duration = round(events_end + settle, 1)
     headings = rng.uniform(-math.pi, math.pi, count)
     # The layout places the controlled points; a planar robot's body stands l behind its point.
     bodies = points.copy()

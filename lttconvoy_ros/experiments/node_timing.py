@@ -78,3 +78,16 @@ def _version(package: str) -> str:
         return version(package)
     except PackageNotFoundError:
         return 'not installed'
+
+
+def import_times(repeats: int = 5) -> dict[str, float]:
+    """Seconds to import each node's module in a fresh interpreter (median
+    of ``repeats``; the interpreter's own start is not counted)."""
+    out = {}
+    for module in ('lttconvoy_ros.nodes.convoy_node', 'lttconvoy_ros.nodes.fake_robot',
+                   'lttconvoy_ros.nodes.virtual_target'):
+        probe = f'import time; t = time.perf_counter(); import {module}; print(time.perf_counter() - t)'
+        seconds = [float(subprocess.run([sys.executable, '-c', probe], capture_output=True, text=True,
+                                        check=True).stdout) for _ in range(repeats)]
+        out[module] = float(np.median(seconds))
+    return out

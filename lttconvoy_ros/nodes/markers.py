@@ -16,7 +16,6 @@ from collections.abc import Sequence
 import numpy as np
 from builtin_interfaces.msg import Duration
 from geometry_msgs.msg import Point
-from scipy.spatial import ConvexHull, QhullError
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -90,6 +89,8 @@ def _hull_xy(points: np.ndarray) -> np.ndarray | None:
     """The (x, y) convex hull's corners in order, or None (fewer than 3 robots, collinear)."""
     if len(points) < 3:
         return None
+    # Imported when RViz first subscribes, not at start-up (0.16 s).
+    from scipy.spatial import ConvexHull, QhullError
     try:
         hull = ConvexHull(points[:, :2])
     except QhullError:

@@ -32,15 +32,27 @@ from __future__ import annotations
 
 import math
 from enum import IntEnum
-from functools import partial
+from functools import lru_cache, partial
 from typing import Any
-
-from rosbags.typesys import Stores, get_typestore
 
 from ..core.vocabulary import Choice
 
-# Messages are (de)serialized with rosbags' Jazzy types: no rclpy needed.
-TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+
+@lru_cache(maxsize=1)
+def _typestore() -> Any:
+    from rosbags.typesys import Stores, get_typestore
+    return get_typestore(Stores.ROS2_JAZZY)
+
+
+def __getattr__(name: str) -> Any:
+    """``TYPESTORE``: rosbags' Jazzy message types, with which messages are
+    (de)serialized without rclpy. Built on first use: the nodes import this
+    module for its names only, and building it takes 0.2 s."""
+    if name == 'TYPESTORE':
+        return _typestore()
+    raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
+
+
 # The scenario a recording was made from, in metadata.yaml custom_data, and
 # (written at the start, for a recording that is never finalized) in a file
 # of its own beside the MCAP.

@@ -313,8 +313,8 @@ class FleetController:
         """(B,) bool: every row, the box and delta >= 0 hold (to FEASIBILITY_TOL)."""
         n = self.params.dimension
         if rows.count == 1:  # the same test, without the per-owner bookkeeping
-            z = np.append(u[0], slack[0])
-            ok = bool(np.all(rows.matrix @ z - rows.upper <= FEASIBILITY_TOL * np.maximum(1.0, np.abs(rows.upper)))
+            residual = rows.matrix[:, :n] @ u[0] + rows.matrix[:, n] * slack[0] - rows.upper
+            ok = bool((residual <= FEASIBILITY_TOL * np.maximum(1.0, np.abs(rows.upper))).all()
                       and np.abs(u[0]).max() <= self.params.input_limit * (1 + FEASIBILITY_TOL) and slack[0] >= 0)
             return np.array([ok])
         residual = (np.einsum('ij,ij->i', rows.matrix[:, :n], u[rows.owner]) + rows.matrix[:, n] * slack[rows.owner]

@@ -17,8 +17,9 @@ becomes
     w = |g| (1 - h_k / reach),
 
 with k the nearest standing thing whose tangent t_k runs into nothing
-else the robot touches (at a concave corner between two wrecks the
-boundary turns onto the next one), h_k its barrier's distance. t_k is, in
+else the robot touches, nor into a thing that stands too close to k for
+the robot to pass between them (at such a concave corner the boundary
+turns onto the next one), h_k its barrier's distance. t_k is, in
 2D, always the anticlockwise tangent around k, so that a robot goes round
 a cluster of wrecks one way instead of stopping in a notch between two of
 them; in 3D the direction of g across e_k (a fixed perpendicular when g
@@ -74,10 +75,17 @@ def detoured_nominal(rows: RowBatch, positions: np.ndarray, target: np.ndarray, 
         return nominal
     tangent = _tangents(away, g, into, n)
     touching = rows.barrier[standing] < CONTACT_RATIO * reach_m
+    assert rows.radius is not None  # collision rows always carry their radius
+    radius = rows.radius[standing]
+    centres = positions[owner] + (rows.barrier[standing] + radius)[:, None] * rows.matrix[standing, :n]
     out = nominal.copy()
     for robot in np.unique(owner[engaged]).tolist():
         mine = np.flatnonzero(owner == robot)
-        k = _free_tangent(mine[np.argsort(-fade[mine], kind='stable')], mine[touching[mine]], tangent, away)
+        # Two things closer than the robot can pass between are one wall:
+        # its boundary goes on along the next one (a concave corner).
+        gaps = np.linalg.norm(centres[mine, None] - centres[None, mine], axis=-1)
+        closed = (gaps < radius[mine, None] + radius[None, mine]) & (fade[mine] > 0)[None, :]
+        k = _free_tangent(mine[np.argsort(-fade[mine], kind='stable')], mine, touching[mine], closed, tangent, away)
         relative = nominal[robot] - velocity_estimates[robot]
         speed = max(speed_mps, float(np.linalg.norm(relative)))
         follow = velocity_estimates[robot] + speed * tangent[k]
@@ -102,12 +110,16 @@ def _tangents(away: np.ndarray, way: np.ndarray, into: np.ndarray, n: int) -> np
     return tangent / np.maximum(norm, 1e-12)[:, None]
 
 
-def _free_tangent(candidates: np.ndarray, contacts: np.ndarray, tangent: np.ndarray, away: np.ndarray) -> int:
+def _free_tangent(candidates: np.ndarray, mine: np.ndarray, touching: np.ndarray, closed: np.ndarray,
+                  tangent: np.ndarray, away: np.ndarray) -> int:
     """The nearest thing whose tangent runs into nothing else the robot
-    touches (at a concave corner between two things, wall following turns
-    onto the next one); the nearest one if every tangent is blocked."""
+    touches or that closes the gap to it (``mine``: the robot's rows,
+    ``touching`` (M,), ``closed`` (M, M) bool over them): at a concave
+    corner between two things wall following turns onto the next one; the
+    nearest one if every tangent is blocked."""
     for k in candidates:
-        others = contacts[contacts != k]
-        if not len(others) or np.all(away[others] @ tangent[k] >= -1e-6):
+        at = int(np.flatnonzero(mine == k)[0])
+        walls = mine[(touching | closed[at]) & (mine != k)]
+        if not len(walls) or np.all(away[walls] @ tangent[k] >= -1e-6):
             return int(k)
     return int(candidates[0])

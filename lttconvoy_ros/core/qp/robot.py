@@ -13,7 +13,7 @@ from ..geometry import Arena, Obstacle, as_point, as_points
 from ..params import ConvoyParams
 from ..vocabulary import NeighbourKind, RowKind
 from .controller import FleetController
-from .rows import BodyOffsets, row_label
+from .rows import BodyOffsets, RowBatch, row_label
 from .solvers import ACTIVE_TOL
 from .steering import Steering
 
@@ -35,21 +35,38 @@ class StepResult:
     status: str
     reason: str = ''
     min_barrier: float = math.inf
-    neighbours_in_range: tuple[int, ...] = ()
     iterations: int = 0
     solve_time_s: float = 0.0
     max_violation: float = 0.0
-    _tight: tuple[tuple[int, int], ...] = field(default=(), repr=False)
+    _rows: RowBatch | None = field(default=None, repr=False)
     _moving_count: int = field(default=0, repr=False)
-    _box_axes: tuple[int, ...] = field(default=(), repr=False)
+    _input_limit: float = field(default=math.inf, repr=False)
+
+    @property
+    def neighbours_in_range(self) -> tuple[int, ...]:
+        """Indices (into the moving neighbours passed to the step) of those
+        within R: the ones the QP has a row for."""
+        rows = self._rows
+        if rows is None:
+            return ()
+        return tuple(rows.index[rows.kind == RowKind.NEIGHBOUR].tolist())
 
     @property
     def active(self) -> tuple[str, ...]:
         """The constraints at their bound: 'target', 'neighbour:<j>',
         'static:<j>', 'obstacle:<k>', 'box:<axis>' (indices into the lists
-        passed to the step). Built only when asked for (diagnostics)."""
-        labels = [row_label(kind, index, self._moving_count) for kind, index in self._tight]
-        return tuple(labels + [f'box:{axis}' for axis in self._box_axes])
+        passed to the step; none after a fallback). Built only when asked
+        for (diagnostics)."""
+        rows = self._rows
+        if rows is None or self.fallback:
+            return ()
+        n = len(self.u)
+        tight = np.flatnonzero(rows.upper - rows.matrix[:, :n] @ self.u - rows.matrix[:, n] * self.slack
+                               <= ACTIVE_TOL)
+        labels = [row_label(kind, index, self._moving_count)
+                  for kind, index in zip(rows.kind[tight].tolist(), rows.index[tight].tolist(), strict=True)]
+        box = np.flatnonzero(np.abs(np.abs(self.u) - self._input_limit) <= ACTIVE_TOL)
+        return tuple(labels + [f'box:{axis}' for axis in box.tolist()])
 
 
 
@@ -143,20 +160,14 @@ class ConvoyController:
         steering = self._steering_at(heading)
         out = self.fleet.step(x[None, :], others, kinds, x_d, v_hat[None, :], c_bar, check_inputs=False, body=body,
                               other_velocities=velocities, steering=steering)
-        rows = out.rows
-        u, slack = out.u[0], float(out.slack[0])
-        common = dict(u=u, slack=slack, status=out.status[0], min_barrier=float(out.min_barrier[0]),
-                      neighbours_in_range=tuple(rows.index[rows.kind == RowKind.NEIGHBOUR].tolist()),
-                      iterations=int(out.iterations[0]), solve_time_s=out.solve_time_s)
+        common = dict(u=out.u[0], slack=float(out.slack[0]), status=out.status[0],
+                      min_barrier=float(out.min_barrier[0]), iterations=int(out.iterations[0]),
+                      solve_time_s=out.solve_time_s, _rows=out.rows, _moving_count=len(moving),
+                      _input_limit=self.params.input_limit)
         if out.fallback[0]:
             return StepResult(fallback=True, reason=out.reasons[0], max_violation=float(out.max_violation[0]),
                               **common)
-        tight = np.flatnonzero(rows.upper - rows.matrix[:, :n] @ u - rows.matrix[:, n] * slack <= ACTIVE_TOL)
-        box = np.abs(np.abs(u) - self.params.input_limit) <= ACTIVE_TOL
-        pairs = tuple(zip(rows.kind[tight].tolist(), rows.index[tight].tolist(), strict=True))
-        return StepResult(fallback=False, _tight=pairs,
-                          _moving_count=len(moving), _box_axes=tuple(np.flatnonzero(box).tolist()),
-                          **common)
+        return StepResult(fallback=False, **common)
 
     def _steering_at(self, heading: float | None) -> Steering | None:
         """This robot's steering state at ``heading`` (rad); None unless car-like."""

@@ -62,7 +62,7 @@ class DenseSolver:
         self._hessian = np.diag(hessian_diagonal)
         self._lower_bounds = np.asarray(lower_bounds, dtype=float)
         self._upper_bounds = np.asarray(upper_bounds, dtype=float)
-        self._senses: dict[int, np.ndarray] = {}
+        self._arrays: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
     @classmethod
     def once(cls, hessian_diagonal: np.ndarray, linear: np.ndarray, matrix: np.ndarray, upper: np.ndarray,
@@ -75,11 +75,14 @@ class DenseSolver:
               upper: np.ndarray) -> tuple[np.ndarray | None, str, int]:
         """(z or None, status, iterations) for rows ``matrix z <= upper``."""
         count = len(upper)
-        sense = self._senses.get(count)
-        if sense is None:
-            sense = self._senses[count] = np.zeros(len(self._upper_bounds) + count, dtype=np.intc)
-        bupper = np.concatenate((self._upper_bounds, upper))
-        blower = np.concatenate((self._lower_bounds, np.full(count, -INFINITY)))
+        arrays = self._arrays.get(count)
+        if arrays is None:  # per row count: the senses and both bound vectors, the fixed parts filled in
+            bounds = len(self._upper_bounds)
+            arrays = self._arrays[count] = (np.zeros(bounds + count, dtype=np.intc),
+                                            np.concatenate((self._upper_bounds, np.zeros(count))),
+                                            np.concatenate((self._lower_bounds, np.full(count, -INFINITY))))
+        sense, bupper, blower = arrays
+        bupper[len(self._upper_bounds):] = upper
         z, _, exitflag, info = daqp.solve(self._hessian, linear, np.ascontiguousarray(matrix),
                                           bupper, blower, sense, **DAQP_SETTINGS)
         status = _DAQP_EXIT.get(int(exitflag), f'daqp exit flag {exitflag}')

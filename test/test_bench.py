@@ -1,0 +1,60 @@
+"""The control-step benchmark's instruments: the floor solves the package's QP, the
+package's step matches the exact reference, and the goals table says what was met."""
+
+import numpy as np
+import pytest
+
+from lttconvoy_ros.core.params import PAPER_2D, PAPER_3D
+from lttconvoy_ros.experiments.bench import goals
+from lttconvoy_ros.experiments.bench_step import (
+    FLOOR,
+    NODE_STEP,
+    floor_solver,
+    package_node_step,
+    package_qp,
+    random_instances,
+    reference,
+    time_interleaved,
+    violation,
+)
+
+
+@pytest.mark.parametrize('params,neighbours', [(PAPER_2D, 2), (PAPER_3D, 5), (PAPER_3D, 30)],
+                         ids=['2D, 2 neighbours', '3D, 5 neighbours', '3D, 30 neighbours'])
+def test_the_floor_and_the_package_step_solve_the_same_qp_exactly(params, neighbours):
+    params = params.replace(formulation='faithful')
+    instances = random_instances(params, neighbours, 60, 7)
+    solvers = {'floor': floor_solver(params, neighbours), 'qp': package_qp(params, neighbours),
+               'node': package_node_step(params, neighbours)}
+    for instance in instances:
+        exact = reference(params, instance)
+        for name, run in solvers.items():
+            u = run(instance)
+            assert np.max(np.abs(u - exact)) <= 1e-9, name
+            assert violation(params, instance, u) <= 1e-9, name
+
+
+def test_interleaved_timing_times_every_solver_on_every_instance_in_every_pass():
+    params = PAPER_2D.replace(formulation='faithful')
+    instances = random_instances(params, 2, 5, 1)
+    timed = time_interleaved({'floor': floor_solver(params, 2), 'qp': package_qp(params, 2)}, instances, 3)
+    for record in timed.values():
+        assert len(record['times']) == 15 and all(t > 0 for t in record['times'])
+        assert len(record['answers']) == 5 and record['cpu_s'] > 0
+
+
+def _group(node_us, floor_us, error=1e-15):
+    result = {'median_us': node_us, 'p99_us': 2 * node_us, 'max_error_mps': error}
+    return {'results': {NODE_STEP: result, FLOOR: {'median_us': floor_us, 'p99_us': floor_us,
+                                                    'max_error_mps': 0.0}}}
+
+
+def test_the_goals_table_says_met_only_where_every_instance_set_meets_the_goal():
+    report = {'control_step': [_group(30.0, 20.0), _group(50.0, 20.0)],
+              'simulator': [{'case': 'paper 2D (demo_2d), one run', 'robot_steps_per_cpu_s': 60_000.0}],
+              'imports': {'convoy_node': 0.35}, 'fleet': {'cpu_per_convoy_node_max': 0.04}}
+    table = '\n'.join(goals(report))
+    assert '| node step median <= 2x the floor | 1.50-2.50x | not met |' in table
+    assert 'robot-steps per CPU-second (paper scenarios) | 60,000 | met |' in table
+    assert '| node import < 0.3 s | 0.350 s | not met |' in table
+    assert '| convoy node < 5 % of a core at 20 Hz | 4.0 % | met |' in table
