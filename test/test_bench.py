@@ -58,3 +58,11 @@ def test_the_goals_table_says_met_only_where_every_instance_set_meets_the_goal()
     assert 'robot-steps per CPU-second (paper scenarios) | 60,000 | met |' in table
     assert '| node import < 0.3 s | 0.350 s | not met |' in table
     assert '| convoy node < 5 % of a core at 20 Hz | 4.0 % | met |' in table
+
+
+def test_each_command_is_timed_from_the_last_odometry_before_it():
+    from lttconvoy_ros.experiments.node_timing import command_latencies_ms
+    odometry = [1_000_000, 51_000_000, 101_000_000]
+    commands = [500_000, 2_000_000, 53_500_000, 60_000_000, 150_000_000]
+    latencies = command_latencies_ms(odometry, commands)
+    assert np.allclose(latencies, [1.0, 2.5, 9.0, 49.0])   # the first command came before any odometry

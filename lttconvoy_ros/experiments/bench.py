@@ -89,6 +89,9 @@ def goals(report: dict[str, Any]) -> list[str]:
         slowest_import = max(imports.values())
         rows.append((f'node import < {IMPORT_GOAL_S} s', f'{slowest_import:.3f} s', slowest_import < IMPORT_GOAL_S))
     fleet = report.get('fleet') or {}
+    if fleet.get('probe_commands'):
+        rows.append(('odometry sent -> cmd_vel received p99 < 5 ms (probe node)',
+                     f"{fleet['probe_p99_ms']:.2f} ms", fleet['probe_p99_ms'] < 5.0))
     if 'cpu_per_convoy_node_max' in fleet:
         cpu = 100 * fleet['cpu_per_convoy_node_max']
         rows.append(('convoy node < 5 % of a core at 20 Hz', f'{cpu:.1f} %', cpu < 5.0))
@@ -142,11 +145,15 @@ def markdown(report: dict[str, Any]) -> str:
         lines += ['', f"ROS fleet: {fleet['nodes']} convoy nodes at 20 Hz over DDS for {fleet['duration_s']:.0f} s "
                       f"({fleet['ticks']} ticks):", '',
                   '| step rate (Hz, slowest node) | tick compute p50 / p99 (ms) '
-                  '| odometry in -> cmd_vel out p50 / p99 (ms) | CPU per node mean / max |',
-                  '|---|---|---|---|',
+                  '| odometry callback -> cmd_vel publish, in the node, p50 / p99 (ms) '
+                  '| odometry sent -> cmd_vel received, probe node, p50 / p99 (ms) '
+                  '| CPU per node mean / max |',
+                  '|---|---|---|---|---|',
                   f"| {fleet['step_rate_hz_min']:.2f} "
                   f"| {fleet['tick_compute_p50_ms']:.2f} / {fleet['tick_compute_p99_ms']:.2f} "
                   f"| {fleet['odom_to_cmd_p50_ms']:.1f} / {fleet['odom_to_cmd_p99_ms']:.1f} "
+                  f"| {fleet.get('probe_p50_ms', math.nan):.2f} / {fleet.get('probe_p99_ms', math.nan):.2f} "
+                  f"({fleet.get('probe_commands', 0)} commands) "
                   f"| {100 * fleet['cpu_per_convoy_node_mean']:.1f} % "
                   f"/ {100 * fleet['cpu_per_convoy_node_max']:.1f} % |"]
     elif fleet:

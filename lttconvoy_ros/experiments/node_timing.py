@@ -8,6 +8,7 @@ import platform
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 from typing import Any
 
@@ -27,9 +28,11 @@ def fleet_timing(duration_s: float) -> dict[str, Any]:
         out = Path(folder) / 'run'
         command = [str(Path(sys.executable).parent / 'lttconvoy-fleet'), '--scenario', 'fleet_2d_n6',
                    '--duration', str(duration_s), '--out', str(out), '--no-progress', '--no-report', '--json']
-        done = subprocess.run(command, capture_output=True, text=True, timeout=duration_s + 180)
+        with LatencyProbe('robot1') as probe:
+            done = subprocess.run(command, capture_output=True, text=True, timeout=duration_s + 180)
         if done.returncode != 0:
             return {'error': done.stderr[-2000:]}
+        wire = command_latencies_ms(probe.odometry_ns, probe.command_ns)
         run = json.loads(done.stdout.strip().splitlines()[-1])
         recording = read_recording(out)
         ticks, latency = [], []
@@ -50,9 +53,74 @@ def fleet_timing(duration_s: float) -> dict[str, Any]:
             'tick_compute_p99_ms': float(np.percentile(ticks, 99)) / 1e3,
             'odom_to_cmd_p50_ms': float(np.percentile(latency, 50)),
             'odom_to_cmd_p99_ms': float(np.percentile(latency, 99)),
+            'probe_commands': len(wire),
+            'probe_p50_ms': float(np.percentile(wire, 50)) if len(wire) else math.nan,
+            'probe_p99_ms': float(np.percentile(wire, 99)) if len(wire) else math.nan,
             'step_rate_hz_min': float(min(rates)) if rates else math.nan,
             'cpu_per_convoy_node_mean': float(np.mean(convoy_cpu)),
             'cpu_per_convoy_node_max': float(np.max(convoy_cpu))}
+
+
+def command_latencies_ms(odometry_ns: list[int], command_ns: list[int]) -> np.ndarray:
+    """Milliseconds from each command's arrival back to the last odometry
+    sent before it (``odometry_ns``: when each left its publisher; both on
+    one clock); commands before the first odometry are left out."""
+    odometry, commands = np.sort(np.asarray(odometry_ns, dtype=np.int64)), np.asarray(command_ns, dtype=np.int64)
+    before = np.searchsorted(odometry, commands, side='right') - 1
+    kept = before >= 0
+    return (commands[kept] - odometry[before[kept]]) * 1e-6
+
+
+class LatencyProbe:
+    """A node of its own that keeps the stamp of every odometry message of
+    one robot (its publisher stamps it as it sends it, with the system
+    clock) and the arrival time of every cmd_vel (the same clock): from the
+    odometry leaving its publisher to the command arriving, both transports,
+    the queueing and the tick included. Spins in a thread while the fleet
+    runs."""
+
+    def __init__(self, robot: str) -> None:
+        self.robot = robot
+        self.odometry_ns: list[int] = []
+        self.command_ns: list[int] = []
+
+    def __enter__(self) -> 'LatencyProbe':
+        import threading
+
+        import rclpy
+        from geometry_msgs.msg import Twist
+        from nav_msgs.msg import Odometry
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import qos_profile_sensor_data
+
+        from ..nodes.convoy_io import COMMAND_QOS
+
+        self._context = rclpy.Context()
+        rclpy.init(context=self._context)
+        self._node = rclpy.create_node('lttconvoy_latency_probe', context=self._context)
+        self._node.create_subscription(Odometry, schema.odom_topic(self.robot),
+                                       lambda msg: self.odometry_ns.append(schema.stamp_ns(msg.header.stamp)),
+                                       qos_profile_sensor_data)
+        self._node.create_subscription(Twist, schema.cmd_vel_topic(self.robot),
+                                       lambda _: self.command_ns.append(time.time_ns()), COMMAND_QOS)
+        self._executor = SingleThreadedExecutor(context=self._context)
+        self._executor.add_node(self._node)
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+        return self
+
+    def _spin(self) -> None:
+        from rclpy.executors import ExternalShutdownException
+        try:
+            self._executor.spin()
+        except ExternalShutdownException:
+            pass
+
+    def __exit__(self, *_: object) -> None:
+        import rclpy
+        rclpy.shutdown(context=self._context)
+        self._thread.join(timeout=5.0)
+        self._node.destroy_node()
 
 
 def machine_note() -> dict[str, str]:
