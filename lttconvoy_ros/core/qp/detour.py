@@ -75,8 +75,7 @@ def detoured_nominal(rows: RowBatch, positions: np.ndarray, target: np.ndarray, 
         return nominal
     tangent = _tangents(away, g, into, n)
     touching = rows.barrier[standing] < CONTACT_RATIO * reach_m
-    assert rows.radius is not None  # collision rows always carry their radius
-    radius = rows.radius[standing]
+    radius = rows.radius[standing] if rows.radius is not None else np.full(len(standing), reach_m)
     centres = positions[owner] + (rows.barrier[standing] + radius)[:, None] * rows.matrix[standing, :n]
     out = nominal.copy()
     for robot in np.unique(owner[engaged]).tolist():
