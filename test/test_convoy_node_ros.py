@@ -164,3 +164,26 @@ def test_rviz_markers_show_circles_the_hull_and_the_target(ros):
     assert len({m.id for m in array.markers}) == len(array.markers)
     points: list[Any] = [p for m in array.markers for p in m.points]
     assert points and all(math.isfinite(v) for p in points for v in (p.x, p.y, p.z))
+
+
+def test_a_node_holds_still_until_every_robot_of_the_fleet_is_heard(ros):
+    """A neighbour whose pose has not arrived is invisible to the QP: at
+    start-up the node waits for it (zero commands, state starting)."""
+    commands = collect(ros, Twist, '/a/cmd_vel')
+    states = collect(ros, DiagnosticArray, '/a/convoy/state')
+    convoy_node(ros, startup_wait_s=60.0)
+    feeder = Feeder(ros, FLEET)
+    feeder.silent.add('c')
+    wait_for(lambda: any("no pose yet from ['c']" in d.status[0].message for d in states), what='the wait for c')
+    wait_for_more(commands, 20)
+    assert commands and not any(moving(c) for c in commands), 'moved before c was heard'
+    feeder.silent.discard('c')
+    wait_for(lambda: any(moving(c) for c in commands), what='a moving command once c is heard')
+
+
+def test_after_the_start_up_wait_a_node_convoys_without_a_robot_never_heard(ros):
+    commands = collect(ros, Twist, '/a/cmd_vel')
+    convoy_node(ros, startup_wait_s=1.0)
+    feeder = Feeder(ros, FLEET)
+    feeder.silent.add('c')
+    wait_for(lambda: any(moving(c) for c in commands), what='a moving command after the wait')

@@ -194,3 +194,13 @@ def test_pairs_with_a_car_are_kept_in_full_by_both_robots():
     assert car_like_pair_kinds(kinds, True, observed_car).tolist() == [steered, steered, standing]
     # No neighbour heard yet (a node's first steps): nothing to mark, no error.
     assert car_like_pair_kinds(np.zeros(0, dtype=np.int8), True, np.array([])).shape == (0,)
+
+
+def test_the_start_up_wait_holds_until_every_robot_is_heard_or_the_wait_runs_out():
+    from lttconvoy_ros.core.watchdogs import StartupWait
+    wait = StartupWait(2.0)
+    assert not wait.holding([], 100.0)                    # everyone heard: no wait at all
+    assert wait.holding(['c'], 100.5)                     # the wait starts at the first tick with someone missing
+    assert wait.holding(['c'], 102.4)
+    assert not wait.holding(['c'], 102.5)                 # 2 s later: convoy without c
+    assert not wait.holding([], 102.6)

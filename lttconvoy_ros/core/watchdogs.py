@@ -97,3 +97,24 @@ class FrozenOdometryDetector:
     def commanded_stop(self) -> None:
         """Standing still by order is not frozen odometry: the motion window restarts."""
         self._motion_start = None
+
+
+class StartupWait:
+    """At start-up, hold the robot still until every robot of the fleet has
+    been heard, for at most ``wait_s`` seconds from the moment its own pose
+    and the target were first both in: a neighbour whose pose has not
+    arrived yet is invisible to the QP (seen: a node driving into a robot
+    whose odometry came 0.3 s after its own). After the wait the node
+    convoys without the robots never heard."""
+
+    def __init__(self, wait_s: float) -> None:
+        self.wait_s = float(wait_s)
+        self.ready_since_s: float | None = None
+
+    def holding(self, unheard: list[str], now_s: float) -> bool:
+        """Whether to keep the robot still (``unheard``: fleet robots never heard)."""
+        if not unheard:
+            return False
+        if self.ready_since_s is None:
+            self.ready_since_s = now_s
+        return now_s - self.ready_since_s < self.wait_s

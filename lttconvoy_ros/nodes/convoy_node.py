@@ -17,7 +17,8 @@ is dropped and counted, and the summary names the last one.
 
 A step runs when the robot's own pose arrives, once per control period on
 average; a timer steps anyway when it is late. Decisions on incoming data
-are :mod:`lttconvoy_ros.core.fleet_view`'s. Reactions: not yet heard, not
+are :mod:`lttconvoy_ros.core.fleet_view`'s. Reactions: not yet heard (the
+own pose, the target; any fleet robot for up to ``startup_wait_s``), not
 enabled, own pose or target older than its timeout, a frozen own pose, a
 second publisher on a fleet topic or a failed step: zero commands, the state
 named in the diagnostics; a silent neighbour is kept at its last position
@@ -46,7 +47,7 @@ from ..core.params import NUMERIC_FIELDS, ConvoyParams, body_problems, check
 from ..core.qp import ConvoyController
 from ..core.vehicles import VehicleLimits, reference_offset
 from ..core.vocabulary import RobotModel
-from ..core.watchdogs import FrozenOdometryDetector, StepSchedule
+from ..core.watchdogs import FrozenOdometryDetector, StartupWait, StepSchedule
 from ..recording import schema
 from ..recording.schema import DiagnosticKey as Key
 from ..recording.schema import DiagnosticLevel, NodeState
@@ -63,7 +64,7 @@ from .convoy_parameters import (
     speed_bounds,
 )
 from .convoy_reports import Summary, status_message
-from .markers import convoy_markers
+from .markers import view_markers
 
 TARGET = 'target'  # the target's track in the fleet view
 
@@ -112,6 +113,7 @@ class ConvoyNode(Node):
         self.frozen = FrozenOdometryDetector(g('frozen_odom_timeout_s'), self.params.input_limit)
         self.enabled = bool(g('start_enabled'))
         self._state = NodeState.STARTING
+        self.startup = StartupWait(self._value('startup_wait_s'))
         self.summary = Summary(self.robot, self._now_s())
         self._last_u: np.ndarray | None = None
         create_interfaces(self)
@@ -270,21 +272,9 @@ class ConvoyNode(Node):
         self.schedule.last_step_s = now_s
         values = {Key.ODOM_AGE_S: f'{self.view.own_age_s(now_s):.3f}',
                   Key.TARGET_AGE_S: f'{self.view.target_age_s(now_s):.3f}', Key.DROPPED_MESSAGES: str(self.dropped)}
-        if not self.enabled:
-            return self._stop(NodeState.DISABLED, DiagnosticLevel.OK,
-                              f'disabled: holding until true on {self.enable_topics}', values)
-        stale_input = self.view.stale_input(now_s)
-        if stale_input is not None:
-            if (self.robot if stale_input == 'own odometry' else TARGET) not in self.tracks:  # never heard yet
-                return self._stop(NodeState.STARTING, DiagnosticLevel.OK, f'starting: waiting for {stale_input}',
-                                  values)
-            state = NodeState.STALE_ODOMETRY if stale_input == 'own odometry' else NodeState.STALE_TARGET
-            return self._stop(state, DiagnosticLevel.WARN, f'stopped: stale {stale_input}', values)
-        conflicts = self.view.conflicts(now_s)
-        if self.duplicated or conflicts:
-            what = f'more than one publisher on {self.duplicated}' if self.duplicated else \
-                f'conflicting messages from {conflicts} (two sources, or a clock far off)'
-            return self._stop(NodeState.UNTRUSTED_INPUT, DiagnosticLevel.ERROR, f'stopped: {what}', values)
+        hold = self._hold(now_s)
+        if hold is not None:
+            return self._stop(*hold, values)
         own = self.tracks[self.robot]
         position = self._point(self.robot)
         points = {name: self._point(name) for name in self.view.known_neighbours()}
@@ -324,6 +314,28 @@ class ConvoyNode(Node):
         level = DiagnosticLevel.WARN if (result.fallback or stale) else DiagnosticLevel.OK
         message = result.reason if result.fallback else (f'stale neighbours: {stale}' if stale else 'ok')
         self._report(level, message, values, result.fallback)
+
+    def _hold(self, now_s: float) -> tuple[NodeState, DiagnosticLevel, str] | None:
+        """Why this tick must send a zero command (state, level, message), or None."""
+        if not self.enabled:
+            return NodeState.DISABLED, DiagnosticLevel.OK, f'disabled: holding until true on {self.enable_topics}'
+        stale_input = self.view.stale_input(now_s)
+        if stale_input is not None:
+            if (self.robot if stale_input == 'own odometry' else TARGET) not in self.tracks:  # never heard yet
+                return NodeState.STARTING, DiagnosticLevel.OK, f'starting: waiting for {stale_input}'
+            state = NodeState.STALE_ODOMETRY if stale_input == 'own odometry' else NodeState.STALE_TARGET
+            return state, DiagnosticLevel.WARN, f'stopped: stale {stale_input}'
+        conflicts = self.view.conflicts(now_s)
+        if self.duplicated or conflicts:
+            what = f'more than one publisher on {self.duplicated}' if self.duplicated else \
+                f'conflicting messages from {conflicts} (two sources, or a clock far off)'
+            return NodeState.UNTRUSTED_INPUT, DiagnosticLevel.ERROR, f'stopped: {what}'
+        unheard = [name for name in self.fleet if name not in self.tracks]
+        if self.startup.holding(unheard, now_s):
+            return NodeState.STARTING, DiagnosticLevel.OK, f'starting: no pose yet from {unheard}'
+        if unheard:
+            self.get_logger().warning(f'convoying without ever having heard {unheard}', once=True)
+        return None
 
     def _set_state(self, state: NodeState, message: str) -> None:
         if state != self._state:
@@ -371,16 +383,8 @@ class ConvoyNode(Node):
                                                      self.enabled, self.dropped))
 
     def _publish_markers(self) -> None:  # built only while someone (RViz) subscribes
-        if self.robot not in self.tracks or self.marker_pub.get_subscription_count() == 0:
-            return
-        n = self.params.dimension
-        target = self.tracks[TARGET].position[:n] if TARGET in self.tracks else None
-        bodies = np.array([self.tracks[name].position[:n] for name in self.fleet if name in self.tracks])
-        standoff = (self.controller.standoff_radius, self.controller.keepout_radius) if self.params.standoff else None
-        self.marker_pub.publish(convoy_markers(
-            self.get_clock().now().to_msg(), self.world_frame, self.robot, self.tracks[self.robot].position[:n],
-            self._point(self.robot), self._last_u, target, bodies, self.params.collision_radius,
-            self.params.sensing_radius, standoff))
+        if self.robot in self.tracks and self.marker_pub.get_subscription_count() > 0:
+            self.marker_pub.publish(view_markers(self, TARGET))
 
 
 def main(args: Sequence[str] | None = None) -> int:

@@ -60,6 +60,9 @@ def declare_parameters(node: Node) -> None:
     d('dimension', 2, descriptor('2 for ground robots, 3 for aerial', low=2, high=3, integer=True, read_only=True))
     d('frozen_odom_timeout_s', 1.0, descriptor('own odometry still for this long while the commands ask for '
                                                'motion: zero commands (0: never)', unit='s', low=0.0, read_only=True))
+    d('startup_wait_s', 10.0, descriptor("at start-up, once the own pose and the target are in: zero commands until "
+                                         "every fleet robot's pose is heard, for at most this long (a robot not "
+                                         'heard yet cannot be avoided)', unit='s', low=0.0, read_only=True))
     defaults = ConvoyParams()
     for name in NUMERIC_FIELDS:
         field_spec = spec(name)

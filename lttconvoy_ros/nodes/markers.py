@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from builtin_interfaces.msg import Duration
@@ -38,6 +39,17 @@ def _circle(center: Sequence[float], radius: float) -> list[Point]:
     z = float(center[2]) if len(center) > 2 else 0.0
     return [Point(x=float(center[0] + radius * math.cos(a)), y=float(center[1] + radius * math.sin(a)), z=z)
             for a in angles]
+
+
+def view_markers(node: Any, target_track: str) -> MarkerArray:
+    """The markers of a convoy node's view (its tracks, last u*, radii)."""
+    n, tracks = node.params.dimension, node.tracks
+    target = tracks[target_track].position[:n] if target_track in tracks else None
+    bodies = np.array([tracks[name].position[:n] for name in node.fleet if name in tracks])
+    standoff = (node.controller.standoff_radius, node.controller.keepout_radius) if node.params.standoff else None
+    return convoy_markers(node.get_clock().now().to_msg(), node.world_frame, node.robot,
+                          tracks[node.robot].position[:n], node._point(node.robot), node._last_u, target, bodies,
+                          node.params.collision_radius, node.params.sensing_radius, standoff)
 
 
 def convoy_markers(stamp: object, frame: str, robot: str, body: np.ndarray, point: np.ndarray,
