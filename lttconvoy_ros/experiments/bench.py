@@ -19,10 +19,10 @@ from typing import Any
 
 from .bench_step import FLOOR, NODE_STEP
 
-# What the issue of a fast step asks: the node step within this many times the floor.
-FLOOR_RATIO_GOAL = 2.0
+# The goals the tables are judged against.
+FLOOR_RATIO_GOAL = 2.0      # the node step's median within this many times the floor's
 SIMULATOR_GOAL = 50_000     # robot-steps per CPU-second, one run
-IMPORT_GOAL_S = 0.3
+IMPORT_GOAL_S = 0.3         # importing a node, s
 
 
 def simulator_throughput(quick: bool) -> list[dict[str, Any]]:
