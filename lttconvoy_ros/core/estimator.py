@@ -130,7 +130,7 @@ class TargetVelocityEstimator:
                 state = phi @ self._state + gamma0[:, None] * self._last_position + gamma1[:, None] * slope
             # A state that overflowed (an absurd measurement got through) starts
             # again from this measurement instead of poisoning every later step.
-            self._state = state if np.all(np.isfinite(state)) else np.vstack([x_d, np.zeros((2, n))])
+            self._state = state if np.isfinite(state).all() else np.vstack([x_d, np.zeros((2, n))])
         self._last_position = x_d
         self._last_stamp_ns = stamp_ns
         self._known_velocity = velocity
@@ -145,9 +145,14 @@ class TargetVelocityEstimator:
     def velocity(self) -> np.ndarray:
         """The estimate for the controller: v_hat (or the known velocity), m/s,
         clamped to |.|_inf <= estimate_limit_ratio * zeta."""
-        source = self._known_velocity if self._known_velocity is not None else self.raw_velocity()
+        if self._known_velocity is not None:
+            source = self._known_velocity
+        elif self._state is not None:
+            source = self._state[1]
+        else:
+            return np.zeros(self.params.dimension)
         limit = self.params.estimate_limit_ratio * self.params.input_limit
-        return np.clip(source, -limit, limit)
+        return np.minimum(np.maximum(source, -limit), limit)  # np.clip, at a third of its cost
 
     def acceleration(self) -> np.ndarray:
         """The observer's a_hat (m/s^2); zeros with chi3 = 0 or before the first measurement."""
@@ -168,4 +173,6 @@ class TargetVelocityEstimator:
         if self._last_position is None or self._last_stamp_ns is None:
             raise ConvoyInputError('no target measurement received yet')
         age_s = max(0, int(stamp_ns) - self._last_stamp_ns) * 1e-9
+        if self.params.chi3 == 0 or self._known_velocity is not None:  # a_hat is 0
+            return self._last_position + self.velocity() * age_s
         return self._last_position + self.velocity() * age_s + 0.5 * self.acceleration() * age_s ** 2

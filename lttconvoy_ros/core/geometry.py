@@ -49,6 +49,27 @@ def as_point(values: object, dimension: int, what: str) -> np.ndarray:
     return points[0]
 
 
+def as_checked(dimension: int, named: dict[str, tuple[object, bool]]) -> list[np.ndarray]:
+    """The arrays of ``named`` ({what: (values, one point?)}): (dimension,)
+    for one point, (K, dimension) otherwise, float, all finite. Arrays that
+    already have that form are taken as they are (not copied) and checked
+    together in one call; anything else goes through :func:`as_point` or
+    :func:`as_points`. Raises ConvoyInputError naming what is wrong."""
+    arrays, taken = [], []
+    for what, (values, single) in named.items():
+        if (isinstance(values, np.ndarray) and values.dtype == np.float64
+                and (values.shape == (dimension,) if single else values.ndim == 2 and values.shape[1] == dimension)):
+            arrays.append(values)
+            taken.append(values.reshape(-1))
+        else:
+            arrays.append(as_point(values, dimension, what) if single else as_points(values, dimension, what))
+    if taken and not np.isfinite(np.concatenate(taken)).all():
+        for what, array in zip(named, arrays, strict=True):
+            if not np.isfinite(array).all():
+                raise ConvoyInputError(f'{what}: contains NaN or infinity: {array.tolist()}')
+    return arrays
+
+
 def yaw_of_quaternion(q: object) -> float:
     """Yaw (rad) of a quaternion with fields x, y, z, w (a ROS Quaternion)."""
     x, y, z, w = (float(getattr(q, name)) for name in 'xyzw')

@@ -92,17 +92,31 @@ def vehicle_command(model: str, u: np.ndarray, yaw: float, lookahead: float, inp
     ``model`` (a RobotModel value) with controlled-point velocity u (m/s):
     through the NID and the vehicle limits for planar robots, u scaled into
     max_speed and clipped to the box for holonomic ones. Zero if anything
-    comes out non-finite."""
+    comes out non-finite.
+
+    One robot's command (a node's), in Python floats: on a single robot the
+    arithmetic of :func:`unicycle_command`, :func:`limit_command` and
+    :func:`holonomic_command` costs less than one numpy call (tested equal)."""
     from .vocabulary import RobotModel
 
-    with np.errstate(all='ignore'):  # a non-finite input is caught below
-        if RobotModel(model).planar:
-            v, omega = limit_command(*unicycle_command(u, yaw, lookahead), limits)
-            values = (float(v), 0.0, 0.0, float(omega))
-        else:
-            command = np.clip(holonomic_command(u, limits), -input_limit, input_limit)
-            padded = list(command) + [0.0] * (3 - len(command))
-            values = (float(padded[0]), float(padded[1]), float(padded[2]), 0.0)
-    if not all(math.isfinite(x) for x in values):
+    values = [float(x) for x in np.asarray(u, dtype=float).reshape(-1).tolist()]
+    if RobotModel(model).planar:
+        c, s = math.cos(yaw), math.sin(yaw)
+        v = _clamp(values[0] * c + values[1] * s, limits.max_speed)
+        omega_max = limits.max_yaw_rate
+        if limits.min_turning_radius > 0:
+            omega_max = min(omega_max, abs(v) / limits.min_turning_radius)
+        command = (v, 0.0, 0.0, _clamp((-values[0] * s + values[1] * c) / lookahead, omega_max))
+    else:
+        norm = math.sqrt(sum(x * x for x in values))
+        scale = limits.max_speed / norm if norm > limits.max_speed else 1.0
+        padded = [_clamp(x * scale, input_limit) for x in values] + [0.0] * (3 - len(values))
+        command = (padded[0], padded[1], padded[2], 0.0)
+    if not all(math.isfinite(x) for x in command):
         return (0.0, 0.0, 0.0, 0.0)
-    return values
+    return command
+
+
+def _clamp(value: float, bound: float) -> float:
+    """value into [-bound, bound]; NaN stays NaN (the caller refuses it)."""
+    return value if math.isnan(value) else min(max(value, -bound), bound)

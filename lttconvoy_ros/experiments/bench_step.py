@@ -33,9 +33,10 @@ from typing import Any, Callable
 import numpy as np
 
 from ..core.estimator import TargetVelocityEstimator
-from ..core.nid import unicycle_command
+from ..core.nid import vehicle_command
 from ..core.params import PAPER_2D, PAPER_3D, ConvoyParams
 from ..core.qp import OSQP_SETTINGS, ConvoyController
+from ..core.vehicles import model_limits
 
 Instance = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]  # x, neighbours, target, v_hat
 Solver = Callable[[Instance], np.ndarray]
@@ -176,19 +177,27 @@ def package_qp(params: ConvoyParams, neighbours: int) -> Solver:
 
 
 def package_node_step(params: ConvoyParams, neighbours: int, solver: str = 'daqp') -> Solver:
-    """What a node's tick computes: estimator update, QP step, NID."""
+    """What a node's tick computes, in the node's calls: the target
+    estimator's update (one target message per tick), its velocity and the
+    target predicted to the tick, the QP step and the NID with the vehicle
+    limits (a unicycle in 2D, holonomic in 3D)."""
     params = params.replace(qp_solver=solver)
     controller = ConvoyController(params, neighbour_capacity=max(1, neighbours))
     estimator = TargetVelocityEstimator(params)
+    model = 'unicycle' if params.dimension == 2 else 'holonomic'
+    limits = model_limits(model, params.input_limit, params.dimension)
+    period_ns = int(params.control_period_s * 1e9)
     clock = {'ns': 0}
 
     def run(instance: Instance) -> np.ndarray:
         x, others, target, v_hat = instance
-        clock['ns'] += int(params.control_period_s * 1e9)
-        estimator.update(clock['ns'], target)  # timed, but v_hat from the instance (the same QP as the floor)
+        clock['ns'] += period_ns
+        estimator.update(clock['ns'], target)
+        estimator.velocity()
+        estimator.predicted_target(clock['ns'] + period_ns // 10)
+        # The instance's target and v_hat, so that the QP is the floor's.
         result = controller.step(x, others, target, v_hat)
-        if params.dimension == 2:
-            unicycle_command(result.u, 0.3, params.lookahead)
+        vehicle_command(model, result.u, 0.3, params.lookahead, params.input_limit, limits)
         return result.u
     return run
 

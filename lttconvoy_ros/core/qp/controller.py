@@ -31,6 +31,7 @@ from ..vocabulary import NeighbourKind, QpSolver, RowKind
 from .detour import detoured_nominal
 from .fallback import fallback_command, hard_violation
 from .lift import lift
+from .one_robot import one_robot_rows
 from .relaxation import target_and_box_optimum
 from .rows import (
     BodyOffsets,
@@ -110,6 +111,7 @@ class FleetController:
                                   np.concatenate([np.full(n, -params.input_limit), [0.0]]),
                                   np.concatenate([np.full(n, params.input_limit), [INFINITY]]))
         self._workspaces: dict[int, OsqpWorkspace] = {}
+        self._linear = np.zeros(n + 1)  # the QP's linear term -2 nominal, 0 (for the slack)
 
     def nominal_velocity(self, rows: RowBatch, positions: np.ndarray, others: np.ndarray,
                          kinds: np.ndarray, target: np.ndarray, velocity_estimates: np.ndarray,
@@ -176,25 +178,26 @@ class FleetController:
                     raise ConvoyInputError(f'{what}: contains NaN or infinity')
         standoff = self._working_radii(kinds)
         rho = None if standoff is None else standoff[0]
-        rows = build_rows(params, positions, others, kinds, target, velocity_estimates,
-                          self._obstacle_centers, self._obstacle_radii, standoff, body, other_velocities,
-                          self.arena)
+        rows = self._rows(positions, others, kinds, target, velocity_estimates, standoff, body, other_velocities)
         nominal = self.nominal_velocity(rows, positions, others, kinds, target, velocity_estimates, centroid, rho)
         count = rows.count
         started = time.perf_counter()
-        if count >= RELAXATION_MIN_BATCH or params.qp_solver == QpSolver.OSQP:
-            # The relaxation with only the target row and the box, in closed
-            # form (exact): if it satisfies every other row it is the optimum.
-            u, slack = target_and_box_optimum(rows.matrix[:count, :params.dimension], rows.upper[:count],
-                                              nominal, params.input_limit, params.slack_weight)
-            pending = ~self._feasible(rows, u, slack)
+        if count == 1 and params.qp_solver == QpSolver.DAQP:
+            result, failed = self._solve_alone(rows, nominal[0])
         else:
-            u, slack = np.zeros_like(nominal), np.zeros(count)
-            pending = np.ones(count, dtype=bool)
-        result = FleetStep(u, slack, np.zeros(count, dtype=bool), ['solved'] * count, [''] * count,
-                           np.full(count, math.inf), np.zeros(count), np.zeros(count, dtype=int), rows, 0.0)
-        failed = self._solve_pending(result, pending, nominal, slots)
-        for robot in np.flatnonzero(failed).tolist():
+            if count >= RELAXATION_MIN_BATCH or params.qp_solver == QpSolver.OSQP:
+                # The relaxation with only the target row and the box, in closed
+                # form (exact): if it satisfies every other row it is the optimum.
+                u, slack = target_and_box_optimum(rows.matrix[:count, :params.dimension], rows.upper[:count],
+                                                  nominal, params.input_limit, params.slack_weight)
+                pending = ~self._feasible(rows, u, slack)
+            else:
+                u, slack = np.zeros_like(nominal), np.zeros(count)
+                pending = np.ones(count, dtype=bool)
+            result = FleetStep(u, slack, np.zeros(count, dtype=bool), ['solved'] * count, [''] * count,
+                               np.full(count, math.inf), np.zeros(count), np.zeros(count, dtype=int), rows, 0.0)
+            failed = self._solve_pending(result, pending, nominal, slots).nonzero()[0].tolist()
+        for robot in failed:
             self._fall_back(result, robot, velocity_estimates[robot], nominal[robot])
         if steering is not None and len(steering.robots) and rho is not None:
             # The paper's formulation stays as written: its car-like robots
@@ -202,11 +205,43 @@ class FleetController:
             self._steer(result, steering, self._tracking_input(steering, positions, target, velocity_estimates,
                                                                centroid, rho), velocity_estimates)
         result.solve_time_s = time.perf_counter() - started
-        if count == 1:
-            result.min_barrier = np.array([rows.barrier.min()])
-        else:
+        if count > 1:
             np.minimum.at(result.min_barrier, rows.owner, rows.barrier)  # head rows have inf
         return result
+
+    def _solve_alone(self, rows: RowBatch, nominal: np.ndarray) -> tuple[FleetStep, list[int]]:
+        """A batch of one (a node's QP) straight to DAQP: the batch's
+        bookkeeping would cost more than the solve. (result, [0] if it failed else [])."""
+        n = self.params.dimension
+        z, status, iterations = self._solve_one(rows.matrix, rows.upper, nominal, 0)
+        if z is None:
+            z, ok = np.zeros(n + 1), False
+        else:
+            # Every row at once (M z: the slack's column is only the target
+            # row's); the box and delta >= 0 hold, _solve_one clipped to them.
+            residual = rows.matrix @ z
+            residual -= rows.upper
+            ok = (residual.max() <= FEASIBILITY_TOL  # enough; else the scaled test, row by row
+                  or bool((residual <= FEASIBILITY_TOL * np.maximum(1.0, np.abs(rows.upper))).all()))
+        result = FleetStep(z[None, :n], z[n:], np.zeros(1, dtype=bool), [status], [''],
+                           rows.barrier.min(keepdims=True), np.zeros(1), np.array([iterations]), rows, 0.0)
+        return result, [] if ok else [0]
+
+    def _rows(self, positions: np.ndarray, others: np.ndarray, kinds: np.ndarray, target: np.ndarray,
+              velocity_estimates: np.ndarray, standoff: tuple[np.ndarray, np.ndarray] | None,
+              body: BodyOffsets | None, other_velocities: np.ndarray | None) -> RowBatch:
+        """The batch's rows; one robot's (a node's) by the one-robot builder."""
+        if len(positions) > 1 or others.ndim == 3:
+            return build_rows(self.params, positions, others, kinds, target, velocity_estimates,
+                              self._obstacle_centers, self._obstacle_radii, standoff, body, other_velocities,
+                              self.arena)
+        if body is not None and body.others.ndim == 2:
+            body = BodyOffsets(body.own, body.others[0])
+        return one_robot_rows(self.params, positions[0], others, kinds[0], target.reshape(-1),
+                              velocity_estimates[0], self._obstacle_centers, self._obstacle_radii,
+                              None if standoff is None else (float(standoff[0][0]), float(standoff[1][0])), body,
+                              None if other_velocities is None else other_velocities.reshape(others.shape),
+                              self.arena)
 
     def _working_radii(self, kinds: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         """(rho, rho_min) (B,) m of the standoff formulation for the robots each
@@ -332,10 +367,10 @@ class FleetController:
                 workspace = self._workspaces[slot] = OsqpWorkspace(self.params, max(8, len(upper)))
             z, status, iterations = workspace.solve(matrix, upper, nominal)
         else:
-            linear = np.zeros(len(nominal) + 1)
-            linear[:-1] = -2.0 * nominal
-            z, status, iterations = self._dense.solve(linear, matrix, upper)
+            np.multiply(nominal, -2.0, out=self._linear[:-1])  # DAQP does not keep it
+            z, status, iterations = self._dense.solve(self._linear, matrix, upper)
         if z is not None:  # bounds hold up to rounding: make them exact
-            np.clip(z[:-1], -self.params.input_limit, self.params.input_limit, out=z[:-1])
-            z[-1] = max(z[-1], 0.0)
+            zeta, values = self.params.input_limit, z.tolist()
+            if values[-1] < 0.0 or max(abs(c) for c in values[:-1]) > zeta:
+                z[:] = [min(max(c, -zeta), zeta) for c in values[:-1]] + [max(values[-1], 0.0)]
         return z, status, iterations

@@ -9,7 +9,7 @@ from typing import Sequence
 import numpy as np
 
 from ..errors import ConvoyInputError
-from ..geometry import Arena, Obstacle, as_point, as_points
+from ..geometry import Arena, Obstacle, as_checked, as_points
 from ..params import ConvoyParams
 from ..vocabulary import NeighbourKind, RowKind
 from .controller import FleetController
@@ -68,6 +68,9 @@ class StepResult:
         box = np.flatnonzero(np.abs(np.abs(self.u) - self._input_limit) <= ACTIVE_TOL)
         return tuple(labels + [f'box:{axis}' for axis in box.tolist()])
 
+
+
+_NONE = {2: np.zeros((0, 2)), 3: np.zeros((0, 3))}  # no static neighbours (never written to)
 
 
 class ConvoyController:
@@ -133,12 +136,16 @@ class ConvoyController:
         before the batched step that trusts them.
         """
         n = self.params.dimension
-        x = as_point(position, n, 'own position')
-        moving = as_points(neighbours, n, 'neighbour positions')
-        static = as_points(static_neighbours, n, 'static neighbour positions')
-        x_d = as_point(target, n, 'target position')
-        v_hat = as_point(velocity_estimate, n, 'target velocity estimate')
-        c_bar = None if centroid is None else as_point(centroid, n, 'fleet centroid')[None, :]
+        named = {'own position': (position, True), 'neighbour positions': (neighbours, False),
+                 'target position': (target, True), 'target velocity estimate': (velocity_estimate, True)}
+        has_static = not (isinstance(static_neighbours, (tuple, list)) and len(static_neighbours) == 0)
+        if has_static:
+            named['static neighbour positions'] = (static_neighbours, False)
+        if centroid is not None:
+            named['fleet centroid'] = (centroid, True)
+        x, moving, x_d, v_hat, *rest = as_checked(n, named)
+        static = rest[0] if has_static else _NONE[n]
+        c_bar = None if centroid is None else rest[-1][None, :]
         key = (len(moving), len(static))
         kinds = self._kinds.get(key)
         if kinds is None:

@@ -19,6 +19,7 @@ constraint before it is used (``FEASIBILITY_TOL``).
 from __future__ import annotations
 
 import itertools
+import math
 
 import daqp
 import numpy as np
@@ -85,8 +86,10 @@ class DenseSolver:
         bupper[len(self._upper_bounds):] = upper
         z, _, exitflag, info = daqp.solve(self._hessian, linear, np.ascontiguousarray(matrix),
                                           bupper, blower, sense, **DAQP_SETTINGS)
-        status = _DAQP_EXIT.get(int(exitflag), f'daqp exit flag {exitflag}')
-        if status != 'solved' or z is None or not np.isfinite(z).all():
+        status = _DAQP_EXIT.get(exitflag) or f'daqp exit flag {exitflag}'
+        # z . z is finite only if every entry is (one call instead of two;
+        # an entry beyond 1e154 counts as a failure, which no answer is).
+        if status != 'solved' or z is None or not math.isfinite(z @ z):
             return None, status, int(info['iterations'])
         return z, status, int(info['iterations'])
 

@@ -1,0 +1,140 @@
+"""One robot's rows: the same :class:`~.rows.RowBatch` as :func:`~.rows.build_rows`
+for a batch of one, computed in Python floats.
+
+A convoy node solves one QP per tick, with a few neighbours. On arrays of a
+few elements every numpy call costs about a microsecond whatever its size,
+so the batched builder spends more on its bookkeeping (owners, gathers,
+index lists) than on the rows. Here each row is a handful of float
+operations, and the arrays are made once at the end. The neighbours are
+screened by distance with numpy when there are many. The two builders are
+tested against each other on every kind of row.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..geometry import COINCIDENT_M, Arena
+from ..params import ConvoyParams
+from ..vocabulary import NeighbourKind, RowKind
+from .rows import BodyOffsets, RowBatch, arena_rows
+
+_ABSENT, _MOVING = int(NeighbourKind.ABSENT), int(NeighbourKind.MOVING)
+_TARGET, _KEEPOUT, _NEIGHBOUR, _STATIC, _OBSTACLE, _ARENA = (int(kind) for kind in list(RowKind)[:6])
+# From this many other robots on, the ones beyond R are screened out with
+# numpy first (one array pass beats a Python loop over all of them).
+SCREEN_WITH_NUMPY_FROM = 12
+
+
+def _unit(offset: list[float]) -> tuple[float, list[float]]:
+    """(|offset|, offset / |offset|); a zero offset gets the first axis (as
+    :func:`~lttconvoy_ros.core.geometry.unit_vectors`)."""
+    distance = math.sqrt(sum(c * c for c in offset))
+    if distance > COINCIDENT_M:
+        return distance, [c / distance for c in offset]
+    return distance, [1.0] + [0.0] * (len(offset) - 1)
+
+
+def _dot(p: list[float], q: list[float]) -> float:
+    return sum(a * b for a, b in zip(p, q, strict=True))
+
+
+def _minus(p: list[float], q: list[float]) -> list[float]:
+    return [a - b for a, b in zip(p, q, strict=True)]
+
+
+def one_robot_rows(params: ConvoyParams, position: np.ndarray, others: np.ndarray, kinds: np.ndarray,
+                   target: np.ndarray, velocity_estimate: np.ndarray, obstacle_centers: np.ndarray,
+                   obstacle_radii: np.ndarray, standoff: tuple[float, float] | None,
+                   body: BodyOffsets | None = None, other_velocities: np.ndarray | None = None,
+                   arena: Arena | None = None) -> RowBatch:
+    """The rows of one robot's QP, in :func:`~.rows.build_rows`' meaning and
+    order: position (n,) m; others (K, n) m and kinds (K,)
+    :class:`NeighbourKind`; target (n,) m; velocity_estimate (n,) m/s;
+    obstacles (O, n), (O,) m; standoff (rho, rho_min) m, or None for the
+    paper's rows; body: own (1,) and others (K,) offsets, m;
+    other_velocities (K, n) m/s; arena: walls.
+
+    Long because it writes every kind of row, each in a few lines.
+    """
+    n = position.shape[0]
+    gamma, r = 2 * params.input_limit / params.eta2, params.collision_radius
+    own = 0.0 if body is None else float(body.own[0])
+    x, v = position.tolist(), velocity_estimate.tolist()
+    d_target, a = _unit(_minus(x, target.tolist()))
+    a_dot_v = _dot(a, v)
+    if standoff is None:
+        matrix, upper = [a + [-1.0]], [a_dot_v - params.eta1 * d_target]
+        kind, index = [_TARGET], [-1]
+    else:
+        rho, rho_min = standoff
+        sign = (d_target > rho) - (d_target < rho)
+        # The class-K gain saturates at zeta (see rows.build_rows); the
+        # keep-out row holds |x - x_d| >= rho_min without slack.
+        matrix = [[sign * c for c in a] + [-1.0], [-c for c in a] + [0.0]]
+        upper = [sign * a_dot_v - min(params.eta1 * abs(d_target - rho), params.input_limit),
+                 -a_dot_v + gamma * (d_target - (rho_min + own))]
+        kind, index = [_TARGET, _KEEPOUT], [-1, -1]
+    head = len(upper)
+    barrier, radius = [math.inf] * head, [math.nan] * head
+    measured: list[float] | None = None if other_velocities is None else [math.nan] * head
+    candidates = range(len(kinds))
+    if len(kinds) >= SCREEN_WITH_NUMPY_FROM:
+        away = position - others
+        candidates = ((np.einsum('ki,ki->k', away, away) <= params.sensing_radius ** 2)
+                      & (kinds != _ABSENT)).nonzero()[0].tolist()
+    points, kind_of, offsets = others.tolist(), kinds.tolist(), None if body is None else body.others.tolist()
+    velocities = None if other_velocities is None else other_velocities.tolist()
+    big_r_sq = params.sensing_radius ** 2
+    for j in candidates:
+        offset = _minus(x, points[j])
+        if kind_of[j] == _ABSENT or sum(c * c for c in offset) > big_r_sq:
+            continue
+        distance, e = _unit(offset)
+        size = r if offsets is None else r + own + offsets[j]
+        h = distance - size
+        moving = kind_of[j] == _MOVING
+        relative = _dot(e, v)
+        if standoff is not None and not moving:  # it stands, or moves as measured
+            relative = 0.0 if velocities is None else _dot(e, velocities[j])
+        matrix.append([-c for c in e] + [0.0])
+        upper.append(gamma * h - relative)
+        kind.append(_NEIGHBOUR if moving else _STATIC)
+        index.append(j)
+        barrier.append(h)
+        radius.append(size)
+        if measured is not None:
+            measured.append(2 * gamma * h - _dot(e, velocities[j]) if moving else math.nan)
+    for k, (center, size) in enumerate(zip(obstacle_centers.tolist(), obstacle_radii.tolist(), strict=True)):
+        distance, e = _unit(_minus(x, center))
+        size += own
+        h = distance - size
+        matrix.append([-c for c in e] + [0.0])
+        upper.append(gamma * h - (0.0 if standoff is not None else _dot(e, v)))
+        kind.append(_OBSTACLE)
+        index.append(k)
+        barrier.append(h)
+        radius.append(size)
+        if measured is not None:
+            measured.append(math.nan)
+    rows = RowBatch(np.zeros(len(upper), dtype=np.intp), np.array(matrix), np.array(upper),
+                    np.array(kind, dtype=np.int8), np.array(index, dtype=np.intp), np.array(barrier), 1,
+                    np.array(radius), None if measured is None else np.array(measured))
+    return rows if arena is None else _with_walls(params, rows, position, arena, body, own, n)
+
+
+def _with_walls(params: ConvoyParams, rows: RowBatch, position: np.ndarray, arena: Arena,
+                body: BodyOffsets | None, own: float, n: int) -> RowBatch:
+    """The rows with one row per arena wall appended."""
+    wall_matrix, wall_upper, wall_barrier = arena_rows(params, position[None], arena,
+                                                       None if body is None else body.own)
+    walls = len(wall_upper)
+    return RowBatch(np.zeros(len(rows.upper) + walls, dtype=np.intp), np.vstack([rows.matrix, wall_matrix]),
+                    np.concatenate([rows.upper, wall_upper]),
+                    np.concatenate([rows.kind, np.full(walls, _ARENA, dtype=np.int8)]),
+                    np.concatenate([rows.index, np.arange(walls)]), np.concatenate([rows.barrier, wall_barrier]), 1,
+                    np.concatenate([rows.radius, np.full(walls, arena.margin + own)]),
+                    None if rows.measured_upper is None
+                    else np.concatenate([rows.measured_upper, np.full(walls, math.nan)]))

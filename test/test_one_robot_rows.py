@@ -1,0 +1,68 @@
+"""The one-robot row builder (a node's) against the batched builder (the simulator's)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from lttconvoy_ros.core.geometry import Arena, Obstacle
+from lttconvoy_ros.core.params import PAPER_2D, PAPER_3D
+from lttconvoy_ros.core.qp.one_robot import SCREEN_WITH_NUMPY_FROM, one_robot_rows
+from lttconvoy_ros.core.qp.rows import BodyOffsets, build_rows, obstacle_arrays
+from lttconvoy_ros.core.vocabulary import NeighbourKind
+
+KINDS = [NeighbourKind.ABSENT, NeighbourKind.MOVING, NeighbourKind.STANDING, NeighbourKind.STEERED]
+
+
+def _draw(rng, params, others, obstacles, coincident):
+    n = params.dimension
+    x = rng.uniform(-3, 3, n)
+    points = x + rng.uniform(-6, 6, (others, n))
+    if coincident and others:
+        points[0] = x  # two robots at one point: the direction is the first axis
+    kinds = rng.choice(KINDS, others).astype(np.int8)
+    centers = x + rng.uniform(-5, 5, (obstacles, n))
+    return x, points, kinds, rng.uniform(-3, 3, n), rng.uniform(-0.2, 0.2, n), centers
+
+
+def _same(one, batch):
+    assert one.count == batch.count == 1
+    for name in ('owner', 'kind', 'index'):
+        np.testing.assert_array_equal(getattr(one, name), getattr(batch, name), err_msg=name)
+    for name in ('matrix', 'upper', 'barrier', 'radius', 'measured_upper'):
+        a, b = getattr(one, name), getattr(batch, name)
+        assert (a is None) == (b is None), name
+        if a is not None:
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-12, err_msg=name)  # NaN where NaN
+
+
+@pytest.mark.parametrize('params', [PAPER_2D, PAPER_3D], ids=['2D', '3D'])
+@pytest.mark.parametrize('formulation', ['faithful', 'standoff'])
+@pytest.mark.parametrize('others', [0, 3, SCREEN_WITH_NUMPY_FROM + 5])
+def test_the_one_robot_rows_are_the_batched_builders_rows(params, formulation, others):
+    rng = np.random.default_rng(others + 7 * params.dimension)
+    params = params.replace(formulation=formulation)
+    for draw in range(60):
+        x, points, kinds, target, v_hat, centers = _draw(rng, params, others, draw % 3, draw % 7 == 0)
+        obstacles = [Obstacle(tuple(c), float(rng.uniform(0.2, 1.0))) for c in centers]
+        obstacle_centers, obstacle_radii = obstacle_arrays(obstacles, params.dimension)
+        standoff = (float(rng.uniform(1, 4)), float(rng.uniform(0.3, 0.9))) if params.standoff else None
+        body = None if draw % 2 else BodyOffsets(np.array([0.1]), rng.uniform(0, 0.3, others))
+        velocities = None if draw % 4 < 2 else rng.uniform(-0.3, 0.3, (others, params.dimension))
+        arena = None if draw % 5 else Arena(((-20, -20), (20, -20), (20, 20), (-20, 20)), 0.2)
+        one = one_robot_rows(params, x, points, kinds, target, v_hat, obstacle_centers, obstacle_radii,
+                             standoff, body, velocities, arena)
+        batch = build_rows(params, x[None], points, kinds[None], target, v_hat[None], obstacle_centers,
+                           obstacle_radii, standoff, body, velocities, arena)
+        _same(one, batch)
+
+
+def test_only_robots_within_the_sensing_radius_get_rows_in_both_screens():
+    params = PAPER_2D
+    for count in (2, SCREEN_WITH_NUMPY_FROM + 1):
+        far = np.array([[params.sensing_radius + 0.01 + k, 0.0] for k in range(count)])
+        far[0] = [params.sensing_radius - 0.01, 0.0]
+        rows = one_robot_rows(params, np.zeros(2), far, np.full(count, NeighbourKind.MOVING, dtype=np.int8),
+                              np.array([0.0, 5.0]), np.zeros(2), np.zeros((0, 2)), np.zeros(0), None)
+        assert rows.index.tolist() == [-1, 0]
+        assert math.isclose(rows.barrier[1], params.sensing_radius - 0.01 - params.collision_radius)
