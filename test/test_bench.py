@@ -52,12 +52,26 @@ def _group(node_us, floor_us, error=1e-15):
 def test_the_goals_table_says_met_only_where_every_instance_set_meets_the_goal():
     report = {'control_step': [_group(30.0, 20.0), _group(50.0, 20.0)],
               'simulator': [{'case': 'paper 2D (demo_2d), one run', 'robot_steps_per_cpu_s': 60_000.0}],
-              'imports': {'convoy_node': 0.35}, 'fleet': {'cpu_per_convoy_node_max': 0.04}}
+              'imports': {'convoy_node': 0.35},
+              'node_load': [{'neighbours': 6, 'cpu_fraction': 0.04, 'latency_p99_ms': 5.5},
+                            {'neighbours': 30, 'cpu_fraction': 0.2, 'latency_p99_ms': 1.0}]}
     table = '\n'.join(goals(report))
     assert '| node step median <= 2x the floor | 1.50-2.50x | not met |' in table
     assert 'robot-steps per CPU-second (paper scenarios) | 60,000 | met |' in table
     assert '| node import < 0.3 s | 0.350 s | not met |' in table
-    assert '| convoy node < 5 % of a core at 20 Hz | 4.0 % | met |' in table
+    assert '| convoy node < 5 % of a core at 20 Hz, 6 neighbours | 4.0 % | met |' in table
+    assert '(probe node, 6 neighbours) | 5.50 ms | not met |' in table
+
+
+def test_the_node_load_feeder_places_the_fleet_on_its_standoff_circle():
+    from lttconvoy_ros.experiments.node_load import ring, robot_names
+
+    points = ring(6)
+    assert robot_names(6) == [f'robot{k}' for k in range(1, 8)] and points.shape == (7, 2)
+    radii = np.hypot(points[:, 0], points[:, 1])
+    assert np.allclose(radii[1:], radii[1]) and radii[0] == pytest.approx(radii[1] + 0.5)
+    gaps = np.hypot(*(points[2:] - points[1:-1]).T)
+    assert gaps.min() > 1.5  # neighbours r apart: the node starts from a feasible place
 
 
 def test_each_command_is_timed_from_the_last_odometry_before_it():

@@ -39,3 +39,20 @@ def test_commands_are_finite_and_within_the_limits_for_any_input(model):
 
 def test_a_non_finite_command_becomes_a_stop():
     assert vehicle_command('unicycle', np.array([math.nan, 0.0]), 0.0, 0.2, 0.2, SCOUT_MINI) == (0.0,) * 4
+
+
+@pytest.mark.parametrize('model', [m.value for m in RobotModel])
+def test_one_robots_command_is_the_simulators_vectorized_nid(model):
+    from lttconvoy_ros.core.nid import holonomic_command, limit_command, unicycle_command
+
+    rng = np.random.default_rng(11)
+    dimension = 2 if RobotModel(model).planar else 3
+    limits = model_limits(model, 0.2, dimension)
+    for _ in range(300):
+        u, yaw = rng.uniform(-0.2, 0.2, dimension), float(rng.uniform(-4, 4))
+        if RobotModel(model).planar:
+            v, omega = limit_command(*unicycle_command(u, yaw, 0.1), limits)
+            expected = (float(v), 0.0, 0.0, float(omega))
+        else:
+            expected = (*np.clip(holonomic_command(u, limits), -0.2, 0.2).tolist(), 0.0)
+        assert vehicle_command(model, u, yaw, 0.1, 0.2, limits) == pytest.approx(expected, abs=1e-15)

@@ -14,8 +14,9 @@ import json
 import sys
 from pathlib import Path
 
-from ..experiments.bench import markdown, simulator_throughput
+from ..experiments.bench import LOAD_NEIGHBOURS, markdown, simulator_throughput
 from ..experiments.bench_step import control_step_groups, step_breakdown
+from ..experiments.node_load import node_load
 from ..experiments.node_timing import fleet_timing, import_times, machine_note
 from .common import command, doc_text, write_doc
 
@@ -40,6 +41,8 @@ def _run(args: argparse.Namespace) -> int:
               'step_breakdown': step_breakdown(args.quick), 'imports': import_times(),
               'simulator': simulator_throughput(args.quick)}
     if not args.no_fleet:
+        seconds = 10.0 if args.quick else 20.0
+        report['node_load'] = [node_load(neighbours, seconds) for neighbours in (LOAD_NEIGHBOURS, 30)]
         report['fleet'] = fleet_timing(10.0 if args.quick else 30.0)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -131,10 +131,12 @@ class FleetView:
     def odometry_problem(self, name: str, stamp_ns: int, position: np.ndarray, yaw: float,
                          clock_ns: int) -> str | None:
         """Why a message of robot (or 'target') ``name`` is refused (None: plausible)."""
-        if not (np.all(np.isfinite(position)) and math.isfinite(yaw)):
+        values = position.tolist()  # a few floats: Python's arithmetic beats numpy's per-call cost
+        if not (all(math.isfinite(c) for c in values) and math.isfinite(yaw)):
             return f'{name} odometry has NaN/inf'
-        if np.max(np.abs(position)) > WORLD_LIMIT_M:
-            return f'{name} position {np.max(np.abs(position)):.3g} m from the origin is implausible'
+        farthest = max(abs(c) for c in values)
+        if farthest > WORLD_LIMIT_M:
+            return f'{name} position {farthest:.3g} m from the origin is implausible'
         last = self.tracks.get(name)
         problem = self.stamp_problem(stamp_ns, None if last is None else last.stamp_ns, clock_ns)
         if problem is not None:
@@ -145,7 +147,7 @@ class FleetView:
 
     def _jump_problem(self, name: str, last: Track, stamp_ns: int, position: np.ndarray) -> str | None:
         dt = max(stamp_ns - last.stamp_ns, 0) * 1e-9
-        jump = float(np.linalg.norm(position - last.position))
+        jump = math.dist(position.tolist(), last.position.tolist())
         bound = self.limits.speed_bound(name)
         if jump > bound * dt + JUMP_ALLOWANCE_M:
             return f'{name} odometry jumped {jump:.2f} m in {dt:.3f} s (speed bound {bound:.3g} m/s)'
@@ -200,7 +202,7 @@ class FleetView:
     def heard_controller(self, name: str, u: np.ndarray, now_s: float, point: np.ndarray | None) -> None:
         """Robot ``name``'s convoy node published u* (m/s); ``point`` is where
         its controlled point is now (None if unknown), for the following check."""
-        if not np.all(np.isfinite(u)):
+        if not all(math.isfinite(c) for c in u.tolist()):
             return
         heard = self._controllers.get(name)
         if heard is None:

@@ -31,6 +31,9 @@ from .vehicles import VehicleLimits
 
 def lookahead_point(position: np.ndarray, heading: float | np.ndarray, lookahead: float) -> np.ndarray:
     """The controlled point q = p + l [cos theta, sin theta] (metres); position (..., >= 2)."""
+    if isinstance(heading, float):  # one robot (a node): floats cost less than numpy's calls
+        x, y = position[0], position[1]
+        return np.array([x + lookahead * math.cos(heading), y + lookahead * math.sin(heading)])
     heading = np.asarray(heading, dtype=float)
     return np.asarray(position, dtype=float)[..., :2] + lookahead * np.stack(
         [np.cos(heading), np.sin(heading)], axis=-1)

@@ -75,7 +75,7 @@ class FrozenOdometryDetector:
         if self.timeout_s <= 0:
             return False
         if self.frozen_at is not None:
-            if np.linalg.norm(point - self.frozen_at) > FROZEN_MOTION_M:
+            if math.dist(point.tolist(), self.frozen_at.tolist()) > FROZEN_MOTION_M:
                 self.frozen_at, self.resumed = None, True
             elif now_s - self._frozen_since_s >= RETRY_PERIODS * self.timeout_s:
                 self.frozen_at = None  # try again: one more window of commanded motion
@@ -83,10 +83,10 @@ class FrozenOdometryDetector:
                 return False
             else:
                 return True
-        if np.max(np.abs(u)) < FROZEN_COMMAND_RATIO * self.input_limit:
+        if max(abs(c) for c in u.tolist()) < FROZEN_COMMAND_RATIO * self.input_limit:
             self._motion_start = None
             return False
-        if self._motion_start is None or np.linalg.norm(point - self._motion_start[1]) > FROZEN_MOTION_M:
+        if self._motion_start is None or math.dist(point.tolist(), self._motion_start[1].tolist()) > FROZEN_MOTION_M:
             self._motion_start = (now_s, point.copy())
             return False
         if now_s - self._motion_start[0] >= self.timeout_s:

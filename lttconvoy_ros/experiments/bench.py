@@ -66,6 +66,10 @@ def simulator_throughput(quick: bool) -> list[dict[str, Any]]:
     return rows
 
 
+# The node-load goals are measured with this many simulated neighbours.
+LOAD_NEIGHBOURS = 6
+
+
 def goals(report: dict[str, Any]) -> list[str]:
     """The goals' table: each goal, what was measured, met or not."""
     node = [g['results'][NODE_STEP] for g in report['control_step'] if 'median_us' in g['results'].get(NODE_STEP, {})]
@@ -88,13 +92,13 @@ def goals(report: dict[str, Any]) -> list[str]:
     if imports:
         slowest_import = max(imports.values())
         rows.append((f'node import < {IMPORT_GOAL_S} s', f'{slowest_import:.3f} s', slowest_import < IMPORT_GOAL_S))
-    fleet = report.get('fleet') or {}
-    if fleet.get('probe_commands'):
-        rows.append(('odometry sent -> cmd_vel received p99 < 5 ms (probe node)',
-                     f"{fleet['probe_p99_ms']:.2f} ms", fleet['probe_p99_ms'] < 5.0))
-    if 'cpu_per_convoy_node_max' in fleet:
-        cpu = 100 * fleet['cpu_per_convoy_node_max']
-        rows.append(('convoy node < 5 % of a core at 20 Hz', f'{cpu:.1f} %', cpu < 5.0))
+    loads = {row['neighbours']: row for row in report.get('node_load', []) if 'cpu_fraction' in row}
+    if LOAD_NEIGHBOURS in loads:
+        six = loads[LOAD_NEIGHBOURS]
+        rows.append((f'odometry arrival -> cmd_vel arrival p99 < 5 ms (probe node, {LOAD_NEIGHBOURS} neighbours)',
+                     f"{six['latency_p99_ms']:.2f} ms", six['latency_p99_ms'] < 5.0))
+        cpu = 100 * six['cpu_fraction']
+        rows.append((f'convoy node < 5 % of a core at 20 Hz, {LOAD_NEIGHBOURS} neighbours', f'{cpu:.1f} %', cpu < 5.0))
     lines = ['| goal | measured | |', '|---|---|---|']
     lines += [f"| {goal} | {measured} | {'met' if met else 'not met'} |" for goal, measured, met in rows]
     return lines
@@ -140,6 +144,7 @@ def markdown(report: dict[str, Any]) -> str:
     for row in report['simulator']:
         lines.append(f"| {row['case']} | {row['robots']} | {row['robot_steps_per_cpu_s']:.0f} "
                      f"| {row['us_per_robot_step']:.1f} | {row['load_average']:.2f} |")
+    lines += _node_load_lines(report.get('node_load', []))
     fleet = report.get('fleet')
     if fleet and 'error' not in fleet:
         lines += ['', f"ROS fleet: {fleet['nodes']} convoy nodes at 20 Hz over DDS for {fleet['duration_s']:.0f} s "
@@ -159,3 +164,19 @@ def markdown(report: dict[str, Any]) -> str:
     elif fleet:
         lines += ['', f"ROS fleet measurement failed: {fleet['error']}"]
     return '\n'.join(lines)
+
+
+def _node_load_lines(loads: list[dict[str, Any]]) -> list[str]:
+    if not loads:
+        return []
+    lines = ['', 'One convoy node (the real executable) with simulated neighbours at 20 Hz '
+                 "(experiments/node_load.py): CPU from /proc over the window; latency from robot1's odometry "
+                 "arriving at a probe node's subscription to the next cmd_vel arriving there.", '',
+             '| neighbours | commands per s | CPU (% of a core) | latency p50 / p99 / max (ms) |', '|---|---|---|---|']
+    for row in loads:
+        if 'cpu_fraction' not in row:
+            lines.append(f"| {row['neighbours']} | failed: {row.get('error', '')[:200]} | | |")
+            continue
+        lines.append(f"| {row['neighbours']} | {row['commands_per_s']:.1f} | {100 * row['cpu_fraction']:.1f} "
+                     f"| {row['latency_p50_ms']:.2f} / {row['latency_p99_ms']:.2f} / {row['latency_max_ms']:.2f} |")
+    return lines

@@ -79,8 +79,11 @@ class LatencyProbe:
     the queueing and the tick included. Spins in a thread while the fleet
     runs."""
 
-    def __init__(self, robot: str) -> None:
+    def __init__(self, robot: str, arrival: bool = False) -> None:
+        """``arrival``: time each odometry message when it arrives at the
+        probe's subscription instead of by its stamp."""
         self.robot = robot
+        self.arrival = arrival
         self.odometry_ns: list[int] = []
         self.command_ns: list[int] = []
 
@@ -99,7 +102,8 @@ class LatencyProbe:
         rclpy.init(context=self._context)
         self._node = rclpy.create_node('lttconvoy_latency_probe', context=self._context)
         self._node.create_subscription(Odometry, schema.odom_topic(self.robot),
-                                       lambda msg: self.odometry_ns.append(schema.stamp_ns(msg.header.stamp)),
+                                       lambda msg: self.odometry_ns.append(
+                                           time.time_ns() if self.arrival else schema.stamp_ns(msg.header.stamp)),
                                        qos_profile_sensor_data)
         self._node.create_subscription(Twist, schema.cmd_vel_topic(self.robot),
                                        lambda _: self.command_ns.append(time.time_ns()), COMMAND_QOS)

@@ -105,7 +105,7 @@ def one_robot_rows(params: ConvoyParams, position: np.ndarray, others: np.ndarra
         index.append(j)
         barrier.append(h)
         radius.append(size)
-        if measured is not None:
+        if measured is not None and velocities is not None:  # (both or neither)
             measured.append(2 * gamma * h - _dot(e, velocities[j]) if moving else math.nan)
     for k, (center, size) in enumerate(zip(obstacle_centers.tolist(), obstacle_radii.tolist(), strict=True)):
         distance, e = _unit(_minus(x, center))

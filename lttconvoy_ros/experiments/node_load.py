@@ -1,0 +1,165 @@
+"""One convoy node under a fleet's load, with simulated neighbours (``lttconvoy-bench``).
+
+The real ``convoy_node`` executable runs as ``ros2 run`` would start it, in
+its robot's namespace. A feeder process plays the rest of the fleet at the
+control rate: every neighbour's odometry and desired velocity (their
+controllers are alive), the target's pose, and robot1's odometry,
+integrated from robot1's own cmd_vel as a unicycle would move. The
+neighbours stand on the standoff circle around a static target, robot1
+starts a little off its place, so the QP has neighbours within R to avoid.
+
+Measured: the convoy node's CPU (utime + stime from /proc over the
+measured window, after a warm-up) as a fraction of one core; and, by a
+probe node of its own, the time from each of robot1's odometry messages
+arriving at the probe's subscription to the next cmd_vel arriving (both
+on the loopback, the node's tick and both transports in between).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..core.params import ConvoyParams
+from ..core.qp.rows import standoff_radii
+from ..recording import schema
+
+FORMULATION = 'standoff'
+SENSING_RADIUS_M = 4.4
+INPUT_LIMIT = 0.2
+
+
+def robot_names(neighbours: int) -> list[str]:
+    return [f'robot{k + 1}' for k in range(neighbours + 1)]
+
+
+def ring(neighbours: int) -> np.ndarray:
+    """(N + 1, 2) starts, m: everyone on the standoff circle of N + 1 robots
+    around the target at the origin, robot1 0.5 m outside its place."""
+    params = ConvoyParams(sensing_radius=SENSING_RADIUS_M, input_limit=INPUT_LIMIT, formulation=FORMULATION)
+    rho, _ = standoff_radii(params, neighbours + 1)
+    angles = 2 * math.pi * np.arange(neighbours + 1) / (neighbours + 1)
+    points = rho * np.stack([np.cos(angles), np.sin(angles)], axis=1)
+    points[0] *= (rho + 0.5) / rho
+    return points
+
+
+def node_load(neighbours: int, duration_s: float, rate_hz: float = 20.0, warmup_s: float = 5.0) -> dict[str, Any]:
+    """The convoy node's CPU and the probe's latency with ``neighbours``
+    simulated neighbours at ``rate_hz`` (must run network-isolated)."""
+    from .node_timing import LatencyProbe, command_latencies_ms
+
+    names = robot_names(neighbours)
+    binary = Path(sys.executable).parent / 'convoy_node'
+    node_command = [str(binary), '--ros-args', '-r', '__ns:=/robot1', '-p', f'fleet:=[{",".join(names)}]',
+                    '-p', 'start_enabled:=true', '-p', f'formulation:={FORMULATION}',
+                    '-p', f'sensing_radius:={SENSING_RADIUS_M}', '-p', f'input_limit:={INPUT_LIMIT}',
+                    '-p', f'control_rate_hz:={rate_hz}', '-p', 'startup_wait_s:=2.0', '--log-level', 'warn']
+    feeder_command = [sys.executable, '-m', 'lttconvoy_ros.experiments.node_load', str(neighbours), str(rate_hz),
+                      str(duration_s + warmup_s + 5.0)]
+    quiet = dict(stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    with LatencyProbe('robot1', arrival=True) as probe:
+        feeder = subprocess.Popen(feeder_command, **quiet)
+        node = subprocess.Popen(node_command, **quiet)
+        try:
+            time.sleep(warmup_s)
+            cpu_start, wall_start = _cpu_s(node.pid), time.monotonic()
+            first_command = len(probe.command_ns)
+            time.sleep(duration_s)
+            cpu_end, wall_end = _cpu_s(node.pid), time.monotonic()
+            commands = list(probe.command_ns[first_command:])
+            odometry = list(probe.odometry_ns)
+        finally:
+            for process in (node, feeder):
+                process.send_signal(2)
+            errors = [process.communicate(timeout=20)[1] for process in (node, feeder)]
+    wire = command_latencies_ms(odometry, commands)
+    if not len(wire) or cpu_start is None or cpu_end is None:
+        return {'neighbours': neighbours, 'error': 'no commands measured: ' + ' | '.join(e[-500:] for e in errors)}
+    window = wall_end - wall_start
+    return {'neighbours': neighbours, 'rate_hz': rate_hz, 'duration_s': round(window, 2),
+            'cpu_fraction': (cpu_end - cpu_start) / window, 'commands_per_s': len(commands) / window,
+            'latency_p50_ms': float(np.percentile(wire, 50)), 'latency_p99_ms': float(np.percentile(wire, 99)),
+            'latency_max_ms': float(np.max(wire))}
+
+
+def _cpu_s(pid: int) -> float | None:
+    """utime + stime of a process so far, seconds (None once it is gone)."""
+    try:
+        fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    except OSError:
+        return None
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def feed(neighbours: int, rate_hz: float, duration_s: float) -> None:
+    """The feeder process: the fleet around robot1 for ``duration_s``, then exit.
+
+    Long because it is one self-contained node: its publishers, its
+    unicycle and its timer."""
+    import rclpy
+    from geometry_msgs.msg import PoseStamped, Twist, Vector3Stamped
+    from nav_msgs.msg import Odometry
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.qos import qos_profile_sensor_data
+
+    from ..nodes.convoy_io import COMMAND_QOS, STATE_QOS
+
+    rclpy.init()
+    node = rclpy.create_node('lttconvoy_feeder')
+    names, points = robot_names(neighbours), ring(neighbours)
+    headings = np.arctan2(points[:, 1], points[:, 0]) + math.pi / 2
+    odometry = [node.create_publisher(Odometry, schema.odom_topic(name), qos_profile_sensor_data) for name in names]
+    desired = [node.create_publisher(Vector3Stamped, schema.desired_velocity_topic(name), STATE_QOS)
+               for name in names[1:]]
+    target = node.create_publisher(PoseStamped, '/target/pose', qos_profile_sensor_data)
+    command = {'v': 0.0, 'omega': 0.0}
+
+    def on_command(msg: Twist) -> None:
+        command['v'], command['omega'] = msg.linear.x, msg.angular.z
+
+    node.create_subscription(Twist, schema.cmd_vel_topic('robot1'), on_command, COMMAND_QOS)
+    period_s = 1.0 / rate_hz
+
+    def publish() -> None:
+        headings[0] += command['omega'] * period_s
+        points[0] += command['v'] * period_s * np.array([math.cos(headings[0]), math.sin(headings[0])])
+        stamp = node.get_clock().now().to_msg()
+        pose = PoseStamped()
+        pose.header.stamp, pose.header.frame_id = stamp, schema.WORLD_FRAME
+        target.publish(pose)
+        for k in range(len(names) - 1, -1, -1):  # robot1 last: its tick then sees this round's neighbours
+            msg = Odometry()
+            msg.header.stamp, msg.header.frame_id = stamp, schema.WORLD_FRAME
+            msg.pose.pose.position.x, msg.pose.pose.position.y = float(points[k, 0]), float(points[k, 1])
+            msg.pose.pose.orientation.z = math.sin(headings[k] / 2)
+            msg.pose.pose.orientation.w = math.cos(headings[k] / 2)
+            odometry[k].publish(msg)
+            if k:
+                alive = Vector3Stamped()
+                alive.header.stamp, alive.header.frame_id = stamp, schema.WORLD_FRAME
+                desired[k - 1].publish(alive)
+
+    node.create_timer(period_s, publish)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    deadline = time.monotonic() + duration_s
+    try:
+        while rclpy.ok() and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    feed(int(sys.argv[1]), float(sys.argv[2]), float(sys.argv[3]))
