@@ -319,8 +319,10 @@ def control_step_groups(quick: bool) -> list[dict[str, Any]]:
 def step_breakdown(quick: bool) -> dict[str, Any]:
     """Where the node step's time goes, layer by layer, on the recorded
     paper_3d_line_a instances (interleaved like the solvers): the floor's
-    rows alone, the floor, the package's rows alone, its batched step
-    (rows, solve, checks), the one-robot wrapper, the estimator update."""
+    rows alone, the floor, the package's rows alone (the node's builder and
+    the simulator's), its step of a batch of one (rows, solve, checks), the
+    one-robot wrapper, the estimator update."""
+    from ..core.qp.one_robot import one_robot_rows
     from ..core.qp.rows import build_rows
     from ..core.vocabulary import NeighbourKind
 
@@ -339,6 +341,11 @@ def step_breakdown(quick: bool) -> dict[str, Any]:
 
     def rows_only(instance: Instance) -> None:
         x, others, target, v_hat = instance
+        one_robot_rows(params, x, others, kinds[0], target, v_hat, fleet._obstacle_centers, fleet._obstacle_radii,
+                       None)
+
+    def batched_rows(instance: Instance) -> None:
+        x, others, target, v_hat = instance
         build_rows(params, x[None], others, kinds, target, v_hat[None], fleet._obstacle_centers,
                    fleet._obstacle_radii, None)
 
@@ -348,7 +355,9 @@ def step_breakdown(quick: bool) -> dict[str, Any]:
 
     parts: dict[str, Solver] = {
         'floor rows (numpy)': floor_rows.build, FLOOR: floor_solver(params, neighbours),
-        'package rows (build_rows)': rows_only, 'package batched step (FleetController.step)': batched,
+        "package rows (one_robot_rows, the node's)": rows_only,
+        "package rows (build_rows, the simulator's batched builder)": batched_rows,
+        'package step of a batch of one (FleetController.step)': batched,
         'package QP step (ConvoyController.step)': lambda instance: controller.step(*instance).u,
         'target estimator update': estimate}
     timed = time_interleaved(parts, instances, 2 if quick else 5)
