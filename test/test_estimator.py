@@ -149,3 +149,16 @@ def test_the_transition_exponential_matches_scipy():
             augmented[0, 1] = augmented[1, 2] = augmented[3, 4] = 1.0
             exact = expm(augmented * step_s)
             assert np.allclose(small_expm(augmented * step_s), exact, rtol=1e-12, atol=1e-12 * np.abs(exact).max())
+
+
+@pytest.mark.parametrize('gains', [(2.0, 1.0, 0.0), (2.0, 1.0, 0.5), (8.0, 6.0, 3.0)])
+def test_a_jittered_step_is_discretized_exactly(gains):
+    """A real target's stamps jitter: the transition of any step in ns
+    equals the matrix exponential of the whole step."""
+    from lttconvoy_ros.core.estimator import _augmented, _transition
+
+    for step_ns in (50_000_000, 49_999_123, 50_000_999, 20_000_001, 999_999, 1_234_567_891):
+        phi, gamma0, gamma1 = _transition(*gains, step_ns)
+        exact = expm(_augmented(*gains) * (step_ns * 1e-9))[:3]
+        assert np.allclose(np.column_stack([phi, gamma0, gamma1]), exact, rtol=1e-12,
+                           atol=1e-12 * np.abs(exact).max())

@@ -57,22 +57,63 @@ def small_expm(matrix: np.ndarray) -> np.ndarray:
     return result
 
 
-@lru_cache(maxsize=256)
-def _transition(chi1: float, chi2: float, chi3: float, step_ns: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(Phi, Gamma0, Gamma1) of one first-order-hold step of ``step_ns`` nanoseconds.
+# Steps are split at whole multiples of this (ns): the exponential of the
+# whole part is cached, the remainder's is a short series (a real target's
+# stamps jitter, and a full exponential per message cost ~0.1 ms).
+TRANSITION_GRID_NS = 1_000_000
+SHORT_SERIES_NORM = 0.01
 
-    z(t + h) = Phi z(t) + Gamma0 x_d(t) + Gamma1 * slope, with slope the
-    target velocity along the segment (m/s) and z = [x_hat, v_hat, a_hat].
-    """
-    h = step_ns * 1e-9
+
+@lru_cache(maxsize=16)
+def _augmented(chi1: float, chi2: float, chi3: float) -> np.ndarray:
+    """The 5 x 5 matrix of the estimator with the first-order hold: the
+    states x_hat, v_hat, a_hat, then the held position and its slope."""
     gains = np.array([chi1, chi1 * chi2, chi1 * chi2 * chi3])
     augmented = np.zeros((5, 5))
     augmented[:3, 0] = -gains
     augmented[0, 1] = augmented[1, 2] = 1.0
     augmented[:3, 3] = gains
     augmented[3, 4] = 1.0
-    exponential = small_expm(augmented * h)
-    return exponential[:3, :3].copy(), exponential[:3, 3].copy(), exponential[:3, 4].copy()
+    return augmented
+
+
+@lru_cache(maxsize=16)
+def _norm(chi1: float, chi2: float, chi3: float) -> float:
+    """The 1-norm of :func:`_augmented` (its largest column sum)."""
+    return float(np.abs(_augmented(chi1, chi2, chi3)).sum(axis=0).max())
+
+
+@lru_cache(maxsize=256)
+def _grid_exponential(chi1: float, chi2: float, chi3: float, step_ns: int) -> np.ndarray:
+    """exp(augmented h) for h = ``step_ns`` ns."""
+    return small_expm(_augmented(chi1, chi2, chi3) * (step_ns * 1e-9))
+
+
+def _transition(chi1: float, chi2: float, chi3: float, step_ns: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(Phi, Gamma0, Gamma1) of one first-order-hold step of ``step_ns`` nanoseconds.
+
+    z(t + h) = Phi z(t) + Gamma0 x_d(t) + Gamma1 * slope, with slope the
+    target velocity along the segment (m/s) and z = [x_hat, v_hat, a_hat].
+    Exact: exp(M (g + d)) = exp(M g) exp(M d) for the grid part g and the
+    remainder d < 1 ms, whose exponential is its Taylor series to the fifth
+    power while |M d| <= SHORT_SERIES_NORM (the error is below 1.4e-15 of
+    it), else :func:`small_expm`.
+    """
+    whole = step_ns - step_ns % TRANSITION_GRID_NS
+    exponential = _grid_exponential(chi1, chi2, chi3, whole)
+    if whole != step_ns:
+        augmented = _augmented(chi1, chi2, chi3)
+        scaled = augmented * ((step_ns - whole) * 1e-9)
+        if _norm(chi1, chi2, chi3) * ((step_ns - whole) * 1e-9) > SHORT_SERIES_NORM:  # very large gains
+            remainder = small_expm(scaled)
+        else:
+            term = scaled
+            remainder = np.eye(5) + scaled
+            for k in range(2, 6):
+                term = term @ scaled / k
+                remainder = remainder + term
+        exponential = exponential @ remainder
+    return exponential[:3, :3], exponential[:3, 3], exponential[:3, 4]
 
 
 class TargetVelocityEstimator:

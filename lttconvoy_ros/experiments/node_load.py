@@ -129,6 +129,8 @@ def feed(neighbours: int, rate_hz: float, duration_s: float) -> None:
     period_s = 1.0 / rate_hz
 
     def publish() -> None:
+        if not rclpy.ok():  # stopping: the context is going away
+            return
         headings[0] += command['omega'] * period_s
         points[0] += command['v'] * period_s * np.array([math.cos(headings[0]), math.sin(headings[0])])
         stamp = node.get_clock().now().to_msg()

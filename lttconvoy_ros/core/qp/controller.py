@@ -50,6 +50,7 @@ from .steering import Steering, TrackingInput, steering_rows, tracking_reference
 # robots (the simulator), and always in front of OSQP. A lone robot's QP goes
 # straight to DAQP, which is cheaper than the relaxation's array work.
 RELAXATION_MIN_BATCH = 4
+_COOPERATING = (int(NeighbourKind.MOVING), int(NeighbourKind.STEERED))
 
 
 @dataclass
@@ -249,6 +250,10 @@ class FleetController:
         most the fleet's size; None for the paper's formulation."""
         if not self.params.standoff:
             return None
+        if len(kinds) == 1:  # one robot (a node): counted in Python
+            count = 1 + sum(1 for kind in kinds[0].tolist() if kind in _COOPERATING)
+            rho, rho_min = standoff_radii(self.params, min(count, self.fleet_size), self.body_offset)
+            return np.array([rho]), np.array([rho_min])
         working = 1 + ((kinds == NeighbourKind.MOVING) | (kinds == NeighbourKind.STEERED)).sum(axis=1)
         return working_radii(self.params, np.minimum(working, self.fleet_size), self.body_offset)
 

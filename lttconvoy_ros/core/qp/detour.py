@@ -51,7 +51,8 @@ def detoured_nominal(rows: RowBatch, positions: np.ndarray, target: np.ndarray, 
     """(B, n) m/s the nominal velocities with the detour (module docstring;
     ``speed_mps`` = detour_gain zeta)."""
     count, n = positions.shape
-    standing = np.flatnonzero(np.isin(rows.kind, _STANDING) & (rows.barrier < reach_m))
+    # (two comparisons: np.isin costs ten times as much on a few rows)
+    standing = np.flatnonzero(((rows.kind == _STANDING[0]) | (rows.kind == _STANDING[1])) & (rows.barrier < reach_m))
     if not len(standing):
         return nominal
     owner = rows.owner[standing]
