@@ -54,8 +54,12 @@ def ring(neighbours: int) -> np.ndarray:
 def node_load(neighbours: int, duration_s: float, rate_hz: float = 20.0, warmup_s: float = 5.0) -> dict[str, Any]:
     """The convoy node's CPU and the probe's latency with ``neighbours``
     simulated neighbours at ``rate_hz`` (must run network-isolated)."""
+    from ..core.errors import FleetError
+    from ..fleet.isolation import is_isolated
     from .node_timing import LatencyProbe, command_latencies_ms
 
+    if not is_isolated():
+        raise FleetError('node_load starts DDS: run it network-isolated (scripts/isolated, or lttconvoy-bench)')
     names = robot_names(neighbours)
     binary = Path(sys.executable).parent / 'convoy_node'
     node_command = [str(binary), '--ros-args', '-r', '__ns:=/robot1', '-p', f'fleet:=[{",".join(names)}]',

@@ -218,12 +218,7 @@ class FleetController:
         if z is None:
             z, ok = np.zeros(n + 1), False
         else:
-            # Every row at once (M z: the slack's column is only the target
-            # row's); the box and delta >= 0 hold, _solve_one clipped to them.
-            residual = rows.matrix @ z
-            residual -= rows.upper
-            ok = (residual.max() <= FEASIBILITY_TOL  # enough; else the scaled test, row by row
-                  or bool((residual <= FEASIBILITY_TOL * np.maximum(1.0, np.abs(rows.upper))).all()))
+            ok = self._feasible_alone(rows, z)
         result = FleetStep(z[None, :n], z[n:], np.zeros(1, dtype=bool), [status], [''],
                            rows.barrier.min(keepdims=True), np.zeros(1), np.array([iterations]), rows, 0.0)
         return result, [] if ok else [0]
@@ -353,16 +348,24 @@ class FleetController:
         """(B,) bool: every row, the box and delta >= 0 hold (to FEASIBILITY_TOL)."""
         n = self.params.dimension
         if rows.count == 1:  # the same test, without the per-owner bookkeeping
-            residual = rows.matrix[:, :n] @ u[0] + rows.matrix[:, n] * slack[0] - rows.upper
-            ok = bool((residual <= FEASIBILITY_TOL * np.maximum(1.0, np.abs(rows.upper))).all()
-                      and np.abs(u[0]).max() <= self.params.input_limit * (1 + FEASIBILITY_TOL) and slack[0] >= 0)
-            return np.array([ok])
+            return np.array([self._feasible_alone(rows, np.append(u[0], slack[0]))])
         residual = (np.einsum('ij,ij->i', rows.matrix[:, :n], u[rows.owner]) + rows.matrix[:, n] * slack[rows.owner]
                     - rows.upper)
         bad = residual > FEASIBILITY_TOL * np.maximum(1.0, np.abs(rows.upper))
         ok = np.bincount(rows.owner[bad], minlength=rows.count) == 0
         zeta = self.params.input_limit
         return ok & (np.abs(u).max(axis=1) <= zeta * (1 + FEASIBILITY_TOL)) & (slack >= 0)
+
+    def _feasible_alone(self, rows: RowBatch, z: np.ndarray) -> bool:
+        """One robot's z = [u, delta]: every row (M z, the slack's column is
+        only the target row's), the box and delta >= 0 (to FEASIBILITY_TOL)."""
+        residual = rows.matrix @ z
+        residual -= rows.upper
+        values = z.tolist()
+        if values[-1] < 0 or max(abs(c) for c in values[:-1]) > self.params.input_limit * (1 + FEASIBILITY_TOL):
+            return False
+        return bool(residual.max() <= FEASIBILITY_TOL  # enough; else the scaled test, row by row
+                    or (residual <= FEASIBILITY_TOL * np.maximum(1.0, np.abs(rows.upper))).all())
 
     def _solve_one(self, matrix: np.ndarray, upper: np.ndarray, nominal: np.ndarray,
                    slot: int) -> tuple[np.ndarray | None, str, int]:

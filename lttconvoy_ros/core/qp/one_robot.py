@@ -19,10 +19,10 @@ import numpy as np
 from ..geometry import COINCIDENT_M, Arena
 from ..params import ConvoyParams
 from ..vocabulary import NeighbourKind, RowKind
-from .rows import BodyOffsets, RowBatch, arena_rows
+from .rows import BodyOffsets, RowBatch, with_walls
 
 _ABSENT, _MOVING = int(NeighbourKind.ABSENT), int(NeighbourKind.MOVING)
-_TARGET, _KEEPOUT, _NEIGHBOUR, _STATIC, _OBSTACLE, _ARENA = (int(kind) for kind in list(RowKind)[:6])
+_TARGET, _KEEPOUT, _NEIGHBOUR, _STATIC, _OBSTACLE = (int(kind) for kind in list(RowKind)[:5])
 # From this many other robots on, the ones beyond R are screened out with
 # numpy first (one array pass beats a Python loop over all of them).
 SCREEN_WITH_NUMPY_FROM = 12
@@ -59,7 +59,6 @@ def one_robot_rows(params: ConvoyParams, position: np.ndarray, others: np.ndarra
 
     Long because it writes every kind of row, each in a few lines.
     """
-    n = position.shape[0]
     gamma, r = 2 * params.input_limit / params.eta2, params.collision_radius
     own = 0.0 if body is None else float(body.own[0])
     x, v = position.tolist(), velocity_estimate.tolist()
@@ -122,19 +121,5 @@ def one_robot_rows(params: ConvoyParams, position: np.ndarray, others: np.ndarra
     rows = RowBatch(np.zeros(len(upper), dtype=np.intp), np.array(matrix), np.array(upper),
                     np.array(kind, dtype=np.int8), np.array(index, dtype=np.intp), np.array(barrier), 1,
                     np.array(radius), None if measured is None else np.array(measured))
-    return rows if arena is None else _with_walls(params, rows, position, arena, body, own, n)
-
-
-def _with_walls(params: ConvoyParams, rows: RowBatch, position: np.ndarray, arena: Arena,
-                body: BodyOffsets | None, own: float, n: int) -> RowBatch:
-    """The rows with one row per arena wall appended."""
-    wall_matrix, wall_upper, wall_barrier = arena_rows(params, position[None], arena,
-                                                       None if body is None else body.own)
-    walls = len(wall_upper)
-    return RowBatch(np.zeros(len(rows.upper) + walls, dtype=np.intp), np.vstack([rows.matrix, wall_matrix]),
-                    np.concatenate([rows.upper, wall_upper]),
-                    np.concatenate([rows.kind, np.full(walls, _ARENA, dtype=np.int8)]),
-                    np.concatenate([rows.index, np.arange(walls)]), np.concatenate([rows.barrier, wall_barrier]), 1,
-                    np.concatenate([rows.radius, np.full(walls, arena.margin + own)]),
-                    None if rows.measured_upper is None
-                    else np.concatenate([rows.measured_upper, np.full(walls, math.nan)]))
+    return rows if arena is None else with_walls(params, rows, position[None], arena,
+                                                 None if body is None else body.own)

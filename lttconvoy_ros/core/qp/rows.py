@@ -245,19 +245,26 @@ def build_rows(params: ConvoyParams, positions: np.ndarray, others: np.ndarray, 
         indices.insert(0, np.full(count, -1))
     barriers = np.concatenate([np.full(first, math.inf), barrier])
     radii = np.concatenate([np.full(first, math.nan), radius[count:]])
-    if arena is None:
-        return RowBatch(owner, matrix, upper, kind, np.concatenate(indices), barriers, count, radii, measured_upper)
-    walls = len(arena.offsets)
-    wall_matrix, wall_upper, wall_barrier = arena_rows(params, positions, arena, None if body is None else body.own)
-    inset = arena.margin + (0.0 if body is None else body.own)
-    return RowBatch(np.concatenate([owner, np.repeat(np.arange(count), walls)]),
-                    np.vstack([matrix, wall_matrix]), np.concatenate([upper, wall_upper]),
-                    np.concatenate([kind, np.full(len(wall_upper), _ARENA, dtype=np.int8)]),
-                    np.concatenate([*indices, np.tile(np.arange(walls), count)]),
-                    np.concatenate([barriers, wall_barrier]), count,
-                    np.concatenate([radii, np.repeat(np.broadcast_to(inset, (count,)), walls)]),
-                    None if measured_upper is None else np.concatenate([measured_upper,
-                                                                        np.full(len(wall_upper), math.nan)]))
+    rows = RowBatch(owner, matrix, upper, kind, np.concatenate(indices), barriers, count, radii, measured_upper)
+    return rows if arena is None else with_walls(params, rows, positions, arena, None if body is None else body.own)
+
+
+def with_walls(params: ConvoyParams, rows: RowBatch, positions: np.ndarray, arena: Arena,
+               own_offsets: np.ndarray | None) -> RowBatch:
+    """``rows`` with one row per wall of the arena for each robot appended
+    (:func:`arena_rows`); own_offsets (B,) m, or None."""
+    count, walls = rows.count, len(arena.offsets)
+    wall_matrix, wall_upper, wall_barrier = arena_rows(params, positions, arena, own_offsets)
+    inset = arena.margin + (0.0 if own_offsets is None else own_offsets)
+    radius = np.full(len(rows.upper), math.nan) if rows.radius is None else rows.radius
+    return RowBatch(np.concatenate([rows.owner, np.repeat(np.arange(count), walls)]),
+                    np.vstack([rows.matrix, wall_matrix]), np.concatenate([rows.upper, wall_upper]),
+                    np.concatenate([rows.kind, np.full(len(wall_upper), _ARENA, dtype=np.int8)]),
+                    np.concatenate([rows.index, np.tile(np.arange(walls), count)]),
+                    np.concatenate([rows.barrier, wall_barrier]), count,
+                    np.concatenate([radius, np.repeat(np.broadcast_to(inset, (count,)), walls)]),
+                    None if rows.measured_upper is None
+                    else np.concatenate([rows.measured_upper, np.full(len(wall_upper), math.nan)]))
 
 
 def arena_rows(params: ConvoyParams, positions: np.ndarray, arena: Arena,
