@@ -19,6 +19,22 @@ def test_derived_standoff_fits_the_fleet_on_its_circle(count):
     assert chord == pytest.approx(1.2 * PAPER_2D.collision_radius) and rho_min == pytest.approx(rho / 2)
 
 
+@pytest.mark.parametrize('count', range(4, 13))
+@pytest.mark.parametrize('r', [1.0, 1.5, 2.0])
+def test_derived_3d_sphere_keeps_hull_edges_within_sensing_and_room_for_the_fleet(count, r):
+    params = ConvoyParams(dimension=3, collision_radius=r, sensing_radius=r + 2.5, eta2=2.5, input_limit=6.0)
+    rho, rho_min = standoff_radii(params, count)
+    ring, _ = standoff_radii(ConvoyParams(collision_radius=r, sensing_radius=r + 2.5, eta2=2.5), count)
+    assert rho <= ring and rho_min == pytest.approx(rho / 2)
+    tammes = {4: 109.4712, 5: 90.0, 6: 90.0, 7: 77.8695, 8: 74.8585, 9: 70.5288, 10: 66.1468,
+              11: 63.4349, 12: 63.4349}[count]
+    # N points fit on the sphere at least 1.2 r apart (with room to spare) ...
+    assert 2 * rho * math.sin(math.radians(tammes) / 2) >= 1.2 * r * 1.1 - 1e-9 or rho == ring
+    # ... and where they fit on a sphere smaller than R / 2, every chord (hull edge) is shorter than R.
+    if 1.1 * 1.2 * r / (2 * math.sin(math.radians(tammes) / 2)) <= 0.46 * params.sensing_radius:
+        assert 2 * rho < params.sensing_radius
+
+
 def test_standoff_parameters_are_validated():
     with pytest.raises(ConvoyParamError, match='keepout_radius=2.0 must be smaller than standoff_radius=1.0'):
         from_mapping({'formulation': 'standoff', 'standoff_radius': 1.0, 'keepout_radius': 2.0})

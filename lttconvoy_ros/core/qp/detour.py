@@ -89,7 +89,10 @@ def detoured_nominal(rows: RowBatch, positions: np.ndarray, target: np.ndarray, 
         relative = nominal[robot] - velocity_estimates[robot]
         speed = max(speed_mps, float(np.linalg.norm(relative)))
         follow = velocity_estimates[robot] + speed * tangent[k]
-        weight = fade[k] * strength[robot]
+        # How near the wall is (the nearest thing of it), not the thing whose
+        # tangent is followed: at a concave corner that one may be farther
+        # off, and its fade would let go of a robot still at the wall.
+        weight = float(np.max(fade[mine])) * strength[robot]
         out[robot] = (1.0 - weight) * nominal[robot] + weight * follow
     return out
 
