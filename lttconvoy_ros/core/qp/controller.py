@@ -119,7 +119,8 @@ class FleetController:
                          centroid: np.ndarray | None, rho: np.ndarray | None = None) -> np.ndarray:
         """The velocity each robot's QP stays closest to: v_hat (faithful), or
         with the standoff formulation's centring, spreading and detour terms
-        (rho (B,) m: each robot's standoff radius, default the fleet's)."""
+        (rho (B,) m: each robot's standoff radius, default the fleet's). A
+        robot on a detour gets its target row in ``rows`` loosened (.detour)."""
         if not self.params.standoff:
             return velocity_estimates
         if centroid is None:  # this robot and the moving robots it knows of
@@ -141,10 +142,16 @@ class FleetController:
             np.add.at(push, rows.owner[pairs], -weights[:, None] * rows.matrix[pairs, :-1])
             nominal = nominal + self.params.spreading_gain * self.params.input_limit * push
         if self.params.detour_gain:
-            # Around what stands in the way to the sphere (.detour).
-            nominal = detoured_nominal(rows, positions, target, nominal, velocity_estimates,
-                                       self.standoff_radius if rho is None else rho, self.params.collision_radius,
-                                       self.params.detour_gain * self.params.input_limit)
+            # Around what stands in the way to the sphere (.detour), the target
+            # row loosened for a robot following a boundary (rows in place).
+            speed = self.params.detour_gain * self.params.input_limit
+            nominal, along = detoured_nominal(rows, positions, target, nominal, velocity_estimates,
+                                              self.standoff_radius if rho is None else rho,
+                                              self.params.collision_radius, speed)
+            if along.any():
+                count, n = rows.count, self.params.dimension
+                demanded = np.einsum('ij,ij->i', rows.matrix[:count, :n], velocity_estimates) - rows.upper[:count]
+                rows.upper[:count] += along * (np.maximum(demanded, 0.0) + speed)
         if self.params.dimension == 3 and self.params.spreading_gain:
             # A flat fleet stays flat: lift it out of its plane (.lift).
             counted = (kinds == NeighbourKind.MOVING) | (kinds == NeighbourKind.STEERED)

@@ -17,16 +17,23 @@ becomes
     w = |g| (1 - h_k / reach),
 
 with k the nearest standing thing whose tangent t_k runs into nothing
-else the robot touches, nor into a thing that stands too close to k for
-the robot to pass between them (at such a concave corner the boundary
-turns onto the next one), h_k its barrier's distance. t_k is, in
-2D, always the anticlockwise tangent around k, so that a robot goes round
-a cluster of wrecks one way instead of stopping in a notch between two of
-them; in 3D the direction of g across e_k (a fixed perpendicular when g
-points straight at k). The centring pull that drags a stuck robot into the
+that stands too close to k for the robot to pass between them (at such a
+concave corner the boundary turns onto the next one), nor well into
+(``GAP_HEADING_COS``) something else it touches; h_k the barrier's
+distance of the nearest thing. t_k is, in 2D, the anticlockwise tangent
+around k, so that a robot goes round a cluster of wrecks one way instead
+of stopping in a notch between two of them; in 3D the direction of g
+across e_k (a fixed perpendicular when g points straight at k). In 2D a
+robot is also detoured (with |g| taken as 1) when the target's motion
+carries it head-on into a thing (:func:`_carried`), round the side away
+from the target's path. The centring pull that drags a stuck robot into the
 wreck (its fleet's centroid is off because it is stuck) is what sets its
-speed along the boundary. It only changes the nominal velocity: every
-barrier still holds.
+speed along the boundary. The robot's target row (which asks it to
+approach the sphere straight on, or pay slack) is loosened by w times the
+approach it demands plus the detour's speed: following the boundary may take
+the robot away from the target for a while, and the slack would otherwise
+hold it in a notch as firmly as the way into the wreck did. Every barrier
+still holds.
 """
 
 from __future__ import annotations
@@ -43,18 +50,25 @@ CONTACT_RATIO = 0.25
 # In 3D the detour starts only when the way meets the thing this head-on
 # (cosine): a robot beside a ball slides round it on the QP's own answer.
 HEAD_ON_3D = 0.95
+# A tangent blocks on a touched thing (with room to pass between) only when
+# it heads into it by more than this cosine (30 degrees).
+GAP_HEADING_COS = 0.5
+# 2D: the target's motion carries a robot "head-on" into a thing when its
+# velocity estimate heads into it within this cosine (about 37 degrees).
+CARRIED_COS = 0.8
 
 
 def detoured_nominal(rows: RowBatch, positions: np.ndarray, target: np.ndarray, nominal: np.ndarray,
                      velocity_estimates: np.ndarray, rho: float | np.ndarray, reach_m: float,
-                     speed_mps: float) -> np.ndarray:
-    """(B, n) m/s the nominal velocities with the detour (module docstring;
-    ``speed_mps`` = detour_gain zeta)."""
+                     speed_mps: float) -> tuple[np.ndarray, np.ndarray]:
+    """(nominal (B, n) m/s with the detour (module docstring; ``speed_mps`` =
+    detour_gain zeta), w (B,) each robot's detour weight, 0 where none)."""
     count, n = positions.shape
+    weights = np.zeros(count)
     # (two comparisons: np.isin costs ten times as much on a few rows)
     standing = np.flatnonzero(((rows.kind == _STANDING[0]) | (rows.kind == _STANDING[1])) & (rows.barrier < reach_m))
     if not len(standing):
-        return nominal
+        return nominal, weights
     owner = rows.owner[standing]
     offset = positions - target
     distance = np.linalg.norm(offset, axis=1)
@@ -70,11 +84,21 @@ def detoured_nominal(rows: RowBatch, positions: np.ndarray, target: np.ndarray, 
     # In 3D only head-on: else the QP already slides the robot round it.
     blocked = np.zeros(count, dtype=bool)
     blocked[owner[into > (HEAD_ON_3D if n == 3 else 0.0) * strength[owner]]] = True
+    carried = _carried(velocity_estimates[owner], away, speed_mps) if n == 2 else np.zeros(len(owner), dtype=bool)
+    blocked[owner[carried]] = True
+    strength[owner[carried]] = 1.0
     fade = 1.0 - np.clip(rows.barrier[standing] / reach_m, 0.0, 1.0)
     engaged = blocked[owner] & (fade > 0)
     if not engaged.any():
-        return nominal
+        return nominal, weights
     tangent = _tangents(away, g, into, n)
+    if carried.any():
+        # Round the side away from the target's path (the thing is carried
+        # through the formation along it): across the path, not anticlockwise.
+        v_hat = velocity_estimates[owner[carried]]
+        side = np.sign(_cross(v_hat, offset[owner[carried]]))
+        flip = side * np.sign(_cross(v_hat, tangent[carried])) < 0
+        tangent[np.flatnonzero(carried)[flip]] *= -1.0
     touching = rows.barrier[standing] < CONTACT_RATIO * reach_m
     radius = rows.radius[standing] if rows.radius is not None else np.full(len(standing), reach_m)
     centres = positions[owner] + (rows.barrier[standing] + radius)[:, None] * rows.matrix[standing, :n]
@@ -94,7 +118,25 @@ def detoured_nominal(rows: RowBatch, positions: np.ndarray, target: np.ndarray, 
         # off, and its fade would let go of a robot still at the wall.
         weight = float(np.max(fade[mine])) * strength[robot]
         out[robot] = (1.0 - weight) * nominal[robot] + weight * follow
-    return out
+        weights[robot] = weight
+    return out, weights
+
+
+def _carried(velocity_estimates: np.ndarray, away: np.ndarray, speed_mps: float) -> np.ndarray:
+    """(rows,) bool, 2D: the target's motion carries the robot head-on into
+    the thing (its velocity estimate, faster than a tenth of the detour's
+    speed, heads into it within CARRIED_COS). A robot at its place on the
+    circle moves with the target; a post on the target's path then comes
+    straight at it in the formation's frame, and the QP, holding the post's
+    barrier, slows it without a sideways part until the target catches up."""
+    speed = np.linalg.norm(velocity_estimates, axis=1)
+    heading_in = -np.einsum('ij,ij->i', velocity_estimates, away)
+    return (speed > 0.1 * speed_mps) & (heading_in > CARRIED_COS * speed)
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(rows,) the z component of a x b for rows of 2D vectors."""
+    return a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
 
 
 def _tangents(away: np.ndarray, way: np.ndarray, into: np.ndarray, n: int) -> np.ndarray:
@@ -122,7 +164,14 @@ def _free_tangent(candidates: np.ndarray, mine: np.ndarray, touching: np.ndarray
     nearest one if every tangent is blocked."""
     for k in candidates:
         at = int(np.flatnonzero(mine == k)[0])
-        walls = mine[(touching | closed[at]) & (mine != k)]
-        if not len(walls) or np.all(away[walls] @ tangent[k] >= -1e-6):
+        others = mine != k
+        # Into a thing that closes the gap: blocked at once (a concave corner).
+        # Into one merely touched, with room to pass between the two: only
+        # when the tangent heads well into it (else the QP slides the robot
+        # along it, through the gap; a strict test flipped with millimetres
+        # of motion in a narrow gap, and the robot chattered there).
+        into = away[mine] @ tangent[k]
+        blocked = others & ((closed[at] & (into < -1e-6)) | (touching & (into < -GAP_HEADING_COS)))
+        if not blocked.any():
             return int(k)
     return int(candidates[0])
