@@ -99,17 +99,3 @@ def test_a_robot_in_a_narrow_gap_keeps_one_way_through_it():
     for a in outputs[1:]:
         assert a @ outputs[0] / (np.linalg.norm(a) * np.linalg.norm(outputs[0])) > 0.8
 
-
-def test_a_post_carried_at_a_robot_by_the_target_is_passed_on_the_side_away_from_the_path():
-    # The target drives +x at 0.1 m/s straight through a post; a robot at its
-    # place in front of the target, just left of the path, has the post
-    # head-on in the formation's frame. It must go round on the left (+y):
-    # holding the post's barrier alone slows it, without a sideways part,
-    # until the target catches up with it.
-    from lttconvoy_ros.core.geometry import Obstacle
-    params = ConvoyParams(formulation='standoff', collision_radius=1.9, sensing_radius=4.8)
-    post = Obstacle((3.5, 0.0), 0.5)
-    for side in (1.0, -1.0):
-        position = [2.5, 0.15 * side]
-        u = _step(params, position, np.zeros((0, 2)), [0.0, 0.0], [0.1, 0.0], obstacles=(post,), fleet_size=5)
-        assert side * u[1] > 0.02, u

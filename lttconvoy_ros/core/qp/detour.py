@@ -24,9 +24,9 @@ distance of the nearest thing. t_k is, in 2D, the anticlockwise tangent
 around k, so that a robot goes round a cluster of wrecks one way instead
 of stopping in a notch between two of them; in 3D the direction of g
 across e_k (a fixed perpendicular when g points straight at k). In 2D a
-robot is also detoured (with |g| taken as 1) when the target's motion
-carries it head-on into a thing (:func:`_carried`), round the side away
-from the target's path. The centring pull that drags a stuck robot into the
+robot near its place whose way is not blocked is also detoured when the
+target's motion carries it head-on into a thing (:func:`_head_on`, which
+then stands for |g|), round the side away from the target's path. The centring pull that drags a stuck robot into the
 wreck (its fleet's centroid is off because it is stuck) is what sets its
 speed along the boundary. The robot's target row (which asks it to
 approach the sphere straight on, or pay slack) is loosened by w times the
@@ -84,9 +84,18 @@ def detoured_nominal(rows: RowBatch, positions: np.ndarray, target: np.ndarray, 
     # In 3D only head-on: else the QP already slides the robot round it.
     blocked = np.zeros(count, dtype=bool)
     blocked[owner[into > (HEAD_ON_3D if n == 3 else 0.0) * strength[owner]]] = True
-    carried = _carried(velocity_estimates[owner], away, speed_mps) if n == 2 else np.zeros(len(owner), dtype=bool)
-    blocked[owner[carried]] = True
-    strength[owner[carried]] = 1.0
+    carried = np.zeros(count, dtype=bool)
+    if n == 2:
+        # Carried into a thing: a robot near its place (its way faded) whose
+        # way is not blocked; the weight ramps up with how head-on it is, so
+        # that neither the start nor the side flips on a millimetre of motion.
+        head_on = _head_on(velocity_estimates[owner], away, speed_mps) * (1.0 - strength[owner])
+        head_on[blocked[owner]] = 0.0
+        carried_strength = np.zeros(count)
+        np.maximum.at(carried_strength, owner, head_on)
+        carried = carried_strength > 0
+        blocked |= carried
+        strength = np.where(carried, carried_strength, strength)
     fade = 1.0 - np.clip(rows.barrier[standing] / reach_m, 0.0, 1.0)
     engaged = blocked[owner] & (fade > 0)
     if not engaged.any():
@@ -95,10 +104,10 @@ def detoured_nominal(rows: RowBatch, positions: np.ndarray, target: np.ndarray, 
     if carried.any():
         # Round the side away from the target's path (the thing is carried
         # through the formation along it): across the path, not anticlockwise.
-        v_hat = velocity_estimates[owner[carried]]
-        side = np.sign(_cross(v_hat, offset[owner[carried]]))
-        flip = side * np.sign(_cross(v_hat, tangent[carried])) < 0
-        tangent[np.flatnonzero(carried)[flip]] *= -1.0
+        mine = np.flatnonzero(carried[owner])
+        v_hat = velocity_estimates[owner[mine]]
+        side = np.sign(_cross(v_hat, offset[owner[mine]]))
+        tangent[mine[side * np.sign(_cross(v_hat, tangent[mine])) < 0]] *= -1.0
     touching = rows.barrier[standing] < CONTACT_RATIO * reach_m
     radius = rows.radius[standing] if rows.radius is not None else np.full(len(standing), reach_m)
     centres = positions[owner] + (rows.barrier[standing] + radius)[:, None] * rows.matrix[standing, :n]
@@ -122,16 +131,18 @@ def detoured_nominal(rows: RowBatch, positions: np.ndarray, target: np.ndarray, 
     return out, weights
 
 
-def _carried(velocity_estimates: np.ndarray, away: np.ndarray, speed_mps: float) -> np.ndarray:
-    """(rows,) bool, 2D: the target's motion carries the robot head-on into
-    the thing (its velocity estimate, faster than a tenth of the detour's
-    speed, heads into it within CARRIED_COS). A robot at its place on the
-    circle moves with the target; a post on the target's path then comes
-    straight at it in the formation's frame, and the QP, holding the post's
-    barrier, slows it without a sideways part until the target catches up."""
+def _head_on(velocity_estimates: np.ndarray, away: np.ndarray, speed_mps: float) -> np.ndarray:
+    """(rows,) in [0, 1], 2D: how head-on the target's motion carries the
+    robot into the thing: 0 unless its velocity estimate (faster than a tenth
+    of the detour's speed) heads into it within CARRIED_COS, 1 straight at
+    it. A robot at its place on the circle moves with the target; a post on
+    the target's path then comes straight at it in the formation's frame, and
+    the QP, holding the post's barrier, slows it without a sideways part
+    until the target catches up."""
     speed = np.linalg.norm(velocity_estimates, axis=1)
-    heading_in = -np.einsum('ij,ij->i', velocity_estimates, away)
-    return (speed > 0.1 * speed_mps) & (heading_in > CARRIED_COS * speed)
+    cosine = -np.einsum('ij,ij->i', velocity_estimates, away) / np.maximum(speed, 1e-12)
+    ramp = np.clip((cosine - CARRIED_COS) / (1.0 - CARRIED_COS), 0.0, 1.0)
+    return np.where(speed > 0.1 * speed_mps, ramp, 0.0)
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
