@@ -12,7 +12,7 @@ from lttconvoy_ros.core.params import ConvoyParams
 from lttconvoy_ros.core.qp import standoff_radii
 from lttconvoy_ros.core.scenarios import Breakdown, RobotSpec, Scenario, TargetMotion, load_builtin
 from lttconvoy_ros.core.simulator import simulate
-from lttconvoy_ros.experiments.batch import judge
+from lttconvoy_ros.experiments.batch import breaches_not_squeezed, judge
 from lttconvoy_ros.experiments.generalization import (
     PASS_CAP_S,
     SETTLE_S,
@@ -163,3 +163,13 @@ def test_a_target_near_the_speed_bound_is_surrounded_with_room():
         record = judge('fast target', seed, 'standoff', simulate(Scenario('fast', params, robots, target, 240.0)))
         assert record['success'], record
         assert record['hull_margin_m'] >= 0.25 * params.collision_radius
+
+
+def test_a_keepout_breach_that_began_in_a_squeeze_is_the_squeezes_until_it_ends():
+    # Steps: a breach begun while squeezed (forgiven while the robot leaves),
+    # one begun with the QP able to keep the keep-out (counted), one begun in
+    # a second squeeze.
+    breached = np.array([0, 1, 1, 1, 0, 1, 1, 0, 1], bool)[:, None]
+    squeezed = np.array([0, 1, 0, 0, 0, 0, 0, 0, 1], bool)[:, None]
+    counted = breaches_not_squeezed(breached, squeezed)
+    assert counted.ravel().tolist() == [False] * 5 + [True, True] + [False] * 2

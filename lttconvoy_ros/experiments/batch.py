@@ -19,7 +19,9 @@ Success of one run means all of (``SuccessCriteria``, r the collision radius):
     (the standoff formulation's derived keep-out, the same number for both),
     except while its QP had no answer keeping both the keep-out and its
     collision barriers (the fallback then gives up the keep-out: squeezed
-    between the target and an obstacle or a wreck);
+    between the target and an obstacle or a wreck), and until a breach that
+    began so has ended (the keep-out's barrier then takes the robot out at
+    its own rate: the recovery, not a new breach);
   * no working robot ever within 0.05 m of the target (Objective 3's "no
     overlap");
   * Objective 2 as :func:`..core.metrics.evaluate` judges it (steady
@@ -255,6 +257,22 @@ def fleet_radii(scenario: Scenario, working_counts: np.ndarray) -> tuple[np.ndar
     return working_radii(scenario.params, working_counts, offset)
 
 
+def breaches_not_squeezed(breached: np.ndarray, squeezed: np.ndarray) -> np.ndarray:
+    """(T, W) bool: the keep-out breaches that count. ``breached`` and
+    ``squeezed`` (T, W) per step and robot; a spell of consecutive breached
+    steps that begins while the robot is squeezed (or the step after) does
+    not count, however long it lasts: it ends as the keep-out's barrier
+    takes the robot out."""
+    starts = breached & ~np.vstack([np.zeros((1, breached.shape[1]), dtype=bool), breached[:-1]])
+    spell = np.cumsum(starts, axis=0)                       # spell number per robot (0: before the first)
+    counted = np.zeros_like(breached)
+    for robot in range(breached.shape[1]):
+        forgiven = np.zeros(int(spell[-1, robot]) + 1, dtype=bool)
+        forgiven[spell[starts[:, robot] & squeezed[:, robot], robot]] = True
+        counted[:, robot] = breached[:, robot] & ~forgiven[spell[:, robot]]
+    return counted
+
+
 def judge(case_name: str, seed: int, formulation: str, result: SimResult,
           criteria: SuccessCriteria = SuccessCriteria()) -> dict[str, Any]:
     """The success criteria (module docstring) of one simulated run."""
@@ -274,7 +292,7 @@ def judge(case_name: str, seed: int, formulation: str, result: SimResult,
     # a breach during such a fallback is the designed reaction, not a failure.
     squeezed = result.fallback[:, working]
     squeezed = squeezed | np.roll(squeezed, 1, axis=0)
-    breached = to_target < keepout[:, None] - criteria.collision_ratio * r
+    breached = breaches_not_squeezed(to_target < keepout[:, None] - criteria.collision_ratio * r, squeezed)
     min_pair, _, _ = closest_approach(bodies)
     min_points, _, _ = closest_approach(points)
     max_input = float(np.max(np.abs(result.u)))
@@ -284,7 +302,7 @@ def judge(case_name: str, seed: int, formulation: str, result: SimResult,
         'error': bool(errors[-1] <= criteria.error_ratio * r),
         'hull': bool(margin >= criteria.hull_ratio * r),
         'ordering': objectives['objective_2_flexible_ordering'].passed,
-        'keepout': not bool(np.any(breached & ~squeezed)),
+        'keepout': not bool(np.any(breached)),
         'overlap': bool(min_target > Tolerances().target_keepout_m),
         'collision': bool(min_pair >= r - criteria.collision_ratio * r),
         'input': bool(max_input <= params.input_limit + 1e-9),
