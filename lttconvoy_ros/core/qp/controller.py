@@ -113,14 +113,18 @@ class FleetController:
                                   np.concatenate([np.full(n, params.input_limit), [INFINITY]]))
         self._workspaces: dict[int, OsqpWorkspace] = {}
         self._linear = np.zeros(n + 1)  # the QP's linear term -2 nominal, 0 (for the slack)
+        self._followed: dict[int, int] = {}  # slot -> the thing its detour follows (.detour.thing_key)
 
     def nominal_velocity(self, rows: RowBatch, positions: np.ndarray, others: np.ndarray,
                          kinds: np.ndarray, target: np.ndarray, velocity_estimates: np.ndarray,
-                         centroid: np.ndarray | None, rho: np.ndarray | None = None) -> np.ndarray:
+                         centroid: np.ndarray | None, rho: np.ndarray | None = None,
+                         slots: Sequence[int] | np.ndarray | None = None) -> np.ndarray:
         """The velocity each robot's QP stays closest to: v_hat (faithful), or
         with the standoff formulation's centring, spreading and detour terms
         (rho (B,) m: each robot's standoff radius, default the fleet's). A
-        robot on a detour gets its target row in ``rows`` loosened (.detour)."""
+        robot held in a notch or gap gets its target row in ``rows`` loosened (.detour);
+        what each robot (``slots``, as :meth:`step`'s) follows is kept for the
+        next step."""
         if not self.params.standoff:
             return velocity_estimates
         if centroid is None:  # this robot and the moving robots it knows of
@@ -143,11 +147,14 @@ class FleetController:
             nominal = nominal + self.params.spreading_gain * self.params.input_limit * push
         if self.params.detour_gain:
             # Around what stands in the way to the sphere (.detour), the target
-            # row loosened for a robot following a boundary (rows in place).
+            # row loosened for a robot held in a notch or a gap (rows in place).
             speed = self.params.detour_gain * self.params.input_limit
-            nominal, along = detoured_nominal(rows, positions, target, nominal, velocity_estimates,
-                                              self.standoff_radius if rho is None else rho,
-                                              self.params.collision_radius, speed)
+            ids = range(len(positions)) if slots is None else [int(slot) for slot in slots]
+            followed = np.array([self._followed.get(slot, -1) for slot in ids], dtype=np.int64)
+            nominal, along, followed = detoured_nominal(rows, positions, target, nominal, velocity_estimates,
+                                                        self.standoff_radius if rho is None else rho,
+                                                        self.params.collision_radius, speed, followed)
+            self._followed = {slot: int(key) for slot, key in zip(ids, followed, strict=True) if key >= 0}
             if along.any():
                 count, n = rows.count, self.params.dimension
                 demanded = np.einsum('ij,ij->i', rows.matrix[:count, :n], velocity_estimates) - rows.upper[:count]
@@ -187,7 +194,8 @@ class FleetController:
         standoff = self._working_radii(kinds)
         rho = None if standoff is None else standoff[0]
         rows = self._rows(positions, others, kinds, target, velocity_estimates, standoff, body, other_velocities)
-        nominal = self.nominal_velocity(rows, positions, others, kinds, target, velocity_estimates, centroid, rho)
+        nominal = self.nominal_velocity(rows, positions, others, kinds, target, velocity_estimates, centroid, rho,
+                                        slots)
         count = rows.count
         started = time.perf_counter()
         if count == 1 and params.qp_solver == QpSolver.DAQP:

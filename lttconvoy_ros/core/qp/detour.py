@@ -28,12 +28,14 @@ robot near its place whose way is not blocked is also detoured when the
 target's motion carries it head-on into a thing (:func:`_head_on`, which
 then stands for |g|), round the side away from the target's path. The centring pull that drags a stuck robot into the
 wreck (its fleet's centroid is off because it is stuck) is what sets its
-speed along the boundary. The robot's target row (which asks it to
-approach the sphere straight on, or pay slack) is loosened by w times the
-approach it demands plus the detour's speed: following the boundary may take
-the robot away from the target for a while, and the slack would otherwise
-hold it in a notch as firmly as the way into the wreck did. Every barrier
-still holds.
+speed along the boundary. A robot that touches two things or more (in a
+notch, in a gap) has its target row (which asks it to approach the sphere
+straight on, or pay slack) loosened by w times the approach it demands plus
+the detour's speed: the way out may lead away from the target for a while,
+and the slack would otherwise hold it there as firmly as the way into the
+wreck did. (Loosened for every detouring robot, it let robots passing posts
+near their place drift, and a formation on a circle with posts kept
+re-spacing.) Every barrier still holds.
 """
 
 from __future__ import annotations
@@ -53,6 +55,10 @@ HEAD_ON_3D = 0.95
 # A tangent blocks on a touched thing (with room to pass between) only when
 # it heads into it by more than this cosine (30 degrees).
 GAP_HEADING_COS = 0.5
+# The wall's shape is read from the things within this many reaches: one
+# coming into reach would otherwise close a gap, and turn the way round,
+# from one step to the next.
+WALL_REACH = 2.0
 # 2D: the target's motion carries a robot "head-on" into a thing when its
 # velocity estimate heads into it within this cosine (about 37 degrees).
 CARRIED_COS = 0.8
@@ -60,15 +66,28 @@ CARRIED_COS = 0.8
 
 def detoured_nominal(rows: RowBatch, positions: np.ndarray, target: np.ndarray, nominal: np.ndarray,
                      velocity_estimates: np.ndarray, rho: float | np.ndarray, reach_m: float,
-                     speed_mps: float) -> tuple[np.ndarray, np.ndarray]:
+                     speed_mps: float, followed: np.ndarray | None = None
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(nominal (B, n) m/s with the detour (module docstring; ``speed_mps`` =
-    detour_gain zeta), w (B,) each robot's detour weight, 0 where none)."""
+    detour_gain zeta), w (B,) the detour's weight of each robot that touches
+    two or more things (a notch, a gap), 0 for the others, and
+    (B,) the thing each robot follows, :func:`thing_key`, -1 for none).
+
+    ``followed`` (B,): what each robot followed at the last step (-1: none).
+    A robot keeps following it while its tangent is free: what is known of a
+    wall changes as things come into and out of sensing range, and a choice
+    made afresh each step turned a robot back and forth at that edge.
+    """
     count, n = positions.shape
     weights = np.zeros(count)
+    chosen = np.full(count, -1, dtype=np.int64)
     # (two comparisons: np.isin costs ten times as much on a few rows)
-    standing = np.flatnonzero(((rows.kind == _STANDING[0]) | (rows.kind == _STANDING[1])) & (rows.barrier < reach_m))
+    # Things within WALL_REACH reach: the shape of the wall (which ones close
+    # a gap); only those within reach engage the detour or weigh in.
+    standing = np.flatnonzero(((rows.kind == _STANDING[0]) | (rows.kind == _STANDING[1]))
+                              & (rows.barrier < WALL_REACH * reach_m))
     if not len(standing):
-        return nominal, weights
+        return nominal, weights, chosen
     owner = rows.owner[standing]
     offset = positions - target
     distance = np.linalg.norm(offset, axis=1)
@@ -82,24 +101,24 @@ def detoured_nominal(rows: RowBatch, positions: np.ndarray, target: np.ndarray, 
     strength = np.linalg.norm(way, axis=1)
     # Blocked: the way runs into a thing (a robot at its place has no way).
     # In 3D only head-on: else the QP already slides the robot round it.
+    fade = 1.0 - np.clip(rows.barrier[standing] / reach_m, 0.0, 1.0)
     blocked = np.zeros(count, dtype=bool)
-    blocked[owner[into > (HEAD_ON_3D if n == 3 else 0.0) * strength[owner]]] = True
+    blocked[owner[(into > (HEAD_ON_3D if n == 3 else 0.0) * strength[owner]) & (fade > 0)]] = True
     carried = np.zeros(count, dtype=bool)
     if n == 2:
         # Carried into a thing: a robot near its place (its way faded) whose
         # way is not blocked; the weight ramps up with how head-on it is, so
         # that neither the start nor the side flips on a millimetre of motion.
         head_on = _head_on(velocity_estimates[owner], away, speed_mps) * (1.0 - strength[owner])
-        head_on[blocked[owner]] = 0.0
+        head_on[blocked[owner] | (fade <= 0)] = 0.0
         carried_strength = np.zeros(count)
         np.maximum.at(carried_strength, owner, head_on)
         carried = carried_strength > 0
         blocked |= carried
         strength = np.where(carried, carried_strength, strength)
-    fade = 1.0 - np.clip(rows.barrier[standing] / reach_m, 0.0, 1.0)
     engaged = blocked[owner] & (fade > 0)
     if not engaged.any():
-        return nominal, weights
+        return nominal, weights, chosen
     tangent = _tangents(away, g, into, n)
     if carried.any():
         # Round the side away from the target's path (the thing is carried
@@ -117,8 +136,15 @@ def detoured_nominal(rows: RowBatch, positions: np.ndarray, target: np.ndarray, 
         # Two things closer than the robot can pass between are one wall:
         # its boundary goes on along the next one (a concave corner).
         gaps = np.linalg.norm(centres[mine, None] - centres[None, mine], axis=-1)
-        closed = (gaps < radius[mine, None] + radius[None, mine]) & (fade[mine] > 0)[None, :]
-        k = _free_tangent(mine[np.argsort(-fade[mine], kind='stable')], mine, touching[mine], closed, tangent, away)
+        closed = gaps < radius[mine, None] + radius[None, mine]
+        nearest_first = mine[np.argsort(rows.barrier[standing][mine], kind='stable')]
+        keys = thing_key(rows.kind[standing][mine], rows.index[standing][mine])
+        last = np.flatnonzero(keys == (-1 if followed is None else followed[robot]))
+        if len(last) and _is_free(mine[last[0]], mine, touching[mine], closed, tangent, away):
+            k = int(mine[last[0]])
+        else:
+            k = _free_tangent(nearest_first, mine, touching[mine], closed, tangent, away)
+        chosen[robot] = int(keys[np.flatnonzero(mine == k)[0]])
         relative = nominal[robot] - velocity_estimates[robot]
         speed = max(speed_mps, float(np.linalg.norm(relative)))
         follow = velocity_estimates[robot] + speed * tangent[k]
@@ -127,8 +153,15 @@ def detoured_nominal(rows: RowBatch, positions: np.ndarray, target: np.ndarray, 
         # off, and its fade would let go of a robot still at the wall.
         weight = float(np.max(fade[mine])) * strength[robot]
         out[robot] = (1.0 - weight) * nominal[robot] + weight * follow
-        weights[robot] = weight
-    return out, weights
+        if np.count_nonzero(touching[mine]) >= 2:
+            weights[robot] = weight     # held between two things: loosen its target row
+    return out, weights, chosen
+
+
+def thing_key(kind: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """A stable number for each standing thing: its row kind and its index
+    (the neighbour's or the obstacle's)."""
+    return np.asarray(kind, dtype=np.int64) * (1 << 32) + np.asarray(index, dtype=np.int64)
 
 
 def _head_on(velocity_estimates: np.ndarray, away: np.ndarray, speed_mps: float) -> np.ndarray:
@@ -174,15 +207,19 @@ def _free_tangent(candidates: np.ndarray, mine: np.ndarray, touching: np.ndarray
     corner between two things wall following turns onto the next one; the
     nearest one if every tangent is blocked."""
     for k in candidates:
-        at = int(np.flatnonzero(mine == k)[0])
-        others = mine != k
-        # Into a thing that closes the gap: blocked at once (a concave corner).
-        # Into one merely touched, with room to pass between the two: only
-        # when the tangent heads well into it (else the QP slides the robot
-        # along it, through the gap; a strict test flipped with millimetres
-        # of motion in a narrow gap, and the robot chattered there).
-        into = away[mine] @ tangent[k]
-        blocked = others & ((closed[at] & (into < -1e-6)) | (touching & (into < -GAP_HEADING_COS)))
-        if not blocked.any():
+        if _is_free(k, mine, touching, closed, tangent, away):
             return int(k)
     return int(candidates[0])
+
+
+def _is_free(k: int, mine: np.ndarray, touching: np.ndarray, closed: np.ndarray,
+             tangent: np.ndarray, away: np.ndarray) -> bool:
+    """Whether thing k's tangent runs into nothing that closes the gap to it
+    (a concave corner: blocked at once), nor well into something else the
+    robot touches with room to pass between the two (else the QP slides it
+    along that one, through the gap; a strict test flipped with millimetres
+    of motion in a narrow gap, and the robot chattered there)."""
+    at = int(np.flatnonzero(mine == k)[0])
+    into = away[mine] @ tangent[k]
+    blocked = (mine != k) & ((closed[at] & (into < -1e-6)) | (touching & (into < -GAP_HEADING_COS)))
+    return not blocked.any()
