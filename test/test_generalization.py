@@ -59,8 +59,15 @@ def test_every_draw_starts_inside_the_safe_set_and_is_reproducible(case):
             assert scenario.duration_s >= last + SETTLE_S[n] + passing - 0.1
         if case.variant == 'post':
             (post,) = scenario.obstacles
-            path = np.array([scenario.target.position(t) for t in np.linspace(0, scenario.duration_s, 20001)])
-            assert np.linalg.norm(path - np.array(post.center), axis=1).min() < 0.05
+            times = np.linspace(0, scenario.duration_s, 20001)
+            path = np.array([scenario.target.position(t) for t in times])
+            reached = np.linalg.norm(path - np.array(post.center), axis=1)
+            assert reached.min() < 0.05
+            # Long enough after the target reaches the post for the formation to
+            # have passed it (or the cap).
+            rho, _ = standoff_radii(params, len(points), offset)
+            passing = min(PASS_CAP_S, (rho + params.sensing_radius) / np.linalg.norm(scenario.target.velocity))
+            assert scenario.duration_s >= times[np.argmin(reached)] + SETTLE_S[n] + passing - 0.1
         if case.layout == 'lattice':
             hull = ConvexHull(points)
             assert np.all(hull.equations[:, n] < 0)     # the target (origin) inside the fleet

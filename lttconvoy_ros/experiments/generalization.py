@@ -31,7 +31,8 @@ A run has three parts: the approach (1.5 times the time to close the start
 distance at zeta - |v|_inf), then 30 s (2D) or 5 s (3D) in which the post
 is met or the robots break down, then ``SETTLE_S`` to settle; with
 breakdowns also the time the target takes to carry the formation past a
-wreck left inside it, 2 (rho + R) / |v_d| (at most ``PASS_CAP_S``). The 3D cases
+wreck left inside it, 2 (rho + R) / |v_d| (at most ``PASS_CAP_S``), and with
+a post (rho + R) / |v_d| after the target reaches it (the same cap). The 3D cases
 use the turning-target estimator gains (chi 8, 4, 2; docs/estimator.md),
 the 2D ones the paper's. Success is :func:`.batch.judge`.
 """
@@ -226,6 +227,9 @@ def build_general_scenario(case: GeneralCase, seed: int, formulation: str) -> Sc
         # carried the formation past it: the formation cannot be steady
         # before (at 0.03 m/s that takes minutes).
         settle += min(PASS_CAP_S, 2.0 * (rho + params.sensing_radius) / max(speed, 1e-9))
+    elif case.variant == 'post':
+        # The same for the post, from when the target reaches it.
+        settle += min(PASS_CAP_S, (rho + params.sensing_radius) / max(speed, 1e-9))
     duration = round(events_end + settle, 1)
     headings = rng.uniform(-math.pi, math.pi, count)
     # The layout places the controlled points; a planar robot's body stands l behind its point.
