@@ -28,7 +28,7 @@ from ..errors import ConvoyInputError, ConvoyParamError
 from ..geometry import Arena, Obstacle
 from ..params import ConvoyParams, body_problems, validate
 from ..vocabulary import NeighbourKind, QpSolver, RowKind
-from .detour import detoured_nominal
+from .detour import detoured_nominal, standing_rows
 from .fallback import fallback_command, hard_violation
 from .lift import lift
 from .one_robot import one_robot_rows
@@ -153,7 +153,8 @@ class FleetController:
             followed = np.array([self._followed.get(slot, -1) for slot in ids], dtype=np.int64)
             nominal, along, followed = detoured_nominal(rows, positions, target, nominal, velocity_estimates,
                                                         self.standoff_radius if rho is None else rho,
-                                                        self.params.collision_radius, speed, followed)
+                                                        self.params.collision_radius, speed, followed,
+                                                        standing_rows(rows, kinds))
             self._followed = {slot: int(key) for slot, key in zip(ids, followed, strict=True) if key >= 0}
             if along.any():
                 count, n = rows.count, self.params.dimension

@@ -42,7 +42,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..vocabulary import RowKind
+from ..vocabulary import NeighbourKind, RowKind
 from .rows import RowBatch
 
 _STANDING = (int(RowKind.STATIC), int(RowKind.OBSTACLE))
@@ -66,7 +66,7 @@ CARRIED_COS = 0.8
 
 def detoured_nominal(rows: RowBatch, positions: np.ndarray, target: np.ndarray, nominal: np.ndarray,
                      velocity_estimates: np.ndarray, rho: float | np.ndarray, reach_m: float,
-                     speed_mps: float, followed: np.ndarray | None = None
+                     speed_mps: float, followed: np.ndarray | None = None, stands: np.ndarray | None = None
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(nominal (B, n) m/s with the detour (module docstring; ``speed_mps`` =
     detour_gain zeta), w (B,) the detour's weight of each robot that touches
@@ -77,85 +77,129 @@ def detoured_nominal(rows: RowBatch, positions: np.ndarray, target: np.ndarray, 
     A robot keeps following it while its tangent is free: what is known of a
     wall changes as things come into and out of sensing range, and a choice
     made afresh each step turned a robot back and forth at that edge.
+    ``stands`` (rows,) bool: the rows of things that really stand (default
+    every static-robot and obstacle row; a car-like neighbour's pair is a
+    static-kind row too, but the car moves).
     """
     count, n = positions.shape
     weights = np.zeros(count)
     chosen = np.full(count, -1, dtype=np.int64)
-    # (two comparisons: np.isin costs ten times as much on a few rows)
     # Things within WALL_REACH reach: the shape of the wall (which ones close
     # a gap); only those within reach engage the detour or weigh in.
-    standing = np.flatnonzero(((rows.kind == _STANDING[0]) | (rows.kind == _STANDING[1]))
-                              & (rows.barrier < WALL_REACH * reach_m))
+    if stands is None:  # (two comparisons: np.isin costs ten times as much on a few rows)
+        stands = (rows.kind == _STANDING[0]) | (rows.kind == _STANDING[1])
+    standing = np.flatnonzero(stands & (rows.barrier < WALL_REACH * reach_m))
     if not len(standing):
         return nominal, weights, chosen
-    owner = rows.owner[standing]
-    offset = positions - target
-    distance = np.linalg.norm(offset, axis=1)
-    # The way to the sphere: inward from outside, outward from inside; it fades
-    # as the robot reaches its place.
-    way = -np.sign(distance - rho)[:, None] * offset / np.maximum(distance, 1e-9)[:, None]
-    way *= np.minimum(1.0, np.abs(distance - rho) / np.maximum(np.divide(rho, 2), 1e-9))[:, None]
-    away = -rows.matrix[standing, :n]                  # unit, from the thing to the robot
-    g = way[owner]
-    into = -np.einsum('ij,ij->i', g, away)
-    strength = np.linalg.norm(way, axis=1)
-    # Blocked: the way runs into a thing (a robot at its place has no way).
-    # In 3D only head-on: else the QP already slides the robot round it.
-    fade = 1.0 - np.clip(rows.barrier[standing] / reach_m, 0.0, 1.0)
-    blocked = np.zeros(count, dtype=bool)
-    blocked[owner[(into > (HEAD_ON_3D if n == 3 else 0.0) * strength[owner]) & (fade > 0)]] = True
-    carried = np.zeros(count, dtype=bool)
-    if n == 2:
-        # Carried into a thing: a robot near its place (its way faded) whose
-        # way is not blocked; the weight ramps up with how head-on it is, so
-        # that neither the start nor the side flips on a millimetre of motion.
-        head_on = _head_on(velocity_estimates[owner], away, speed_mps) * (1.0 - strength[owner])
-        head_on[blocked[owner] | (fade <= 0)] = 0.0
-        carried_strength = np.zeros(count)
-        np.maximum.at(carried_strength, owner, head_on)
-        carried = carried_strength > 0
-        blocked |= carried
-        strength = np.where(carried, carried_strength, strength)
-    engaged = blocked[owner] & (fade > 0)
+    wall = _Wall(rows, standing, positions, target, rho, reach_m, n)
+    blocked, strength, carried = _engagement(wall, velocity_estimates, speed_mps, count, n)
+    engaged = blocked[wall.owner] & (wall.fade > 0)
     if not engaged.any():
         return nominal, weights, chosen
-    tangent = _tangents(away, g, into, n)
+    tangent = _tangents(wall.away, wall.way[wall.owner], wall.into, n)
     if carried.any():
         # Round the side away from the target's path (the thing is carried
         # through the formation along it): across the path, not anticlockwise.
-        mine = np.flatnonzero(carried[owner])
-        v_hat = velocity_estimates[owner[mine]]
-        side = np.sign(_cross(v_hat, offset[owner[mine]]))
+        mine = np.flatnonzero(carried[wall.owner])
+        v_hat = velocity_estimates[wall.owner[mine]]
+        side = np.sign(_cross(v_hat, wall.offset[wall.owner[mine]]))
         tangent[mine[side * np.sign(_cross(v_hat, tangent[mine])) < 0]] *= -1.0
-    touching = rows.barrier[standing] < CONTACT_RATIO * reach_m
-    radius = rows.radius[standing] if rows.radius is not None else np.full(len(standing), reach_m)
-    centres = positions[owner] + (rows.barrier[standing] + radius)[:, None] * rows.matrix[standing, :n]
     out = nominal.copy()
-    for robot in np.unique(owner[engaged]).tolist():
-        mine = np.flatnonzero(owner == robot)
-        # Two things closer than the robot can pass between are one wall:
-        # its boundary goes on along the next one (a concave corner).
-        gaps = np.linalg.norm(centres[mine, None] - centres[None, mine], axis=-1)
-        closed = gaps < radius[mine, None] + radius[None, mine]
-        nearest_first = mine[np.argsort(rows.barrier[standing][mine], kind='stable')]
-        keys = thing_key(rows.kind[standing][mine], rows.index[standing][mine])
-        last = np.flatnonzero(keys == (-1 if followed is None else followed[robot]))
-        if len(last) and _is_free(mine[last[0]], mine, touching[mine], closed, tangent, away):
-            k = int(mine[last[0]])
-        else:
-            k = _free_tangent(nearest_first, mine, touching[mine], closed, tangent, away)
-        chosen[robot] = int(keys[np.flatnonzero(mine == k)[0]])
+    for robot in np.unique(wall.owner[engaged]).tolist():
+        mine = np.flatnonzero(wall.owner == robot)
+        k, key = _followed_thing(wall, mine, tangent, -1 if followed is None else int(followed[robot]))
+        chosen[robot] = key
         relative = nominal[robot] - velocity_estimates[robot]
         speed = max(speed_mps, float(np.linalg.norm(relative)))
         follow = velocity_estimates[robot] + speed * tangent[k]
         # How near the wall is (the nearest thing of it), not the thing whose
         # tangent is followed: at a concave corner that one may be farther
         # off, and its fade would let go of a robot still at the wall.
-        weight = float(np.max(fade[mine])) * strength[robot]
+        weight = float(np.max(wall.fade[mine])) * strength[robot]
         out[robot] = (1.0 - weight) * nominal[robot] + weight * follow
-        if np.count_nonzero(touching[mine]) >= 2:
+        if np.count_nonzero(wall.touching[mine]) >= 2:
             weights[robot] = weight     # held between two things: loosen its target row
     return out, weights, chosen
+
+
+class _Wall:
+    """The standing things near each robot of a batch, one entry per row of
+    ``standing`` (indices into the batch's rows)."""
+
+    def __init__(self, rows: RowBatch, standing: np.ndarray, positions: np.ndarray, target: np.ndarray,
+                 rho: float | np.ndarray, reach_m: float, n: int) -> None:
+        self.rows, self.standing = rows, standing
+        self.owner = rows.owner[standing]
+        self.offset = positions - target
+        distance = np.linalg.norm(self.offset, axis=1)
+        # The way to the sphere: inward from outside, outward from inside; it
+        # fades as the robot reaches its place.
+        way = -np.sign(distance - rho)[:, None] * self.offset / np.maximum(distance, 1e-9)[:, None]
+        way *= np.minimum(1.0, np.abs(distance - rho) / np.maximum(np.divide(rho, 2), 1e-9))[:, None]
+        self.way = way
+        self.away = -rows.matrix[standing, :n]                  # unit, from the thing to the robot
+        self.into = -np.einsum('ij,ij->i', way[self.owner], self.away)
+        self.barrier = rows.barrier[standing]
+        self.fade = 1.0 - np.clip(self.barrier / reach_m, 0.0, 1.0)
+        self.touching = self.barrier < CONTACT_RATIO * reach_m
+        self.radius = rows.radius[standing] if rows.radius is not None else np.full(len(standing), reach_m)
+        self.centres = positions[self.owner] + (self.barrier + self.radius)[:, None] * rows.matrix[standing, :n]
+
+
+def _engagement(wall: _Wall, velocity_estimates: np.ndarray, speed_mps: float, count: int,
+                n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(blocked (B,), strength (B,), carried (B,)): whose way runs into a thing
+    within reach, how strongly each robot detours (|g|, or how head-on it is
+    carried), and who is carried into a thing."""
+    strength = np.linalg.norm(wall.way, axis=1)
+    # Blocked: the way runs into a thing (a robot at its place has no way).
+    # In 3D only head-on: else the QP already slides the robot round it.
+    blocked = np.zeros(count, dtype=bool)
+    blocked[wall.owner[(wall.into > (HEAD_ON_3D if n == 3 else 0.0) * strength[wall.owner]) & (wall.fade > 0)]] = True
+    carried = np.zeros(count, dtype=bool)
+    if n == 2:
+        # Carried into a thing: a robot near its place (its way faded) whose
+        # way is not blocked; the weight ramps up with how head-on it is, so
+        # that neither the start nor the side flips on a millimetre of motion.
+        head_on = _head_on(velocity_estimates[wall.owner], wall.away, speed_mps) * (1.0 - strength[wall.owner])
+        head_on[blocked[wall.owner] | (wall.fade <= 0)] = 0.0
+        carried_strength = np.zeros(count)
+        np.maximum.at(carried_strength, wall.owner, head_on)
+        carried = carried_strength > 0
+        blocked |= carried
+        strength = np.where(carried, carried_strength, strength)
+    return blocked, strength, carried
+
+
+def _followed_thing(wall: _Wall, mine: np.ndarray, tangent: np.ndarray, followed: int) -> tuple[int, int]:
+    """(entry, key) of the thing one robot follows (``mine``: its entries):
+    the one it followed last step while that tangent is free, else the
+    nearest free one (:func:`_free_tangent`)."""
+    # Two things closer than the robot can pass between are one wall: its
+    # boundary goes on along the next one (a concave corner).
+    gaps = np.linalg.norm(wall.centres[mine, None] - wall.centres[None, mine], axis=-1)
+    closed = gaps < wall.radius[mine, None] + wall.radius[None, mine]
+    keys = thing_key(wall.rows.kind[wall.standing][mine], wall.rows.index[wall.standing][mine])
+    last = np.flatnonzero(keys == followed)
+    if len(last) and _is_free(mine[last[0]], mine, wall.touching[mine], closed, tangent, wall.away):
+        k = int(mine[last[0]])
+    else:
+        nearest_first = mine[np.argsort(wall.barrier[mine], kind='stable')]
+        k = _free_tangent(nearest_first, mine, wall.touching[mine], closed, tangent, wall.away)
+    return k, int(keys[np.flatnonzero(mine == k)[0]])
+
+
+def standing_rows(rows: RowBatch, kinds: np.ndarray) -> np.ndarray:
+    """(rows,) bool: the rows of things that stand, obstacles and robots seen
+    as standing (``kinds`` (B, K) :class:`NeighbourKind`). A car-like
+    neighbour's pair is a static-kind row as well (kept in full), but the car
+    moves: no wall to follow."""
+    static = rows.kind == _STANDING[0]
+    stands = (rows.kind == _STANDING[1]) | static
+    if static.any():
+        seen = kinds[rows.owner[static], rows.index[static]]
+        stands[np.flatnonzero(static)[seen != NeighbourKind.STANDING]] = False
+    return stands
 
 
 def thing_key(kind: np.ndarray, index: np.ndarray) -> np.ndarray:
