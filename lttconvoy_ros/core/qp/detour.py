@@ -144,6 +144,8 @@ class _Wall:
         self.touching = self.barrier < CONTACT_RATIO * reach_m
         self.radius = rows.radius[standing] if rows.radius is not None else np.full(len(standing), reach_m)
         self.centres = positions[self.owner] + (self.barrier + self.radius)[:, None] * rows.matrix[standing, :n]
+        self.positions = positions
+        self.half_rho = np.broadcast_to(np.divide(rho, 2), (len(positions),))
 
 
 def _engagement(wall: _Wall, velocity_estimates: np.ndarray, speed_mps: float, count: int,
@@ -162,13 +164,26 @@ def _engagement(wall: _Wall, velocity_estimates: np.ndarray, speed_mps: float, c
         # way is not blocked; the weight ramps up with how head-on it is, so
         # that neither the start nor the side flips on a millimetre of motion.
         head_on = _head_on(velocity_estimates[wall.owner], wall.away, speed_mps) * (1.0 - strength[wall.owner])
-        head_on[blocked[wall.owner] | (wall.fade <= 0)] = 0.0
+        head_on[blocked[wall.owner] | (wall.fade <= 0) | ~_on_path(wall, velocity_estimates)] = 0.0
         carried_strength = np.zeros(count)
         np.maximum.at(carried_strength, wall.owner, head_on)
         carried = carried_strength > 0
         blocked |= carried
         strength = np.where(carried, carried_strength, strength)
     return blocked, strength, carried
+
+
+def _on_path(wall: _Wall, velocity_estimates: np.ndarray) -> np.ndarray:
+    """(entries,) bool: the thing lies ahead of the target on its line of
+    motion, within half the standoff radius of it: the target carries it
+    through the formation. (Things beside a turning target's way are left to
+    the QP, which slides a robot round them: detoured, a formation on a
+    circle with posts beside it kept re-spacing.)"""
+    from_target = wall.centres - wall.positions[wall.owner] + wall.offset[wall.owner]
+    v_hat = velocity_estimates[wall.owner]
+    speed = np.maximum(np.linalg.norm(v_hat, axis=1), 1e-12)
+    ahead = np.einsum('ij,ij->i', from_target, v_hat) > 0
+    return ahead & (np.abs(_cross(v_hat, from_target)) / speed < wall.half_rho[wall.owner])
 
 
 def _followed_thing(wall: _Wall, mine: np.ndarray, tangent: np.ndarray, followed: int) -> tuple[int, int]:
