@@ -122,11 +122,13 @@ def test_robots_behind_broken_ones_go_around_them():
                                        (GeneralCase(2, 'lattice', 'post'), 40),
                                        (GeneralCase(2, 'lattice', 'post'), 25),
                                        (GeneralCase(3, 'coplanar', 'plain'), 0),
-                                       (GeneralCase(3, 'line', 'plain'), 22)],
+                                       (GeneralCase(3, 'line', 'plain'), 22),
+                                       (GeneralCase(3, 'line', 'breakdown'), 19)],
                          ids=['2D wrecks in a lattice', '2D robot in the notch between two wrecks',
                               '2D post on the path', '2D squeezed between post and neighbours',
                               '2D post carried head-on at a robot',
-                              '3D coplanar start', '3D eight robots, hull neighbours within R'])
+                              '3D coplanar start', '3D eight robots, hull neighbours within R',
+                              '3D robot stopping dead at 6 m/s in a strung-out line'])
 def test_one_run_of_each_class_meets_every_objective(case, seed):
     scenario = build_general_scenario(case, seed, 'standoff')
     record = judge(case.name, seed, 'standoff', simulate(scenario))

@@ -232,3 +232,28 @@ def test_a_squeezed_robot_keeps_every_barrier_taking_a_stuck_neighbour_at_its_me
     unknown = controller.step(*args)
     assert unknown.fallback and 'barriers to standing things kept' in unknown.reason
     assert unknown.u[0] <= gamma * 0.3 + 1e-9
+
+
+@pytest.mark.parametrize('params', [PAPER_2D.replace(formulation='standoff'),
+                                    PAPER_3D.replace(formulation='standoff')], ids=['2D', '3D'])
+def test_a_neighbour_that_stops_dead_is_not_reached_before_it_is_heard_of(params):
+    """A robot closing behind a moving neighbour trusts it to move with the
+    target. The neighbour stops dead (a breakdown); for one control period the
+    robot still moves as its QP said. From anywhere outside the neighbour's
+    reaction margin, the two must still be r apart when the robot hears of it."""
+    rng = np.random.default_rng(5)
+    controller = ConvoyController(params, fleet_size=4)
+    r, period, n = params.collision_radius, params.control_period_s, params.dimension
+    gaps = []
+    for _ in range(300):
+        v_hat = rng.uniform(-1.0, 1.0, n) * params.input_limit
+        ahead = v_hat / np.linalg.norm(v_hat) + rng.normal(0.0, 0.3, n)
+        ahead /= np.linalg.norm(ahead)
+        margin = period * np.linalg.norm(v_hat)
+        neighbour = (r + margin + rng.uniform(0.0, 0.2)) * ahead
+        result = controller.step(np.zeros(n), [neighbour], 30.0 * ahead, v_hat)
+        assert not result.fallback, result.reason
+        gaps.append(np.linalg.norm(period * result.u - neighbour) - r)
+    assert min(gaps) >= -1e-9
+    # The robots did close in: without the margin they would have met.
+    assert min(gaps) < 0.5 * period * params.input_limit

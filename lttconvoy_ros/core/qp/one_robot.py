@@ -19,7 +19,7 @@ import numpy as np
 from ..geometry import COINCIDENT_M, Arena
 from ..params import ConvoyParams
 from ..vocabulary import NeighbourKind, RowKind
-from .rows import BodyOffsets, RowBatch, with_walls
+from .rows import BodyOffsets, RowBatch, reaction_margin, with_walls
 
 _ABSENT, _MOVING = int(NeighbourKind.ABSENT), int(NeighbourKind.MOVING)
 _TARGET, _KEEPOUT, _NEIGHBOUR, _STATIC, _OBSTACLE = (int(kind) for kind in list(RowKind)[:5])
@@ -87,6 +87,7 @@ def one_robot_rows(params: ConvoyParams, position: np.ndarray, others: np.ndarra
     points, kind_of, offsets = others.tolist(), kinds.tolist(), None if body is None else body.others.tolist()
     velocities = None if other_velocities is None else other_velocities.tolist()
     big_r_sq = params.sensing_radius ** 2
+    margin = 0.0 if standoff is None else reaction_margin(params, math.sqrt(_dot(v, v)))
     for j in candidates:
         offset = _minus(x, points[j])
         if kind_of[j] == _ABSENT or sum(c * c for c in offset) > big_r_sq:
@@ -99,13 +100,14 @@ def one_robot_rows(params: ConvoyParams, position: np.ndarray, others: np.ndarra
         if standoff is not None and not moving:  # it stands, or moves as measured
             relative = 0.0 if velocities is None else _dot(e, velocities[j])
         matrix.append([-c for c in e] + [0.0])
-        upper.append(gamma * h - relative)
+        upper.append(gamma * (h - margin if moving else h) - relative)
         kind.append(_NEIGHBOUR if moving else _STATIC)
         index.append(j)
         barrier.append(h)
         radius.append(size)
         if measured is not None and velocities is not None:  # (both or neither)
-            measured.append(2 * gamma * h - _dot(e, velocities[j]) if moving else math.nan)
+            measured.append(2 * gamma * (h - reaction_margin(params, math.sqrt(_dot(velocities[j], velocities[j]))))
+                            - _dot(e, velocities[j]) if moving else math.nan)
     for k, (center, size) in enumerate(zip(obstacle_centers.tolist(), obstacle_radii.tolist(), strict=True)):
         distance, e = _unit(_minus(x, center))
         size += own

@@ -92,6 +92,14 @@ def working_radii(params: ConvoyParams, working_counts: np.ndarray,
     return rho, rho_min
 
 
+def reaction_margin(params: ConvoyParams, trusted_speed: np.ndarray | float) -> np.ndarray | float:
+    """Standoff: T |v| m kept beyond a moving neighbour's radius, v (m/s) the
+    velocity it is trusted to move at: one that stops dead or swerves is heard
+    of one control period T later, and this robot (closing at most at
+    gamma (h - margin) + |v|) has meanwhile come T |v| closer."""
+    return params.control_period_s * trusted_speed
+
+
 @dataclass
 class RowBatch:
     """The rows G z <= h of a batch of B robots' QPs, z = [u, delta] each.
@@ -257,6 +265,9 @@ def build_rows(params: ConvoyParams, positions: np.ndarray, others: np.ndarray, 
             relative[static] = np.einsum('ij,ij->i', direction[count:][static], velocity)
     upper[first:] = -gamma * (radius[count:] - distance[count:]) - relative
     barrier = distance[count:] - radius[count:]
+    if standoff is not None:  # each moving neighbour's barrier less its reaction margin
+        upper[first:] -= gamma * np.where(kind[count:] == _NEIGHBOUR, reaction_margin(
+            params, np.linalg.norm(velocity_estimates, axis=1)[owner[count:]]), 0.0)
     measured_upper = None
     if other_velocities is not None:
         measured_upper = np.full(total, math.nan)
@@ -264,8 +275,9 @@ def build_rows(params: ConvoyParams, positions: np.ndarray, others: np.ndarray, 
         index = np.concatenate(parts.index)[count:][moving]
         owners = owner[count:][moving]
         velocity = other_velocities[index] if other_velocities.ndim == 2 else other_velocities[owners, index]
-        measured_upper[first + moving] = (2 * gamma * barrier[moving]
-                                          - np.einsum('ij,ij->i', direction[count:][moving], velocity))
+        measured_upper[first + moving] = (
+            2 * gamma * (barrier[moving] - reaction_margin(params, np.linalg.norm(velocity, axis=1)))
+            - np.einsum('ij,ij->i', direction[count:][moving], velocity))
     indices = parts.index
     if head_count == 2:
         robots = np.arange(count)
