@@ -38,9 +38,10 @@ def test_detour_holds_on_as_the_far_end_of_a_wall_comes_into_reach():
     assert far[0] > PARAMS.collision_radius > far[1]
     outputs = [_detoured(p, nominal) for p in (before, after)]
     for out in outputs:
-        # Engaged in full: the nominal is replaced by the way along the wall
-        # (south-east, round the wall's far end), not kept.
-        assert out @ np.array([1.0, -1.0]) > 0.0 and np.linalg.norm(out - nominal) > 0.5
+        # Engaged in full: the nominal is replaced by the way along the wall,
+        # not kept; round its near (west) end, the shorter way to a target
+        # more north than east of it.
+        assert out @ np.array([-1.0, 1.0]) > 0.0 and np.linalg.norm(out - nominal) > 0.5
     # The same way round on both sides of the switch (no reversal).
     cosine = outputs[0] @ outputs[1] / (np.linalg.norm(outputs[0]) * np.linalg.norm(outputs[1]))
     assert cosine > 0.8

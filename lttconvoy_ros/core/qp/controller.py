@@ -28,7 +28,7 @@ from ..errors import ConvoyInputError, ConvoyParamError
 from ..geometry import Arena, Obstacle
 from ..params import ConvoyParams, body_problems, validate
 from ..vocabulary import NeighbourKind, QpSolver, RowKind
-from .detour import detoured_nominal, standing_rows
+from .detour import DetourMemory, detoured_nominal, standing_rows
 from .fallback import fallback_command, hard_violation
 from .lift import lift
 from .one_robot import one_robot_rows
@@ -113,7 +113,7 @@ class FleetController:
                                   np.concatenate([np.full(n, params.input_limit), [INFINITY]]))
         self._workspaces: dict[int, OsqpWorkspace] = {}
         self._linear = np.zeros(n + 1)  # the QP's linear term -2 nominal, 0 (for the slack)
-        self._followed: dict[int, int] = {}  # slot -> the thing its detour follows (.detour.thing_key)
+        self._detours = DetourMemory()  # by slot: what each robot's detour follows
 
     def nominal_velocity(self, rows: RowBatch, positions: np.ndarray, others: np.ndarray,
                          kinds: np.ndarray, target: np.ndarray, velocity_estimates: np.ndarray,
@@ -149,13 +149,10 @@ class FleetController:
             # Around what stands in the way to the sphere (.detour), the target
             # row loosened for a robot held in a notch or a gap (rows in place).
             speed = self.params.detour_gain * self.params.input_limit
-            ids = range(len(positions)) if slots is None else [int(slot) for slot in slots]
-            followed = np.array([self._followed.get(slot, -1) for slot in ids], dtype=np.int64)
-            nominal, along, followed = detoured_nominal(rows, positions, target, nominal, velocity_estimates,
-                                                        self.standoff_radius if rho is None else rho,
-                                                        self.params.collision_radius, speed, followed,
-                                                        standing_rows(rows, kinds))
-            self._followed = {slot: int(key) for slot, key in zip(ids, followed, strict=True) if key >= 0}
+            nominal, along = detoured_nominal(rows, positions, target, nominal, velocity_estimates,
+                                              self.standoff_radius if rho is None else rho,
+                                              self.params.collision_radius, speed, standing_rows(rows, kinds),
+                                              self._detours, slots)
             if along.any():
                 count, n = rows.count, self.params.dimension
                 demanded = np.einsum('ij,ij->i', rows.matrix[:count, :n], velocity_estimates) - rows.upper[:count]

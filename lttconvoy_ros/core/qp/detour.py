@@ -40,10 +40,13 @@ re-spacing.) Every barrier still holds.
 
 from __future__ import annotations
 
+from typing import Sequence
+
 import numpy as np
 
 from ..vocabulary import NeighbourKind, RowKind
 from .rows import RowBatch
+from .wayfinding import WayField, way_field
 
 _STANDING = (int(RowKind.STATIC), int(RowKind.OBSTACLE))
 # Things nearer than this fraction of the reach count as touched: a tangent
@@ -62,40 +65,58 @@ WALL_REACH = 2.0
 # 2D: the target's motion carries a robot "head-on" into a thing when its
 # velocity estimate heads into it within this cosine (about 37 degrees).
 CARRIED_COS = 0.8
+# The target row is loosened in full once the way round leads away from the
+# circle by this cosine (about 15 degrees past square to it).
+RECEDE_COS = 0.25
+# 2D: a robot keeps the way it goes round a wall until the way field points
+# the other way by more than this cosine (no flip where both ways are alike).
+FLIP_COS = 0.3
+
+
+class DetourMemory:
+    """What each robot's detour carries from one step to the next, by slot
+    (a stable id per robot): what it follows (:func:`_pack`) and its way
+    field (.wayfinding)."""
+
+    def __init__(self) -> None:
+        self.followed: dict[int, int] = {}
+        self.fields: dict[int, WayField] = {}
 
 
 def detoured_nominal(rows: RowBatch, positions: np.ndarray, target: np.ndarray, nominal: np.ndarray,
                      velocity_estimates: np.ndarray, rho: float | np.ndarray, reach_m: float,
-                     speed_mps: float, followed: np.ndarray | None = None, stands: np.ndarray | None = None
-                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                     speed_mps: float, stands: np.ndarray | None = None, memory: DetourMemory | None = None,
+                     slots: Sequence[int] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(nominal (B, n) m/s with the detour (module docstring; ``speed_mps`` =
-    detour_gain zeta), w (B,) the detour's weight of each robot that touches
-    two or more things (a notch, a gap), 0 for the others, and
-    (B,) the thing each robot follows, :func:`thing_key`, -1 for none).
+    detour_gain zeta), and w (B,) the weight by which each robot's target row
+    is to be loosened: held between two things (a notch, a gap) or led away
+    from the circle, 0 for the others).
 
-    ``followed`` (B,): what each robot followed at the last step (-1: none).
-    A robot keeps following it while its tangent is free: what is known of a
-    wall changes as things come into and out of sensing range, and a choice
-    made afresh each step turned a robot back and forth at that edge.
-    ``stands`` (rows,) bool: the rows of things that really stand (default
-    every static-robot and obstacle row; a car-like neighbour's pair is a
-    static-kind row too, but the car moves).
+    ``memory``: what each robot (``slots``, default 0..B-1) followed at the
+    last step, updated. A robot keeps following it while its tangent is free:
+    what is known of a wall changes as things come into and out of sensing
+    range, and a choice made afresh each step turned a robot back and forth
+    at that edge. ``stands`` (rows,) bool: the rows of things that really
+    stand (default every static-robot and obstacle row; a car-like
+    neighbour's pair is a static-kind row too, but the car moves).
     """
     count, n = positions.shape
     weights = np.zeros(count)
-    chosen = np.full(count, -1, dtype=np.int64)
+    memory = DetourMemory() if memory is None else memory
+    ids = list(range(count)) if slots is None else [int(slot) for slot in slots]
     # Things within WALL_REACH reach: the shape of the wall (which ones close
     # a gap); only those within reach engage the detour or weigh in.
     if stands is None:  # (two comparisons: np.isin costs ten times as much on a few rows)
         stands = (rows.kind == _STANDING[0]) | (rows.kind == _STANDING[1])
     standing = np.flatnonzero(stands & (rows.barrier < WALL_REACH * reach_m))
-    if not len(standing):
-        return nominal, weights, chosen
-    wall = _Wall(rows, standing, positions, target, rho, reach_m, n)
-    blocked, strength, carried = _engagement(wall, velocity_estimates, speed_mps, count, n)
-    engaged = blocked[wall.owner] & (wall.fade > 0)
+    wall = _Wall(rows, standing, positions, target, rho, reach_m, n) if len(standing) else None
+    engaged = np.zeros(0, dtype=bool)
+    if wall is not None:
+        blocked, strength, carried = _engagement(wall, velocity_estimates, speed_mps, count, n)
+        engaged = blocked[wall.owner] & (wall.fade > 0)
     if not engaged.any():
-        return nominal, weights, chosen
+        memory.followed, memory.fields = {}, {}
+        return nominal, weights
     tangent = _tangents(wall.away, wall.way[wall.owner], wall.into, n)
     if carried.any():
         # Round the side away from the target's path (the thing is carried
@@ -105,10 +126,15 @@ def detoured_nominal(rows: RowBatch, positions: np.ndarray, target: np.ndarray, 
         side = np.sign(_cross(v_hat, wall.offset[wall.owner[mine]]))
         tangent[mine[side * np.sign(_cross(v_hat, tangent[mine])) < 0]] *= -1.0
     out = nominal.copy()
+    followed: dict[int, int] = {}
+    fields: dict[int, WayField] = {}
     for robot in np.unique(wall.owner[engaged]).tolist():
         mine = np.flatnonzero(wall.owner == robot)
-        k, key = _followed_thing(wall, mine, tangent, -1 if followed is None else int(followed[robot]))
-        chosen[robot] = key
+        slot = ids[robot]
+        last = memory.followed.get(slot, -1)
+        if n == 2 and not carried[robot]:
+            fields[slot] = _orient(wall, mine, tangent, last, stands, target, rho, memory.fields.get(slot))
+        k, key = _followed_thing(wall, mine, tangent, last)
         relative = nominal[robot] - velocity_estimates[robot]
         speed = max(speed_mps, float(np.linalg.norm(relative)))
         follow = velocity_estimates[robot] + speed * tangent[k]
@@ -117,9 +143,20 @@ def detoured_nominal(rows: RowBatch, positions: np.ndarray, target: np.ndarray, 
         # off, and its fade would let go of a robot still at the wall.
         weight = float(np.max(wall.fade[mine])) * strength[robot]
         out[robot] = (1.0 - weight) * nominal[robot] + weight * follow
-        if np.count_nonzero(wall.touching[mine]) >= 2:
-            weights[robot] = weight     # held between two things: loosen its target row
-    return out, weights, chosen
+        # Held between two things: loosen its target row. Once loosened, a
+        # thing counts as touched out to twice as far: at the edge of touching
+        # the robot went out and was pulled back in at every other step.
+        near = wall.barrier[mine] < CONTACT_RATIO * reach_m * (2.0 if last >= 0 and last & 2 else 1.0)
+        # Also loosened as far as the way round leads away from the circle:
+        # there the row holds the robot as the way into the wreck did.
+        way = wall.way[robot] / max(float(np.linalg.norm(wall.way[robot])), 1e-12)
+        recede = float(np.clip(-float(tangent[k] @ way) / RECEDE_COS, 0.0, 1.0))
+        if np.count_nonzero(near) >= 2 or recede > 0:
+            weights[robot] = weight * (1.0 if np.count_nonzero(near) >= 2 else recede)
+            key |= 2
+        followed[slot] = key
+    memory.followed, memory.fields = followed, fields
+    return out, weights
 
 
 class _Wall:
@@ -186,6 +223,49 @@ def _on_path(wall: _Wall, velocity_estimates: np.ndarray) -> np.ndarray:
     return ahead & (np.abs(_cross(v_hat, from_target)) / speed < wall.half_rho[wall.owner])
 
 
+def _orient(wall: _Wall, mine: np.ndarray, tangent: np.ndarray, followed: int, stands: np.ndarray,
+            target: np.ndarray, rho: float | np.ndarray, field: WayField | None) -> WayField:
+    """2D: turn one robot's tangents (``mine``, anticlockwise) the way round
+    its wall that leads to the standoff circle, in place, and return the way
+    field it read that from (``field`` re-used unless stale, .wayfinding).
+    The way it went round (``followed``) is kept unless the field points
+    clearly (FLIP_COS) the other way."""
+    robot, rows = int(wall.owner[mine[0]]), wall.rows
+    position = wall.positions[robot]
+    known = np.flatnonzero(stands & (rows.owner == robot))
+    goal = target.reshape(-1, 2)[min(robot, target.size // 2 - 1)]
+    if field is None or field.stale(position, len(known), goal):
+        centres = position + (rows.barrier[known] + rows.radius[known])[:, None] * rows.matrix[known, :2]
+        field = way_field(position, centres, rows.radius[known], goal,
+                          float(np.broadcast_to(rho, (len(wall.positions),))[robot]))
+    way = field.direction(position)
+    along = 0.0 if way is None else float(way @ tangent[mine[int(np.argmin(wall.barrier[mine]))]])
+    thing, clockwise = _unpack(followed)
+    keys = thing_key(rows.kind[wall.standing][mine], rows.index[wall.standing][mine])
+    if followed >= 0 and np.any(keys == thing):
+        sense = -1.0 if clockwise else 1.0
+        if sense * along < -FLIP_COS:
+            sense = -sense
+    else:
+        sense = -1.0 if along < 0 else 1.0
+    tangent[mine] *= sense
+    return field
+
+
+def _pack(thing: np.ndarray, tangent: np.ndarray, away: np.ndarray) -> np.ndarray:
+    """What a robot follows, as one number per candidate: the thing
+    (:func:`thing_key`), a bit (2) that :func:`detoured_nominal` sets when it
+    loosened the robot's target row, and in the last bit whether it goes
+    round clockwise (2D)."""
+    clockwise = (_cross(away, tangent) < 0) if away.shape[1] == 2 else np.zeros(len(thing), dtype=bool)
+    return thing * 4 + clockwise.astype(np.int64)
+
+
+def _unpack(followed: int) -> tuple[int, bool]:
+    """(thing, clockwise) of :func:`_pack`."""
+    return followed >> 2, bool(followed & 1)
+
+
 def _followed_thing(wall: _Wall, mine: np.ndarray, tangent: np.ndarray, followed: int) -> tuple[int, int]:
     """(entry, key) of the thing one robot follows (``mine``: its entries):
     the one it followed last step while that tangent is free, else the
@@ -194,8 +274,9 @@ def _followed_thing(wall: _Wall, mine: np.ndarray, tangent: np.ndarray, followed
     # boundary goes on along the next one (a concave corner).
     gaps = np.linalg.norm(wall.centres[mine, None] - wall.centres[None, mine], axis=-1)
     closed = gaps < wall.radius[mine, None] + wall.radius[None, mine]
-    keys = thing_key(wall.rows.kind[wall.standing][mine], wall.rows.index[wall.standing][mine])
-    last = np.flatnonzero(keys == followed)
+    keys = _pack(thing_key(wall.rows.kind[wall.standing][mine], wall.rows.index[wall.standing][mine]),
+                 tangent[mine], wall.away[mine])
+    last = np.flatnonzero(keys == followed & ~2)
     if len(last) and _is_free(mine[last[0]], mine, wall.touching[mine], closed, tangent, wall.away):
         k = int(mine[last[0]])
     else:
@@ -280,5 +361,5 @@ def _is_free(k: int, mine: np.ndarray, touching: np.ndarray, closed: np.ndarray,
     of motion in a narrow gap, and the robot chattered there)."""
     at = int(np.flatnonzero(mine == k)[0])
     into = away[mine] @ tangent[k]
-    blocked = (mine != k) & ((closed[at] & (into < -1e-6)) | (touching & (into < -GAP_HEADING_COS)))
+    blocked = (mine != k) & touching & ((closed[at] & (into < -1e-6)) | (into < -GAP_HEADING_COS))
     return not blocked.any()

@@ -1,0 +1,154 @@
+"""Which way round a wall of standing things leads to the standoff circle (2D).
+
+The detour's wall following goes round each thing one way. A fixed way
+(always anticlockwise) leads into a dead end where standing things too
+close to pass between form a pocket: the robot follows the pocket's inside
+to its far corner, and another robot on its way out meets it head-on there.
+Here the way is read from the distance to the goal along free space,
+computed on a grid over the things a robot knows of: each thing a disc of
+its barrier's radius, each pair too close to pass between joined by a
+segment (the grid alone cannot tell a gap a centimetre too narrow from one a
+centimetre wide enough; the pair test is exact). The goal is the standoff
+circle round the target. The robot goes the way in which that distance
+falls fastest. The field is kept while the robot knows of the same things
+and the target has moved less than a cell.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+# Grid cell (m): this fraction of the smallest radius, coarser on a large
+# area so that the grid stays below MAX_CELLS.
+CELL_OF_RADIUS = 0.25
+MAX_CELLS = 10_000
+# Probe points round the robot, this many cells out, this many of them.
+PROBE_CELLS = 2.0
+PROBES = 24
+
+
+@dataclass
+class WayField:
+    """The free-path distance (m) to the standoff circle on a grid, for one
+    robot and the standing things it knew of."""
+
+    distance: np.ndarray
+    """(rows, columns) m, inf where the circle cannot be reached."""
+    origin: np.ndarray
+    """(2,) m, the grid's lower left corner."""
+    cell: float
+    """m."""
+    things: int
+    """How many standing things it was computed with."""
+    target: np.ndarray
+    """(2,) m, where the target was."""
+
+    def stale(self, position: np.ndarray, things: int, target: np.ndarray) -> bool:
+        """True once the robot knows of another number of things, the target
+        has moved by a cell, or the robot's probes leave the grid."""
+        rows, columns = self.distance.shape
+        room = (PROBE_CELLS + 1) * self.cell
+        low, high = self.origin + room, self.origin + self.cell * np.array([columns, rows]) - room
+        return (things != self.things or float(np.linalg.norm(target - self.target)) > self.cell
+                or bool(np.any(position < low)) or bool(np.any(position >= high)))
+
+    def direction(self, position: np.ndarray) -> np.ndarray | None:
+        """(2,) unit vector from ``position`` (m) along which the free path to
+        the circle shortens fastest (the best of PROBES points PROBE_CELLS
+        cells round it); None when none of them reaches the circle."""
+        angles = np.linspace(0.0, 2 * np.pi, PROBES, endpoint=False)
+        probes = position[None, :] + PROBE_CELLS * self.cell * np.stack([np.cos(angles), np.sin(angles)], axis=1)
+        index = np.floor((probes - self.origin[None, :]) / self.cell).astype(int)
+        rows, columns = self.distance.shape
+        inside = (index[:, 0] >= 0) & (index[:, 0] < columns) & (index[:, 1] >= 0) & (index[:, 1] < rows)
+        values = np.full(PROBES, np.inf)
+        values[inside] = self.distance[index[inside, 1], index[inside, 0]]
+        if not np.isfinite(values).any():
+            return None
+        best = angles[int(np.argmin(values))]
+        return np.array([np.cos(best), np.sin(best)])
+
+
+def way_field(position: np.ndarray, centres: np.ndarray, radii: np.ndarray, target: np.ndarray,
+              rho: float) -> WayField:
+    """The :class:`WayField` round ``position`` (m), with the things
+    (``centres`` (M, 2) m, ``radii`` (M,) m: where the robot's point may not
+    go) in the way to the circle of radius ``rho`` (m) round ``target``."""
+    cell, origin, shape = _grid(position, centres, radii, target, rho)
+    free = _free_cells(cell, origin, shape, centres, radii)
+    ys, xs = np.mgrid[0:shape[0], 0:shape[1]]
+    from_target = np.hypot(origin[0] + (xs + 0.5) * cell - target[0], origin[1] + (ys + 0.5) * cell - target[1])
+    goal = free & (np.abs(from_target - rho) <= cell)
+    if not goal.any():
+        goal = free & (from_target <= rho + cell)
+    return WayField(_wavefront(free, goal) * cell, origin, cell, len(centres), np.array(target, dtype=float))
+
+
+def descent_direction(position: np.ndarray, centres: np.ndarray, radii: np.ndarray, target: np.ndarray,
+                      rho: float) -> np.ndarray | None:
+    """:meth:`WayField.direction` at ``position`` of a field made for it there."""
+    return way_field(position, centres, radii, target, rho).direction(position)
+
+
+def _grid(position: np.ndarray, centres: np.ndarray, radii: np.ndarray, target: np.ndarray,
+          rho: float) -> tuple[float, np.ndarray, tuple[int, int]]:
+    """(cell m, origin (2,) m, (rows, columns)): the area holding the robot,
+    its things and the target's circle, with room round them."""
+    room = float(np.max(radii, initial=0.0))
+    low = np.minimum.reduce([position - room, target - rho - room,
+                             np.min(centres - radii[:, None], axis=0, initial=np.inf)]) - room
+    high = np.maximum.reduce([position + room, target + rho + room,
+                              np.max(centres + radii[:, None], axis=0, initial=-np.inf)]) + room
+    extent = high - low
+    cell = max(CELL_OF_RADIUS * float(np.min(radii)), float(np.sqrt(extent[0] * extent[1] / MAX_CELLS)))
+    shape = (int(np.ceil(extent[1] / cell)), int(np.ceil(extent[0] / cell)))
+    return cell, low, shape
+
+
+def _free_cells(cell: float, origin: np.ndarray, shape: tuple[int, int], centres: np.ndarray,
+                radii: np.ndarray) -> np.ndarray:
+    """(rows, columns) bool: cells whose centre the robot's point may reach.
+    Discs are shrunk by a cell so that a gap just wide enough stays open on
+    the grid; the segments close every gap that is not."""
+    ys, xs = np.mgrid[0:shape[0], 0:shape[1]]
+    points = np.stack([origin[0] + (xs + 0.5) * cell, origin[1] + (ys + 0.5) * cell], axis=-1)
+    free = np.ones(shape, dtype=bool)
+    for centre, radius in zip(centres, radii, strict=True):
+        free &= np.hypot(points[..., 0] - centre[0], points[..., 1] - centre[1]) > radius - cell
+    for i in range(len(centres)):
+        for j in range(i + 1, len(centres)):
+            if np.linalg.norm(centres[i] - centres[j]) < radii[i] + radii[j]:
+                free &= _segment_distance(points, centres[i], centres[j]) > cell
+    return free
+
+
+def _segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(...,) distance (m) of each point from the segment a-b."""
+    ab = b - a
+    along = np.clip(((points - a) @ ab) / max(float(ab @ ab), 1e-12), 0.0, 1.0)
+    nearest = a + along[..., None] * ab
+    return np.linalg.norm(points - nearest, axis=-1)
+
+
+def _wavefront(free: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    """(rows, columns) steps from the goal over free cells (8 neighbours,
+    a diagonal step counting sqrt 2), inf where unreachable: a chamfer
+    distance, relaxed until nothing changes."""
+    distance = np.where(goal, 0.0, np.inf)
+    blocked = ~free
+    steps = [((dy, dx), np.hypot(dy, dx)) for dy in (-1, 0, 1) for dx in (-1, 0, 1) if dy or dx]
+    rows, columns = distance.shape
+    for _ in range(4 * (rows + columns)):
+        best = distance.copy()
+        for (dy, dx), cost in steps:
+            shifted = np.full_like(distance, np.inf)
+            shifted[max(dy, 0):rows + min(dy, 0), max(dx, 0):columns + min(dx, 0)] = \
+                distance[max(-dy, 0):rows + min(-dy, 0), max(-dx, 0):columns + min(-dx, 0)]
+            np.minimum(best, shifted + cost, out=best)
+        best[blocked] = np.inf
+        if np.array_equal(best, distance):
+            break
+        distance = best
+    return distance
