@@ -117,6 +117,7 @@ def test_robots_behind_broken_ones_go_around_them():
 
 
 @pytest.mark.parametrize('case,seed', [(GeneralCase(2, 'lattice', 'breakdown'), 1),
+                                       (GeneralCase(2, 'lattice', 'breakdown'), 49),
                                        (GeneralCase(2, 'cluster', 'breakdown'), 7),
                                        (GeneralCase(2, 'line', 'post'), 2),
                                        (GeneralCase(2, 'lattice', 'post'), 40),
@@ -124,7 +125,8 @@ def test_robots_behind_broken_ones_go_around_them():
                                        (GeneralCase(3, 'coplanar', 'plain'), 0),
                                        (GeneralCase(3, 'line', 'plain'), 22),
                                        (GeneralCase(3, 'line', 'breakdown'), 19)],
-                         ids=['2D wrecks in a lattice', '2D robot in the notch between two wrecks',
+                         ids=['2D wrecks in a lattice', '2D two robots in a pocket of four wrecks',
+                              '2D robot in the notch between two wrecks',
                               '2D post on the path', '2D squeezed between post and neighbours',
                               '2D post carried head-on at a robot',
                               '3D coplanar start', '3D eight robots, hull neighbours within R',

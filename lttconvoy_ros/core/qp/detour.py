@@ -20,10 +20,13 @@ with k the nearest standing thing whose tangent t_k runs into nothing
 that stands too close to k for the robot to pass between them (at such a
 concave corner the boundary turns onto the next one), nor well into
 (``GAP_HEADING_COS``) something else it touches; h_k the barrier's
-distance of the nearest thing. t_k is, in 2D, the anticlockwise tangent
-around k, so that a robot goes round a cluster of wrecks one way instead
-of stopping in a notch between two of them; in 3D the direction of g
-across e_k (a fixed perpendicular when g points straight at k). In 2D a
+distance of the nearest thing. t_k is, in 2D, a tangent around k, the
+same way round every thing of the wall (so that a robot goes round a
+cluster of wrecks instead of stopping in a notch between two of them), the
+way along which the free path to the standoff circle is shorter
+(.wayfinding: a fixed way round led robots into dead-end pockets of wrecks,
+and into each other there); in 3D the direction of g across e_k (a fixed
+perpendicular when g points straight at k). In 2D a
 robot near its place whose way is not blocked is also detoured when the
 target's motion carries it head-on into a thing (:func:`_head_on`, which
 then stands for |g|), round the side away from the target's path. The centring pull that drags a stuck robot into the
@@ -33,7 +36,8 @@ notch, in a gap) has its target row (which asks it to approach the sphere
 straight on, or pay slack) loosened by w times the approach it demands plus
 the detour's speed: the way out may lead away from the target for a while,
 and the slack would otherwise hold it there as firmly as the way into the
-wreck did. (Loosened for every detouring robot, it let robots passing posts
+wreck did. So is a robot whose way round leads away from the circle, by as
+much as it does. (Loosened for every detouring robot, it let robots passing posts
 near their place drift, and a formation on a circle with posts kept
 re-spacing.) Every barrier still holds.
 """
