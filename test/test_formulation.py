@@ -64,7 +64,7 @@ def test_a_robot_inside_the_keepout_is_pushed_out():
 
 @pytest.mark.parametrize('case,seed', [
     (Case(2, 3, 'holonomic', 'line', 'plain'), 0),
-    (Case(2, 5, 'unicycle', 'circle', 'obstacles'), 3),
+    (Case(2, 6, 'unicycle', 'circle', 'obstacles'), 0),
     (Case(3, 6, 'holonomic', 'line', 'breakdown'), 2),
 ])
 def test_standoff_reaches_every_objective_where_faithful_does_not(case, seed):

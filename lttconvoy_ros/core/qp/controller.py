@@ -114,6 +114,7 @@ class FleetController:
         self._workspaces: dict[int, OsqpWorkspace] = {}
         self._linear = np.zeros(n + 1)  # the QP's linear term -2 nominal, 0 (for the slack)
         self._detours = DetourMemory()  # by slot: what each robot's detour follows
+        self._radii: dict[int, tuple[float, float]] = {}  # working count -> (rho, rho_min), one robot
 
     def nominal_velocity(self, rows: RowBatch, positions: np.ndarray, others: np.ndarray,
                          kinds: np.ndarray, target: np.ndarray, velocity_estimates: np.ndarray,
@@ -259,9 +260,10 @@ class FleetController:
         if not self.params.standoff:
             return None
         if len(kinds) == 1:  # one robot (a node): counted in Python
-            count = 1 + sum(1 for kind in kinds[0].tolist() if kind in _COOPERATING)
-            rho, rho_min = standoff_radii(self.params, min(count, self.fleet_size), self.body_offset)
-            return np.array([rho]), np.array([rho_min])
+            count = min(1 + sum(1 for kind in kinds[0].tolist() if kind in _COOPERATING), self.fleet_size)
+            if count not in self._radii:  # (they depend on the count only)
+                self._radii[count] = standoff_radii(self.params, count, self.body_offset)
+            return np.array([self._radii[count][0]]), np.array([self._radii[count][1]])
         working = 1 + ((kinds == NeighbourKind.MOVING) | (kinds == NeighbourKind.STEERED)).sum(axis=1)
         return working_radii(self.params, np.minimum(working, self.fleet_size), self.body_offset)
 

@@ -136,9 +136,13 @@ def detoured_nominal(rows: RowBatch, positions: np.ndarray, target: np.ndarray, 
         mine = np.flatnonzero(wall.owner == robot)
         slot = ids[robot]
         last = memory.followed.get(slot, -1)
+        # Two things closer than the robot can pass between are one wall: its
+        # boundary goes on along the next one (a concave corner).
+        gaps = np.linalg.norm(wall.centres[mine, None] - wall.centres[None, mine], axis=-1)
+        closed = gaps < wall.radius[mine, None] + wall.radius[None, mine]
         if n == 2 and not carried[robot]:
             fields[slot] = _orient(wall, mine, tangent, last, stands, target, rho, memory.fields.get(slot))
-        k, key = _followed_thing(wall, mine, tangent, last)
+        k, key = _followed_thing(wall, mine, tangent, last, closed)
         relative = nominal[robot] - velocity_estimates[robot]
         speed = max(speed_mps, float(np.linalg.norm(relative)))
         follow = velocity_estimates[robot] + speed * tangent[k]
@@ -154,7 +158,7 @@ def detoured_nominal(rows: RowBatch, positions: np.ndarray, target: np.ndarray, 
         # Also loosened as far as the way round leads away from the circle:
         # there the row holds the robot as the way into the wreck did.
         way = wall.way[robot] / max(float(np.linalg.norm(wall.way[robot])), 1e-12)
-        recede = float(np.clip(-float(tangent[k] @ way) / RECEDE_COS, 0.0, 1.0))
+        recede = float(np.clip(-float(tangent[k] @ way) / RECEDE_COS, 0.0, 1.0)) if slot in fields else 0.0
         if np.count_nonzero(near) >= 2 or recede > 0:
             weights[robot] = weight * (1.0 if np.count_nonzero(near) >= 2 else recede)
             key |= 2
@@ -270,14 +274,11 @@ def _unpack(followed: int) -> tuple[int, bool]:
     return followed >> 2, bool(followed & 1)
 
 
-def _followed_thing(wall: _Wall, mine: np.ndarray, tangent: np.ndarray, followed: int) -> tuple[int, int]:
+def _followed_thing(wall: _Wall, mine: np.ndarray, tangent: np.ndarray, followed: int,
+                    closed: np.ndarray) -> tuple[int, int]:
     """(entry, key) of the thing one robot follows (``mine``: its entries):
     the one it followed last step while that tangent is free, else the
     nearest free one (:func:`_free_tangent`)."""
-    # Two things closer than the robot can pass between are one wall: its
-    # boundary goes on along the next one (a concave corner).
-    gaps = np.linalg.norm(wall.centres[mine, None] - wall.centres[None, mine], axis=-1)
-    closed = gaps < wall.radius[mine, None] + wall.radius[None, mine]
     keys = _pack(thing_key(wall.rows.kind[wall.standing][mine], wall.rows.index[wall.standing][mine]),
                  tangent[mine], wall.away[mine])
     last = np.flatnonzero(keys == followed & ~2)

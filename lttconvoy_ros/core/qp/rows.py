@@ -38,6 +38,7 @@ _TARGET, _KEEPOUT, _NEIGHBOUR, _STATIC, _OBSTACLE, _ARENA, _STEERING = (int(kind
 # radius is used.
 TAMMES_ANGLE_DEG = {4: 109.4712, 5: 90.0, 6: 90.0, 7: 77.8695, 8: 74.8585, 9: 70.5288,
                     10: 66.1468, 11: 63.4349, 12: 63.4349}
+_TAMMES_TABLE = np.array([TAMMES_ANGLE_DEG.get(count, 0.0) for count in range(13)])
 # 3D: the sphere's radius at most this fraction of R (every chord of it, so
 # every hull edge, then shorter than R: hull neighbours sense each other),
 # unless the fleet needs more room ...
@@ -61,7 +62,7 @@ def _standoff_radius(params: ConvoyParams, count: np.ndarray, spacing: float) ->
     ring = STANDOFF_SPACING * spacing / (2 * np.sin(np.pi / count))
     if params.dimension != 3:
         return ring
-    angle = np.radians(np.array([TAMMES_ANGLE_DEG.get(int(c), 0.0) for c in np.ravel(count)])).reshape(count.shape)
+    angle = np.radians(np.where(count <= 12, _TAMMES_TABLE[np.clip(count, 0, 12).astype(int)], 0.0))
     with np.errstate(divide='ignore'):
         needed = np.where(angle > 0, SPHERE_ROOM * STANDOFF_SPACING * spacing / (2 * np.sin(angle / 2)), np.inf)
     return np.minimum(ring, np.maximum(SPHERE_OF_SENSING * params.sensing_radius, needed))
