@@ -72,9 +72,10 @@ CARRIED_COS = 0.8
 # The target row is loosened in full once the way round leads away from the
 # circle by this cosine (about 15 degrees past square to it).
 RECEDE_COS = 0.25
-# 2D: a robot keeps the way it goes round a wall until the way field points
-# the other way by more than this cosine (no flip where both ways are alike).
-FLIP_COS = 0.3
+# 2D: a robot keeps the way it goes round a wall until the other way is
+# shorter by this many grid cells (where both are alike, the shorter one
+# changed with a centimetre of motion, and the robot chattered there).
+FLIP_CELLS = 2.0
 
 
 class DetourMemory:
@@ -236,26 +237,29 @@ def _orient(wall: _Wall, mine: np.ndarray, tangent: np.ndarray, followed: int, s
     """2D: turn one robot's tangents (``mine``, anticlockwise) the way round
     its wall that leads to the standoff circle, in place, and return the way
     field it read that from (``field`` re-used unless stale, .wayfinding).
-    The way it went round (``followed``) is kept unless the field points
-    clearly (FLIP_COS) the other way."""
+    The way it went round (``followed``) is kept unless the other way is
+    shorter by FLIP_CELLS."""
     robot, rows = int(wall.owner[mine[0]]), wall.rows
     position = wall.positions[robot]
     known = np.flatnonzero(stands & (rows.owner == robot))
     goal = target.reshape(-1, 2)[min(robot, target.size // 2 - 1)]
-    if field is None or field.stale(position, len(known), goal):
-        centres = position + (rows.barrier[known] + rows.radius[known])[:, None] * rows.matrix[known, :2]
-        field = way_field(position, centres, rows.radius[known], goal,
-                          float(np.broadcast_to(rho, (len(wall.positions),))[robot]))
-    way = field.direction(position)
-    along = 0.0 if way is None else float(way @ tangent[mine[int(np.argmin(wall.barrier[mine]))]])
+    centres = position + (rows.barrier[known] + rows.radius[known])[:, None] * rows.matrix[known, :2]
+    radii = rows.radius[known]
+    if field is not None:
+        centres, radii = field.with_seen(centres, radii)
+    if field is None or field.stale(position, len(centres), goal):
+        field = way_field(position, centres, radii, goal, float(np.broadcast_to(rho, (len(wall.positions),))[robot]))
+    ccw = tangent[mine[int(np.argmin(wall.barrier[mine]))]]
+    # The free path's length from a step each way round (inf: walled in).
+    lengths = {1.0: field.ahead(position, ccw), -1.0: field.ahead(position, -ccw)}
     thing, clockwise = _unpack(followed)
     keys = thing_key(rows.kind[wall.standing][mine], rows.index[wall.standing][mine])
     if followed >= 0 and np.any(keys == thing):
         sense = -1.0 if clockwise else 1.0
-        if sense * along < -FLIP_COS:
+        if lengths[-sense] < lengths[sense] - FLIP_CELLS * field.cell:
             sense = -sense
     else:
-        sense = -1.0 if along < 0 else 1.0
+        sense = -1.0 if lengths[-1.0] < lengths[1.0] else 1.0
     tangent[mine] *= sense
     return field
 

@@ -101,6 +101,8 @@ def one_robot_rows(params: ConvoyParams, position: np.ndarray, others: np.ndarra
             relative = 0.0 if velocities is None else _dot(e, velocities[j])
         matrix.append([-c for c in e] + [0.0])
         upper.append(gamma * (h - margin if moving else h) - relative)
+        if moving and velocities is not None and standoff is not None:  # its share not done: the pair in full
+            upper[-1] = min(upper[-1], 2 * gamma * (h - margin) - _dot(e, velocities[j]))
         kind.append(_NEIGHBOUR if moving else _STATIC)
         index.append(j)
         barrier.append(h)

@@ -266,19 +266,21 @@ def build_rows(params: ConvoyParams, positions: np.ndarray, others: np.ndarray, 
             relative[static] = np.einsum('ij,ij->i', direction[count:][static], velocity)
     upper[first:] = -gamma * (radius[count:] - distance[count:]) - relative
     barrier = distance[count:] - radius[count:]
+    moving = np.flatnonzero(kind[count:] == _NEIGHBOUR)
     if standoff is not None:  # each moving neighbour's barrier less its reaction margin
-        upper[first:] -= gamma * np.where(kind[count:] == _NEIGHBOUR, reaction_margin(
-            params, np.linalg.norm(velocity_estimates, axis=1)[owner[count:]]), 0.0)
+        margin = reaction_margin(params, np.linalg.norm(velocity_estimates, axis=1)[owner[count:][moving]])
+        upper[first + moving] -= gamma * margin
     measured_upper = None
     if other_velocities is not None:
         measured_upper = np.full(total, math.nan)
-        moving = np.flatnonzero(kind[count:] == _NEIGHBOUR)
         index = np.concatenate(parts.index)[count:][moving]
         owners = owner[count:][moving]
         velocity = other_velocities[index] if other_velocities.ndim == 2 else other_velocities[owners, index]
+        e_dot_vj = np.einsum('ij,ij->i', direction[count:][moving], velocity)
         measured_upper[first + moving] = (
-            2 * gamma * (barrier[moving] - reaction_margin(params, np.linalg.norm(velocity, axis=1)))
-            - np.einsum('ij,ij->i', direction[count:][moving], velocity))
+            2 * gamma * (barrier[moving] - reaction_margin(params, np.linalg.norm(velocity, axis=1))) - e_dot_vj)
+        if standoff is not None:  # a neighbour not doing its share: this robot takes the pair in full
+            upper[first + moving] = np.minimum(upper[first + moving], 2 * gamma * (barrier[moving] - margin) - e_dot_vj)
     indices = parts.index
     if head_count == 2:
         robots = np.arange(count)

@@ -27,6 +27,8 @@ MAX_CELLS = 10_000
 # Probe points round the robot, this many cells out, this many of them.
 PROBE_CELLS = 2.0
 PROBES = 24
+# Two standing things' centres this close (m) are one thing seen twice.
+SAME_THING_M = 0.05
 
 
 @dataclass
@@ -40,19 +42,40 @@ class WayField:
     """(2,) m, the grid's lower left corner."""
     cell: float
     """m."""
-    things: int
-    """How many standing things it was computed with."""
+    centres: np.ndarray
+    """(M, 2) m, the standing things it was computed with ..."""
+    radii: np.ndarray
+    """(M,) m, ... and their radii."""
     target: np.ndarray
     """(2,) m, where the target was."""
 
+    def with_seen(self, centres: np.ndarray, radii: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The things seen now and those this field was computed with that are
+        not among them (what stands does not move: one at the edge of sensing
+        range, out of view one step and in view the next, changed the way
+        round at every step)."""
+        if not len(self.centres):
+            return centres, radii
+        gaps = np.linalg.norm(self.centres[:, None] - centres[None], axis=-1) if len(centres) else None
+        kept = np.ones(len(self.centres), dtype=bool) if gaps is None else gaps.min(axis=1) > SAME_THING_M
+        return np.vstack([centres, self.centres[kept]]), np.concatenate([radii, self.radii[kept]])
+
     def stale(self, position: np.ndarray, things: int, target: np.ndarray) -> bool:
-        """True once the robot knows of another number of things, the target
-        has moved by a cell, or the robot's probes leave the grid."""
+        """True once the robot knows of another number of things (``things``,
+        :meth:`with_seen`), the target has moved by a cell, or the robot's
+        probes leave the grid."""
         rows, columns = self.distance.shape
         room = (PROBE_CELLS + 1) * self.cell
         low, high = self.origin + room, self.origin + self.cell * np.array([columns, rows]) - room
-        return (things != self.things or float(np.linalg.norm(target - self.target)) > self.cell
+        return (things != len(self.centres) or float(np.linalg.norm(target - self.target)) > self.cell
                 or bool(np.any(position < low)) or bool(np.any(position >= high)))
+
+    def ahead(self, position: np.ndarray, direction: np.ndarray) -> float:
+        """The distance (m) to the circle from PROBE_CELLS cells along the
+        unit ``direction`` from ``position`` (inf off the grid or walled in)."""
+        column, row = np.floor((position + PROBE_CELLS * self.cell * direction - self.origin) / self.cell).astype(int)
+        rows, columns = self.distance.shape
+        return float(self.distance[row, column]) if 0 <= row < rows and 0 <= column < columns else np.inf
 
     def direction(self, position: np.ndarray) -> np.ndarray | None:
         """(2,) unit vector from ``position`` (m) along which the free path to
@@ -83,7 +106,8 @@ def way_field(position: np.ndarray, centres: np.ndarray, radii: np.ndarray, targ
     goal = free & (np.abs(from_target - rho) <= cell)
     if not goal.any():
         goal = free & (from_target <= rho + cell)
-    return WayField(_wavefront(free, goal) * cell, origin, cell, len(centres), np.array(target, dtype=float))
+    return WayField(_wavefront(free, goal) * cell, origin, cell, np.array(centres, dtype=float).reshape(-1, 2),
+                    np.array(radii, dtype=float), np.array(target, dtype=float))
 
 
 def descent_direction(position: np.ndarray, centres: np.ndarray, radii: np.ndarray, target: np.ndarray,
