@@ -257,3 +257,24 @@ def test_a_neighbour_that_stops_dead_is_not_reached_before_it_is_heard_of(params
     assert min(gaps) >= -1e-9
     # The robots did close in: without the margin they would have met.
     assert min(gaps) < 0.5 * period * params.input_limit
+
+
+def test_a_neighbour_measured_not_to_do_its_share_is_taken_in_full():
+    """The shared row trusts a moving neighbour to move with the target. One
+    that is held (behind a wreck, in a squeeze) stands instead: measured at
+    rest, its pair is kept in full against that, -e . u <= 2 gamma (h - T |v_hat|).
+    Seen: trusting a neighbour held in its fallback for minutes, a robot
+    pushed into it at 0.06 m/s until their bodies were 22 % inside r."""
+    params = PAPER_2D.replace(formulation='standoff')
+    controller = ConvoyController(params, fleet_size=4)
+    gamma = 2 * params.input_limit / params.eta2
+    v_hat, gap = np.array([0.15, 0.0]), 0.3
+    args = ([0.0, 0.0], [[params.collision_radius + gap, 0.0]], [20.0, 0.0], v_hat)
+    trusting = controller.step(*args)
+    held = controller.step(*args, neighbour_velocities=[[0.0, 0.0]])
+    in_full = 2 * gamma * (gap - params.control_period_s * np.linalg.norm(v_hat))
+    assert not held.fallback and held.u[0] <= in_full + 1e-9
+    assert trusting.u[0] > held.u[0] + 0.05
+    # A neighbour measured moving with the target does its share: nothing changes.
+    along = controller.step(*args, neighbour_velocities=[v_hat])
+    assert np.allclose(along.u, trusting.u, atol=1e-12)

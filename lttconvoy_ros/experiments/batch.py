@@ -56,7 +56,7 @@ from ..core.metrics import (
 from ..core.nid import lookahead_point
 from ..core.params import PAPER_3D, ConvoyParams
 from ..core.qp import standoff_radii
-from ..core.qp.rows import working_radii
+from ..core.qp.standoff import working_radii
 from ..core.scenarios import Breakdown, RobotSpec, Scenario, TargetMotion
 from ..core.simulator import SimResult, simulate_many
 from ..core.vehicles import MODEL_LIMITS, reference_offset
@@ -252,7 +252,7 @@ def run_many(case: Case | GeneralCase, seeds: Sequence[int], formulation: str,
 
 def fleet_radii(scenario: Scenario, working_counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(rho, rho_min) m of a scenario's fleet with this many robots working,
-    as its controllers derive them (:func:`..core.qp.rows.working_radii`)."""
+    as its controllers derive them (:func:`..core.qp.standoff.working_radii`)."""
     offset = max(reference_offset(robot.model, scenario.params.lookahead) for robot in scenario.robots)
     return working_radii(scenario.params, working_counts, offset)
 

@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from ..core.params import ConvoyParams
-from ..core.qp.rows import standoff_radii
+from ..core.qp.standoff import standoff_radii
 from ..recording import schema
 
 FORMULATION = 'standoff'

@@ -40,10 +40,9 @@ from .rows import (
     build_rows,
     constraint_set,
     obstacle_arrays,
-    standoff_radii,
-    working_radii,
 )
 from .solvers import FEASIBILITY_TOL, INFINITY, DenseSolver, OsqpWorkspace
+from .standoff import standoff_radii, working_radii
 from .steering import Steering, TrackingInput, steering_rows, tracking_reference
 
 # The closed-form relaxation is vectorized: it pays for batches of this many
@@ -153,7 +152,7 @@ class FleetController:
             nominal, along = detoured_nominal(rows, positions, target, nominal, velocity_estimates,
                                               self.standoff_radius if rho is None else rho,
                                               self.params.collision_radius, speed, standing_rows(rows, kinds),
-                                              self._detours, slots)
+                                              self._detours, None if slots is None else list(slots))
             if along.any():
                 count, n = rows.count, self.params.dimension
                 demanded = np.einsum('ij,ij->i', rows.matrix[:count, :n], velocity_estimates) - rows.upper[:count]

@@ -93,18 +93,14 @@ def detoured_nominal(rows: RowBatch, positions: np.ndarray, target: np.ndarray, 
                      speed_mps: float, stands: np.ndarray | None = None, memory: DetourMemory | None = None,
                      slots: Sequence[int] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(nominal (B, n) m/s with the detour (module docstring; ``speed_mps`` =
-    detour_gain zeta), and w (B,) the weight by which each robot's target row
-    is to be loosened: held between two things (a notch, a gap) or led away
-    from the circle, 0 for the others).
-
-    ``memory``: what each robot (``slots``, default 0..B-1) followed at the
-    last step, updated. A robot keeps following it while its tangent is free:
-    what is known of a wall changes as things come into and out of sensing
-    range, and a choice made afresh each step turned a robot back and forth
-    at that edge. ``stands`` (rows,) bool: the rows of things that really
-    stand (default every static-robot and obstacle row; a car-like
-    neighbour's pair is a static-kind row too, but the car moves).
-    """
+    detour_gain zeta), w (B,) the weight by which each robot's target row is
+    to be loosened (:func:`_loosening`)). ``memory``: what each robot
+    (``slots``, default 0..B-1) followed at the last step, updated; it keeps
+    following that while its tangent is free (as things come into and out of
+    sensing range, a choice made afresh each step turned a robot back and
+    forth). ``stands`` (rows,) bool: the rows of things that really stand
+    (default every static-robot and obstacle row; a car-like neighbour's
+    pair is a static-kind row too, but the car moves)."""
     count, n = positions.shape
     weights = np.zeros(count)
     memory = DetourMemory() if memory is None else memory
@@ -114,22 +110,18 @@ def detoured_nominal(rows: RowBatch, positions: np.ndarray, target: np.ndarray, 
     if stands is None:  # (two comparisons: np.isin costs ten times as much on a few rows)
         stands = (rows.kind == _STANDING[0]) | (rows.kind == _STANDING[1])
     standing = np.flatnonzero(stands & (rows.barrier < WALL_REACH * reach_m))
-    wall = _Wall(rows, standing, positions, target, rho, reach_m, n) if len(standing) else None
-    engaged = np.zeros(0, dtype=bool)
-    if wall is not None:
-        blocked, strength, carried = _engagement(wall, velocity_estimates, speed_mps, count, n)
-        engaged = blocked[wall.owner] & (wall.fade > 0)
+    if not len(standing):
+        memory.followed, memory.fields = {}, {}
+        return nominal, weights
+    wall = _Wall(rows, standing, positions, target, rho, reach_m, n)
+    blocked, strength, carried = _engagement(wall, velocity_estimates, speed_mps, count, n)
+    engaged = blocked[wall.owner] & (wall.fade > 0)
     if not engaged.any():
         memory.followed, memory.fields = {}, {}
         return nominal, weights
     tangent = _tangents(wall.away, wall.way[wall.owner], wall.into, n)
     if carried.any():
-        # Round the side away from the target's path (the thing is carried
-        # through the formation along it): across the path, not anticlockwise.
-        mine = np.flatnonzero(carried[wall.owner])
-        v_hat = velocity_estimates[wall.owner[mine]]
-        side = np.sign(_cross(v_hat, wall.offset[wall.owner[mine]]))
-        tangent[mine[side * np.sign(_cross(v_hat, tangent[mine])) < 0]] *= -1.0
+        _away_from_path(wall, tangent, carried, velocity_estimates)
     out = nominal.copy()
     followed: dict[int, int] = {}
     fields: dict[int, WayField] = {}
@@ -137,13 +129,9 @@ def detoured_nominal(rows: RowBatch, positions: np.ndarray, target: np.ndarray, 
         mine = np.flatnonzero(wall.owner == robot)
         slot = ids[robot]
         last = memory.followed.get(slot, -1)
-        # Two things closer than the robot can pass between are one wall: its
-        # boundary goes on along the next one (a concave corner).
-        gaps = np.linalg.norm(wall.centres[mine, None] - wall.centres[None, mine], axis=-1)
-        closed = gaps < wall.radius[mine, None] + wall.radius[None, mine]
         if n == 2 and not carried[robot]:
             fields[slot] = _orient(wall, mine, tangent, last, stands, target, rho, memory.fields.get(slot))
-        k, key = _followed_thing(wall, mine, tangent, last, closed)
+        k, key = _followed_thing(wall, mine, tangent, last)
         relative = nominal[robot] - velocity_estimates[robot]
         speed = max(speed_mps, float(np.linalg.norm(relative)))
         follow = velocity_estimates[robot] + speed * tangent[k]
@@ -152,16 +140,9 @@ def detoured_nominal(rows: RowBatch, positions: np.ndarray, target: np.ndarray, 
         # off, and its fade would let go of a robot still at the wall.
         weight = float(np.max(wall.fade[mine])) * strength[robot]
         out[robot] = (1.0 - weight) * nominal[robot] + weight * follow
-        # Held between two things: loosen its target row. Once loosened, a
-        # thing counts as touched out to twice as far: at the edge of touching
-        # the robot went out and was pulled back in at every other step.
-        near = wall.barrier[mine] < CONTACT_RATIO * reach_m * (2.0 if last >= 0 and last & 2 else 1.0)
-        # Also loosened as far as the way round leads away from the circle:
-        # there the row holds the robot as the way into the wreck did.
-        way = wall.way[robot] / max(float(np.linalg.norm(wall.way[robot])), 1e-12)
-        recede = float(np.clip(-float(tangent[k] @ way) / RECEDE_COS, 0.0, 1.0)) if slot in fields else 0.0
-        if np.count_nonzero(near) >= 2 or recede > 0:
-            weights[robot] = weight * (1.0 if np.count_nonzero(near) >= 2 else recede)
+        loosen = _loosening(wall, mine, tangent[k], last, reach_m, slot in fields)
+        if loosen > 0:
+            weights[robot] = weight * loosen
             key |= 2
         followed[slot] = key
     memory.followed, memory.fields = followed, fields
@@ -188,10 +169,16 @@ class _Wall:
         self.barrier = rows.barrier[standing]
         self.fade = 1.0 - np.clip(self.barrier / reach_m, 0.0, 1.0)
         self.touching = self.barrier < CONTACT_RATIO * reach_m
-        self.radius = rows.radius[standing] if rows.radius is not None else np.full(len(standing), reach_m)
+        self.reach_m = reach_m
+        self.radius = self.radius_of(standing)
         self.centres = positions[self.owner] + (self.barrier + self.radius)[:, None] * rows.matrix[standing, :n]
         self.positions = positions
         self.half_rho = np.broadcast_to(np.divide(rho, 2), (len(positions),))
+
+
+    def radius_of(self, entries: np.ndarray) -> np.ndarray:
+        """(E,) m, the barrier radius of rows ``entries`` (indices into the batch's rows)."""
+        return self.rows.radius[entries] if self.rows.radius is not None else np.full(len(entries), self.reach_m)
 
 
 def _engagement(wall: _Wall, velocity_estimates: np.ndarray, speed_mps: float, count: int,
@@ -243,8 +230,8 @@ def _orient(wall: _Wall, mine: np.ndarray, tangent: np.ndarray, followed: int, s
     position = wall.positions[robot]
     known = np.flatnonzero(stands & (rows.owner == robot))
     goal = target.reshape(-1, 2)[min(robot, target.size // 2 - 1)]
-    centres = position + (rows.barrier[known] + rows.radius[known])[:, None] * rows.matrix[known, :2]
-    radii = rows.radius[known]
+    radii = wall.radius_of(known)
+    centres = position + (rows.barrier[known] + radii)[:, None] * rows.matrix[known, :2]
     if field is not None:
         centres, radii = field.with_seen(centres, radii)
     if field is None or field.stale(position, len(centres), goal):
@@ -278,11 +265,40 @@ def _unpack(followed: int) -> tuple[int, bool]:
     return followed >> 2, bool(followed & 1)
 
 
-def _followed_thing(wall: _Wall, mine: np.ndarray, tangent: np.ndarray, followed: int,
-                    closed: np.ndarray) -> tuple[int, int]:
+def _away_from_path(wall: _Wall, tangent: np.ndarray, carried: np.ndarray, velocity_estimates: np.ndarray) -> None:
+    """Turn the tangents of the robots ``carried`` (B,) into a thing round the
+    side away from the target's path, in place (the thing is carried through
+    the formation along it): across the path, not anticlockwise."""
+    mine = np.flatnonzero(carried[wall.owner])
+    v_hat = velocity_estimates[wall.owner[mine]]
+    side = np.sign(_cross(v_hat, wall.offset[wall.owner[mine]]))
+    tangent[mine[side * np.sign(_cross(v_hat, tangent[mine])) < 0]] *= -1.0
+
+
+def _loosening(wall: _Wall, mine: np.ndarray, tangent: np.ndarray, followed: int, reach_m: float,
+               planned: bool) -> float:
+    """In [0, 1], how far one robot's target row is loosened (times its
+    detour weight): in full when it is held between two things (a notch, a
+    gap; once loosened, a thing counts as touched out to twice as far: at the
+    edge of touching the robot was let go and pulled back in at every other
+    step); else, with its way round ``planned``, as far as ``tangent`` leads
+    away from the circle (there the row holds it as the way into the wreck did)."""
+    robot = int(wall.owner[mine[0]])
+    near = wall.barrier[mine] < CONTACT_RATIO * reach_m * (2.0 if followed >= 0 and followed & 2 else 1.0)
+    if np.count_nonzero(near) >= 2:
+        return 1.0
+    way = wall.way[robot] / max(float(np.linalg.norm(wall.way[robot])), 1e-12)
+    return float(np.clip(-float(tangent @ way) / RECEDE_COS, 0.0, 1.0)) if planned else 0.0
+
+
+def _followed_thing(wall: _Wall, mine: np.ndarray, tangent: np.ndarray, followed: int) -> tuple[int, int]:
     """(entry, key) of the thing one robot follows (``mine``: its entries):
     the one it followed last step while that tangent is free, else the
     nearest free one (:func:`_free_tangent`)."""
+    # Two things closer than the robot can pass between are one wall: its
+    # boundary goes on along the next one (a concave corner).
+    gaps = np.linalg.norm(wall.centres[mine, None] - wall.centres[None, mine], axis=-1)
+    closed = gaps < wall.radius[mine, None] + wall.radius[None, mine]
     keys = _pack(thing_key(wall.rows.kind[wall.standing][mine], wall.rows.index[wall.standing][mine]),
                  tangent[mine], wall.away[mine])
     last = np.flatnonzero(keys == followed & ~2)

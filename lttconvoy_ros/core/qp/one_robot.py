@@ -87,7 +87,7 @@ def one_robot_rows(params: ConvoyParams, position: np.ndarray, others: np.ndarra
     points, kind_of, offsets = others.tolist(), kinds.tolist(), None if body is None else body.others.tolist()
     velocities = None if other_velocities is None else other_velocities.tolist()
     big_r_sq = params.sensing_radius ** 2
-    margin = 0.0 if standoff is None else reaction_margin(params, math.sqrt(_dot(v, v)))
+    margin = 0.0 if standoff is None else float(reaction_margin(params, math.sqrt(_dot(v, v))))
     for j in candidates:
         offset = _minus(x, points[j])
         if kind_of[j] == _ABSENT or sum(c * c for c in offset) > big_r_sq:
@@ -108,8 +108,8 @@ def one_robot_rows(params: ConvoyParams, position: np.ndarray, others: np.ndarra
         barrier.append(h)
         radius.append(size)
         if measured is not None and velocities is not None:  # (both or neither)
-            measured.append(2 * gamma * (h - reaction_margin(params, math.sqrt(_dot(velocities[j], velocities[j]))))
-                            - _dot(e, velocities[j]) if moving else math.nan)
+            trusted = float(reaction_margin(params, math.sqrt(_dot(velocities[j], velocities[j]))))
+            measured.append(2 * gamma * (h - trusted) - _dot(e, velocities[j]) if moving else math.nan)
     for k, (center, size) in enumerate(zip(obstacle_centers.tolist(), obstacle_radii.tolist(), strict=True)):
         distance, e = _unit(_minus(x, center))
         size += own

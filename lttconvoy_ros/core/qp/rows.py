@@ -26,71 +26,8 @@ from ..geometry import Arena, Obstacle, unit_vectors
 from ..params import ConvoyParams
 from ..vocabulary import NeighbourKind, RowKind
 
-# Derived standoff radius: neighbours on the circle 1.2 r apart (room to spread).
-STANDOFF_SPACING = 1.2
-
 _ABSENT, _MOVING = int(NeighbourKind.ABSENT), int(NeighbourKind.MOVING)
 _TARGET, _KEEPOUT, _NEIGHBOUR, _STATIC, _OBSTACLE, _ARENA, _STEERING = (int(kind) for kind in RowKind)
-
-
-# 3D: the largest angle (degrees) by which N points on a sphere can all be
-# apart (the Tammes problem's known optima, N = 4..12). Beyond 12 the ring's
-# radius is used.
-TAMMES_ANGLE_DEG = {4: 109.4712, 5: 90.0, 6: 90.0, 7: 77.8695, 8: 74.8585, 9: 70.5288,
-                    10: 66.1468, 11: 63.4349, 12: 63.4349}
-_TAMMES_TABLE = np.array([TAMMES_ANGLE_DEG.get(count, 0.0) for count in range(13)])
-# 3D: the sphere's radius at most this fraction of R (every chord of it, so
-# every hull edge, then shorter than R: hull neighbours sense each other),
-# unless the fleet needs more room ...
-SPHERE_OF_SENSING = 0.46
-# ... which is the Tammes optimum's radius for the spacing, times this (robots
-# do not settle at the optimum).
-SPHERE_ROOM = 1.1
-
-
-def _standoff_radius(params: ConvoyParams, count: np.ndarray, spacing: float) -> np.ndarray:
-    """The derived rho (m) for ``count`` (>= 3) robots each, controlled points
-    ``spacing`` m (r + 2 offsets) apart.
-
-    2D: N robots evenly spread on the circle, STANDOFF_SPACING spacing apart.
-    3D: the same circle's radius, but no larger than needed on a sphere: at
-    most SPHERE_OF_SENSING R when N points fit there (SPHERE_ROOM times the
-    Tammes radius), so that the hull neighbours of Objective 2 stay within
-    sensing range; a ring's radius for N robots leaves hull edges longer
-    than R from N = 7 on.
-    """
-    ring = STANDOFF_SPACING * spacing / (2 * np.sin(np.pi / count))
-    if params.dimension != 3:
-        return ring
-    angle = np.radians(np.where(count <= 12, _TAMMES_TABLE[np.clip(count, 0, 12).astype(int)], 0.0))
-    with np.errstate(divide='ignore'):
-        needed = np.where(angle > 0, SPHERE_ROOM * STANDOFF_SPACING * spacing / (2 * np.sin(angle / 2)), np.inf)
-    return np.minimum(ring, np.maximum(SPHERE_OF_SENSING * params.sensing_radius, needed))
-
-
-def standoff_radii(params: ConvoyParams, fleet_size: int, body_offset: float = 0.0) -> tuple[float, float]:
-    """(rho, rho_min) of the standoff formulation, metres.
-
-    Derived when the parameters leave them at 0 (:func:`_standoff_radius`;
-    in 2D rho = STANDOFF_SPACING (r + 2 offset) / (2 sin(pi / N)), N >= 3),
-    and rho_min = rho / 2, between the target and a robot's body.
-    """
-    rho, rho_min = working_radii(params, np.array([fleet_size]), body_offset)
-    return float(rho[0]), float(rho_min[0])
-
-
-def working_radii(params: ConvoyParams, working_counts: np.ndarray,
-                  body_offset: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-    """(rho, rho_min) (B,) m, :func:`standoff_radii` for the number of robots
-    each robot counts as working (itself and the cooperating neighbours it
-    hears): after breakdowns the survivors close up on a smaller sphere, on
-    which their hull neighbours stay within sensing range of each other."""
-    count = np.maximum(3, np.asarray(working_counts, dtype=float))
-    spacing = params.collision_radius + 2.0 * body_offset
-    rho = (np.full(count.shape, params.standoff_radius) if params.standoff_radius
-           else _standoff_radius(params, count, spacing))
-    rho_min = np.full(count.shape, params.keepout_radius) if params.keepout_radius else rho / 2
-    return rho, rho_min
 
 
 def reaction_margin(params: ConvoyParams, trusted_speed: np.ndarray | float) -> np.ndarray | float:
@@ -212,7 +149,11 @@ def build_rows(params: ConvoyParams, positions: np.ndarray, others: np.ndarray, 
     obstacles use the robot's own velocity u, the exact CBF condition for
     something that does not move; ``other_velocities`` ((K, n) or (B, K, n)
     m/s, standoff only) are the measured velocities of the standing robots
-    that still move (a neighbour whose controller is not alive). With
+    that still move (a neighbour whose controller is not alive). Standoff,
+    moving neighbours: the barrier keeps :func:`reaction_margin`, and with
+    measured velocities a neighbour not doing its share of the shared row
+    (-e . v_j above its own row's bound) has the pair taken in full against
+    v_j, -e . u <= 2 gamma (h - margin) - e . v_j. With
     ``body`` offsets every radius grows by them, so that the guarantees hold
     between the robots' bodies. With an ``arena``, one row per wall keeps
     each body inside it (:func:`arena_rows`).
