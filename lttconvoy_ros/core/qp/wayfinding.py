@@ -9,8 +9,8 @@ computed on a grid over the things a robot knows of: each thing a disc of
 its barrier's radius, each pair too close to pass between joined by a
 segment (the grid alone cannot tell a gap a centimetre too narrow from one a
 centimetre wide enough; the pair test is exact). The goal is the standoff
-circle round the target. The robot goes the way in which that distance
-falls fastest. The field is kept while the robot knows of the same things
+circle round the target. The robot goes round the way along which that
+distance is shorter. The field is kept while the robot knows of the same things
 and the target has moved less than a cell.
 """
 
@@ -24,9 +24,8 @@ import numpy as np
 # area so that the grid stays below MAX_CELLS.
 CELL_OF_RADIUS = 0.25
 MAX_CELLS = 10_000
-# Probe points round the robot, this many cells out, this many of them.
+# The way each way round is read this many cells along it.
 PROBE_CELLS = 2.0
-PROBES = 24
 # Two standing things' centres this close (m) are one thing seen twice.
 SAME_THING_M = 0.05
 
@@ -77,22 +76,6 @@ class WayField:
         rows, columns = self.distance.shape
         return float(self.distance[row, column]) if 0 <= row < rows and 0 <= column < columns else np.inf
 
-    def direction(self, position: np.ndarray) -> np.ndarray | None:
-        """(2,) unit vector from ``position`` (m) along which the free path to
-        the circle shortens fastest (the best of PROBES points PROBE_CELLS
-        cells round it); None when none of them reaches the circle."""
-        angles = np.linspace(0.0, 2 * np.pi, PROBES, endpoint=False)
-        probes = position[None, :] + PROBE_CELLS * self.cell * np.stack([np.cos(angles), np.sin(angles)], axis=1)
-        index = np.floor((probes - self.origin[None, :]) / self.cell).astype(int)
-        rows, columns = self.distance.shape
-        inside = (index[:, 0] >= 0) & (index[:, 0] < columns) & (index[:, 1] >= 0) & (index[:, 1] < rows)
-        values = np.full(PROBES, np.inf)
-        values[inside] = self.distance[index[inside, 1], index[inside, 0]]
-        if not np.isfinite(values).any():
-            return None
-        best = angles[int(np.argmin(values))]
-        return np.array([np.cos(best), np.sin(best)])
-
 
 def way_field(position: np.ndarray, centres: np.ndarray, radii: np.ndarray, target: np.ndarray,
               rho: float) -> WayField:
@@ -108,12 +91,6 @@ def way_field(position: np.ndarray, centres: np.ndarray, radii: np.ndarray, targ
         goal = free & (from_target <= rho + cell)
     return WayField(_wavefront(free, goal) * cell, origin, cell, np.array(centres, dtype=float).reshape(-1, 2),
                     np.array(radii, dtype=float), np.array(target, dtype=float))
-
-
-def descent_direction(position: np.ndarray, centres: np.ndarray, radii: np.ndarray, target: np.ndarray,
-                      rho: float) -> np.ndarray | None:
-    """:meth:`WayField.direction` at ``position`` of a field made for it there."""
-    return way_field(position, centres, radii, target, rho).direction(position)
 
 
 def _grid(position: np.ndarray, centres: np.ndarray, radii: np.ndarray, target: np.ndarray,
