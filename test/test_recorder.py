@@ -26,7 +26,10 @@ def test_recorder_loses_nothing_received_on_sigterm(ros, tmp_path):
     out = tmp_path / 'bag'
     log = tmp_path / 'log.txt'
     # A topic the convoy nodes publish reliably (odometry is recorded best effort).
-    publisher = ros.probe.create_publisher(Vector3Stamped, '/a/convoy/desired_velocity', 100)
+    # The publisher's history holds the whole burst: with a shorter one, a
+    # recorder slowed by a busy machine had samples overwritten before they
+    # reached it (176 of 200 arrived once), which no recorder can record.
+    publisher = ros.probe.create_publisher(Vector3Stamped, '/a/convoy/desired_velocity', 200)
     with open(log, 'wb') as handle:
         process = subprocess.Popen([str(Path(sys.executable).parent / 'recorder'), '--ros-args',
                                     '-p', f'output:={out}', '-p', 'fleet:=[a]'], stdout=handle,
