@@ -25,6 +25,22 @@ def test_generalization_suite_runs_and_writes_its_table_into_the_doc(tmp_path):
     assert all('ordering' in run['checks'] and 'overlap' in run['checks'] for run in results['runs'])
     text = doc.read_text()
     assert 'old' not in text and 'G 3D lattice plain | standoff | 2 |' in text and text.endswith('tail\n')
+    assert '| G 3D plain | standoff | 2 |' in text  # the by-group row of that case
+
+
+def test_the_group_table_sums_every_fleet_of_a_group():
+    from lttconvoy_ros.experiments.batch_table import group_table
+
+    def record(case, success, **failed):
+        return {'case': case, 'formulation': 'standoff', 'success': success,
+                'checks': {'error': True, 'ordering': True, **{k: False for k in failed}}}
+    records = [record('2D N=3 SI circle obstacles', True), record('2D N=7 uni circle obstacles', False, ordering=1),
+               record('2D N=4 uni circle obstacles', False, ordering=1, error=1),
+               record('2D N=3 uni+1car line plain', True), record('2D N=5 uni+2car line plain arena', False, hull=1)]
+    lines = group_table(records).splitlines()
+    assert '| 2D circle obstacles | standoff | 3 | 33.3 % | ordering 2, error 1 |' in lines
+    assert '| mixed fleets (1-2 Hunters) | standoff | 2 | 50.0 % | hull 1 |' in lines
+    assert len(lines) == 4
 
 
 def test_a_doc_without_markers_is_refused_in_one_line(tmp_path):

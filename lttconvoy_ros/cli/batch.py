@@ -21,7 +21,7 @@ from pathlib import Path
 from ..core.errors import ConvoyError
 from ..core.vocabulary import Formulation
 from ..experiments.batch import all_cases, run_batch, select
-from ..experiments.batch_table import markdown_table, summarize
+from ..experiments.batch_table import group_table, markdown_table, summarize
 from ..experiments.generalization import general_cases
 from .common import EXIT_INTERRUPTED, command, doc_text, write_doc
 
@@ -78,7 +78,7 @@ def _run(args: argparse.Namespace) -> int:
         print(f'lttconvoy-batch: interrupted after {len(records)} of {total_runs} runs; '
               'writing what finished', file=sys.stderr)
     rows = summarize(records)
-    table = markdown_table(rows)
+    table = f'By group:\n\n{group_table(records)}\n\nBy case:\n\n{markdown_table(rows)}'
     elapsed = time.perf_counter() - started
     header = (f'{len(records)} runs ({len(cases)} cases x {args.seeds} seeds x {len(formulations)} '
               f'formulations) in {elapsed:.0f} s with {args.workers} workers')

@@ -92,6 +92,14 @@ class Case:
         return f'{self.dimension}D N={self.robots} {model} {self.target} {self.variant}' + (' arena' if self.arena
                                                                                           else '')
 
+    @property
+    def group(self) -> str:
+        """The cases summed in one row of the by-group table: fleet sizes and
+        the two 2D models together; the fleets with Hunters in one group."""
+        if self.cars:
+            return 'mixed fleets (1-2 Hunters)'
+        return f'{self.dimension}D {self.target} {self.variant}'
+
     def model_of(self, robot: int) -> str:
         return RobotModel.CAR_LIKE.value if robot < self.cars else self.model
 

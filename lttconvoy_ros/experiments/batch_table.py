@@ -34,8 +34,34 @@ def summarize(records: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
             'fallbacks': sum(r['fallbacks'] for r in runs),
             'failed_checks': {k: v for k, v in failures.items() if v},
         })
-    order = {case.name: k for k, case in enumerate([*all_cases(blocked=True), *general_cases()])}
+    order = {case.name: k for k, case in enumerate(_ordered_cases())}
     return sorted(rows, key=lambda row: (order.get(row['case'], 1 << 30), row['formulation']))
+
+
+def _ordered_cases() -> list[Any]:
+    return [*all_cases(blocked=True), *general_cases()]
+
+
+def group_table(records: Iterable[dict[str, Any]]) -> str:
+    """The runs summed by the cases' groups (e.g. every 2D circle with
+    obstacles, whatever the fleet), one row per (group, formulation)."""
+    group_of = {case.name: case.group for case in _ordered_cases()}
+    order = {group: k for k, group in enumerate(dict.fromkeys(group_of.values()))}
+    groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    for record in records:
+        groups.setdefault((group_of.get(record['case'], record['case']), record['formulation']), []).append(record)
+    lines = ['| group | formulation | runs | success | failed checks |', '|---|---|---|---|---|']
+    for (group, formulation), runs in sorted(groups.items(), key=lambda item: (order.get(item[0][0], 1 << 30),
+                                                                               item[0][1])):
+        failures: dict[str, int] = {}
+        for run in runs:
+            for check, ok in run['checks'].items():
+                if not ok:
+                    failures[check] = failures.get(check, 0) + 1
+        failed = ', '.join(f'{k} {v}' for k, v in sorted(failures.items(), key=lambda kv: -kv[1])) or '-'
+        rate = 100 * sum(r['success'] for r in runs) / len(runs)
+        lines.append(f'| {group} | {formulation} | {len(runs)} | {rate:.1f} % | {failed} |')
+    return '\n'.join(lines)
 
 
 def markdown_table(rows: list[dict[str, Any]]) -> str:

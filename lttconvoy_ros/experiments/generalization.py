@@ -79,6 +79,11 @@ class GeneralCase:
         return f'G {self.dimension}D {self.layout} {self.variant}'
 
     @property
+    def group(self) -> str:
+        """The row of the by-group table: the start layouts together."""
+        return f'G {self.dimension}D {self.variant}'
+
+    @property
     def model(self) -> str:
         return (RobotModel.UNICYCLE if self.dimension == 2 else RobotModel.HOLONOMIC).value
 

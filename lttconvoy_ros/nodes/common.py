@@ -86,10 +86,12 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
         except (ConvoyError, ParameterException, RCLError, TypeError, ValueError) as exc:
             # One line: what is wrong and how to fix it; no traceback, no motion.
             print(f'[FATAL] {_first_line(exc)}', file=sys.stderr)
-            if node is not None:
-                node.destroy_node()
-                node = None
-            code = 2
+            # End at once, without destroying the node or the context: the
+            # node has done nothing, and a Fast DDS tear-down can hang (see
+            # TEAR_DOWN_TIMEOUT_S); a refusal must always end with code 2.
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(2)
         else:
             status.announce(node.get_name(), status.Event.STARTED)
             # rclpy's C++ events executor (``events_executor``, the convoy
