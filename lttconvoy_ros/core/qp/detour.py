@@ -236,12 +236,17 @@ def _orient(wall: _Wall, mine: np.ndarray, tangent: np.ndarray, followed: int, s
         centres, radii = field.with_seen(centres, radii)
     if field is None or field.stale(position, len(centres), goal):
         field = way_field(position, centres, radii, goal, float(np.broadcast_to(rho, (len(wall.positions),))[robot]))
-    ccw = tangent[mine[int(np.argmin(wall.barrier[mine]))]]
-    # The free path's length from a step each way round (inf: walled in).
-    lengths = {1.0: field.ahead(position, ccw), -1.0: field.ahead(position, -ccw)}
     thing, clockwise = _unpack(followed)
     keys = thing_key(rows.kind[wall.standing][mine], rows.index[wall.standing][mine])
-    if followed >= 0 and np.any(keys == thing):
+    held = np.flatnonzero(keys == thing) if followed >= 0 else np.zeros(0, dtype=int)
+    # The way round is read along the tangent of the thing followed (else
+    # the nearest): in a gap between two things the nearest one changes
+    # from step to step, the same sense round each points opposite ways,
+    # and the way chosen along one was kept or flipped along the other.
+    ccw = tangent[mine[held[0]] if len(held) else mine[int(np.argmin(wall.barrier[mine]))]]
+    # The free path's length from a step each way round (inf: walled in).
+    lengths = {1.0: field.ahead(position, ccw), -1.0: field.ahead(position, -ccw)}
+    if len(held):
         sense = -1.0 if clockwise else 1.0
         if lengths[-sense] < lengths[sense] - FLIP_CELLS * field.cell:
             sense = -sense
@@ -303,11 +308,18 @@ def _followed_thing(wall: _Wall, mine: np.ndarray, tangent: np.ndarray, followed
                  tangent[mine], wall.away[mine])
     last = np.flatnonzero(keys == followed & ~2)
     if len(last) and _is_free(mine[last[0]], mine, wall.touching[mine], closed, tangent, wall.away):
-        k = int(mine[last[0]])
-    else:
-        nearest_first = mine[np.argsort(wall.barrier[mine], kind='stable')]
-        k = _free_tangent(nearest_first, mine, wall.touching[mine], closed, tangent, wall.away)
-    return k, int(keys[np.flatnonzero(mine == k)[0]])
+        return int(mine[last[0]]), int(keys[last[0]])
+    nearest_first = mine[np.argsort(wall.barrier[mine], kind='stable')]
+    k = _free_tangent(nearest_first, mine, wall.touching[mine], closed, tangent, wall.away)
+    at = int(np.flatnonzero(mine == k)[0])
+    # Handed on from a thing it could pass between (a gap, not a corner of
+    # one wall): go on the same way. The same sense round two things on
+    # either side of a gap points opposite ways, and the robot turned back.
+    before = np.flatnonzero(keys >> 2 == followed >> 2) if followed >= 0 else np.zeros(0, dtype=int)
+    if len(before) and not closed[at, before[0]] and float(tangent[k] @ tangent[mine[before[0]]]) < 0:
+        tangent[k] *= -1.0
+        return k, int(keys[at] ^ 1)
+    return k, int(keys[at])
 
 
 def standing_rows(rows: RowBatch, kinds: np.ndarray) -> np.ndarray:
