@@ -10,7 +10,13 @@ from lttconvoy_ros.core.geometry import random_positions
 from lttconvoy_ros.core.nid import lookahead_point
 from lttconvoy_ros.core.params import ConvoyParams
 from lttconvoy_ros.core.qp import standoff_radii
-from lttconvoy_ros.core.scenarios import Breakdown, RobotSpec, Scenario, TargetMotion, load_builtin
+from lttconvoy_ros.core.scenarios import (
+    Breakdown,
+    RobotSpec,
+    Scenario,
+    TargetMotion,
+    load_builtin,
+)
 from lttconvoy_ros.core.simulator import simulate
 from lttconvoy_ros.experiments.batch import breaches_not_squeezed, judge
 from lttconvoy_ros.experiments.generalization import (
@@ -20,6 +26,7 @@ from lttconvoy_ros.experiments.generalization import (
     GeneralCase,
     build_general_scenario,
     general_cases,
+    simulate_general,
 )
 
 
@@ -133,7 +140,7 @@ def test_robots_behind_broken_ones_go_around_them():
                               '3D robot stopping dead at 6 m/s in a strung-out line'])
 def test_one_run_of_each_class_meets_every_objective(case, seed):
     scenario = build_general_scenario(case, seed, 'standoff')
-    record = judge(case.name, seed, 'standoff', simulate(scenario))
+    record = judge(case.name, seed, 'standoff', simulate_general(case, seed, 'standoff'))
     assert record['success'], record
     assert record['min_inter_robot_m'] >= 0.99 * scenario.params.collision_radius
 
@@ -184,3 +191,12 @@ def test_a_keepout_breach_that_began_in_a_squeeze_is_the_squeezes_until_it_ends(
     squeezed = np.array([0, 1, 0, 0, 0, 0, 0, 0, 1], bool)[:, None]
     counted = breaches_not_squeezed(breached, squeezed)
     assert counted.ravel().tolist() == [False] * 5 + [True, True] + [False] * 2
+
+
+def test_a_breakdown_run_lasts_until_the_target_has_left_every_wreck_behind():
+    from lttconvoy_ros.experiments.generalization import _leaves_s
+    target = TargetMotion(motion='line', start=(0.0, 0.0), velocity=(1.0, 0.0))
+    # |(t - 10, -3)| = 5 the second time at t = 14 s.
+    assert abs(_leaves_s(target, np.array([10.0, 3.0]), 5.0) - 14.0) < 1e-9
+    assert _leaves_s(target, np.array([10.0, 6.0]), 5.0) == 0.0       # never that near
+    assert _leaves_s(target, np.array([-10.0, 0.0]), 5.0) == 0.0      # behind it from the start

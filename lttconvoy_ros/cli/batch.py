@@ -78,7 +78,8 @@ def _run(args: argparse.Namespace) -> int:
         print(f'lttconvoy-batch: interrupted after {len(records)} of {total_runs} runs; '
               'writing what finished', file=sys.stderr)
     rows = summarize(records)
-    table = f'By group:\n\n{group_table(records)}\n\nBy case:\n\n{markdown_table(rows)}'
+    table = (f'By group:\n\n{group_table(records)}\n\n<details><summary>By case</summary>\n\n'
+             f'{markdown_table(rows)}\n\n</details>')
     elapsed = time.perf_counter() - started
     header = (f'{len(records)} runs ({len(cases)} cases x {args.seeds} seeds x {len(formulations)} '
               f'formulations) in {elapsed:.0f} s with {args.workers} workers')

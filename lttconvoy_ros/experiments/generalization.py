@@ -31,8 +31,10 @@ A run has three parts: the approach (1.5 times the time to close the start
 distance at zeta - |v|_inf), then 30 s (2D) or 5 s (3D) in which the post
 is met or the robots break down, then ``SETTLE_S`` to settle; with
 breakdowns also the time the target takes to carry the formation past a
-wreck left inside it, 2 (rho + R) / |v_d| (at most ``PASS_CAP_S``), and with
-a post (rho + R) / |v_d| after the target reaches it (the same cap). The 3D cases
+wreck left inside it, 2 (rho + R) / |v_d| (at most ``PASS_CAP_S``), and
+longer where the run shows a wreck that the target reaches later
+(:func:`simulate_general`); with a post (rho + R) / |v_d| after the target
+reaches it (the same cap). The 3D cases
 use the turning-target estimator gains (chi 8, 4, 2; docs/estimator.md),
 the 2D ones the paper's. Success is :func:`.batch.judge`.
 """
@@ -40,7 +42,7 @@ the 2D ones the paper's. Success is :func:`.batch.judge`.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Sequence
 
 import numpy as np
@@ -51,7 +53,7 @@ from ..core.metrics import hull_margin
 from ..core.params import PAPER_3D, ConvoyParams
 from ..core.qp import standoff_radii
 from ..core.scenarios import Breakdown, RobotSpec, Scenario, TargetMotion
-from ..core.simulator import simulate
+from ..core.simulator import SimResult, simulate
 from ..core.vehicles import reference_offset
 from ..core.vocabulary import RobotModel
 
@@ -252,11 +254,40 @@ def build_general_scenario(case: GeneralCase, seed: int, formulation: str) -> Sc
                     duration_s=duration, obstacles=obstacles, breakdowns=breakdowns)
 
 
+def simulate_general(case: GeneralCase, seed: int, formulation: str) -> SimResult:
+    """One run of the case. With breakdowns, a run that ends before the
+    target has carried the formation past every wreck near its line, and
+    SETTLE_S after that, is run again to that length (at most PASS_CAP_S
+    longer): where the robots break is known only from the run, and a wreck
+    left far ahead of a slow target is met minutes after the others."""
+    scenario = build_general_scenario(case, seed, formulation)
+    result = simulate(scenario)
+    if case.variant != 'breakdown':
+        return result
+    wrecks = result.points[-1, result.broken[-1]]
+    rho, _ = standoff_radii(scenario.params, len(scenario.robots), reference_offset(case.model,
+                                                                                  scenario.params.lookahead))
+    clear_s = max((_leaves_s(scenario.target, wreck, rho + scenario.params.sensing_radius) for wreck in wrecks),
+                  default=0.0)
+    needed_s = round(min(clear_s + SETTLE_S[case.dimension], scenario.duration_s + PASS_CAP_S), 1)
+    if needed_s <= scenario.duration_s:
+        return result
+    return simulate(replace(scenario, duration_s=needed_s))
+
+
+def _leaves_s(target: TargetMotion, point: np.ndarray, distance_m: float) -> float:
+    """When (s) a target on a line is last within ``distance_m`` of ``point`` (0: never)."""
+    start, velocity = target.position(0.0), target.velocity_at(0.0)
+    # |start + v t - point| = distance: the later root.
+    offset = start - point
+    a, b, c = float(velocity @ velocity), 2.0 * float(offset @ velocity), float(offset @ offset) - distance_m ** 2
+    discriminant = b * b - 4.0 * a * c
+    if a <= 0.0 or discriminant < 0.0:
+        return 0.0
+    return max(0.0, (-b + math.sqrt(discriminant)) / (2.0 * a))
+
+
 def run_general(case: GeneralCase, seeds: Sequence[int], formulation: str) -> list[dict[str, Any]]:
     """Simulate and judge the runs of one case (each seed its own fleet, so one by one)."""
     from .batch import judge  # batch runs these cases too
-    records = []
-    for seed in seeds:
-        scenario = build_general_scenario(case, seed, formulation)
-        records.append(judge(case.name, seed, formulation, simulate(scenario)))
-    return records
+    return [judge(case.name, seed, formulation, simulate_general(case, seed, formulation)) for seed in seeds]

@@ -85,13 +85,7 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
             check_overrides(node)
         except (ConvoyError, ParameterException, RCLError, TypeError, ValueError) as exc:
             # One line: what is wrong and how to fix it; no traceback, no motion.
-            print(f'[FATAL] {_first_line(exc)}', file=sys.stderr)
-            # End at once, without destroying the node or the context: the
-            # node has done nothing, and a Fast DDS tear-down can hang (see
-            # TEAR_DOWN_TIMEOUT_S); a refusal must always end with code 2.
-            sys.stdout.flush()
-            sys.stderr.flush()
-            os._exit(2)
+            _refuse(exc)
         else:
             status.announce(node.get_name(), status.Event.STARTED)
             # rclpy's C++ events executor (``events_executor``, the convoy
@@ -117,6 +111,17 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
             signal.signal(sig, handler)
         _tear_down(executor, node, code)
     return code  # not reached: _tear_down ends the process
+
+
+def _refuse(exc: BaseException) -> NoReturn:
+    """One line (what is wrong and how to fix it; no traceback, no motion),
+    then end at once with code 2, without destroying the node or the
+    context: the node has done nothing, and a Fast DDS tear-down can hang
+    (TEAR_DOWN_TIMEOUT_S); a refusal must always end with code 2."""
+    print(f'[FATAL] {_first_line(exc)}', file=sys.stderr)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(2)
 
 
 def _stop_handler(stop: dict[str, bool], drain_s: float) -> Callable[[int, Any], None]:

@@ -28,7 +28,7 @@ from ..errors import ConvoyInputError, ConvoyParamError
 from ..geometry import Arena, Obstacle
 from ..params import ConvoyParams, body_problems, validate
 from ..vocabulary import NeighbourKind, QpSolver, RowKind
-from .detour import DetourMemory, detoured_nominal, standing_rows
+from .detour import detoured_nominal, standing_rows
 from .fallback import fallback_command, hard_violation
 from .lift import lift
 from .one_robot import one_robot_rows
@@ -44,6 +44,7 @@ from .rows import (
 from .solvers import FEASIBILITY_TOL, INFINITY, DenseSolver, OsqpWorkspace
 from .standoff import standoff_radii, working_radii
 from .steering import Steering, TrackingInput, steering_rows, tracking_reference
+from .way_round import DetourMemory
 
 # The closed-form relaxation is vectorized: it pays for batches of this many
 # robots (the simulator), and always in front of OSQP. A lone robot's QP goes

@@ -25,8 +25,9 @@ same way round every thing of the wall (so that a robot goes round a
 cluster of wrecks instead of stopping in a notch between two of them), the
 way along which the free path to the standoff circle is shorter
 (.wayfinding: a fixed way round led robots into dead-end pockets of wrecks,
-and into each other there); in 3D the direction of g across e_k (a fixed
-perpendicular when g points straight at k). In 2D a
+and into each other there), or the other way for a robot that gives way to
+another in a gap both need (.way_round); in 3D the direction of g across
+e_k (a fixed perpendicular when g points straight at k). In 2D a
 robot near its place whose way is not blocked is also detoured when the
 target's motion carries it head-on into a thing (:func:`_head_on`, which
 then stands for |g|), round the side away from the target's path. The centring pull that drags a stuck robot into the
@@ -50,7 +51,7 @@ import numpy as np
 
 from ..vocabulary import NeighbourKind, RowKind
 from .rows import RowBatch
-from .wayfinding import WayField, way_field
+from .way_round import GIVE_WAY_STEPS, DetourMemory, cross, gives_way, orient, pack, still_steps, thing_key
 
 _STANDING = (int(RowKind.STATIC), int(RowKind.OBSTACLE))
 # Things nearer than this fraction of the reach count as touched: a tangent
@@ -72,20 +73,6 @@ CARRIED_COS = 0.8
 # The target row is loosened in full once the way round leads away from the
 # circle by this cosine (about 15 degrees past square to it).
 RECEDE_COS = 0.25
-# 2D: a robot keeps the way it goes round a wall until the other way is
-# shorter by this many grid cells (where both are alike, the shorter one
-# changed with a centimetre of motion, and the robot chattered there).
-FLIP_CELLS = 2.0
-
-
-class DetourMemory:
-    """What each robot's detour carries from one step to the next, by slot
-    (a stable id per robot): what it follows (:func:`_pack`) and its way
-    field (.wayfinding)."""
-
-    def __init__(self) -> None:
-        self.followed: dict[int, int] = {}
-        self.fields: dict[int, WayField] = {}
 
 
 def detoured_nominal(rows: RowBatch, positions: np.ndarray, target: np.ndarray, nominal: np.ndarray,
@@ -111,27 +98,26 @@ def detoured_nominal(rows: RowBatch, positions: np.ndarray, target: np.ndarray, 
         stands = (rows.kind == _STANDING[0]) | (rows.kind == _STANDING[1])
     standing = np.flatnonzero(stands & (rows.barrier < WALL_REACH * reach_m))
     if not len(standing):
-        memory.followed, memory.fields = {}, {}
+        memory.forget()
         return nominal, weights
     wall = _Wall(rows, standing, positions, target, rho, reach_m, n)
     blocked, strength, carried = _engagement(wall, velocity_estimates, speed_mps, count, n)
     engaged = blocked[wall.owner] & (wall.fade > 0)
     if not engaged.any():
-        memory.followed, memory.fields = {}, {}
+        memory.forget()
         return nominal, weights
     tangent = _tangents(wall.away, wall.way[wall.owner], wall.into, n)
     if carried.any():
         _away_from_path(wall, tangent, carried, velocity_estimates)
     out = nominal.copy()
-    followed: dict[int, int] = {}
-    fields: dict[int, WayField] = {}
+    kept = DetourMemory()
     for robot in np.unique(wall.owner[engaged]).tolist():
         mine = np.flatnonzero(wall.owner == robot)
         slot = ids[robot]
         last = memory.followed.get(slot, -1)
-        if n == 2 and not carried[robot]:
-            fields[slot] = _orient(wall, mine, tangent, last, stands, target, rho, memory.fields.get(slot))
-        k, key = _followed_thing(wall, mine, tangent, last)
+        planned = n == 2 and not carried[robot]
+        k, key = (_planned_way(wall, mine, tangent, last, stands, target, rho, memory, kept, slot) if planned
+                  else _followed_thing(wall, mine, tangent, last))
         relative = nominal[robot] - velocity_estimates[robot]
         speed = max(speed_mps, float(np.linalg.norm(relative)))
         follow = velocity_estimates[robot] + speed * tangent[k]
@@ -140,13 +126,33 @@ def detoured_nominal(rows: RowBatch, positions: np.ndarray, target: np.ndarray, 
         # off, and its fade would let go of a robot still at the wall.
         weight = float(np.max(wall.fade[mine])) * strength[robot]
         out[robot] = (1.0 - weight) * nominal[robot] + weight * follow
-        loosen = _loosening(wall, mine, tangent[k], last, reach_m, slot in fields)
+        loosen = _loosening(wall, mine, tangent[k], last, reach_m, planned)
         if loosen > 0:
             weights[robot] = weight * loosen
             key |= 2
-        followed[slot] = key
-    memory.followed, memory.fields = followed, fields
+        kept.followed[slot] = key
+    memory.take(kept)
     return out, weights
+
+
+def _planned_way(wall: _Wall, mine: np.ndarray, tangent: np.ndarray, followed: int, stands: np.ndarray,
+                 target: np.ndarray, rho: float | np.ndarray, memory: DetourMemory, kept: DetourMemory,
+                 slot: int) -> tuple[int, int]:
+    """2D: :func:`_followed_thing` with the way round from the way field
+    (.way_round.orient), held while the robot gives way, and whether it now
+    starts to (``memory``: the last step's, ``kept``: this step's)."""
+    held, steps_left = memory.giving_way.get(slot, (None, 0))
+    kept.fields[slot] = orient(wall, mine, tangent, followed, stands, target, rho, memory.fields.get(slot), held)
+    k, key = _followed_thing(wall, mine, tangent, followed)
+    robot = int(wall.owner[mine[0]])
+    steps = still_steps(memory, kept, slot, wall.positions[robot])
+    if held is not None and steps_left > 1:
+        kept.giving_way[slot] = (held, steps_left - 1)
+    elif held is None:
+        way = gives_way(wall, robot, tangent[k], key, steps)
+        if way is not None:
+            kept.giving_way[slot] = (way, GIVE_WAY_STEPS)
+    return k, key
 
 
 class _Wall:
@@ -216,58 +222,7 @@ def _on_path(wall: _Wall, velocity_estimates: np.ndarray) -> np.ndarray:
     v_hat = velocity_estimates[wall.owner]
     speed = np.maximum(np.linalg.norm(v_hat, axis=1), 1e-12)
     ahead = np.einsum('ij,ij->i', from_target, v_hat) > 0
-    return ahead & (np.abs(_cross(v_hat, from_target)) / speed < wall.half_rho[wall.owner])
-
-
-def _orient(wall: _Wall, mine: np.ndarray, tangent: np.ndarray, followed: int, stands: np.ndarray,
-            target: np.ndarray, rho: float | np.ndarray, field: WayField | None) -> WayField:
-    """2D: turn one robot's tangents (``mine``, anticlockwise) the way round
-    its wall that leads to the standoff circle, in place, and return the way
-    field it read that from (``field`` re-used unless stale, .wayfinding).
-    The way it went round (``followed``) is kept unless the other way is
-    shorter by FLIP_CELLS."""
-    robot, rows = int(wall.owner[mine[0]]), wall.rows
-    position = wall.positions[robot]
-    known = np.flatnonzero(stands & (rows.owner == robot))
-    goal = target.reshape(-1, 2)[min(robot, target.size // 2 - 1)]
-    radii = wall.radius_of(known)
-    centres = position + (rows.barrier[known] + radii)[:, None] * rows.matrix[known, :2]
-    if field is not None:
-        centres, radii = field.with_seen(centres, radii)
-    if field is None or field.stale(position, len(centres), goal):
-        field = way_field(position, centres, radii, goal, float(np.broadcast_to(rho, (len(wall.positions),))[robot]))
-    thing, clockwise = _unpack(followed)
-    keys = thing_key(rows.kind[wall.standing][mine], rows.index[wall.standing][mine])
-    held = np.flatnonzero(keys == thing) if followed >= 0 else np.zeros(0, dtype=int)
-    # The way round is read along the tangent of the thing followed (else
-    # the nearest): in a gap between two things the nearest one changes
-    # from step to step, the same sense round each points opposite ways,
-    # and the way chosen along one was kept or flipped along the other.
-    ccw = tangent[mine[held[0]] if len(held) else mine[int(np.argmin(wall.barrier[mine]))]]
-    # The free path's length from a step each way round (inf: walled in).
-    lengths = {1.0: field.ahead(position, ccw), -1.0: field.ahead(position, -ccw)}
-    if len(held):
-        sense = -1.0 if clockwise else 1.0
-        if lengths[-sense] < lengths[sense] - FLIP_CELLS * field.cell:
-            sense = -sense
-    else:
-        sense = -1.0 if lengths[-1.0] < lengths[1.0] else 1.0
-    tangent[mine] *= sense
-    return field
-
-
-def _pack(thing: np.ndarray, tangent: np.ndarray, away: np.ndarray) -> np.ndarray:
-    """What a robot follows, as one number per candidate: the thing
-    (:func:`thing_key`), a bit (2) that :func:`detoured_nominal` sets when it
-    loosened the robot's target row, and in the last bit whether it goes
-    round clockwise (2D)."""
-    clockwise = (_cross(away, tangent) < 0) if away.shape[1] == 2 else np.zeros(len(thing), dtype=bool)
-    return thing * 4 + clockwise.astype(np.int64)
-
-
-def _unpack(followed: int) -> tuple[int, bool]:
-    """(thing, clockwise) of :func:`_pack`."""
-    return followed >> 2, bool(followed & 1)
+    return ahead & (np.abs(cross(v_hat, from_target)) / speed < wall.half_rho[wall.owner])
 
 
 def _away_from_path(wall: _Wall, tangent: np.ndarray, carried: np.ndarray, velocity_estimates: np.ndarray) -> None:
@@ -276,8 +231,8 @@ def _away_from_path(wall: _Wall, tangent: np.ndarray, carried: np.ndarray, veloc
     the formation along it): across the path, not anticlockwise."""
     mine = np.flatnonzero(carried[wall.owner])
     v_hat = velocity_estimates[wall.owner[mine]]
-    side = np.sign(_cross(v_hat, wall.offset[wall.owner[mine]]))
-    tangent[mine[side * np.sign(_cross(v_hat, tangent[mine])) < 0]] *= -1.0
+    side = np.sign(cross(v_hat, wall.offset[wall.owner[mine]]))
+    tangent[mine[side * np.sign(cross(v_hat, tangent[mine])) < 0]] *= -1.0
 
 
 def _loosening(wall: _Wall, mine: np.ndarray, tangent: np.ndarray, followed: int, reach_m: float,
@@ -304,7 +259,7 @@ def _followed_thing(wall: _Wall, mine: np.ndarray, tangent: np.ndarray, followed
     # boundary goes on along the next one (a concave corner).
     gaps = np.linalg.norm(wall.centres[mine, None] - wall.centres[None, mine], axis=-1)
     closed = gaps < wall.radius[mine, None] + wall.radius[None, mine]
-    keys = _pack(thing_key(wall.rows.kind[wall.standing][mine], wall.rows.index[wall.standing][mine]),
+    keys = pack(thing_key(wall.rows.kind[wall.standing][mine], wall.rows.index[wall.standing][mine]),
                  tangent[mine], wall.away[mine])
     last = np.flatnonzero(keys == followed & ~2)
     if len(last) and _is_free(mine[last[0]], mine, wall.touching[mine], closed, tangent, wall.away):
@@ -335,12 +290,6 @@ def standing_rows(rows: RowBatch, kinds: np.ndarray) -> np.ndarray:
     return stands
 
 
-def thing_key(kind: np.ndarray, index: np.ndarray) -> np.ndarray:
-    """A stable number for each standing thing: its row kind and its index
-    (the neighbour's or the obstacle's)."""
-    return np.asarray(kind, dtype=np.int64) * (1 << 32) + np.asarray(index, dtype=np.int64)
-
-
 def _head_on(velocity_estimates: np.ndarray, away: np.ndarray, speed_mps: float) -> np.ndarray:
     """(rows,) in [0, 1], 2D: how head-on the target's motion carries the
     robot into the thing: 0 unless its velocity estimate (faster than a tenth
@@ -353,11 +302,6 @@ def _head_on(velocity_estimates: np.ndarray, away: np.ndarray, speed_mps: float)
     cosine = -np.einsum('ij,ij->i', velocity_estimates, away) / np.maximum(speed, 1e-12)
     ramp = np.clip((cosine - CARRIED_COS) / (1.0 - CARRIED_COS), 0.0, 1.0)
     return np.where(speed > 0.1 * speed_mps, ramp, 0.0)
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(rows,) the z component of a x b for rows of 2D vectors."""
-    return a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
 
 
 def _tangents(away: np.ndarray, way: np.ndarray, into: np.ndarray, n: int) -> np.ndarray:

@@ -1,0 +1,161 @@
+"""2D: which way round a wall a detouring robot goes (.detour), and when it
+gives way to another robot.
+
+The way round is the one whose free path to the standoff circle is shorter
+(.wayfinding), kept until the other is shorter by ``FLIP_CELLS``. Two
+robots that go round opposite ends of a wall can meet head-on in the one
+gap they both need, each held by the other's barrier and its wreck's: each
+asks to go on, and both stand for good. The robot without the right of way
+then goes round the other way. The right of way needs no names: of two
+robots, the one farther along a fixed direction of the shared frame
+(``PRIORITY_AXIS``) has it, and each of the two reaches that verdict from
+the other's bearing alone. A robot gives way only when it has stood still
+for ``STALL_STEPS`` (a robot following another along a wall is not in a
+deadlock), only where the other way round is open, and for
+``GIVE_WAY_STEPS``; then it takes the shorter way again, behind the other.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ..vocabulary import RowKind
+from .wayfinding import WayField, way_field
+
+if TYPE_CHECKING:
+    from .detour import _Wall
+
+# A robot keeps the way it goes round a wall until the other way is
+# shorter by this many grid cells (where both are alike, the shorter one
+# changed with a centimetre of motion, and the robot chattered there).
+FLIP_CELLS = 2.0
+# The right of way (module docstring): any fixed direction would do; this
+# one is at 1 rad, away from the axes that lattices and walls line up with.
+PRIORITY_AXIS = np.array([np.cos(1.0), np.sin(1.0)])
+# A detouring robot stands still when it moves less than this in one step (m)...
+STILL_M = 1e-3
+# ... and gives way after standing still for this many steps (2 s at 20 Hz),
+STALL_STEPS = 40
+# for this many steps (4 s at 20 Hz): room for the other to go on into the
+# gap, then the shorter way again (held for good, a robot that gave way was
+# led into a pocket that closed behind it as more robots broke down).
+GIVE_WAY_STEPS = 80
+# Touching a neighbour: its barrier below this fraction of the reach (.detour).
+TOUCH_RATIO = 0.25
+# Heading into the neighbour: the followed tangent within 60 degrees of it.
+INTO_COS = 0.5
+
+
+class DetourMemory:
+    """What each robot's detour carries from one step to the next, by slot
+    (a stable id per robot): what it follows (:func:`pack`), its way field
+    (.wayfinding), the way it holds while giving way (+1 anticlockwise, -1
+    clockwise round what it follows; steps left) and how long it has stood
+    still (its last position, steps)."""
+
+    def __init__(self) -> None:
+        self.followed: dict[int, int] = {}
+        self.fields: dict[int, WayField] = {}
+        self.giving_way: dict[int, tuple[float, int]] = {}
+        self.still: dict[int, tuple[np.ndarray, int]] = {}
+
+    def forget(self) -> None:
+        """No robot is at a wall."""
+        self.take(DetourMemory())
+
+    def take(self, other: DetourMemory) -> None:
+        """Hold what ``other`` holds (this step's memory, for the next)."""
+        self.followed, self.fields, self.giving_way, self.still = (other.followed, other.fields,
+                                                                   other.giving_way, other.still)
+
+
+def orient(wall: _Wall, mine: np.ndarray, tangent: np.ndarray, followed: int, stands: np.ndarray,
+           target: np.ndarray, rho: float | np.ndarray, field: WayField | None,
+           held: float | None = None) -> WayField:
+    """Turn one robot's tangents (``mine``, anticlockwise) the way round its
+    wall that leads to the standoff circle, in place, and return the way
+    field it read that from (``field`` re-used unless stale, .wayfinding).
+    The way it went round (``followed``) is kept unless the other way is
+    shorter by FLIP_CELLS; ``held`` (+1 anticlockwise, -1 clockwise round
+    the thing followed) while it gives way, as long as that way is open."""
+    robot, rows = int(wall.owner[mine[0]]), wall.rows
+    position = wall.positions[robot]
+    known = np.flatnonzero(stands & (rows.owner == robot))
+    goal = target.reshape(-1, 2)[min(robot, target.size // 2 - 1)]
+    radii = wall.radius_of(known)
+    centres = position + (rows.barrier[known] + radii)[:, None] * rows.matrix[known, :2]
+    if field is not None:
+        centres, radii = field.with_seen(centres, radii)
+    if field is None or field.stale(position, len(centres), goal):
+        field = way_field(position, centres, radii, goal, float(np.broadcast_to(rho, (len(wall.positions),))[robot]))
+    thing, clockwise = unpack(followed)
+    keys = thing_key(rows.kind[wall.standing][mine], rows.index[wall.standing][mine])
+    followed_entry = np.flatnonzero(keys == thing) if followed >= 0 else np.zeros(0, dtype=int)
+    # The way round is read along the tangent of the thing followed (else
+    # the nearest): in a gap between two things the nearest one changes
+    # from step to step, the same sense round each points opposite ways,
+    # and the way chosen along one was kept or flipped along the other.
+    ccw = tangent[mine[followed_entry[0]] if len(followed_entry) else mine[int(np.argmin(wall.barrier[mine]))]]
+    # The free path's length from a step each way round (inf: walled in).
+    lengths = {1.0: field.ahead(position, ccw), -1.0: field.ahead(position, -ccw)}
+    if held is not None and len(followed_entry) and np.isfinite(lengths[held]):
+        sense = held
+    elif len(followed_entry):
+        sense = -1.0 if clockwise else 1.0
+        if lengths[-sense] < lengths[sense] - FLIP_CELLS * field.cell:
+            sense = -sense
+    else:
+        sense = -1.0 if lengths[-1.0] < lengths[1.0] else 1.0
+    tangent[mine] *= sense
+    return field
+
+
+def gives_way(wall: _Wall, robot: int, direction: np.ndarray, key: int, steps_still: int) -> float | None:
+    """The way (+1 anticlockwise, -1 clockwise round the thing it follows,
+    ``key``) one robot takes to give way, or None: it has stood still for
+    STALL_STEPS, its way (``direction``, unit) heads into a moving robot it
+    touches, and that one has the right of way (module docstring)."""
+    if steps_still < STALL_STEPS:
+        return None
+    rows = wall.rows
+    touched = np.flatnonzero((rows.owner == robot) & (rows.kind == RowKind.NEIGHBOUR)
+                             & (rows.barrier < TOUCH_RATIO * wall.reach_m))
+    toward = rows.matrix[touched, :2]  # unit, from the robot to the neighbour
+    blocking = (toward @ direction > INTO_COS) & (toward @ PRIORITY_AXIS > 0)
+    return (1.0 if key & 1 else -1.0) if blocking.any() else None
+
+
+def still_steps(last: DetourMemory, now: DetourMemory, slot: int, position: np.ndarray) -> int:
+    """How many steps in a row robot ``slot`` has stood still at a wall
+    (``last``: the memory of the step before, ``now``: this step's, updated)."""
+    before = last.still.get(slot)
+    steps = before[1] + 1 if before is not None and float(np.linalg.norm(position - before[0])) < STILL_M else 0
+    now.still[slot] = (position.copy(), steps)
+    return steps
+
+
+def pack(thing: np.ndarray, tangent: np.ndarray, away: np.ndarray) -> np.ndarray:
+    """What a robot follows, as one number per candidate: the thing
+    (:func:`thing_key`), a bit (2) that .detour sets when it loosened the
+    robot's target row, and in the last bit whether it goes round
+    clockwise (2D)."""
+    clockwise = (cross(away, tangent) < 0) if away.shape[1] == 2 else np.zeros(len(thing), dtype=bool)
+    return thing * 4 + clockwise.astype(np.int64)
+
+
+def unpack(followed: int) -> tuple[int, bool]:
+    """(thing, clockwise) of :func:`pack`."""
+    return followed >> 2, bool(followed & 1)
+
+
+def thing_key(kind: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """A stable number for each standing thing: its row kind and its index
+    (the neighbour's or the obstacle's)."""
+    return np.asarray(kind, dtype=np.int64) * (1 << 32) + np.asarray(index, dtype=np.int64)
+
+
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(rows,) the z component of a x b for rows of 2D vectors."""
+    return a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]

@@ -1,0 +1,110 @@
+"""Which way round a wall a detouring robot goes, and giving way (ROS-free, no timings)."""
+
+import numpy as np
+
+from lttconvoy_ros.core.params import ConvoyParams
+from lttconvoy_ros.core.qp.detour import detoured_nominal
+from lttconvoy_ros.core.qp.rows import BodyOffsets, build_rows
+from lttconvoy_ros.core.qp.way_round import PRIORITY_AXIS, STALL_STEPS, DetourMemory
+from lttconvoy_ros.core.vocabulary import NeighbourKind
+
+LOOKAHEAD_M = 0.2
+# Two robots below the gap between two wrecks, each hugging its wreck and
+# going round it towards the gap, touching each other: only one fits in
+# the gap at a time, and the target is far beyond it.
+PARAMS = ConvoyParams(formulation='standoff', collision_radius=1.983, sensing_radius=4.883)
+ROBOTS = np.array([[-0.876, 2.194], [1.503, 1.991]])
+WRECKS = np.array([[3.619, 3.087], [-1.619, 4.458]])
+TARGET = np.array([1.7, 19.5])
+V_HAT = np.array([0.008, 0.097])
+NOMINAL = np.array([[0.04, 0.626], [0.101, 0.621]])
+RHO = 2.86
+
+
+def _detour(memory: DetourMemory, robots: np.ndarray = ROBOTS) -> np.ndarray:
+    """(2, 2) both robots' detoured nominal velocities, m/s."""
+    others = np.vstack([robots, WRECKS])
+    absent, moving, standing = NeighbourKind.ABSENT, NeighbourKind.MOVING, NeighbourKind.STANDING
+    kinds = np.array([[absent, moving, standing, standing], [moving, absent, standing, standing]], dtype=np.int8)
+    body = BodyOffsets(np.full(2, LOOKAHEAD_M), np.full(4, LOOKAHEAD_M))
+    v_hat = np.tile(V_HAT, (2, 1))
+    rows = build_rows(PARAMS, robots, others, kinds, TARGET, v_hat, np.zeros((0, 2)), np.zeros(0),
+                      (RHO, RHO / 2), body)
+    return detoured_nominal(rows, robots, TARGET, NOMINAL, v_hat, RHO, PARAMS.collision_radius,
+                            0.5 * PARAMS.input_limit, memory=memory, slots=[0, 2])[0]
+
+
+def test_of_two_robots_stuck_head_on_at_a_wall_exactly_one_gives_way():
+    memory = DetourMemory()
+    first = _detour(memory)
+    towards = (ROBOTS[1] - ROBOTS[0]) / np.linalg.norm(ROBOTS[1] - ROBOTS[0])
+    # Each goes round its wreck towards the gap: into the other.
+    assert first[0] @ towards > 0.1 and first[1] @ towards < -0.1
+    for _ in range(STALL_STEPS + 2):  # standing still: neither can move
+        last = _detour(memory)
+    # The one behind along the priority axis turns away; the other keeps on.
+    behind = 0 if towards @ PRIORITY_AXIS > 0 else 1
+    ahead = 1 - behind
+    sign = 1.0 if behind == 0 else -1.0
+    assert sign * last[behind] @ towards < -0.1
+    assert np.sign(last[ahead] @ towards) == np.sign(first[ahead] @ towards)
+    assert list(memory.giving_way) == [[0, 2][behind]]
+
+
+def test_robots_that_move_do_not_give_way():
+    memory = DetourMemory()
+    first = _detour(memory)
+    for k in range(STALL_STEPS + 2):
+        # A few centimetres of motion per step: not a deadlock.
+        last = _detour(memory, ROBOTS + 0.02 * (k % 2))
+    assert not memory.giving_way
+    for robot in range(2):  # each still goes round its wreck towards the gap
+        towards = ROBOTS[1 - robot] - ROBOTS[robot]
+        assert np.sign(last[robot] @ towards) == np.sign(first[robot] @ towards) == 1.0
+
+
+class _Field:
+    """A way field whose free path is short along ``shorter`` and long the other way."""
+
+    cell = 0.1
+
+    def __init__(self, shorter: np.ndarray) -> None:
+        self.shorter = shorter
+
+    def with_seen(self, centres, radii):
+        return centres, radii
+
+    def stale(self, position, things, target):
+        return False
+
+    def ahead(self, position, direction):
+        return 1.0 if direction @ self.shorter > 0 else 5.0
+
+
+def test_the_way_is_read_along_the_tangent_of_the_thing_followed():
+    # A robot in a gap between two wrecks, nearer the one (A) than the one
+    # it follows (B). Anticlockwise round A is clockwise round B. Read along
+    # A's tangent and held along B's, the way flipped whenever the nearer
+    # wreck was not the one followed.
+    from lttconvoy_ros.core.qp.detour import _tangents, _Wall
+    from lttconvoy_ros.core.qp.way_round import orient, pack, thing_key
+    params = ConvoyParams(formulation='standoff', collision_radius=1.113, sensing_radius=4.013)
+    wrecks = np.array([[0.0, 1.75], [0.0, -1.85]])  # A above, nearer; B below
+    position = np.array([[0.0, 0.0]])
+    target = np.array([-8.0, 0.0])
+    kinds = np.full((1, 2), NeighbourKind.STANDING, dtype=np.int8)
+    body = BodyOffsets(np.array([LOOKAHEAD_M]), np.full(2, LOOKAHEAD_M))
+    rows = build_rows(params, position, wrecks, kinds, target, np.zeros((1, 2)), np.zeros((0, 2)), np.zeros(0),
+                      (2.0, 1.0), body)
+    standing = np.flatnonzero(rows.kind == 3)
+    wall = _Wall(rows, standing, position, target, 2.0, params.collision_radius, 2)
+    assert wall.barrier[0] < wall.barrier[1]  # A is the nearer
+    for shorter in (np.array([-1.0, 0.0]), np.array([1.0, 0.0])):
+        tangent = _tangents(wall.away, wall.way[wall.owner], wall.into, 2)
+        mine = np.arange(2)
+        # Following B the shorter way at the last step.
+        b_along = tangent[1] if tangent[1] @ shorter > 0 else -tangent[1]
+        followed = int(pack(thing_key(rows.kind[standing][1:], rows.index[standing][1:]), b_along[None, :],
+                            wall.away[1:])[0])
+        orient(wall, mine, tangent, followed, rows.kind == 3, target, 2.0, _Field(shorter))
+        assert tangent[1] @ shorter > 0.9
