@@ -5,7 +5,7 @@ import numpy as np
 from lttconvoy_ros.core.params import ConvoyParams
 from lttconvoy_ros.core.qp.detour import detoured_nominal
 from lttconvoy_ros.core.qp.rows import BodyOffsets, build_rows
-from lttconvoy_ros.core.qp.way_round import PRIORITY_AXIS, STALL_STEPS, DetourMemory
+from lttconvoy_ros.core.qp.way_round import PRIORITY_AXIS, STALL_S, DetourMemory
 from lttconvoy_ros.core.vocabulary import NeighbourKind
 
 LOOKAHEAD_M = 0.2
@@ -35,12 +35,12 @@ def _detour(memory: DetourMemory, robots: np.ndarray = ROBOTS) -> np.ndarray:
 
 
 def test_of_two_robots_stuck_head_on_at_a_wall_exactly_one_gives_way():
-    memory = DetourMemory()
+    memory = DetourMemory(PARAMS.control_period_s)
     first = _detour(memory)
     towards = (ROBOTS[1] - ROBOTS[0]) / np.linalg.norm(ROBOTS[1] - ROBOTS[0])
     # Each goes round its wreck towards the gap: into the other.
     assert first[0] @ towards > 0.1 and first[1] @ towards < -0.1
-    for _ in range(STALL_STEPS + 2):  # standing still: neither can move
+    for _ in range(round(STALL_S / PARAMS.control_period_s) + 2):  # standing still: neither can move
         last = _detour(memory)
     # The one behind along the priority axis turns away; the other keeps on.
     behind = 0 if towards @ PRIORITY_AXIS > 0 else 1
@@ -52,9 +52,9 @@ def test_of_two_robots_stuck_head_on_at_a_wall_exactly_one_gives_way():
 
 
 def test_robots_that_move_do_not_give_way():
-    memory = DetourMemory()
+    memory = DetourMemory(PARAMS.control_period_s)
     first = _detour(memory)
-    for k in range(STALL_STEPS + 2):
+    for k in range(round(STALL_S / PARAMS.control_period_s) + 2):
         # A few centimetres of motion per step: not a deadlock.
         last = _detour(memory, ROBOTS + 0.02 * (k % 2))
     assert not memory.giving_way

@@ -113,7 +113,7 @@ class FleetController:
                                   np.concatenate([np.full(n, params.input_limit), [INFINITY]]))
         self._workspaces: dict[int, OsqpWorkspace] = {}
         self._linear = np.zeros(n + 1)  # the QP's linear term -2 nominal, 0 (for the slack)
-        self._detours = DetourMemory()  # by slot: what each robot's detour follows
+        self._detours = DetourMemory(params.control_period_s)  # by slot: what each robot's detour follows
         self._radii: dict[int, tuple[float, float]] = {}  # working count -> (rho, rho_min), one robot
 
     def nominal_velocity(self, rows: RowBatch, positions: np.ndarray, others: np.ndarray,

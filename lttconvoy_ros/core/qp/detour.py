@@ -51,7 +51,7 @@ import numpy as np
 
 from ..vocabulary import NeighbourKind, RowKind
 from .rows import RowBatch
-from .way_round import GIVE_WAY_STEPS, DetourMemory, cross, gives_way, orient, pack, still_steps, thing_key
+from .way_round import DetourMemory, cross, gives_way, orient, pack, still_steps, thing_key
 
 _STANDING = (int(RowKind.STATIC), int(RowKind.OBSTACLE))
 # Things nearer than this fraction of the reach count as touched: a tangent
@@ -110,7 +110,7 @@ def detoured_nominal(rows: RowBatch, positions: np.ndarray, target: np.ndarray, 
     if carried.any():
         _away_from_path(wall, tangent, carried, velocity_estimates)
     out = nominal.copy()
-    kept = DetourMemory()
+    kept = DetourMemory(memory.period_s)
     for robot in np.unique(wall.owner[engaged]).tolist():
         mine = np.flatnonzero(wall.owner == robot)
         slot = ids[robot]
@@ -149,9 +149,9 @@ def _planned_way(wall: _Wall, mine: np.ndarray, tangent: np.ndarray, followed: i
     if held is not None and steps_left > 1:
         kept.giving_way[slot] = (held, steps_left - 1)
     elif held is None:
-        way = gives_way(wall, robot, tangent[k], key, steps)
+        way = gives_way(wall, robot, tangent[k], key, steps, memory.stall_steps)
         if way is not None:
-            kept.giving_way[slot] = (way, GIVE_WAY_STEPS)
+            kept.giving_way[slot] = (way, memory.give_way_steps)
     return k, key
 
 

@@ -10,9 +10,9 @@ then goes round the other way. The right of way needs no names: of two
 robots, the one farther along a fixed direction of the shared frame
 (``PRIORITY_AXIS``) has it, and each of the two reaches that verdict from
 the other's bearing alone. A robot gives way only when it has stood still
-for ``STALL_STEPS`` (a robot following another along a wall is not in a
-deadlock), only where the other way round is open, and for
-``GIVE_WAY_STEPS``; then it takes the shorter way again, behind the other.
+for ``STALL_S`` (a robot following another along a wall is not in a
+deadlock), only where the other way round is open, and for ``GIVE_WAY_S``;
+then it takes the shorter way again, behind the other.
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..params import ConvoyParams
 from ..vocabulary import RowKind
 from .wayfinding import WayField, way_field
 
@@ -34,14 +35,14 @@ FLIP_CELLS = 2.0
 # The right of way (module docstring): any fixed direction would do; this
 # one is at 1 rad, away from the axes that lattices and walls line up with.
 PRIORITY_AXIS = np.array([np.cos(1.0), np.sin(1.0)])
-# A detouring robot stands still when it moves less than this in one step (m)...
-STILL_M = 1e-3
-# ... and gives way after standing still for this many steps (2 s at 20 Hz),
-STALL_STEPS = 40
-# for this many steps (4 s at 20 Hz): room for the other to go on into the
-# gap, then the shorter way again (held for good, a robot that gave way was
-# led into a pocket that closed behind it as more robots broke down).
-GIVE_WAY_STEPS = 80
+# A detouring robot stands still when it moves slower than this (m/s)...
+STILL_MPS = 0.02
+# ... and gives way after standing still for this long (s),
+STALL_S = 2.0
+# for this long (s): room for the other to go on into the gap, then the
+# shorter way again (held for good, a robot that gave way was led into a
+# pocket that closed behind it as more robots broke down).
+GIVE_WAY_S = 4.0
 # Touching a neighbour: its barrier below this fraction of the reach (.detour).
 TOUCH_RATIO = 0.25
 # Heading into the neighbour: the followed tangent within 60 degrees of it.
@@ -53,9 +54,14 @@ class DetourMemory:
     (a stable id per robot): what it follows (:func:`pack`), its way field
     (.wayfinding), the way it holds while giving way (+1 anticlockwise, -1
     clockwise round what it follows; steps left) and how long it has stood
-    still (its last position, steps)."""
+    still (its last position, steps). ``period_s``: the control period, s
+    (the memory counts steps)."""
 
-    def __init__(self) -> None:
+    def __init__(self, period_s: float = ConvoyParams().control_period_s) -> None:
+        self.period_s = period_s
+        self.stall_steps = round(STALL_S / period_s)
+        self.give_way_steps = round(GIVE_WAY_S / period_s)
+        self.still_m = STILL_MPS * period_s
         self.followed: dict[int, int] = {}
         self.fields: dict[int, WayField] = {}
         self.giving_way: dict[int, tuple[float, int]] = {}
@@ -63,7 +69,7 @@ class DetourMemory:
 
     def forget(self) -> None:
         """No robot is at a wall."""
-        self.take(DetourMemory())
+        self.take(DetourMemory(self.period_s))
 
     def take(self, other: DetourMemory) -> None:
         """Hold what ``other`` holds (this step's memory, for the next)."""
@@ -83,7 +89,8 @@ def orient(wall: _Wall, mine: np.ndarray, tangent: np.ndarray, followed: int, st
     robot, rows = int(wall.owner[mine[0]]), wall.rows
     position = wall.positions[robot]
     known = np.flatnonzero(stands & (rows.owner == robot))
-    goal = target.reshape(-1, 2)[min(robot, target.size // 2 - 1)]
+    targets = target.reshape(-1, 2)  # one for the batch, or one per robot
+    goal = targets[robot] if len(targets) > 1 else targets[0]
     radii = wall.radius_of(known)
     centres = position + (rows.barrier[known] + radii)[:, None] * rows.matrix[known, :2]
     if field is not None:
@@ -112,12 +119,13 @@ def orient(wall: _Wall, mine: np.ndarray, tangent: np.ndarray, followed: int, st
     return field
 
 
-def gives_way(wall: _Wall, robot: int, direction: np.ndarray, key: int, steps_still: int) -> float | None:
+def gives_way(wall: _Wall, robot: int, direction: np.ndarray, key: int, steps_still: int,
+              stall_steps: int) -> float | None:
     """The way (+1 anticlockwise, -1 clockwise round the thing it follows,
     ``key``) one robot takes to give way, or None: it has stood still for
-    STALL_STEPS, its way (``direction``, unit) heads into a moving robot it
+    ``stall_steps`` (STALL_S), its way (``direction``, unit) heads into a moving robot it
     touches, and that one has the right of way (module docstring)."""
-    if steps_still < STALL_STEPS:
+    if steps_still < stall_steps:
         return None
     rows = wall.rows
     touched = np.flatnonzero((rows.owner == robot) & (rows.kind == RowKind.NEIGHBOUR)
@@ -131,7 +139,7 @@ def still_steps(last: DetourMemory, now: DetourMemory, slot: int, position: np.n
     """How many steps in a row robot ``slot`` has stood still at a wall
     (``last``: the memory of the step before, ``now``: this step's, updated)."""
     before = last.still.get(slot)
-    steps = before[1] + 1 if before is not None and float(np.linalg.norm(position - before[0])) < STILL_M else 0
+    steps = before[1] + 1 if before is not None and float(np.linalg.norm(position - before[0])) < last.still_m else 0
     now.still[slot] = (position.copy(), steps)
     return steps
 
