@@ -18,10 +18,7 @@ def summarize(records: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
     rows = []
     for (case, formulation), runs in groups.items():
         times = [r['convergence_time_s'] for r in runs if r['convergence_time_s'] is not None]
-        failures: dict[str, int] = {}
-        for run in runs:
-            for check, ok in run['checks'].items():
-                failures[check] = failures.get(check, 0) + (not ok)
+        failures = _failed_checks(runs)
         rows.append({
             'case': case, 'formulation': formulation, 'runs': len(runs),
             'success_rate': sum(r['success'] for r in runs) / len(runs),
@@ -32,10 +29,19 @@ def summarize(records: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
             'worst_min_inter_robot_m': min(r['min_inter_robot_m'] for r in runs),
             'worst_min_target_m': min(r['min_target_distance_m'] for r in runs),
             'fallbacks': sum(r['fallbacks'] for r in runs),
-            'failed_checks': {k: v for k, v in failures.items() if v},
+            'failed_checks': failures,
         })
     order = {case.name: k for k, case in enumerate(_ordered_cases())}
     return sorted(rows, key=lambda row: (order.get(row['case'], 1 << 30), row['formulation']))
+
+
+def _failed_checks(runs: list[dict[str, Any]]) -> dict[str, int]:
+    """How many of ``runs`` failed each check (the checks some run failed, in the checks' order)."""
+    failures: dict[str, int] = {}
+    for run in runs:
+        for check, ok in run['checks'].items():
+            failures[check] = failures.get(check, 0) + (not ok)
+    return {check: count for check, count in failures.items() if count}
 
 
 def _ordered_cases() -> list[Any]:
@@ -53,11 +59,7 @@ def group_table(records: Iterable[dict[str, Any]]) -> str:
     lines = ['| group | formulation | runs | success | failed checks |', '|---|---|---|---|---|']
     for (group, formulation), runs in sorted(groups.items(), key=lambda item: (order.get(item[0][0], 1 << 30),
                                                                                item[0][1])):
-        failures: dict[str, int] = {}
-        for run in runs:
-            for check, ok in run['checks'].items():
-                if not ok:
-                    failures[check] = failures.get(check, 0) + 1
+        failures = _failed_checks(runs)
         failed = ', '.join(f'{k} {v}' for k, v in sorted(failures.items(), key=lambda kv: -kv[1])) or '-'
         rate = 100 * sum(r['success'] for r in runs) / len(runs)
         lines.append(f'| {group} | {formulation} | {len(runs)} | {rate:.1f} % | {failed} |')

@@ -84,7 +84,6 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
             node = factory()
             check_overrides(node)
         except (ConvoyError, ParameterException, RCLError, TypeError, ValueError) as exc:
-            # One line: what is wrong and how to fix it; no traceback, no motion.
             _refuse(exc)
         else:
             status.announce(node.get_name(), status.Event.STARTED)

@@ -149,7 +149,7 @@ def _planned_way(wall: _Wall, mine: np.ndarray, tangent: np.ndarray, followed: i
     if held is not None and steps_left > 1:
         kept.giving_way[slot] = (held, steps_left - 1)
     elif held is None:
-        way = gives_way(wall, robot, tangent[k], key, steps, memory.stall_steps)
+        way = gives_way(wall, robot, tangent[k], key, steps, memory.stall_steps, CONTACT_RATIO * wall.reach_m)
         if way is not None:
             kept.giving_way[slot] = (way, memory.give_way_steps)
     return k, key

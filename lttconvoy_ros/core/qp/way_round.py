@@ -43,8 +43,6 @@ STALL_S = 2.0
 # shorter way again (held for good, a robot that gave way was led into a
 # pocket that closed behind it as more robots broke down).
 GIVE_WAY_S = 4.0
-# Touching a neighbour: its barrier below this fraction of the reach (.detour).
-TOUCH_RATIO = 0.25
 # Heading into the neighbour: the followed tangent within 60 degrees of it.
 INTO_COS = 0.5
 
@@ -120,16 +118,17 @@ def orient(wall: _Wall, mine: np.ndarray, tangent: np.ndarray, followed: int, st
 
 
 def gives_way(wall: _Wall, robot: int, direction: np.ndarray, key: int, steps_still: int,
-              stall_steps: int) -> float | None:
+              stall_steps: int, touch_m: float) -> float | None:
     """The way (+1 anticlockwise, -1 clockwise round the thing it follows,
     ``key``) one robot takes to give way, or None: it has stood still for
-    ``stall_steps`` (STALL_S), its way (``direction``, unit) heads into a moving robot it
-    touches, and that one has the right of way (module docstring)."""
+    ``stall_steps`` (STALL_S), its way (``direction``, unit) heads into a
+    moving robot it touches (barrier below ``touch_m``), and that one has
+    the right of way (module docstring)."""
     if steps_still < stall_steps:
         return None
     rows = wall.rows
     touched = np.flatnonzero((rows.owner == robot) & (rows.kind == RowKind.NEIGHBOUR)
-                             & (rows.barrier < TOUCH_RATIO * wall.reach_m))
+                             & (rows.barrier < touch_m))
     toward = rows.matrix[touched, :2]  # unit, from the robot to the neighbour
     blocking = (toward @ direction > INTO_COS) & (toward @ PRIORITY_AXIS > 0)
     return (1.0 if key & 1 else -1.0) if blocking.any() else None
