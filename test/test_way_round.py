@@ -54,10 +54,11 @@ def test_of_two_robots_stuck_head_on_at_a_wall_exactly_one_gives_way():
 def test_robots_that_move_do_not_give_way():
     memory = DetourMemory(PARAMS.control_period_s)
     first = _detour(memory)
-    for k in range(round(STALL_S / PARAMS.control_period_s) + 2):
-        # A few centimetres of motion per step: not a deadlock.
-        last = _detour(memory, ROBOTS + 0.02 * (k % 2))
-    assert not memory.giving_way
+    steps = round(STALL_S / PARAMS.control_period_s) + 2
+    for k in range(steps):
+        # Slowly on along the wall, 0.1 m/s in all: not a deadlock.
+        last = _detour(memory, ROBOTS + 0.1 * PARAMS.control_period_s * k)
+    assert not memory.giving_way and not memory.escaping
     for robot in range(2):  # each still goes round its wreck towards the gap
         towards = ROBOTS[1 - robot] - ROBOTS[robot]
         assert np.sign(last[robot] @ towards) == np.sign(first[robot] @ towards) == 1.0
@@ -108,3 +109,67 @@ def test_the_way_is_read_along_the_tangent_of_the_thing_followed():
                             wall.away[1:])[0])
         orient(wall, mine, tangent, followed, rows.kind == 3, target, 2.0, _Field(shorter))
         assert tangent[1] @ shorter > 0.9
+
+
+def test_robots_trembling_on_the_spot_stand_still():
+    # Held at a wall, a robot trembles: centimetres to and fro at every step.
+    memory = DetourMemory(PARAMS.control_period_s)
+    for k in range(round(STALL_S / PARAMS.control_period_s) + 2):
+        _detour(memory, ROBOTS + 0.02 * (k % 2))
+    assert len(memory.giving_way) == 1
+    assert min(steps for _, steps in memory.still.values()) >= memory.stall_steps
+
+
+class _Valley:
+    """A way field on a 10 x 10 grid of 1 m cells whose distance falls towards (9, 0)."""
+
+    def __init__(self) -> None:
+        from lttconvoy_ros.core.qp.wayfinding import WayField
+        rows, columns = np.mgrid[0:10, 0:10]
+        distance = np.hypot(rows - 0.0, columns - 9.0)
+        distance[4:7, 5:8] = np.inf  # a block of wall cells in the way
+        self.field = WayField(distance, np.zeros(2), 1.0, np.zeros((0, 2)), np.zeros(0), np.zeros(2))
+
+
+def test_the_way_field_is_followed_downhill_round_walled_cells():
+    field = _Valley().field
+    direction = field.downhill(np.array([2.5, 8.5]))  # cell (row 8, column 2): lowest neighbour (7, 3)
+    assert np.allclose(direction, np.array([1.0, -1.0]) / np.sqrt(2))
+    # Next to the wall: the lowest cell that is not walled in.
+    direction = field.downhill(np.array([4.5, 5.5]))
+    assert np.allclose(direction, np.array([0.0, -1.0]))
+    walled = field.distance.copy()
+    walled[:, :] = np.inf
+    field.distance = walled
+    assert field.downhill(np.array([4.5, 5.5])) is None
+
+
+def test_a_robot_stalled_at_a_wall_without_a_neighbour_follows_the_way_field():
+    # One robot below a wreck, the target beyond it: it goes round the wreck
+    # by its tangent; stalled there (say, in a pocket), it follows the field.
+    from lttconvoy_ros.core.qp.wayfinding import WayField
+    params = ConvoyParams(formulation='standoff', collision_radius=1.5, sensing_radius=4.5)
+    robot, wreck, target = np.array([[0.0, 0.0]]), np.array([[0.0, 1.8]]), np.array([0.0, 20.0])
+    kinds = np.full((1, 1), NeighbourKind.STANDING, dtype=np.int8)
+    body = BodyOffsets(np.array([LOOKAHEAD_M]), np.full(1, LOOKAHEAD_M))
+    v_hat = np.zeros((1, 2))
+    nominal = np.array([[0.0, 0.6]])
+    rows = build_rows(params, robot, wreck, kinds, target, v_hat, np.zeros((0, 2)), np.zeros(0), (3.0, 1.5), body)
+
+    def step(memory: DetourMemory) -> np.ndarray:
+        return detoured_nominal(rows, robot, target, nominal, v_hat, 3.0, params.collision_radius, 0.3,
+                                memory=memory, slots=[0])[0][0]
+
+    memory = DetourMemory(params.control_period_s)
+    along_wall = step(memory)
+    assert abs(along_wall[0]) > 0.1  # round the wreck, sideways
+    # A field that leads straight back down, away from the wreck (a pocket's way out).
+    ys, xs = np.mgrid[0:40, 0:40] * 0.5 - 10.0  # cell centres: the robot is at one
+    distance = np.hypot(xs, ys + 15.0)
+    memory.fields[0] = WayField(distance, np.array([-10.25, -10.25]), 0.5, np.zeros((0, 2)), np.zeros(0),
+                                target.copy())
+    memory.fields[0].stale = lambda *args: False  # keep this field
+    for _ in range(round(STALL_S / params.control_period_s) + 1):
+        escaping = step(memory)
+    assert escaping[1] < -0.1 and abs(escaping[0]) < 0.05
+    assert memory.escaping

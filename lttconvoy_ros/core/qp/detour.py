@@ -26,7 +26,10 @@ cluster of wrecks instead of stopping in a notch between two of them), the
 way along which the free path to the standoff circle is shorter
 (.wayfinding: a fixed way round led robots into dead-end pockets of wrecks,
 and into each other there), or the other way for a robot that gives way to
-another in a gap both need (.way_round); in 3D the direction of g across
+another in a gap both need, or, for a robot that has stood still at the
+wall for a while, the way field's downhill direction (.way_round: in a
+pocket the nearest thing's boundary leads into a corner either way round
+while the free path leads out); in 3D the direction of g across
 e_k (a fixed perpendicular when g points straight at k). In 2D a
 robot near its place whose way is not blocked is also detoured when the
 target's motion carries it head-on into a thing (:func:`_head_on`, which
@@ -49,6 +52,7 @@ from typing import Sequence
 
 import numpy as np
 
+from ..params import ConvoyParams
 from ..vocabulary import NeighbourKind, RowKind
 from .rows import RowBatch
 from .way_round import DetourMemory, cross, gives_way, orient, pack, still_steps, thing_key
@@ -90,7 +94,8 @@ def detoured_nominal(rows: RowBatch, positions: np.ndarray, target: np.ndarray, 
     pair is a static-kind row too, but the car moves)."""
     count, n = positions.shape
     weights = np.zeros(count)
-    memory = DetourMemory() if memory is None else memory
+    # Without a memory, one step alone: nothing carried over from the last.
+    memory = DetourMemory(ConvoyParams().control_period_s) if memory is None else memory
     ids = list(range(count)) if slots is None else [int(slot) for slot in slots]
     # Things within WALL_REACH reach: the shape of the wall (which ones close
     # a gap); only those within reach engage the detour or weigh in.
@@ -140,9 +145,12 @@ def _planned_way(wall: _Wall, mine: np.ndarray, tangent: np.ndarray, followed: i
                  slot: int) -> tuple[int, int]:
     """2D: :func:`_followed_thing` with the way round from the way field
     (.way_round.orient), held while the robot gives way, and whether it now
-    starts to (``memory``: the last step's, ``kept``: this step's)."""
+    starts to; a robot stalled at the wall that does not give way follows
+    the field downhill for a while instead of the thing's tangent
+    (``memory``: the last step's, ``kept``: this step's)."""
     held, steps_left = memory.giving_way.get(slot, (None, 0))
-    kept.fields[slot] = orient(wall, mine, tangent, followed, stands, target, rho, memory.fields.get(slot), held)
+    field = kept.fields[slot] = orient(wall, mine, tangent, followed, stands, target, rho, memory.fields.get(slot),
+                                       held)
     k, key = _followed_thing(wall, mine, tangent, followed)
     robot = int(wall.owner[mine[0]])
     steps = still_steps(memory, kept, slot, wall.positions[robot])
@@ -152,6 +160,14 @@ def _planned_way(wall: _Wall, mine: np.ndarray, tangent: np.ndarray, followed: i
         way = gives_way(wall, robot, tangent[k], key, steps, memory.stall_steps, CONTACT_RATIO * wall.reach_m)
         if way is not None:
             kept.giving_way[slot] = (way, memory.give_way_steps)
+    escape = memory.escaping.get(slot, 0)
+    if escape == 0 and steps >= memory.stall_steps and slot not in kept.giving_way:
+        escape = memory.escape_steps
+    if escape > 0:
+        downhill = field.downhill(wall.positions[robot])
+        if downhill is not None:
+            tangent[k] = downhill
+        kept.escaping[slot] = escape - 1
     return k, key
 
 

@@ -1,5 +1,6 @@
-"""2D: which way round a wall a detouring robot goes (.detour), and when it
-gives way to another robot.
+"""2D: which way round a wall a detouring robot goes (.detour), when it
+gives way to another robot, and when it leaves the wall to follow the way
+field instead.
 
 The way round is the one whose free path to the standoff circle is shorter
 (.wayfinding), kept until the other is shorter by ``FLIP_CELLS``. Two
@@ -13,6 +14,16 @@ the other's bearing alone. A robot gives way only when it has stood still
 for ``STALL_S`` (a robot following another along a wall is not in a
 deadlock), only where the other way round is open, and for ``GIVE_WAY_S``;
 then it takes the shorter way again, behind the other.
+
+Following one thing's boundary can itself be the dead end: in a pocket of
+wrecks whose one way out leads away from the target, the boundary of the
+nearest wreck runs into a corner either way round, while the free path
+leads out past it. A robot that has stood still at a wall for ``STALL_S``
+and does not give way follows the way field downhill (towards the
+neighbouring grid cell nearest the circle along free space) for
+``ESCAPE_S``, then the wall again. Standing still means staying within
+``STILL_MPS * STALL_S`` of one spot: a robot held at a wall often
+trembles there, a few millimetres to and fro at every step.
 """
 
 from __future__ import annotations
@@ -21,7 +32,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..params import ConvoyParams
 from ..vocabulary import RowKind
 from .wayfinding import WayField, way_field
 
@@ -43,26 +53,29 @@ STALL_S = 2.0
 # shorter way again (held for good, a robot that gave way was led into a
 # pocket that closed behind it as more robots broke down).
 GIVE_WAY_S = 4.0
-# Heading into the neighbour: the followed tangent within 60 degrees of it.
-INTO_COS = 0.5
+# A robot stalled at a wall that does not give way follows the way field
+# downhill for this long (s) (module docstring).
+ESCAPE_S = 4.0
 
 
 class DetourMemory:
     """What each robot's detour carries from one step to the next, by slot
     (a stable id per robot): what it follows (:func:`pack`), its way field
     (.wayfinding), the way it holds while giving way (+1 anticlockwise, -1
-    clockwise round what it follows; steps left) and how long it has stood
-    still (its last position, steps). ``period_s``: the control period, s
-    (the memory counts steps)."""
+    clockwise round what it follows; steps left), the steps left of following
+    the way field downhill, and how long it has stood still (where it began
+    to stand, steps). ``period_s``: the control period, s (the memory counts
+    steps)."""
 
-    def __init__(self, period_s: float = ConvoyParams().control_period_s) -> None:
+    def __init__(self, period_s: float) -> None:
         self.period_s = period_s
         self.stall_steps = round(STALL_S / period_s)
         self.give_way_steps = round(GIVE_WAY_S / period_s)
-        self.still_m = STILL_MPS * period_s
+        self.escape_steps = round(ESCAPE_S / period_s)
         self.followed: dict[int, int] = {}
         self.fields: dict[int, WayField] = {}
         self.giving_way: dict[int, tuple[float, int]] = {}
+        self.escaping: dict[int, int] = {}
         self.still: dict[int, tuple[np.ndarray, int]] = {}
 
     def forget(self) -> None:
@@ -71,8 +84,8 @@ class DetourMemory:
 
     def take(self, other: DetourMemory) -> None:
         """Hold what ``other`` holds (this step's memory, for the next)."""
-        self.followed, self.fields, self.giving_way, self.still = (other.followed, other.fields,
-                                                                   other.giving_way, other.still)
+        self.followed, self.fields, self.giving_way, self.escaping, self.still = (
+            other.followed, other.fields, other.giving_way, other.escaping, other.still)
 
 
 def orient(wall: _Wall, mine: np.ndarray, tangent: np.ndarray, followed: int, stands: np.ndarray,
@@ -121,26 +134,32 @@ def gives_way(wall: _Wall, robot: int, direction: np.ndarray, key: int, steps_st
               stall_steps: int, touch_m: float) -> float | None:
     """The way (+1 anticlockwise, -1 clockwise round the thing it follows,
     ``key``) one robot takes to give way, or None: it has stood still for
-    ``stall_steps`` (STALL_S), its way (``direction``, unit) heads into a
-    moving robot it touches (barrier below ``touch_m``), and that one has
-    the right of way (module docstring)."""
+    ``stall_steps`` (STALL_S), its way (``direction``, unit) leads towards
+    a moving robot it touches (barrier below ``touch_m``), and that one has
+    the right of way (module docstring). Towards at all, not head-on: two
+    robots wedged side by side between two wrecks, each between its wreck
+    and the other, can each move only back, while the way of each, along its
+    wreck into the gap, leads only a little towards the other."""
     if steps_still < stall_steps:
         return None
     rows = wall.rows
     touched = np.flatnonzero((rows.owner == robot) & (rows.kind == RowKind.NEIGHBOUR)
                              & (rows.barrier < touch_m))
     toward = rows.matrix[touched, :2]  # unit, from the robot to the neighbour
-    blocking = (toward @ direction > INTO_COS) & (toward @ PRIORITY_AXIS > 0)
+    blocking = (toward @ direction > 0.0) & (toward @ PRIORITY_AXIS > 0)
     return (1.0 if key & 1 else -1.0) if blocking.any() else None
 
 
 def still_steps(last: DetourMemory, now: DetourMemory, slot: int, position: np.ndarray) -> int:
-    """How many steps in a row robot ``slot`` has stood still at a wall
-    (``last``: the memory of the step before, ``now``: this step's, updated)."""
+    """How many steps in a row robot ``slot`` has stood still at a wall,
+    within STILL_MPS * STALL_S of where it began to stand (``last``: the
+    memory of the step before, ``now``: this step's, updated)."""
     before = last.still.get(slot)
-    steps = before[1] + 1 if before is not None and float(np.linalg.norm(position - before[0])) < last.still_m else 0
-    now.still[slot] = (position.copy(), steps)
-    return steps
+    if before is not None and float(np.linalg.norm(position - before[0])) < STILL_MPS * STALL_S:
+        now.still[slot] = (before[0], before[1] + 1)
+        return before[1] + 1
+    now.still[slot] = (position.copy(), 0)
+    return 0
 
 
 def pack(thing: np.ndarray, tangent: np.ndarray, away: np.ndarray) -> np.ndarray:

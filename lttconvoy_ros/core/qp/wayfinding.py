@@ -69,6 +69,26 @@ class WayField:
         return (things != len(self.centres) or float(np.linalg.norm(target - self.target)) > self.cell
                 or bool(np.any(position < low)) or bool(np.any(position >= high)))
 
+    def downhill(self, position: np.ndarray) -> np.ndarray | None:
+        """The unit direction from ``position`` to the centre of the lowest of
+        the 8 cells round the robot's cell: the way along the free path, not
+        round one thing's boundary; None where every one is walled in or off
+        the grid."""
+        column, row = np.floor((position - self.origin) / self.cell).astype(int)
+        rows, columns = self.distance.shape
+        low, high = max(row - 1, 0), min(row + 2, rows)
+        left, right = max(column - 1, 0), min(column + 2, columns)
+        around = self.distance[low:high, left:right].copy()
+        if 0 <= row < rows and 0 <= column < columns:
+            around[row - low, column - left] = np.inf  # not the robot's own cell
+        if not around.size or not np.isfinite(around.min()):
+            return None
+        lowest_row, lowest_column = np.unravel_index(int(np.argmin(around)), around.shape)
+        centre = self.origin + (np.array([left + lowest_column, low + lowest_row]) + 0.5) * self.cell
+        offset = centre - position
+        length = float(np.linalg.norm(offset))
+        return offset / length if length > 1e-9 else None
+
     def ahead(self, position: np.ndarray, direction: np.ndarray) -> float:
         """The distance (m) to the circle from PROBE_CELLS cells along the
         unit ``direction`` from ``position`` (inf off the grid or walled in)."""
