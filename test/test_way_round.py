@@ -144,32 +144,43 @@ def test_the_way_field_is_followed_downhill_round_walled_cells():
     assert field.downhill(np.array([4.5, 5.5])) is None
 
 
-def test_a_robot_stalled_at_a_wall_without_a_neighbour_follows_the_way_field():
-    # One robot below a wreck, the target beyond it: it goes round the wreck
-    # by its tangent; stalled there (say, in a pocket), it follows the field.
+def _stalled_alone(wrecks: np.ndarray) -> tuple[np.ndarray, np.ndarray, DetourMemory]:
+    """One robot below ``wrecks``, the target beyond them, standing still for
+    STALL_S with a way field that leads straight back down, away from them
+    (a pocket's way out): (its first detoured nominal, its last, the memory)."""
     from lttconvoy_ros.core.qp.wayfinding import WayField
     params = ConvoyParams(formulation='standoff', collision_radius=1.5, sensing_radius=4.5)
-    robot, wreck, target = np.array([[0.0, 0.0]]), np.array([[0.0, 1.8]]), np.array([0.0, 20.0])
-    kinds = np.full((1, 1), NeighbourKind.STANDING, dtype=np.int8)
-    body = BodyOffsets(np.array([LOOKAHEAD_M]), np.full(1, LOOKAHEAD_M))
+    robot, target = np.array([[0.0, 0.0]]), np.array([0.0, 20.0])
+    kinds = np.full((1, len(wrecks)), NeighbourKind.STANDING, dtype=np.int8)
+    body = BodyOffsets(np.array([LOOKAHEAD_M]), np.full(len(wrecks), LOOKAHEAD_M))
     v_hat = np.zeros((1, 2))
     nominal = np.array([[0.0, 0.6]])
-    rows = build_rows(params, robot, wreck, kinds, target, v_hat, np.zeros((0, 2)), np.zeros(0), (3.0, 1.5), body)
+    rows = build_rows(params, robot, wrecks, kinds, target, v_hat, np.zeros((0, 2)), np.zeros(0), (3.0, 1.5), body)
 
     def step(memory: DetourMemory) -> np.ndarray:
         return detoured_nominal(rows, robot, target, nominal, v_hat, 3.0, params.collision_radius, 0.3,
                                 memory=memory, slots=[0])[0][0]
 
     memory = DetourMemory(params.control_period_s)
-    along_wall = step(memory)
-    assert abs(along_wall[0]) > 0.1  # round the wreck, sideways
-    # A field that leads straight back down, away from the wreck (a pocket's way out).
+    first = step(memory)
     ys, xs = np.mgrid[0:40, 0:40] * 0.5 - 10.0  # cell centres: the robot is at one
-    distance = np.hypot(xs, ys + 15.0)
-    memory.fields[0] = WayField(distance, np.array([-10.25, -10.25]), 0.5, np.zeros((0, 2)), np.zeros(0),
-                                target.copy())
+    memory.fields[0] = WayField(np.hypot(xs, ys + 15.0), np.array([-10.25, -10.25]), 0.5, np.zeros((0, 2)),
+                                np.zeros(0), target.copy())
     memory.fields[0].stale = lambda *args: False  # keep this field
     for _ in range(round(STALL_S / params.control_period_s) + 1):
-        escaping = step(memory)
-    assert escaping[1] < -0.1 and abs(escaping[0]) < 0.05
+        last = step(memory)
+    return first, last, memory
+
+
+def test_a_robot_stalled_at_a_wall_of_wrecks_follows_the_way_field():
+    first, last, memory = _stalled_alone(np.array([[0.0, 1.8], [2.2, 1.2]]))
+    assert abs(first[0]) > 0.1  # round the wall, sideways
+    assert last[1] < -0.1 and abs(last[0]) < 0.05  # down the field, out of the pocket
     assert memory.escaping
+
+
+def test_a_robot_stalled_at_a_lone_post_keeps_to_its_boundary():
+    # One thing's boundary always leads round it: no escape.
+    first, last, memory = _stalled_alone(np.array([[0.0, 1.8]]))
+    assert abs(first[0]) > 0.1 and np.allclose(last, first)
+    assert not memory.escaping

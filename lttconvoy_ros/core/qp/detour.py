@@ -161,7 +161,9 @@ def _planned_way(wall: _Wall, mine: np.ndarray, tangent: np.ndarray, followed: i
         if way is not None:
             kept.giving_way[slot] = (way, memory.give_way_steps)
     escape = memory.escaping.get(slot, 0)
-    if escape == 0 and steps >= memory.stall_steps and slot not in kept.giving_way:
+    # Only among two things or more: one thing's boundary always leads round
+    # it (stalled at a lone post, the robot is held by robots, not the post).
+    if escape == 0 and steps >= memory.stall_steps and slot not in kept.giving_way and len(mine) >= 2:
         escape = memory.escape_steps
     if escape > 0:
         downhill = field.downhill(wall.positions[robot])

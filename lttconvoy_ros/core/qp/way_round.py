@@ -18,8 +18,9 @@ then it takes the shorter way again, behind the other.
 Following one thing's boundary can itself be the dead end: in a pocket of
 wrecks whose one way out leads away from the target, the boundary of the
 nearest wreck runs into a corner either way round, while the free path
-leads out past it. A robot that has stood still at a wall for ``STALL_S``
-and does not give way follows the way field downhill (towards the
+leads out past it. A robot that has stood still for ``STALL_S`` at a wall
+of two things or more (one thing's boundary always leads round it) and
+does not give way follows the way field downhill (towards the
 neighbouring grid cell nearest the circle along free space) for
 ``ESCAPE_S``, then the wall again. Standing still means staying within
 ``STILL_MPS * STALL_S`` of one spot: a robot held at a wall often
@@ -45,7 +46,8 @@ FLIP_CELLS = 2.0
 # The right of way (module docstring): any fixed direction would do; this
 # one is at 1 rad, away from the axes that lattices and walls line up with.
 PRIORITY_AXIS = np.array([np.cos(1.0), np.sin(1.0)])
-# A detouring robot stands still when it moves slower than this (m/s)...
+# A detouring robot stands still while it stays within STILL_MPS * STALL_S
+# of one spot (slower than this on average, m/s) ...
 STILL_MPS = 0.02
 # ... and gives way after standing still for this long (s),
 STALL_S = 2.0
