@@ -162,3 +162,38 @@ def test_a_jittered_step_is_discretized_exactly(gains):
         exact = expm(_augmented(*gains) * (step_ns * 1e-9))[:3]
         assert np.allclose(np.column_stack([phi, gamma0, gamma1]), exact, rtol=1e-12,
                            atol=1e-12 * np.abs(exact).max())
+
+
+def test_an_overflowing_measurement_restarts_the_estimate(recwarn):
+    """Two finite positions at opposite ends of the float range: the state
+    update overflows; the estimate starts again from the last measurement
+    (finite, at rest) without a numpy warning."""
+    estimator = TargetVelocityEstimator(PAPER_2D)
+    estimator.update(0, [0.0, 0.0])
+    estimator.update(NS // 20, [1.5e308, 0.0])
+    estimator.update(NS // 10, [-1.5e308, 0.0])
+    assert np.all(np.isfinite(estimator.position())) and np.all(np.isfinite(estimator.raw_velocity()))
+    assert estimator.position().tolist() == [-1.5e308, 0.0]
+    assert estimator.raw_velocity().tolist() == [0.0, 0.0]
+    assert not [w for w in recwarn if issubclass(w.category, RuntimeWarning)]
+
+
+def test_the_unguarded_update_is_the_guarded_one_bit_for_bit(monkeypatch):
+    """Ordinary magnitudes skip numpy's error-state guard: the same arithmetic,
+    so the same states to the last bit as with the guard on every step."""
+    import lttconvoy_ros.core.estimator as module
+
+    rng = np.random.default_rng(4)
+    stamps = np.cumsum(rng.integers(40_000_000, 60_000_000, 200))
+    path = np.cumsum(rng.normal(0.0, 0.05, (200, 3)), axis=0)
+    states = []
+    for magnitude in (module.UNGUARDED_MAGNITUDE, 0.0):
+        monkeypatch.setattr(module, 'UNGUARDED_MAGNITUDE', magnitude)
+        estimator = TargetVelocityEstimator(PAPER_3D.replace(chi3=0.3))
+        trace = []
+        for stamp, position in zip(stamps.tolist(), path, strict=True):
+            estimator.update(stamp, position)
+            trace.append(np.concatenate([estimator.position(), estimator.raw_velocity(), estimator.acceleration(),
+                                         estimator.velocity()]))
+        states.append(np.array(trace))
+    assert states[0].tobytes() == states[1].tobytes()

@@ -12,6 +12,7 @@ from lttconvoy_ros.core.errors import ConvoyInputError
 from lttconvoy_ros.core.geometry import (
     Arena,
     Obstacle,
+    all_finite,
     arena_from_flat,
     as_point,
     obstacles_from_flat,
@@ -73,3 +74,15 @@ def test_an_arena_is_a_convex_polygon_stored_counter_clockwise():
         arena_from_flat([0, 0, 1], 0.0)
     with pytest.raises(ConvoyInputError, match='margin'):
         Arena(((0, 0), (1, 0), (0, 1)), margin=-1)
+
+
+@pytest.mark.parametrize('size', [1, 6, 64, 65, 500])
+def test_all_finite_finds_every_nan_and_infinity(size):
+    values = np.full(size, 1.7e308)  # their sum overflows: still finite
+    assert all_finite(values) and all_finite(values.reshape(1, -1))
+    for bad in (math.nan, math.inf, -math.inf):
+        for where in {0, size // 2, size - 1}:
+            broken = values.copy()
+            broken[where] = bad
+            assert not all_finite(broken)
+    assert all_finite(np.zeros((0, 3)))

@@ -38,6 +38,12 @@ from .errors import ConvoyInputError
 from .geometry import as_point
 from .params import ConvoyParams, validate
 
+# Below this magnitude (m, m/s) no step of the state update can overflow,
+# so the update runs without numpy's error-state guard (a sizeable part of
+# a node's estimator step); beyond it the guarded update, whose overflow
+# restarts the estimate.
+UNGUARDED_MAGNITUDE = 1e100
+
 
 def small_expm(matrix: np.ndarray) -> np.ndarray:
     """exp(matrix) of a small square matrix: scaling and squaring with an
@@ -125,6 +131,9 @@ class TargetVelocityEstimator:
         self._last_position: np.ndarray | None = None
         self._last_stamp_ns: int | None = None
         self._known_velocity: np.ndarray | None = None
+        # By step length (ns): (Phi, Gamma0 as a column, Gamma1 as a column).
+        self._transitions: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._limit = self.params.estimate_limit_ratio * self.params.input_limit
         self.reset()
 
     @property
@@ -147,6 +156,7 @@ class TargetVelocityEstimator:
         self._last_position = None
         self._last_stamp_ns = None
         self._known_velocity = None
+        self._clamped: np.ndarray | None = None  # velocity(), until the next measurement
 
     def update(self, stamp_ns: int, position: object, known_velocity: object | None = None) -> bool:
         """Feed one measurement; returns False (and changes nothing) if its stamp
@@ -165,17 +175,34 @@ class TargetVelocityEstimator:
             self._state = np.vstack([x_d, np.zeros((2, n))])
         else:
             step_ns = stamp_ns - self._last_stamp_ns
-            slope = (x_d - self._last_position) / (step_ns * 1e-9)
-            phi, gamma0, gamma1 = _transition(self.params.chi1, self.params.chi2, self.params.chi3, step_ns)
-            with np.errstate(all='ignore'):  # an overflow is caught below
-                state = phi @ self._state + gamma0[:, None] * self._last_position + gamma1[:, None] * slope
-            # A state that overflowed (an absurd measurement got through) starts
-            # again from this measurement instead of poisoning every later step.
-            self._state = state if np.isfinite(state).all() else np.vstack([x_d, np.zeros((2, n))])
+            phi, gamma0, gamma1 = self._transition(step_ns)
+            last = self._last_position
+            if max(map(abs, self._state.ravel().tolist() + x_d.tolist() + last.tolist())) < UNGUARDED_MAGNITUDE:
+                slope = (x_d - last) / (step_ns * 1e-9)
+                self._state = phi @ self._state + gamma0 * last + gamma1 * slope
+            else:
+                with np.errstate(all='ignore'):  # an overflow is caught below
+                    slope = (x_d - last) / (step_ns * 1e-9)
+                    state = phi @ self._state + gamma0 * last + gamma1 * slope
+                # A state that overflowed (an absurd measurement got through) starts
+                # again from this measurement instead of poisoning every later step.
+                self._state = state if np.isfinite(state).all() else np.vstack([x_d, np.zeros((2, n))])
         self._last_position = x_d
         self._last_stamp_ns = stamp_ns
         self._known_velocity = velocity
+        self._clamped = None
         return True
+
+    def _transition(self, step_ns: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(Phi, Gamma0, Gamma1) of a step of ``step_ns`` ns, the Gammas as
+        columns (the last 64 step lengths kept: a node's jitter by a few)."""
+        cached = self._transitions.get(step_ns)
+        if cached is None:
+            phi, gamma0, gamma1 = _transition(self.params.chi1, self.params.chi2, self.params.chi3, step_ns)
+            if len(self._transitions) >= 64:
+                self._transitions.clear()
+            cached = self._transitions[step_ns] = (phi, gamma0[:, None], gamma1[:, None])
+        return cached
 
     def raw_velocity(self) -> np.ndarray:
         """The observer's unclamped v_hat (m/s); zeros before the first measurement."""
@@ -186,14 +213,17 @@ class TargetVelocityEstimator:
     def velocity(self) -> np.ndarray:
         """The estimate for the controller: v_hat (or the known velocity), m/s,
         clamped to |.|_inf <= estimate_limit_ratio * zeta."""
+        if self._clamped is not None:
+            return self._clamped.copy()
         if self._known_velocity is not None:
             source = self._known_velocity
         elif self._state is not None:
             source = self._state[1]
         else:
             return np.zeros(self.params.dimension)
-        limit = self.params.estimate_limit_ratio * self.params.input_limit
-        return np.minimum(np.maximum(source, -limit), limit)  # np.clip, at a third of its cost
+        limit = self._limit
+        self._clamped = np.minimum(np.maximum(source, -limit), limit)  # np.clip, at a third of its cost
+        return self._clamped.copy()
 
     def acceleration(self) -> np.ndarray:
         """The observer's a_hat (m/s^2); zeros with chi3 = 0 or before the first measurement."""

@@ -11,6 +11,18 @@ from .errors import ConvoyInputError, ScenarioError
 
 # Below this distance (metres) a direction between two points is undefined.
 COINCIDENT_M = 1e-9
+# Up to this many entries an array is cheaper to check in Python floats.
+SMALL_ARRAY = 64
+_FLOAT = np.dtype(np.float64)
+
+
+def all_finite(values: np.ndarray) -> bool:
+    """True if every entry of a float array is finite. A few numbers (a
+    node's) are checked in Python: ``ndarray.all`` costs microseconds on
+    them, and a sum or a dot product would warn on overflow."""
+    if values.size <= SMALL_ARRAY:
+        return all(map(math.isfinite, values.ravel().tolist()))
+    return bool(np.isfinite(values).all())
 
 
 def as_points(values: object, dimension: int, what: str) -> np.ndarray:
@@ -18,7 +30,7 @@ def as_points(values: object, dimension: int, what: str) -> np.ndarray:
     if (isinstance(values, np.ndarray) and values.dtype == np.float64 and values.ndim == 2
             and values.shape[1] == dimension):
         # Fast path (the simulator's and node's own arrays): only the finiteness check.
-        if not np.isfinite(values).all():
+        if not all_finite(values):
             raise ConvoyInputError(f'{what}: contains NaN or infinity: {values.tolist()}')
         return values.copy()
     try:
@@ -40,7 +52,7 @@ def as_points(values: object, dimension: int, what: str) -> np.ndarray:
 def as_point(values: object, dimension: int, what: str) -> np.ndarray:
     """(dimension,) float array copy of ``values``; raises ConvoyInputError if unusable."""
     if isinstance(values, np.ndarray) and values.dtype == np.float64 and values.shape == (dimension,):
-        if not np.isfinite(values).all():
+        if not all_finite(values):
             raise ConvoyInputError(f'{what}: contains NaN or infinity: {values.tolist()}')
         return values.copy()
     points = as_points(values, dimension, what)
@@ -53,19 +65,23 @@ def as_checked(dimension: int, named: dict[str, tuple[object, bool]]) -> list[np
     """The arrays of ``named`` ({what: (values, one point?)}): (dimension,)
     for one point, (K, dimension) otherwise, float, all finite. Arrays that
     already have that form are taken as they are (not copied) and checked
-    together in one call; anything else goes through :func:`as_point` or
+    together; anything else goes through :func:`as_point` or
     :func:`as_points`. Raises ConvoyInputError naming what is wrong."""
     arrays, taken = [], []
     for what, (values, single) in named.items():
-        if (isinstance(values, np.ndarray) and values.dtype == np.float64
+        if (type(values) is np.ndarray and values.dtype is _FLOAT
                 and (values.shape == (dimension,) if single else values.ndim == 2 and values.shape[1] == dimension)):
             arrays.append(values)
-            taken.append(values.reshape(-1))
+            taken.append(values)
         else:
             arrays.append(as_point(values, dimension, what) if single else as_points(values, dimension, what))
-    if taken and not np.isfinite(np.concatenate(taken)).all():
+    if sum(array.size for array in taken) <= SMALL_ARRAY:
+        finite = all(map(math.isfinite, [c for array in taken for c in array.ravel().tolist()]))
+    else:
+        finite = all(all_finite(array) for array in taken)
+    if not finite:
         for what, array in zip(named, arrays, strict=True):
-            if not np.isfinite(array).all():
+            if not all_finite(array):
                 raise ConvoyInputError(f'{what}: contains NaN or infinity: {array.tolist()}')
     return arrays
 

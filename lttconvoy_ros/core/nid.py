@@ -25,6 +25,10 @@ import math
 import numpy as np
 
 from .vehicles import VehicleLimits
+from .vocabulary import RobotModel
+
+_MODELS = frozenset(m.value for m in RobotModel)
+_PLANAR = frozenset(m.value for m in RobotModel if m.planar)  # (a RobotModel equals its value)
 
 # The functions below take scalars (one robot: a node) or arrays over robots
 # (the simulator), elementwise; heading in radians, positions in metres.
@@ -100,10 +104,10 @@ def vehicle_command(model: str, u: np.ndarray, yaw: float, lookahead: float, inp
     One robot's command (a node's), in Python floats: on a single robot the
     arithmetic of :func:`unicycle_command`, :func:`limit_command` and
     :func:`holonomic_command` costs less than one numpy call (tested equal)."""
-    from .vocabulary import RobotModel
-
-    values = [float(x) for x in np.asarray(u, dtype=float).reshape(-1).tolist()]
-    if RobotModel(model).planar:
+    values = (u.ravel() if isinstance(u, np.ndarray) else np.asarray(u, dtype=float).ravel()).tolist()
+    if model not in _MODELS:
+        RobotModel(model)  # raises ValueError naming it
+    if model in _PLANAR:
         c, s = math.cos(yaw), math.sin(yaw)
         v = _clamp(values[0] * c + values[1] * s, limits.max_speed)
         omega_max = limits.max_yaw_rate

@@ -112,6 +112,7 @@ class FleetController:
                                   np.concatenate([np.full(n, -params.input_limit), [0.0]]),
                                   np.concatenate([np.full(n, params.input_limit), [INFINITY]]))
         self._workspaces: dict[int, OsqpWorkspace] = {}
+        self._daqp = params.qp_solver == QpSolver.DAQP
         self._linear = np.zeros(n + 1)  # the QP's linear term -2 nominal, 0 (for the slack)
         self._detours = DetourMemory(params.control_period_s)  # by slot: what each robot's detour follows
         self._radii: dict[int, tuple[float, float]] = {}  # working count -> (rho, rho_min), one robot
@@ -197,7 +198,7 @@ class FleetController:
                                         slots)
         count = rows.count
         started = time.perf_counter()
-        if count == 1 and params.qp_solver == QpSolver.DAQP:
+        if count == 1 and self._daqp:
             result, failed = self._solve_alone(rows, nominal[0])
         else:
             if count >= RELAXATION_MIN_BATCH or params.qp_solver == QpSolver.OSQP:
@@ -234,7 +235,7 @@ class FleetController:
         else:
             ok = self._feasible_alone(rows, z)
         result = FleetStep(z[None, :n], z[n:], np.zeros(1, dtype=bool), [status], [''],
-                           rows.barrier.min(keepdims=True), np.zeros(1), np.array([iterations]), rows, 0.0)
+                           np.array([min(rows.barrier.tolist())]), np.zeros(1), np.array([iterations]), rows, 0.0)
         return result, [] if ok else [0]
 
     def _rows(self, positions: np.ndarray, others: np.ndarray, kinds: np.ndarray, target: np.ndarray,
@@ -374,13 +375,13 @@ class FleetController:
     def _feasible_alone(self, rows: RowBatch, z: np.ndarray) -> bool:
         """One robot's z = [u, delta]: every row (M z, the slack's column is
         only the target row's), the box and delta >= 0 (to FEASIBILITY_TOL)."""
+        values = z.tolist()
+        if values[-1] < 0 or max(map(abs, values[:-1])) > self.params.input_limit * (1 + FEASIBILITY_TOL):
+            return False
         residual = rows.matrix @ z
         residual -= rows.upper
-        values = z.tolist()
-        if values[-1] < 0 or max(abs(c) for c in values[:-1]) > self.params.input_limit * (1 + FEASIBILITY_TOL):
-            return False
-        return bool(residual.max() <= FEASIBILITY_TOL  # enough; else the scaled test, row by row
-                    or (residual <= FEASIBILITY_TOL * np.maximum(1.0, np.abs(rows.upper))).all())
+        return (max(residual.tolist()) <= FEASIBILITY_TOL  # enough; else the scaled test, row by row
+                or bool((residual <= FEASIBILITY_TOL * np.maximum(1.0, np.abs(rows.upper))).all()))
 
     def _solve_one(self, matrix: np.ndarray, upper: np.ndarray, nominal: np.ndarray,
                    slot: int) -> tuple[np.ndarray | None, str, int]:
@@ -394,6 +395,6 @@ class FleetController:
             z, status, iterations = self._dense.solve(self._linear, matrix, upper)
         if z is not None:  # bounds hold up to rounding: make them exact
             zeta, values = self.params.input_limit, z.tolist()
-            if values[-1] < 0.0 or max(abs(c) for c in values[:-1]) > zeta:
+            if values[-1] < 0.0 or max(map(abs, values[:-1])) > zeta:
                 z[:] = [min(max(c, -zeta), zeta) for c in values[:-1]] + [max(values[-1], 0.0)]
         return z, status, iterations

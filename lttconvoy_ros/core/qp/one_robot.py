@@ -13,6 +13,7 @@ tested against each other on every kind of row.
 from __future__ import annotations
 
 import math
+import operator
 
 import numpy as np
 
@@ -31,14 +32,22 @@ SCREEN_WITH_NUMPY_FROM = 12
 def _unit(offset: list[float]) -> tuple[float, list[float]]:
     """(|offset|, offset / |offset|); a zero offset gets the first axis (as
     :func:`~lttconvoy_ros.core.geometry.unit_vectors`)."""
-    distance = math.sqrt(sum(c * c for c in offset))
+    distance = math.hypot(*offset)
     if distance > COINCIDENT_M:
         return distance, [c / distance for c in offset]
     return distance, [1.0] + [0.0] * (len(offset) - 1)
 
 
+def _direction(x: list[float], point: list[float], distance: float) -> list[float]:
+    """(x - point) / distance, ``distance`` = |x - point|; the first axis if
+    the two coincide (as :func:`_unit`)."""
+    if distance > COINCIDENT_M:
+        return [(a - b) / distance for a, b in zip(x, point, strict=True)]
+    return [1.0] + [0.0] * (len(x) - 1)
+
+
 def _dot(p: list[float], q: list[float]) -> float:
-    return sum(a * b for a, b in zip(p, q, strict=True))
+    return sum(map(operator.mul, p, q))
 
 
 def _minus(p: list[float], q: list[float]) -> list[float]:
@@ -86,23 +95,27 @@ def one_robot_rows(params: ConvoyParams, position: np.ndarray, others: np.ndarra
                       & (kinds != _ABSENT)).nonzero()[0].tolist()
     points, kind_of, offsets = others.tolist(), kinds.tolist(), None if body is None else body.others.tolist()
     velocities = None if other_velocities is None else other_velocities.tolist()
-    big_r_sq = params.sensing_radius ** 2
+    big_r = params.sensing_radius
     margin = 0.0 if standoff is None else float(reaction_margin(params, math.sqrt(_dot(v, v))))
+    full_pair = velocities if standoff is not None else None  # moving neighbours' rows for the pair in full
     for j in candidates:
-        offset = _minus(x, points[j])
-        if kind_of[j] == _ABSENT or sum(c * c for c in offset) > big_r_sq:
+        point = points[j]
+        distance = math.dist(x, point)
+        if distance > big_r or kind_of[j] == _ABSENT:
             continue
-        distance, e = _unit(offset)
+        e = _direction(x, point, distance)
         size = r if offsets is None else r + own + offsets[j]
         h = distance - size
         moving = kind_of[j] == _MOVING
-        relative = _dot(e, v)
         if standoff is not None and not moving:  # it stands, or moves as measured
             relative = 0.0 if velocities is None else _dot(e, velocities[j])
+        else:
+            relative = _dot(e, v)
         matrix.append([-c for c in e] + [0.0])
-        upper.append(gamma * (h - margin if moving else h) - relative)
-        if moving and velocities is not None and standoff is not None:  # its share not done: the pair in full
-            upper[-1] = min(upper[-1], 2 * gamma * (h - margin) - _dot(e, velocities[j]))
+        bound = gamma * (h - margin if moving else h) - relative
+        if moving and full_pair is not None:  # its share not done: the pair in full
+            bound = min(bound, 2 * gamma * (h - margin) - _dot(e, full_pair[j]))
+        upper.append(bound)
         kind.append(_NEIGHBOUR if moving else _STATIC)
         index.append(j)
         barrier.append(h)

@@ -167,14 +167,11 @@ class ConvoyController:
         steering = self._steering_at(heading)
         out = self.fleet.step(x[None, :], others, kinds, x_d, v_hat[None, :], c_bar, check_inputs=False, body=body,
                               other_velocities=velocities, steering=steering)
-        common = dict(u=out.u[0], slack=float(out.slack[0]), status=out.status[0],
-                      min_barrier=float(out.min_barrier[0]), iterations=int(out.iterations[0]),
-                      solve_time_s=out.solve_time_s, _rows=out.rows, _moving_count=len(moving),
-                      _input_limit=self.params.input_limit)
-        if out.fallback[0]:
-            return StepResult(fallback=True, reason=out.reasons[0], max_violation=float(out.max_violation[0]),
-                              **common)
-        return StepResult(fallback=False, **common)
+        fallback = bool(out.fallback[0])
+        return StepResult(out.u[0], out.slack.item(), fallback, out.status[0], out.reasons[0] if fallback else '',
+                          out.min_barrier.item(), out.iterations.item(), out.solve_time_s,
+                          out.max_violation.item() if fallback else 0.0, out.rows, len(moving),
+                          self.params.input_limit)
 
     def _steering_at(self, heading: float | None) -> Steering | None:
         """This robot's steering state at ``heading`` (rad); None unless car-like."""

@@ -84,12 +84,11 @@ class DenseSolver:
                                             np.concatenate((self._lower_bounds, np.full(count, -INFINITY))))
         sense, bupper, blower = arrays
         bupper[len(self._upper_bounds):] = upper
-        z, _, exitflag, info = daqp.solve(self._hessian, linear, np.ascontiguousarray(matrix),
+        z, _, exitflag, info = daqp.solve(self._hessian, linear,
+                                          matrix if matrix.flags.c_contiguous else np.ascontiguousarray(matrix),
                                           bupper, blower, sense, **DAQP_SETTINGS)
         status = _DAQP_EXIT.get(exitflag) or f'daqp exit flag {exitflag}'
-        # z . z is finite only if every entry is (one call instead of two;
-        # an entry beyond 1e154 counts as a failure, which no answer is).
-        if status != 'solved' or z is None or not math.isfinite(z @ z):
+        if status != 'solved' or z is None or not all(map(math.isfinite, z.tolist())):
             return None, status, int(info['iterations'])
         return z, status, int(info['iterations'])
 
