@@ -80,3 +80,13 @@ def test_each_command_is_timed_from_the_last_odometry_before_it():
     commands = [500_000, 2_000_000, 53_500_000, 60_000_000, 150_000_000]
     latencies = command_latencies_ms(odometry, commands)
     assert np.allclose(latencies, [1.0, 2.5, 9.0, 49.0])   # the first command came before any odometry
+
+
+def test_trajectory_digests_are_reproducible_and_see_a_changed_trajectory(monkeypatch):
+    import lttconvoy_ros.core.scenarios as scenarios
+    from lttconvoy_ros.experiments.bench import trajectory_digests
+
+    monkeypatch.setattr(scenarios, 'builtin_names', lambda: ['demo_2d'])
+    first, again = trajectory_digests(1.0), trajectory_digests(1.0)
+    assert first == again and set(first) == {'demo_2d'} and len(first['demo_2d']) == 16
+    assert trajectory_digests(1.5)['demo_2d'] != first['demo_2d']  # a longer run: other trajectories

@@ -2,6 +2,7 @@
 
     lttconvoy-bench                    # everything, ~2 min; JSON + Markdown in runs/bench/
     lttconvoy-bench --quick            # fewer instances
+    lttconvoy-bench --digests          # only the simulator's trajectory digests (before/after a change)
 
 What is measured and against what: :mod:`lttconvoy_ros.experiments.bench_step` (the control
 step) and :mod:`lttconvoy_ros.experiments.bench` (the simulator).
@@ -14,7 +15,7 @@ import json
 import sys
 from pathlib import Path
 
-from ..experiments.bench import LOAD_NEIGHBOURS, markdown, simulator_throughput
+from ..experiments.bench import LOAD_NEIGHBOURS, markdown, simulator_throughput, trajectory_digests
 from ..experiments.bench_step import control_step_groups, step_breakdown
 from ..experiments.node_load import node_load
 from ..experiments.node_timing import fleet_timing, import_times, machine_note
@@ -26,12 +27,19 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--quick', action='store_true', help='fewer instances and repeats')
     parser.add_argument('--out', default='runs/bench', metavar='DIR')
     parser.add_argument('--no-fleet', action='store_true', help='skip the ROS fleet measurement')
+    parser.add_argument('--digests', action='store_true',
+                        help="only print a digest of each built-in scenario's simulated trajectories (~1 min): "
+                             'a change that keeps the arithmetic keeps them')
     parser.add_argument('--doc', metavar='FILE', help='also write the tables into FILE between its "<!-- '
                         'lttconvoy-bench: begin -->" and "<!-- lttconvoy-bench: end -->" lines')
     return parser
 
 
 def _run(args: argparse.Namespace) -> int:
+    if args.digests:
+        for name, digest in trajectory_digests().items():
+            print(f'{name:28s} {digest}')
+        return 0
     if args.doc:
         doc_text(Path(args.doc), 'lttconvoy-bench')
     if not args.no_fleet:
@@ -39,7 +47,7 @@ def _run(args: argparse.Namespace) -> int:
         ensure_isolated()  # the fleet part starts DDS
     report = {'machine': machine_note(), 'control_step': control_step_groups(args.quick),
               'step_breakdown': step_breakdown(args.quick), 'imports': import_times(),
-              'simulator': simulator_throughput(args.quick)}
+              'simulator': simulator_throughput(args.quick), 'digests': trajectory_digests()}
     if not args.no_fleet:
         seconds = 10.0 if args.quick else 20.0
         report['node_load'] = [node_load(neighbours, seconds) for neighbours in (LOAD_NEIGHBOURS, 30)]

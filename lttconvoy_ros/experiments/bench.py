@@ -66,6 +66,31 @@ def simulator_throughput(quick: bool) -> list[dict[str, Any]]:
     return rows
 
 
+DIGEST_DURATION_S = 30.0  # of each built-in scenario's trajectories
+
+
+def trajectory_digests(duration_s: float = DIGEST_DURATION_S) -> dict[str, str]:
+    """Every built-in scenario simulated for ``duration_s`` (at most its own
+    length): the first 16 hex digits of a SHA-256 over its controlled points,
+    target and velocity estimates. A change meant to leave the simulator's
+    arithmetic alone must leave them alone; compare on one machine (another
+    CPU's BLAS may round differently)."""
+    import hashlib
+
+    from ..core.scenarios import builtin_names, load_builtin
+    from ..core.simulator import simulate
+
+    digests = {}
+    for name in builtin_names():
+        scenario = load_builtin(name)
+        result = simulate(replace(scenario, duration_s=min(scenario.duration_s, duration_s)))
+        digest = hashlib.sha256()
+        for array in (result.points, result.target, result.velocity_estimates):
+            digest.update(array.tobytes())
+        digests[name] = digest.hexdigest()[:16]
+    return digests
+
+
 # The node-load goals are measured with this many simulated neighbours.
 LOAD_NEIGHBOURS = 6
 
@@ -144,6 +169,7 @@ def markdown(report: dict[str, Any]) -> str:
     for row in report['simulator']:
         lines.append(f"| {row['case']} | {row['robots']} | {row['robot_steps_per_cpu_s']:.0f} "
                      f"| {row['us_per_robot_step']:.1f} | {row['load_average']:.2f} |")
+    lines += _digest_lines(report.get('digests', {}))
     lines += _node_load_lines(report.get('node_load', []))
     fleet = report.get('fleet')
     if fleet and 'error' not in fleet:
@@ -164,6 +190,15 @@ def markdown(report: dict[str, Any]) -> str:
     elif fleet:
         lines += ['', f"ROS fleet measurement failed: {fleet['error']}"]
     return '\n'.join(lines)
+
+
+def _digest_lines(digests: dict[str, str]) -> list[str]:
+    if not digests:
+        return []
+    lines = ['', f'Simulator trajectories ({DIGEST_DURATION_S:.0f} s of each built-in scenario; SHA-256 of the '
+                 'controlled points, the target and the estimates, first 16 hex digits; '
+                 '`lttconvoy-bench --digests` prints them alone):', '', '| scenario | digest |', '|---|---|']
+    return lines + [f'| {name} | `{digest}` |' for name, digest in digests.items()]
 
 
 def _node_load_lines(loads: list[dict[str, Any]]) -> list[str]:
