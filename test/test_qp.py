@@ -278,3 +278,22 @@ def test_a_neighbour_measured_not_to_do_its_share_is_taken_in_full():
     # A neighbour measured moving with the target does its share: nothing changes.
     along = controller.step(*args, neighbour_velocities=[v_hat])
     assert np.allclose(along.u, trusting.u, atol=1e-12)
+
+
+@pytest.mark.parametrize('row', [0, 1, 2])
+def test_the_lone_robots_answer_check_refuses_a_nan_row_wherever_it_is(row):
+    """The check of a node's QP answer: a row that came out NaN (an overflow
+    upstream) fails it, whichever row it is, and a clean set of rows passes."""
+    from lttconvoy_ros.core.qp.one_robot import one_robot_rows
+
+    params = PAPER_2D.replace(formulation='faithful')
+    controller = ConvoyController(params)
+    rows = one_robot_rows(params, np.array([0.0, 0.0]), np.array([[2.0, 0.0], [0.0, 2.5]]),
+                          np.ones(2, dtype=np.int8), np.array([0.0, 5.0]), np.zeros(2), np.zeros((0, 2)),
+                          np.zeros(0), None)
+    assert rows.upper.shape == (3,)
+    z = np.zeros(3)
+    z[2] = max(0.0, -rows.upper[0])  # the slack makes the target row hold at u = 0
+    assert controller.fleet._feasible_alone(rows, z)
+    rows.upper[row] = math.nan
+    assert not controller.fleet._feasible_alone(rows, z)

@@ -380,7 +380,8 @@ class FleetController:
             return False
         residual = rows.matrix @ z
         residual -= rows.upper
-        return (max(residual.tolist()) <= FEASIBILITY_TOL  # enough; else the scaled test, row by row
+        # Every row within the tolerance is enough (a NaN is not), else the scaled test, row by row.
+        return (all(value <= FEASIBILITY_TOL for value in residual.tolist())
                 or bool((residual <= FEASIBILITY_TOL * np.maximum(1.0, np.abs(rows.upper))).all()))
 
     def _solve_one(self, matrix: np.ndarray, upper: np.ndarray, nominal: np.ndarray,

@@ -74,7 +74,7 @@ class WayField:
         the 8 cells round the robot's cell: the way along the free path, not
         round one thing's boundary; None where every one is walled in or off
         the grid."""
-        column, row = np.floor((position - self.origin) / self.cell).astype(int)
+        row, column = self._cell(position)
         rows, columns = self.distance.shape
         low, high = max(row - 1, 0), min(row + 2, rows)
         left, right = max(column - 1, 0), min(column + 2, columns)
@@ -92,9 +92,14 @@ class WayField:
     def ahead(self, position: np.ndarray, direction: np.ndarray) -> float:
         """The distance (m) to the circle from PROBE_CELLS cells along the
         unit ``direction`` from ``position`` (inf off the grid or walled in)."""
-        column, row = np.floor((position + PROBE_CELLS * self.cell * direction - self.origin) / self.cell).astype(int)
+        row, column = self._cell(position + PROBE_CELLS * self.cell * direction)
         rows, columns = self.distance.shape
         return float(self.distance[row, column]) if 0 <= row < rows and 0 <= column < columns else np.inf
+
+    def _cell(self, point: np.ndarray) -> tuple[int, int]:
+        """(row, column) of the grid cell holding ``point`` (m), which may be off the grid."""
+        column, row = np.floor((point - self.origin) / self.cell).astype(int).tolist()
+        return row, column
 
 
 def way_field(position: np.ndarray, centres: np.ndarray, radii: np.ndarray, target: np.ndarray,
