@@ -7,7 +7,8 @@ from __future__ import annotations
 import math
 import threading
 import time
-from typing import Any, Callable
+from contextlib import contextmanager
+from typing import Any, Callable, Iterator
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
@@ -37,6 +38,7 @@ class Ros:
         rclpy.init(context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.nodes: list[Any] = []
+        self.outsiders = 0
         self.probe = rclpy.create_node('probe', context=self.context)
         self.add(self.probe)
         self.thread = threading.Thread(target=self.executor.spin, daemon=True)
@@ -46,6 +48,18 @@ class Ros:
         self.nodes.append(node)
         self.executor.add_node(node)
         return node
+
+    @contextmanager
+    def outside_publisher(self, msg_type: Any, topic: str, qos: Any) -> Iterator[Any]:
+        """A publisher on a node of its own that no executor spins, destroyed
+        on leaving: destroying a publisher of a node the executor is spinning
+        races with the executor's wait set (its spin thread dies)."""
+        self.outsiders += 1
+        node = rclpy.create_node(f'outside{self.outsiders}', context=self.context)
+        try:
+            yield node.create_publisher(msg_type, topic, qos)
+        finally:
+            node.destroy_node()
 
     def close(self) -> None:
         self.executor.shutdown(timeout_sec=5)

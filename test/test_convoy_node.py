@@ -213,14 +213,13 @@ def test_a_second_publisher_on_a_fleet_topic_stops_the_robot_with_an_error_until
     convoy_node(ros)
     Feeder(ros, FLEET)
     wait_for(lambda: any(abs(c.angular.z) > 1e-6 for c in commands), what='a moving command')
-    spoofer = ros.probe.create_publisher(Odometry, '/b/odom', qos_profile_sensor_data)
-    report = wait_for(lambda: next((d for d in reversed(diagnostics) if 'more than one publisher' in
-                                    d.status[0].message), None), what='the duplicate publisher reported')
-    assert report.status[0].level == DiagnosticStatus.ERROR and status_of(report)['state'] == 'untrusted input'
-    count = len(commands)
-    wait_for_more(commands, 5)
-    assert all(c.linear.x == 0.0 and c.angular.z == 0.0 for c in commands[count:])
-    ros.probe.destroy_publisher(spoofer)
+    with ros.outside_publisher(Odometry, '/b/odom', qos_profile_sensor_data):
+        report = wait_for(lambda: next((d for d in reversed(diagnostics) if 'more than one publisher' in
+                                        d.status[0].message), None), what='the duplicate publisher reported')
+        assert report.status[0].level == DiagnosticStatus.ERROR and status_of(report)['state'] == 'untrusted input'
+        count = len(commands)
+        wait_for_more(commands, 5)
+        assert all(c.linear.x == 0.0 and c.angular.z == 0.0 for c in commands[count:])
     wait_for(lambda: status_of(diagnostics[-1]).get('state') == 'running', timeout_s=15, what='running again')
 
 
@@ -229,11 +228,10 @@ def test_one_absurd_target_pose_is_dropped_and_the_node_keeps_convoying(ros):
     node = convoy_node(ros)
     Feeder(ros, FLEET)
     wait_for(lambda: any(status_of(d).get('qp_status') == 'solved' for d in diagnostics), what='a solve')
-    bad = ros.probe.create_publisher(type(target_pose(ros.probe, 0.0, 0.0)), '/target/pose', qos_profile_sensor_data)
     dropped = node.dropped
-    bad.publish(target_pose(ros.probe, 1e308, 1.0))
-    wait_for(lambda: node.dropped > dropped, what='the absurd pose dropped')
-    ros.probe.destroy_publisher(bad)
+    with ros.outside_publisher(type(target_pose(ros.probe, 0.0, 0.0)), '/target/pose', qos_profile_sensor_data) as bad:
+        bad.publish(target_pose(ros.probe, 1e308, 1.0))
+        wait_for(lambda: node.dropped > dropped, what='the absurd pose dropped')
     start = len(diagnostics)
     wait_for(lambda: any(status_of(d).get('qp_status') == 'solved' for d in diagnostics[start:]),
              what='solving again')

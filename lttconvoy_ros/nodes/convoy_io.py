@@ -1,8 +1,14 @@
-"""The convoy node's message types and QoS."""
+"""The convoy node's message types, QoS, subscriptions and publishers.
+
+The fleet's poses, the target and the neighbours' u* arrive raw and are read
+by :mod:`.wire` (rclpy's conversion of each message to Python objects cost
+more than the control step).
+"""
 
 from __future__ import annotations
 
-from typing import Any
+from functools import partial
+from typing import Any, Callable
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, Twist, TwistStamped, Vector3Stamped
@@ -13,6 +19,7 @@ from visualization_msgs.msg import MarkerArray
 
 from ..recording import schema
 from .convoy_parameters import POSE_TYPES
+from .wire import WireError, read_pose, read_vector
 
 # Reliable, as the AgileX drivers subscribe to cmd_vel.
 COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -27,10 +34,18 @@ TARGET_MESSAGES = {'pose': PoseStamped, 'pose_with_covariance': PoseWithCovarian
 """target_type -> the target's message."""
 
 
-def pose_of(msg: Any) -> Any:
-    """The geometry_msgs/Pose of a PoseStamped, PoseWithCovarianceStamped or Odometry."""
-    pose = msg.pose
-    return pose.pose if hasattr(pose, 'pose') else pose
+def _raw(node: Any, what: str, read: Callable[[bytes], Any], handle: Callable[[Any], None]) -> Callable[[bytes], None]:
+    """A raw subscription's callback: ``read`` the bytes, then ``handle`` what
+    they hold; bytes that do not parse are dropped and counted."""
+    def callback(data: bytes) -> None:
+        try:
+            message = read(data)
+        except WireError as exc:
+            node.view.drop()
+            node._drop(f'{what}: {exc}')
+            return
+        handle(message)
+    return callback
 
 
 def create_interfaces(node: Any) -> None:
@@ -43,16 +58,21 @@ def create_interfaces(node: Any) -> None:
     for name in node.fleet:
         topic = own_topic if name == node.robot else node.robot_topic(name, neighbour_topic)
         subscription = node.create_subscription(
-            pose_message, topic, lambda msg, name=name: node._on_pose(name, msg), qos_profile_sensor_data)
+            pose_message, topic, _raw(node, f'{name} pose', partial(read_pose, layout=node.pose_type),
+                                      partial(node._on_pose, name)), qos_profile_sensor_data, raw=True)
         guarded.append(subscription.topic_name)
     target_topic = g('target_topic') or f'{node.fleet_namespace}/target/pose'
-    subscription = node.create_subscription(TARGET_MESSAGES[node.target_type], target_topic, node._on_target,
-                                            qos_profile_sensor_data)
+    subscription = node.create_subscription(
+        TARGET_MESSAGES[node.target_type], target_topic,
+        _raw(node, 'target', partial(read_pose, layout=node.target_type), node._on_target), qos_profile_sensor_data,
+        raw=True)
     guarded.append(subscription.topic_name)
     # The neighbours' u*: the evidence that their controllers are alive.
     for name in node.view.others:
-        node.create_subscription(Vector3Stamped, node.robot_topic(name, schema.DESIRED_VELOCITY),
-                                 lambda msg, name=name: node._on_neighbour_command(name, msg), STATE_QOS)
+        node.create_subscription(
+            Vector3Stamped, node.robot_topic(name, schema.DESIRED_VELOCITY),
+            _raw(node, f'{name} u*', read_vector, partial(node._on_neighbour_command, name)),
+            STATE_QOS, raw=True)
     node.enable_topics = []
     for topic in (schema.ENABLE, f'{node.fleet_namespace}/{schema.ENABLE}'):
         node.enable_topics.append(node.create_subscription(Bool, topic, node._on_enable, ENABLE_QOS).topic_name)

@@ -32,8 +32,6 @@ from __future__ import annotations
 from typing import Any, Sequence
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import Twist, TwistStamped, Vector3Stamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from std_msgs.msg import Bool
@@ -51,8 +49,8 @@ from ..core.watchdogs import FrozenOdometryDetector, StartupWait, StepSchedule
 from ..recording import schema
 from ..recording.schema import DiagnosticKey as Key
 from ..recording.schema import DiagnosticLevel, NodeState
-from .common import run_node, vector3_stamped
-from .convoy_io import create_interfaces, pose_of
+from .common import run_node
+from .convoy_io import create_interfaces
 from .convoy_parameters import (
     NODE_LIMITS,
     declare_parameters,
@@ -63,8 +61,9 @@ from .convoy_parameters import (
     params_from_node,
     speed_bounds,
 )
-from .convoy_reports import Summary, status_message
+from .convoy_reports import Summary
 from .markers import view_markers
+from .wire import WirePose, WireVector, write_diagnostics, write_twist, write_twist_stamped, write_vector
 
 TARGET = 'target'  # the target's track in the fleet view
 
@@ -193,30 +192,27 @@ class ConvoyNode(Node):
         self.get_logger().warning(f'dropped a message: {why}', throttle_duration_sec=2.0)
         self.summary.fault(f'dropped: {why}', self._now_s())
 
-    def _on_pose(self, name: str, msg: Any) -> None:
-        if msg.header.frame_id != self.world_frame:
+    def _on_pose(self, name: str, pose: WirePose) -> None:
+        if pose.frame_id != self.world_frame:
             self.view.drop()
-            self._drop(f'{name} pose in frame {msg.header.frame_id!r}, expected {self.world_frame!r}')
+            self._drop(f'{name} pose in frame {pose.frame_id!r}, expected {self.world_frame!r}')
             return
-        pose = pose_of(msg)
         invalid = quaternion_problem(pose.orientation)
         if invalid is not None:
             self.view.drop()
             return self._drop(f'{name} pose: {invalid}')
-        p = pose.position
-        stamp = schema.stamp_ns(msg.header.stamp)
         now = self.get_clock().now().nanoseconds
-        problem = self.view.accept_odometry(name, stamp, np.array([p.x, p.y, p.z], dtype=float),
+        problem = self.view.accept_odometry(name, pose.stamp_ns, np.array(pose.position),
                                             yaw_of_quaternion(pose.orientation), now * 1e-9, now)
         if problem is not None:
             self._drop(problem)
         elif name == self.robot:
             self.summary.odometry += 1
-            if self.schedule.due_on_odometry(stamp):
+            if self.schedule.due_on_odometry(pose.stamp_ns):
                 self._tick()
 
-    def _on_neighbour_command(self, name: str, msg: Vector3Stamped) -> None:
-        u = np.array([msg.vector.x, msg.vector.y, msg.vector.z])[:self.params.dimension]
+    def _on_neighbour_command(self, name: str, command: WireVector) -> None:
+        u = np.array(command.vector[:self.params.dimension])
         point = self._point(name) if name in self.tracks else None
         self.view.heard_controller(name, u, self._now_s(), point)
 
@@ -232,20 +228,18 @@ class ConvoyNode(Node):
         if self.schedule.due_on_timer(self._now_s()):
             self._tick()
 
-    def _on_target(self, msg: Any) -> None:
-        if msg.header.frame_id != self.world_frame:
+    def _on_target(self, pose: WirePose) -> None:
+        if pose.frame_id != self.world_frame:
             self.view.drop()
-            self._drop(f'target in frame {msg.header.frame_id!r}, expected {self.world_frame!r}')
+            self._drop(f'target in frame {pose.frame_id!r}, expected {self.world_frame!r}')
             return
         n = self.params.dimension
-        pose = pose_of(msg)
-        position = np.array([pose.position.x, pose.position.y, pose.position.z])[:n]
+        position = np.array(pose.position[:n])
         velocity = None
-        if self.target_type == 'odometry':
-            t = msg.twist.twist.linear
-            velocity = np.array([t.x, t.y, t.z])[:n]
+        if self.target_type == 'odometry' and pose.linear_velocity is not None:
+            velocity = np.array(pose.linear_velocity[:n])
             velocity = velocity if np.all(np.isfinite(velocity)) else None
-        stamp, clock = schema.stamp_ns(msg.header.stamp), self.get_clock().now().nanoseconds
+        stamp, clock = pose.stamp_ns, self.get_clock().now().nanoseconds
         padded = np.zeros(3)
         padded[:n] = position
         problem = self.view.accept_odometry(TARGET, stamp, padded, 0.0, clock * 1e-9, clock)
@@ -301,8 +295,8 @@ class ConvoyNode(Node):
                                     self.limits))
         sent_s = self._now_s()
         self._last_u = result.u
-        self.u_pub.publish(vector3_stamped(stamp, self.world_frame, result.u))
-        self.v_pub.publish(vector3_stamped(stamp, self.world_frame, v_hat))
+        self.u_pub.publish(write_vector(stamp, self.world_frame, _padded(result.u)))
+        self.v_pub.publish(write_vector(stamp, self.world_frame, _padded(v_hat)))
         values.update(schema.diagnostic_values(result.slack, result.min_barrier, result.fallback, result.reason,
                                                result.status))
         values.update({Key.STALE_NEIGHBOURS: ','.join(stale), Key.NOT_COOPERATING: ','.join(passive),
@@ -353,16 +347,12 @@ class ConvoyNode(Node):
         self._report(level, message, values, False)
 
     def _send(self, vx: float, vy: float, vz: float, yaw_rate: float) -> None:
-        twist = Twist()
-        twist.linear.x, twist.linear.y, twist.linear.z, twist.angular.z = vx, vy, vz, yaw_rate
+        linear, angular = (float(vx), float(vy), float(vz)), (0.0, 0.0, float(yaw_rate))
         if self.stamped:
-            msg = TwistStamped()
-            msg.header.stamp = self.get_clock().now().to_msg()
-            msg.header.frame_id = schema.child_frame(self.robot)
-            msg.twist = twist
-            self.cmd_pub.publish(msg)
+            self.cmd_pub.publish(write_twist_stamped(self.get_clock().now().nanoseconds,
+                                                     schema.child_frame(self.robot), linear, angular))
         else:
-            self.cmd_pub.publish(twist)
+            self.cmd_pub.publish(write_twist(linear, angular))
 
     def publish_stop(self) -> None:
         """Send a zero command (watchdogs, shutdown)."""
@@ -371,12 +361,10 @@ class ConvoyNode(Node):
 
     def _report(self, level: DiagnosticLevel, message: str, values: dict[str, str], fallback: bool) -> None:
         """This tick's controller state on convoy/state; counted for the summary."""
-        now = self.get_clock().now()
-        array = DiagnosticArray()
-        array.header.stamp = now.to_msg()
-        array.status = [status_message(self.robot, level, message, {Key.STATE: self._state.value, **values})]
-        self.state_pub.publish(array)
-        self.summary.tick(level, message, fallback, now.nanoseconds * 1e-9)
+        now_ns = self.get_clock().now().nanoseconds
+        self.state_pub.publish(write_diagnostics(now_ns, [(int(level), schema.DIAGNOSTIC_PREFIX + self.robot, message,
+                                                           self.robot, {Key.STATE: self._state.value, **values})]))
+        self.summary.tick(level, message, fallback, now_ns * 1e-9)
 
     def _publish_summary(self) -> None:
         self.summary_pub.publish(self.summary.report(self.get_clock().now().to_msg(), self._now_s(), self._state,
@@ -385,6 +373,12 @@ class ConvoyNode(Node):
     def _publish_markers(self) -> None:  # built only while someone (RViz) subscribes
         if self.robot in self.tracks and self.marker_pub.get_subscription_count() > 0:
             self.marker_pub.publish(view_markers(self, TARGET))
+
+
+def _padded(values: np.ndarray) -> tuple[float, float, float]:
+    """Up to three values (m/s), zero-padded to a Vector3's."""
+    padded = values.tolist() + [0.0] * (3 - len(values))
+    return padded[0], padded[1], padded[2]
 
 
 def main(args: Sequence[str] | None = None) -> int:

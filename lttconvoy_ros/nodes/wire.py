@@ -1,0 +1,226 @@
+"""The messages a convoy node hears and sends on every tick, as CDR bytes.
+
+rclpy turns every message it delivers into Python objects: for an Odometry
+that is a dozen nested messages, each built twice, and two 36-number
+covariance arrays. On the 2-core test machine that cost 0.4-0.9 ms of CPU
+per Odometry, more than the whole control step, and a node hearing six
+neighbours at 20 Hz spent most of its CPU on it (rosbags' CDR reader took
+about a fifth of that per message, and 1.5 s to import). So the convoy node
+subscribes to its pose, target and neighbour topics raw (``raw=True``) and
+reads here only what it uses: the stamp, the frame, the position and the
+orientation, an Odometry target's linear velocity, a Vector3Stamped's vector.
+What it publishes every tick (cmd_vel, u*, v_hat, its DiagnosticArray) is
+written here as bytes, which rclpy's ``publish`` sends as they are.
+
+The layout is ROS 2's CDR (XCDR1, as rmw_fastrtps_cpp and rmw_cyclonedds_cpp
+write it): a 4-byte encapsulation header whose second byte is 1 for little
+endian and 0 for big endian, then the fields in order, each number aligned
+to its own size counted from the end of that header, a string as a uint32
+length (its terminating NUL included) and its bytes, fixed arrays inline.
+Tested against rclpy's own serializer and reader, and rosbags' (``test_wire.py``).
+Bytes that do not parse raise :class:`WireError`; the node drops and counts
+the message like any other it refuses.
+"""
+
+from __future__ import annotations
+
+import struct
+from typing import NamedTuple
+
+LAYOUTS = ('odometry', 'pose_with_covariance', 'pose')
+"""What :func:`read_pose` reads: nav_msgs/Odometry, geometry_msgs/PoseWithCovarianceStamped,
+geometry_msgs/PoseStamped."""
+
+_HEADER_BYTES = 4
+_COVARIANCE_BYTES = 36 * 8
+_POSE_BYTES = 7 * 8
+_TWIST_BYTES = 6 * 8
+_STAMP = {endian: struct.Struct(endian + 'iI') for endian in '<>'}
+_LENGTH = {endian: struct.Struct(endian + 'I') for endian in '<>'}
+_POSE = {endian: struct.Struct(endian + '7d') for endian in '<>'}
+_VECTOR = {endian: struct.Struct(endian + '3d') for endian in '<>'}
+_LITTLE = b'\x00\x01\x00\x00'  # the encapsulation header this module writes
+_PADDING = bytes(8)
+
+
+class WireError(ValueError):
+    """A message's bytes are not the CDR of its type."""
+
+
+class Quaternion(NamedTuple):
+    x: float
+    y: float
+    z: float
+    w: float
+
+
+class WirePose(NamedTuple):
+    """What the convoy node uses of a stamped pose."""
+
+    stamp_ns: int
+    frame_id: str
+    position: tuple[float, float, float]
+    """m"""
+    orientation: Quaternion
+    linear_velocity: tuple[float, float, float] | None
+    """m/s, an Odometry's twist.twist.linear (None for the other layouts)."""
+
+
+class WireVector(NamedTuple):
+    """A geometry_msgs/Vector3Stamped."""
+
+    stamp_ns: int
+    frame_id: str
+    vector: tuple[float, float, float]
+
+
+def read_pose(data: bytes, layout: str) -> WirePose:
+    """The pose in ``data``, the CDR of a message of ``layout`` (:data:`LAYOUTS`)."""
+    endian = _endian(data)
+    try:
+        stamp_ns, frame_id, offset = _header(data, endian)
+        if layout == 'odometry':
+            offset = _string(data, offset, endian)[1]  # child_frame_id
+        offset = _aligned(offset, 8)
+        values = _POSE[endian].unpack_from(data, offset)
+        end = offset + _POSE_BYTES
+        velocity = None
+        if layout == 'odometry':
+            twist = end + _COVARIANCE_BYTES
+            velocity = _VECTOR[endian].unpack_from(data, twist)
+            end = twist + _TWIST_BYTES + _COVARIANCE_BYTES
+        elif layout == 'pose_with_covariance':
+            end += _COVARIANCE_BYTES
+        elif layout != 'pose':
+            raise ValueError(f'unknown pose layout {layout!r}: one of {LAYOUTS}')
+    except struct.error as exc:
+        raise WireError(f'truncated {layout} message ({len(data)} bytes): {exc}') from None
+    if len(data) < end:
+        raise WireError(f'truncated {layout} message: {len(data)} bytes, at least {end} expected')
+    return WirePose(stamp_ns, frame_id, values[:3], Quaternion(*values[3:]), velocity)
+
+
+def read_vector(data: bytes) -> WireVector:
+    """The Vector3Stamped in ``data`` (its CDR)."""
+    endian = _endian(data)
+    try:
+        stamp_ns, frame_id, offset = _header(data, endian)
+        vector = _VECTOR[endian].unpack_from(data, _aligned(offset, 8))
+    except struct.error as exc:
+        raise WireError(f'truncated Vector3Stamped message ({len(data)} bytes): {exc}') from None
+    return WireVector(stamp_ns, frame_id, vector)
+
+
+def _endian(data: bytes) -> str:
+    if len(data) < _HEADER_BYTES or data[0] != 0 or data[1] not in (0, 1):
+        raise WireError(f'not a CDR message: encapsulation header {bytes(data[:4]).hex()!r}')
+    return '<' if data[1] == 1 else '>'
+
+
+def _header(data: bytes, endian: str) -> tuple[int, str, int]:
+    """std_msgs/Header at the start: (stamp ns, frame_id, the offset after it)."""
+    sec, nanosec = _STAMP[endian].unpack_from(data, _HEADER_BYTES)
+    if nanosec >= 1_000_000_000:
+        raise WireError(f'stamp nanoseconds {nanosec} >= 1e9')
+    frame_id, offset = _string(data, _HEADER_BYTES + 8, endian)
+    return sec * 1_000_000_000 + nanosec, frame_id, offset
+
+
+def _string(data: bytes, offset: int, endian: str) -> tuple[str, int]:
+    """The string at ``offset`` (aligned first) and the offset after it."""
+    offset = _aligned(offset, 4)
+    (length,) = _LENGTH[endian].unpack_from(data, offset)
+    start = offset + 4
+    end = start + length
+    if end > len(data):
+        raise WireError(f'string of {length} bytes runs past the end of a {len(data)}-byte message')
+    if length == 0:  # (some writers send an empty string without its NUL)
+        return '', end
+    if data[end - 1] != 0:
+        raise WireError('string without its terminating NUL')
+    try:
+        return bytes(data[start:end - 1]).decode('utf-8'), end
+    except UnicodeDecodeError as exc:
+        raise WireError(f'string is not UTF-8: {exc}') from None
+
+
+def _aligned(offset: int, size: int) -> int:
+    """``offset`` moved on to a multiple of ``size`` counted from the end of the encapsulation header."""
+    return offset + (-(offset - _HEADER_BYTES)) % size
+
+
+def write_vector(stamp_ns: int, frame_id: str, vector: tuple[float, float, float]) -> bytes:
+    """A geometry_msgs/Vector3Stamped."""
+    out = _Writer()
+    out.header(stamp_ns, frame_id)
+    out.doubles(vector)
+    return out.done()
+
+
+def write_twist(linear: tuple[float, float, float], angular: tuple[float, float, float]) -> bytes:
+    """A geometry_msgs/Twist."""
+    out = _Writer()
+    out.doubles(linear + angular)
+    return out.done()
+
+
+def write_twist_stamped(stamp_ns: int, frame_id: str, linear: tuple[float, float, float],
+                        angular: tuple[float, float, float]) -> bytes:
+    """A geometry_msgs/TwistStamped."""
+    out = _Writer()
+    out.header(stamp_ns, frame_id)
+    out.doubles(linear + angular)
+    return out.done()
+
+
+def write_diagnostics(stamp_ns: int, statuses: list[tuple[int, str, str, str, dict[str, str]]]) -> bytes:
+    """A diagnostic_msgs/DiagnosticArray of (level, name, message, hardware_id, {key: value}) statuses."""
+    out = _Writer()
+    out.header(stamp_ns, '')
+    out.length(len(statuses))
+    for level, name, message, hardware_id, values in statuses:
+        out.octet(level)
+        for text in (name, message, hardware_id):
+            out.string(text)
+        out.length(len(values))
+        for key, value in values.items():
+            out.string(key)
+            out.string(value)
+    return out.done()
+
+
+class _Writer:
+    """Little-endian CDR, appended piece by piece."""
+
+    def __init__(self) -> None:
+        self._parts: list[bytes] = [_LITTLE]
+        self._size = 0  # bytes after the encapsulation header
+
+    def _put(self, data: bytes, alignment: int) -> None:
+        pad = -self._size % alignment
+        if pad:
+            self._parts.append(_PADDING[:pad])
+        self._parts.append(data)
+        self._size += pad + len(data)
+
+    def header(self, stamp_ns: int, frame_id: str) -> None:
+        sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
+        self._put(_STAMP['<'].pack(sec, nanosec), 4)
+        self.string(frame_id)
+
+    def string(self, text: str) -> None:
+        encoded = text.encode('utf-8') + b'\x00'
+        self._put(_LENGTH['<'].pack(len(encoded)), 4)
+        self._put(encoded, 1)
+
+    def length(self, count: int) -> None:
+        self._put(_LENGTH['<'].pack(count), 4)
+
+    def octet(self, value: int) -> None:
+        self._put(bytes((value,)), 1)
+
+    def doubles(self, values: tuple[float, ...]) -> None:
+        self._put(struct.pack(f'<{len(values)}d', *values), 8)
+
+    def done(self) -> bytes:
+        return b''.join(self._parts)
