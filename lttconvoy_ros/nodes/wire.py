@@ -193,34 +193,35 @@ class _Writer:
     """Little-endian CDR, appended piece by piece."""
 
     def __init__(self) -> None:
-        self._parts: list[bytes] = [_LITTLE]
-        self._size = 0  # bytes after the encapsulation header
+        self._data = bytearray(_LITTLE)
 
-    def _put(self, data: bytes, alignment: int) -> None:
-        pad = -self._size % alignment
+    def _align(self, alignment: int) -> None:
+        pad = -(len(self._data) - _HEADER_BYTES) % alignment
         if pad:
-            self._parts.append(_PADDING[:pad])
-        self._parts.append(data)
-        self._size += pad + len(data)
+            self._data += _PADDING[:pad]
 
     def header(self, stamp_ns: int, frame_id: str) -> None:
-        sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
-        self._put(_STAMP['<'].pack(sec, nanosec), 4)
+        self._align(4)
+        self._data += _STAMP['<'].pack(*divmod(int(stamp_ns), 1_000_000_000))
         self.string(frame_id)
 
     def string(self, text: str) -> None:
-        encoded = text.encode('utf-8') + b'\x00'
-        self._put(_LENGTH['<'].pack(len(encoded)), 4)
-        self._put(encoded, 1)
+        encoded = text.encode('utf-8')
+        self._align(4)
+        self._data += _LENGTH['<'].pack(len(encoded) + 1)
+        self._data += encoded
+        self._data.append(0)
 
     def length(self, count: int) -> None:
-        self._put(_LENGTH['<'].pack(count), 4)
+        self._align(4)
+        self._data += _LENGTH['<'].pack(count)
 
     def octet(self, value: int) -> None:
-        self._put(bytes((value,)), 1)
+        self._data.append(value)
 
     def doubles(self, values: tuple[float, ...]) -> None:
-        self._put(struct.pack(f'<{len(values)}d', *values), 8)
+        self._align(8)
+        self._data += struct.pack(f'<{len(values)}d', *values)
 
     def done(self) -> bytes:
-        return b''.join(self._parts)
+        return bytes(self._data)
