@@ -169,8 +169,7 @@ def markdown(report: dict[str, Any]) -> str:
     for row in report['simulator']:
         lines.append(f"| {row['case']} | {row['robots']} | {row['robot_steps_per_cpu_s']:.0f} "
                      f"| {row['us_per_robot_step']:.1f} | {row['load_average']:.2f} |")
-    lines += _digest_lines(report.get('digests', {}))
-    lines += _node_load_lines(report.get('node_load', []))
+    lines += _digest_lines(report.get('digests', {})) + _node_load_lines(report.get('node_load', []))
     fleet = report.get('fleet')
     if fleet and 'error' not in fleet:
         lines += ['', f"ROS fleet: {fleet['nodes']} convoy nodes at 20 Hz over DDS for {fleet['duration_s']:.0f} s "

@@ -378,9 +378,7 @@ class FleetController:
         values = z.tolist()
         if values[-1] < 0 or max(map(abs, values[:-1])) > self.params.input_limit * (1 + FEASIBILITY_TOL):
             return False
-        residual = rows.matrix @ z
-        residual -= rows.upper
-        # Every row within the tolerance is enough (a NaN is not), else the scaled test, row by row.
+        residual = rows.matrix @ z - rows.upper  # every row within the tolerance (a NaN is not), else the scaled test
         return (all(value <= FEASIBILITY_TOL for value in residual.tolist())
                 or bool((residual <= FEASIBILITY_TOL * np.maximum(1.0, np.abs(rows.upper))).all()))
 
