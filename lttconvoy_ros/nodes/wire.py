@@ -134,7 +134,7 @@ def _string(data: bytes, offset: int, endian: str) -> tuple[str, int]:
     end = start + length
     if end > len(data):
         raise WireError(f'string of {length} bytes runs past the end of a {len(data)}-byte message')
-    if length == 0:  # (some writers send an empty string without its NUL)
+    if length == 0:  # no bytes, not even the NUL: taken as the empty string
         return '', end
     if data[end - 1] != 0:
         raise WireError('string without its terminating NUL')
