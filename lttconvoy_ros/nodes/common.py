@@ -12,7 +12,6 @@ import traceback
 from typing import Any, Callable, NoReturn, Sequence
 
 import rclpy
-from geometry_msgs.msg import Vector3Stamped
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -43,16 +42,6 @@ def descriptor(description: str, *, unit: str = '', low: float | None = None,
 
 
 RCLError = _rclpy.RCLError
-
-
-def vector3_stamped(stamp_ns: int, frame_id: str, values: Sequence[float]) -> Vector3Stamped:
-    """A Vector3Stamped of up to three values (zero-padded), stamped in nanoseconds."""
-    msg = Vector3Stamped()
-    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(stamp_ns), 1_000_000_000)
-    msg.header.frame_id = frame_id
-    padded = [float(x) for x in values] + [0.0] * (3 - len(values))
-    msg.vector.x, msg.vector.y, msg.vector.z = padded[:3]
-    return msg
 
 
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,

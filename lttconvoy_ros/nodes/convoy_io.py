@@ -41,8 +41,7 @@ def _raw(node: Any, what: str, read: Callable[[bytes], Any], handle: Callable[[A
         try:
             message = read(data)
         except WireError as exc:
-            node.view.drop()
-            node._drop(f'{what}: {exc}')
+            node._refuse(f'{what}: {exc}')
             return
         handle(message)
     return callback

@@ -188,19 +188,21 @@ class ConvoyNode(Node):
         self.estimator = TargetVelocityEstimator(self.params)
 
     # -- message intake ------------------------------------------------------------
+    def _refuse(self, why: str) -> None:
+        """A message refused before the fleet view saw it: counted there too."""
+        self.view.drop()
+        self._drop(why)
+
     def _drop(self, why: str) -> None:
         self.get_logger().warning(f'dropped a message: {why}', throttle_duration_sec=2.0)
         self.summary.fault(f'dropped: {why}', self._now_s())
 
     def _on_pose(self, name: str, pose: WirePose) -> None:
         if pose.frame_id != self.world_frame:
-            self.view.drop()
-            self._drop(f'{name} pose in frame {pose.frame_id!r}, expected {self.world_frame!r}')
-            return
+            return self._refuse(f'{name} pose in frame {pose.frame_id!r}, expected {self.world_frame!r}')
         invalid = quaternion_problem(pose.orientation)
         if invalid is not None:
-            self.view.drop()
-            return self._drop(f'{name} pose: {invalid}')
+            return self._refuse(f'{name} pose: {invalid}')
         now = self.get_clock().now().nanoseconds
         problem = self.view.accept_odometry(name, pose.stamp_ns, np.array(pose.position),
                                             yaw_of_quaternion(pose.orientation), now * 1e-9, now)
@@ -230,9 +232,7 @@ class ConvoyNode(Node):
 
     def _on_target(self, pose: WirePose) -> None:
         if pose.frame_id != self.world_frame:
-            self.view.drop()
-            self._drop(f'target in frame {pose.frame_id!r}, expected {self.world_frame!r}')
-            return
+            return self._refuse(f'target in frame {pose.frame_id!r}, expected {self.world_frame!r}')
         n = self.params.dimension
         position = np.array(pose.position[:n])
         velocity = None

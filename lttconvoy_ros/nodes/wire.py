@@ -2,18 +2,18 @@
 
 rclpy turns every message it delivers into Python objects: for an Odometry
 that is a dozen nested messages, each built twice, and two 36-number
-covariance arrays. On the 2-core test machine that cost 0.4-0.9 ms of CPU
-per Odometry, more than the whole control step, and a node hearing six
-neighbours at 20 Hz spent most of its CPU on it (rosbags' CDR reader took
-about a fifth of that per message, and 1.5 s to import). So the convoy node
-subscribes to its pose, target and neighbour topics raw (``raw=True``) and
-reads here only what it uses: the stamp, the frame, the position and the
+covariance arrays, which cost more CPU than the whole control step; a node
+hearing six neighbours at 20 Hz spent most of its CPU on it (rosbags' CDR
+reader is faster, but importing it and building its type store takes longer
+than a node's whole start-up budget). So the convoy node subscribes to its
+pose, target and neighbour topics raw (``raw=True``) and reads here only
+what it uses: the stamp, the frame, the position and the
 orientation, an Odometry target's linear velocity, a Vector3Stamped's vector.
 What it publishes every tick (cmd_vel, u*, v_hat, its DiagnosticArray) is
 written here as bytes, which rclpy's ``publish`` sends as they are.
 
-The layout is ROS 2's CDR (XCDR1, as rmw_fastrtps_cpp and rmw_cyclonedds_cpp
-write it): a 4-byte encapsulation header whose second byte is 1 for little
+The layout is ROS 2's CDR (XCDR1, as rclpy's serializer writes it with
+rmw_fastrtps_cpp, the middleware installed here): a 4-byte encapsulation header whose second byte is 1 for little
 endian and 0 for big endian, then the fields in order, each number aligned
 to its own size counted from the end of that header, a string as a uint32
 length (its terminating NUL included) and its bytes, fixed arrays inline.
