@@ -16,7 +16,7 @@ from lttconvoy_ros.core.fleet_view import (
 )
 from lttconvoy_ros.core.params import PAPER_2D
 from lttconvoy_ros.core.vocabulary import NeighbourKind
-from lttconvoy_ros.core.watchdogs import FrozenOdometryDetector, StepSchedule
+from lttconvoy_ros.core.watchdogs import FrozenOdometryDetector, PublishSchedule, StepSchedule
 
 S = 1_000_000_000  # ns per second
 
@@ -100,6 +100,47 @@ def test_schedule_restarts_after_a_gap_and_the_timer_steps_when_odometry_is_late
     assert schedule.due_on_odometry(2 * S + 46_000_000)         # 8 % early still counts
     schedule.last_step_s = 5.0
     assert not schedule.due_on_timer(5.07) and schedule.due_on_timer(5.08)
+
+
+def test_a_lower_rate_from_the_tick_keeps_its_period_through_jitter():
+    schedule = PublishSchedule(period_s=0.1, early_s=0.025)
+    rng = np.random.default_rng(1)
+    ticks = np.arange(0.0, 10.0, 0.05) + rng.uniform(-0.01, 0.01, 200)  # 20 Hz, +-10 ms
+    sent = [t for t in ticks if schedule.due(t)]
+    assert len(sent) == 100 and min(np.diff(sent)) >= 0.075
+    every = PublishSchedule(period_s=0.0, early_s=0.025)
+    assert all(every.due(t) for t in ticks)
+
+
+def _two_neighbours(now_s: float, stamp_b_s: float, stamp_c_s: float, **limits: float) -> FleetView:
+    fleet = view(**limits)
+    for name, stamp_s, x in (('b', stamp_b_s, 2.0), ('c', stamp_c_s, -2.0)):
+        assert fleet.accept_odometry(name, int(stamp_s * S), np.array([x, 0.0, 0.0]), 0.0, now_s=now_s,
+                                     clock_ns=int(now_s * S)) is None
+    return fleet
+
+
+def test_a_neighbour_pose_counts_from_where_it_may_be_by_now():
+    params = PAPER_2D
+    fleet = _two_neighbours(10.0, 9.9, 10.0)
+    points = {'b': np.array([2.0, 0.0]), 'c': np.array([-2.0, 0.0])}
+    fleet.heard_controller('b', np.zeros(2), 10.0, points['b'])  # b cooperates, c does not
+    seen = fleet.neighbours(params, 10.0, points, {'b': 0.1, 'c': 0.1})
+    bound = params.input_limit * math.sqrt(2)
+    assert seen.offsets.tolist() == pytest.approx([0.1 + bound * 0.1, 0.1])  # b 0.1 s old, c fresh
+    # Never more than the neighbour timeout's worth, and a stamp ahead is not negative.
+    old = _two_neighbours(10.0, 9.5, 10.2, neighbour_timeout_s=0.3, future_tolerance_s=0.5)
+    old.heard_controller('b', np.zeros(2), 10.0, points['b'])
+    seen = old.neighbours(params, 10.0, points, {'b': 0.1, 'c': 0.1})
+    assert seen.offsets.tolist() == pytest.approx([0.1 + bound * 0.3, 0.1])
+
+
+def test_a_neighbour_heard_at_its_fleet_state_rate_stays_cooperating():
+    points = {'b': np.array([2.0, 0.0]), 'c': np.array([-2.0, 0.0])}
+    for heartbeat_s, alive in ((0.0, False), (0.5, True)):
+        fleet = _two_neighbours(10.0, 10.0, 10.0, heartbeat_period_s=heartbeat_s)
+        fleet.heard_controller('b', np.zeros(2), 9.6, points['b'])  # 0.4 s ago: 8 control periods at 20 Hz
+        assert fleet.cooperating('b', 10.0, 0.05) is alive
 
 
 def test_frozen_odometry_is_detected_after_the_timeout_and_clears_when_it_moves():

@@ -147,3 +147,92 @@ def test_what_the_node_writes_reads_back_with_rclpy():
     twist = deserialize_message(write_twist((0.2, 0.0, 0.1), (0.0, 0.0, 0.4)), Twist)
     assert (twist.linear.x, twist.linear.z, twist.angular.z) == (0.2, 0.1, 0.4)
     assert read_vector(write_vector(5, 'map', (1.0, 2.0, 3.0))) == (5, 'map', (1.0, 2.0, 3.0))
+
+
+def _fleet_state(rng, frame, body, with_twist):
+    from geometry_msgs.msg import Transform, Twist
+    from sensor_msgs.msg import MultiDOFJointState
+
+    msg = MultiDOFJointState()
+    _stamp(msg, int(rng.integers(-2**31, 2**31)), int(rng.integers(0, 10**9)))
+    msg.header.frame_id = frame
+    msg.joint_names = [body]
+    transform = Transform()
+    transform.translation.x, transform.translation.y, transform.translation.z = (float(v) for v in rng.normal(0, 50, 3))
+    transform.rotation.x, transform.rotation.y, transform.rotation.z, transform.rotation.w = \
+        (float(v) for v in rng.normal(0, 1, 4))
+    msg.transforms = [transform]
+    if with_twist:
+        twist = Twist()
+        twist.linear.x, twist.linear.y, twist.linear.z = (float(v) for v in rng.normal(0, 1, 3))
+        msg.twist = [twist]
+    return msg
+
+
+def test_a_fleet_state_reads_as_rclpy_wrote_it_and_what_the_node_writes_reads_back_with_rclpy():
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import MultiDOFJointState
+
+    from lttconvoy_ros.nodes.wire import read_fleet_state, write_fleet_state
+
+    rng = np.random.default_rng(11)
+    for k in range(72):
+        frame, body, with_twist = FRAMES[k % len(FRAMES)], FRAMES[(k // 6) % len(FRAMES)] + '/base_link', k % 2 == 0
+        msg = _fleet_state(rng, frame, body, with_twist)
+        read = read_fleet_state(bytes(serialize_message(msg)))
+        t = msg.transforms[0]
+        assert read.pose.stamp_ns == msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+        assert (read.pose.frame_id, read.body_frame) == (frame, body)
+        assert read.pose.position == (t.translation.x, t.translation.y, t.translation.z)
+        assert tuple(read.pose.orientation) == (t.rotation.x, t.rotation.y, t.rotation.z, t.rotation.w)
+        assert read.u == ((msg.twist[0].linear.x, msg.twist[0].linear.y, msg.twist[0].linear.z) if with_twist
+                          else None)
+        written = write_fleet_state(read.pose.stamp_ns, frame, body, read.pose.position, tuple(read.pose.orientation),
+                                    read.u)
+        assert deserialize_message(written, MultiDOFJointState) == msg
+        assert read_fleet_state(written) == read
+
+
+def test_a_big_endian_fleet_state_reads_too():
+    from rosbags.typesys import Stores, get_typestore
+
+    from lttconvoy_ros.nodes.wire import read_fleet_state
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    t = store.types
+    Time, Header = t['builtin_interfaces/msg/Time'], t['std_msgs/msg/Header']
+    Vector3, Quaternion = t['geometry_msgs/msg/Vector3'], t['geometry_msgs/msg/Quaternion']
+    transform = t['geometry_msgs/msg/Transform'](Vector3(1.0, 2.0, 3.0), Quaternion(0.0, 0.0, 0.6, 0.8))
+    twist = t['geometry_msgs/msg/Twist'](Vector3(0.1, -0.2, 0.0), Vector3(0.0, 0.0, 0.0))
+    msg = t['sensor_msgs/msg/MultiDOFJointState'](Header(Time(7, 8), 'map'), ['robot2/base_link'], [transform],
+                                                   [twist], [])
+    for little in (True, False):
+        read = read_fleet_state(bytes(store.serialize_cdr(msg, 'sensor_msgs/msg/MultiDOFJointState',
+                                                          little_endian=little)))
+        assert (read.pose.stamp_ns, read.pose.frame_id, read.body_frame, read.pose.position, read.u) == \
+            (7 * 10**9 + 8, 'map', 'robot2/base_link', (1.0, 2.0, 3.0), (0.1, -0.2, 0.0))
+
+
+def test_a_fleet_state_of_other_shape_or_bytes_that_are_not_one_raise_wire_error_and_nothing_else():
+    from lttconvoy_ros.nodes.wire import read_fleet_state
+
+    rng = np.random.default_rng(12)
+    msg = _fleet_state(rng, 'map', 'robot2/base_link', True)
+    data = bytes(serialize_message(msg))
+    two_robots = _fleet_state(rng, 'map', 'a', True)
+    two_robots.joint_names = ['a', 'b']
+    no_transform = _fleet_state(rng, 'map', 'a', True)
+    no_transform.transforms = []
+    two_twists = _fleet_state(rng, 'map', 'a', True)
+    two_twists.twist = two_twists.twist * 2
+    bad = [b'', b'\x00\x01\x00', b'\x01\x01\x00\x00' + data[4:]] + [data[:cut] for cut in range(4, len(data), 5)]
+    bad += [bytes(serialize_message(m)) for m in (two_robots, no_transform, two_twists)]
+    for wrong in bad:
+        with pytest.raises(WireError):
+            read_fleet_state(wrong)
+    for _ in range(300):
+        noise = b'\x00\x01\x00\x00' + rng.integers(0, 256, int(rng.integers(0, 300)), dtype=np.uint8).tobytes()
+        try:
+            read_fleet_state(noise)
+        except WireError:
+            pass

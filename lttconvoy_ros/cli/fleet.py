@@ -29,6 +29,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--seed', type=int)
     parser.add_argument('--duration', type=float, metavar='S')
     parser.add_argument('--formulation', choices=[f.value for f in Formulation], help='override the QP formulation')
+    parser.add_argument('--neighbour-transport', choices=['odometry', 'fleet_state'], default='odometry',
+                        help="how the convoy nodes hear each other (their parameter neighbour_transport; "
+                        "default odometry)")
+    parser.add_argument('--fleet-state-rate', type=float, default=10.0, metavar='HZ',
+                        help='with --neighbour-transport fleet_state: how often each node sends its state '
+                        '(default 10)')
     parser.add_argument('--out', metavar='DIR', help='recording directory (default runs/<scenario>)')
     parser.add_argument('--overwrite', action='store_true')
     parser.add_argument('--no-progress', action='store_true')
@@ -41,7 +47,10 @@ def _run(args: argparse.Namespace) -> int:
     ensure_isolated()
     scenario = load_scenario(args)
     output = Path(args.out or f'runs/{scenario.name}')
-    result = run_fleet(scenario, output, overwrite=args.overwrite, progress=not args.no_progress)
+    transport = {'neighbour_transport': args.neighbour_transport, 'fleet_state_rate_hz': args.fleet_state_rate}
+    overrides = {f'convoy_{name}': transport for name in scenario.robot_names}
+    result = run_fleet(scenario, output, overwrite=args.overwrite, progress=not args.no_progress,
+                       overrides=overrides)
     if not args.no_report:
         result.update(_report(result['recording'], output))
     if args.json:

@@ -59,6 +59,9 @@ class ViewLimits:
     future_tolerance_s: float = 0.5
     speed_bounds: dict[str, float] = field(default_factory=dict)
     """Per robot (and 'target'): the speed bound from its vehicle's limits, m/s."""
+    heartbeat_period_s: float = 0.0
+    """How often a live neighbour's u* comes at the slowest (its fleet-state
+    period), s; 0: every control period."""
 
     def speed_bound(self, name: str) -> float:
         return self.speed_bounds.get(name, self.max_plausible_speed)
@@ -222,6 +225,7 @@ class FleetView:
         if heard is None or track is None:
             return False
         fresh = now_s - track.received_s <= self.limits.neighbour_timeout_s
+        period_s = max(period_s, self.limits.heartbeat_period_s)
         alive = now_s - heard.received_s <= max(HEARTBEAT_PERIODS * period_s, 0.25)
         return fresh and alive and heard.following.frozen_at is None
 
@@ -233,7 +237,14 @@ class FleetView:
         :meth:`cooperating` stands, with its measured velocity clipped to its
         speed bound), with their body ``offsets`` (m). ``points`` holds the
         neighbours heard so far (:meth:`known_neighbours`), in fleet order.
-        ``car_like``: the fleet's car-like robots (:func:`car_like_pair_kinds`)."""
+        ``car_like``: the fleet's car-like robots (:func:`car_like_pair_kinds`).
+
+        A neighbour's pose is as old as its stamp (``now_s`` is the same
+        clock): by now it may have moved on, a cooperating one at most at
+        its controller's top speed (zeta per axis), another one at its
+        measured speed. That distance (for an age of at most the neighbour
+        timeout) is added to its body offset, so that r holds from where
+        it may be, not from where it was."""
         known = list(points)
         n = params.dimension
         passive = [name for name in known if not self.cooperating(name, now_s, params.control_period_s)]
@@ -248,7 +259,10 @@ class FleetView:
         bounds = np.array([self.limits.speed_bound(name) for name in known])[:, None]
         measured = np.clip(np.array([self.tracks[name].velocity[:n] for name in known]).reshape(-1, n),
                            -bounds, bounds)
-        offset = np.array([offsets[name] for name in known])
+        age_s = np.array([now_s - self.tracks[name].stamp_ns * 1e-9 for name in known])
+        age_s = np.clip(age_s, 0.0, self.limits.neighbour_timeout_s)
+        speed = np.where(cooperating, params.input_limit * math.sqrt(n), np.linalg.norm(measured, axis=1))
+        offset = np.array([offsets[name] for name in known]) + speed * age_s
         return NeighbourSet(stacked[moving], stacked[standing], np.concatenate([offset[moving], offset[standing]]),
                             measured[standing], self.stale_neighbours(now_s), passive, stacked[cooperating],
                             measured[moving])

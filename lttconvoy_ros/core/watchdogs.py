@@ -52,6 +52,23 @@ class StepSchedule:
 
 
 @dataclass
+class PublishSchedule:
+    """Something published from the control tick at a lower rate: due when a
+    period (s) has passed since the last time, ``early_s`` early accepted
+    (ticks jitter about their period); period 0: every tick."""
+
+    period_s: float
+    early_s: float
+    last_s: float = -math.inf
+
+    def due(self, now_s: float) -> bool:
+        if now_s - self.last_s < self.period_s - self.early_s:
+            return False
+        self.last_s = now_s
+        return True
+
+
+@dataclass
 class FrozenOdometryDetector:
     """Own controlled point that stays put (< ``FROZEN_MOTION_M``) for
     ``timeout_s`` although every command asked it to move at more than

@@ -14,12 +14,13 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, Twist, TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from sensor_msgs.msg import MultiDOFJointState
 from std_msgs.msg import Bool
 from visualization_msgs.msg import MarkerArray
 
 from ..recording import schema
 from .convoy_parameters import POSE_TYPES
-from .wire import WireError, read_pose, read_vector
+from .wire import WireError, read_fleet_state, read_pose, read_vector
 
 # Reliable, as the AgileX drivers subscribe to cmd_vel.
 COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -47,6 +48,11 @@ def _raw(node: Any, what: str, read: Callable[[bytes], Any], handle: Callable[[A
     return callback
 
 
+def _u_star(data: bytes) -> tuple[float, float, float]:
+    """A neighbour's u* (m/s), from its Vector3Stamped."""
+    return read_vector(data).vector
+
+
 def create_interfaces(node: Any) -> None:
     """The convoy node's subscriptions, publishers and timers (its attributes)."""
     g = node._value
@@ -54,11 +60,18 @@ def create_interfaces(node: Any) -> None:
     neighbour_topic = g('neighbour_pose_topic') or own_topic
     pose_message = POSE_MESSAGES[node.pose_type]
     guarded = []
+    compact = node.neighbour_transport == 'fleet_state'
     for name in node.fleet:
-        topic = own_topic if name == node.robot else node.robot_topic(name, neighbour_topic)
-        subscription = node.create_subscription(
-            pose_message, topic, _raw(node, f'{name} pose', partial(read_pose, layout=node.pose_type),
-                                      partial(node._on_pose, name)), qos_profile_sensor_data, raw=True)
+        if compact and name != node.robot:
+            subscription = node.create_subscription(
+                MultiDOFJointState, node.robot_topic(name, schema.FLEET_STATE),
+                _raw(node, f'{name} fleet state', read_fleet_state, partial(node._on_fleet_state, name)),
+                qos_profile_sensor_data, raw=True)
+        else:
+            topic = own_topic if name == node.robot else node.robot_topic(name, neighbour_topic)
+            subscription = node.create_subscription(
+                pose_message, topic, _raw(node, f'{name} pose', partial(read_pose, layout=node.pose_type),
+                                          partial(node._on_pose, name)), qos_profile_sensor_data, raw=True)
         guarded.append(subscription.topic_name)
     target_topic = g('target_topic') or f'{node.fleet_namespace}/target/pose'
     subscription = node.create_subscription(
@@ -66,11 +79,11 @@ def create_interfaces(node: Any) -> None:
         _raw(node, 'target', partial(read_pose, layout=node.target_type), node._on_target), qos_profile_sensor_data,
         raw=True)
     guarded.append(subscription.topic_name)
-    # The neighbours' u*: the evidence that their controllers are alive.
-    for name in node.view.others:
+    # The neighbours' u*: the evidence that their controllers are alive (in their fleet state if compact).
+    for name in [] if compact else node.view.others:
         node.create_subscription(
             Vector3Stamped, node.robot_topic(name, schema.DESIRED_VELOCITY),
-            _raw(node, f'{name} u*', read_vector, partial(node._on_neighbour_command, name)),
+            _raw(node, f'{name} u*', _u_star, partial(node._on_neighbour_command, name)),
             STATE_QOS, raw=True)
     node.enable_topics = []
     for topic in (schema.ENABLE, f'{node.fleet_namespace}/{schema.ENABLE}'):
@@ -79,6 +92,9 @@ def create_interfaces(node: Any) -> None:
     node.cmd_pub = node.create_publisher(TwistStamped if node.stamped else Twist, schema.CMD_VEL, COMMAND_QOS)
     node.cmd_topic = node.cmd_pub.topic_name
     node.u_pub = node.create_publisher(Vector3Stamped, schema.DESIRED_VELOCITY, STATE_QOS)
+    # Best effort, as the poses: over WiFi an old state is better lost than resent.
+    node.fleet_state_pub = node.create_publisher(MultiDOFJointState, schema.FLEET_STATE, qos_profile_sensor_data) \
+        if compact else None
     node.v_pub = node.create_publisher(Vector3Stamped, schema.VELOCITY_ESTIMATE, STATE_QOS)
     node.state_pub = node.create_publisher(DiagnosticArray, schema.CONTROLLER_STATE, STATE_QOS)
     node.summary_pub = node.create_publisher(DiagnosticArray, schema.DIAGNOSTICS_TOPIC, STATE_QOS)

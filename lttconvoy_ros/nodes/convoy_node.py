@@ -29,27 +29,28 @@ is finite and inside the limits.
 
 from __future__ import annotations
 
+import math
 from typing import Any, Sequence
 
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
-from std_msgs.msg import Bool
 
 from ..core.errors import ConvoyError, ConvoyParamError, NodeStartError
 from ..core.estimator import TargetVelocityEstimator
 from ..core.fleet_view import FleetView, Track, ViewLimits
-from ..core.geometry import arena_from_flat, obstacles_from_flat, quaternion_problem, yaw_of_quaternion
+from ..core.geometry import arena_from_flat, obstacles_from_flat
 from ..core.nid import lookahead_point, vehicle_command
 from ..core.params import NUMERIC_FIELDS, ConvoyParams, body_problems, check
 from ..core.qp import ConvoyController
 from ..core.vehicles import VehicleLimits, reference_offset
 from ..core.vocabulary import RobotModel
-from ..core.watchdogs import FrozenOdometryDetector, StartupWait, StepSchedule
+from ..core.watchdogs import FrozenOdometryDetector, PublishSchedule, StartupWait, StepSchedule
 from ..recording import schema
 from ..recording.schema import DiagnosticKey as Key
 from ..recording.schema import DiagnosticLevel, NodeState
 from .common import run_node
+from .convoy_intake import TARGET, MessageIntake
 from .convoy_io import create_interfaces
 from .convoy_parameters import (
     NODE_LIMITS,
@@ -60,15 +61,20 @@ from .convoy_parameters import (
     namespace_problems,
     params_from_node,
     speed_bounds,
+    transport_problems,
 )
 from .convoy_reports import Summary
 from .markers import view_markers
-from .wire import WirePose, WireVector, write_diagnostics, write_twist, write_twist_stamped, write_vector
+from .wire import (
+    write_diagnostics,
+    write_fleet_state,
+    write_twist,
+    write_twist_stamped,
+    write_vector,
+)
 
-TARGET = 'target'  # the target's track in the fleet view
 
-
-class ConvoyNode(Node):
+class ConvoyNode(MessageIntake, Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('convoy_node', **kwargs)
         declare_parameters(self)
@@ -88,6 +94,9 @@ class ConvoyNode(Node):
                 problems.append(f'robot_model {self.model} needs dimension 2')
             self.obstacles = obstacles_from_flat(g('obstacles'), self.params.dimension)
             problems += limit_problems({name: g(name) for name, *_ in NODE_LIMITS}, self.params.control_period_s)
+            self.neighbour_transport, rate_hz = g('neighbour_transport'), g('fleet_state_rate_hz')
+            problems += transport_problems(self.neighbour_transport, rate_hz, self.params.control_rate_hz,
+                                           g('neighbour_timeout_s'))
             self.limits = VehicleLimits(g('max_speed'), g('max_yaw_rate'), g('min_turning_radius'),
                                         bool(g('allow_reversing')))
             if self.model == RobotModel.CAR_LIKE and not self.limits.min_turning_radius > 0:
@@ -105,8 +114,12 @@ class ConvoyNode(Node):
             self.get_logger().warning(warning)
         self.models = models
         self.car_like = frozenset(name for name, m in models.items() if m == RobotModel.CAR_LIKE)
+        # Half a control period early is on time: ticks jitter about the period.
+        self.fleet_state_schedule = PublishSchedule(1.0 / rate_hz if self.neighbour_transport == 'fleet_state'
+                                                    else 0.0, 0.5 * self.params.control_period_s)
         self.view = FleetView(self.robot, fleet, ViewLimits(**{name: g(name) for name, *_ in NODE_LIMITS},
-                                                            speed_bounds=self._speed_bounds()),
+                                                            speed_bounds=self._speed_bounds(),
+                                                            heartbeat_period_s=self.fleet_state_schedule.period_s),
                               input_limit=self.params.input_limit)
         self.schedule = StepSchedule(self.params.control_period_s)
         self.frozen = FrozenOdometryDetector(g('frozen_odom_timeout_s'), self.params.input_limit)
@@ -187,71 +200,9 @@ class ConvoyNode(Node):
         # A new estimator starts again from the next target message.
         self.estimator = TargetVelocityEstimator(self.params)
 
-    # -- message intake ------------------------------------------------------------
-    def _refuse(self, why: str) -> None:
-        """A message refused before the fleet view saw it: counted there too."""
-        self.view.drop()
-        self._drop(why)
-
-    def _drop(self, why: str) -> None:
-        self.get_logger().warning(f'dropped a message: {why}', throttle_duration_sec=2.0)
-        self.summary.fault(f'dropped: {why}', self._now_s())
-
-    def _on_pose(self, name: str, pose: WirePose) -> None:
-        if pose.frame_id != self.world_frame:
-            return self._refuse(f'{name} pose in frame {pose.frame_id!r}, expected {self.world_frame!r}')
-        invalid = quaternion_problem(pose.orientation)
-        if invalid is not None:
-            return self._refuse(f'{name} pose: {invalid}')
-        now = self.get_clock().now().nanoseconds
-        problem = self.view.accept_odometry(name, pose.stamp_ns, np.array(pose.position),
-                                            yaw_of_quaternion(pose.orientation), now * 1e-9, now)
-        if problem is not None:
-            self._drop(problem)
-        elif name == self.robot:
-            self.summary.odometry += 1
-            if self.schedule.due_on_odometry(pose.stamp_ns):
-                self._tick()
-
-    def _on_neighbour_command(self, name: str, command: WireVector) -> None:
-        u = np.array(command.vector[:self.params.dimension])
-        point = self._point(name) if name in self.tracks else None
-        self.view.heard_controller(name, u, self._now_s(), point)
-
-    def _on_enable(self, msg: Bool) -> None:
-        enabled = bool(msg.data)
-        if enabled != self.enabled:
-            self.get_logger().info('enabled: convoying' if enabled else 'disabled: holding the robot')
-        self.enabled = enabled
-        if not enabled:
-            self.publish_stop()  # at once, not at the next tick
-
     def _watchdog(self) -> None:
         if self.schedule.due_on_timer(self._now_s()):
             self._tick()
-
-    def _on_target(self, pose: WirePose) -> None:
-        if pose.frame_id != self.world_frame:
-            return self._refuse(f'target in frame {pose.frame_id!r}, expected {self.world_frame!r}')
-        n = self.params.dimension
-        position = np.array(pose.position[:n])
-        velocity = None
-        if self.target_type == 'odometry' and pose.linear_velocity is not None:
-            velocity = np.array(pose.linear_velocity[:n])
-            velocity = velocity if np.all(np.isfinite(velocity)) else None
-        stamp, clock = pose.stamp_ns, self.get_clock().now().nanoseconds
-        padded = np.zeros(3)
-        padded[:n] = position
-        problem = self.view.accept_odometry(TARGET, stamp, padded, 0.0, clock * 1e-9, clock)
-        if problem is not None:
-            self._drop(problem)
-            if 'the track follows them' not in problem:
-                return
-            self.estimator.reset()  # the target stream was re-anchored: start the estimate again
-        self.summary.target += 1
-        track = self.view.tracks[TARGET]
-        self.estimator.update(track.stamp_ns, track.position[:n], known_velocity=velocity)
-        self.view.target_received_s = track.received_s
 
     # -- control tick ----------------------------------------------------------------
     def _point(self, name: str) -> np.ndarray:
@@ -295,7 +246,9 @@ class ConvoyNode(Node):
                                     self.limits))
         sent_s = self._now_s()
         self._last_u = result.u
-        self.u_pub.publish(write_vector(stamp, self.world_frame, _padded(result.u)))
+        u_star = _padded(result.u)
+        self.u_pub.publish(write_vector(stamp, self.world_frame, u_star))
+        self._send_fleet_state(now_s, u_star)
         self.v_pub.publish(write_vector(stamp, self.world_frame, _padded(v_hat)))
         values.update(schema.diagnostic_values(result.slack, result.min_barrier, result.fallback, result.reason,
                                                result.status))
@@ -344,6 +297,7 @@ class ConvoyNode(Node):
         self._set_state(state, f'{message}: sending zero commands')
         self.publish_stop()
         self._last_u = None
+        self._send_fleet_state(now_s=self._now_s(), u=None)
         self._report(level, message, values, False)
 
     def _send(self, vx: float, vy: float, vz: float, yaw_rate: float) -> None:
@@ -353,6 +307,18 @@ class ConvoyNode(Node):
                                                      schema.child_frame(self.robot), linear, angular))
         else:
             self.cmd_pub.publish(write_twist(linear, angular))
+
+    def _send_fleet_state(self, now_s: float, u: tuple[float, float, float] | None) -> None:
+        """This robot's pose (as last heard) and u* for the others, every
+        fleet-state period (neighbour_transport fleet_state); None: no
+        controller steers the robot (holding, stopped)."""
+        own = self.tracks.get(self.robot)
+        if self.fleet_state_pub is None or own is None or not self.fleet_state_schedule.due(now_s):
+            return
+        half_yaw = 0.5 * own.yaw
+        self.fleet_state_pub.publish(write_fleet_state(
+            own.stamp_ns, self.world_frame, schema.child_frame(self.robot), _three(own.position),
+            (0.0, 0.0, math.sin(half_yaw), math.cos(half_yaw)), u))
 
     def publish_stop(self) -> None:
         """Send a zero command (watchdogs, shutdown)."""
@@ -373,6 +339,11 @@ class ConvoyNode(Node):
     def _publish_markers(self) -> None:  # built only while someone (RViz) subscribes
         if self.robot in self.tracks and self.marker_pub.get_subscription_count() > 0:
             self.marker_pub.publish(view_markers(self, TARGET))
+
+
+def _three(values: np.ndarray) -> tuple[float, float, float]:
+    x, y, z = values.tolist()
+    return x, y, z
 
 
 def _padded(values: np.ndarray) -> tuple[float, float, float]:

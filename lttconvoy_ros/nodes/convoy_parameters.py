@@ -19,6 +19,8 @@ from .common import descriptor
 TARGET_TYPES = ('pose', 'pose_with_covariance', 'odometry')
 POSE_TYPES = {'odometry': schema.ODOM, 'pose_with_covariance': schema.POSE}
 """pose_type -> the topic under each robot's namespace."""
+TRANSPORTS = ('odometry', 'fleet_state')
+"""neighbour_transport: how a node hears the other robots."""
 
 # Node parameters besides the algorithm's: (name, default, description, unit).
 NODE_LIMITS = [('odom_timeout_s', 0.5, 'own odometry older than this: zero command', 's'),
@@ -45,6 +47,9 @@ def declare_parameters(node: Node) -> None:
          "'pose_with_covariance' (geometry_msgs/PoseWithCovarianceStamped on pose)"),
         ('neighbour_pose_topic', '', "the other robots' pose topic under their namespaces; '' for the own "
          "one's (odom or pose)"),
+        ('neighbour_transport', 'odometry', "how the other robots are heard: 'odometry' (their pose topic and "
+         "convoy/desired_velocity) or 'fleet_state' (their convoy/fleet_state: pose and u* in one small "
+         'message at fleet_state_rate_hz, for WiFi; every robot of the fleet the same)'),
         ('cmd_vel_stamped', False, 'publish geometry_msgs/TwistStamped instead of Twist'),
         ('target_topic', '', "target pose topic; '' for <fleet_namespace>/target/pose"),
         ('target_type', 'pose', "'pose' (PoseStamped), 'pose_with_covariance' (PoseWithCovarianceStamped) or "
@@ -79,6 +84,9 @@ def declare_parameters(node: Node) -> None:
                                  'world frame; [] or [0.0] for none', unit='m', read_only=True))
     d('arena_margin', 0.0, descriptor("how far base_link keeps inside the walls (the footprint's reach)",
                                       unit='m', low=0.0, read_only=True))
+    d('fleet_state_rate_hz', 10.0, descriptor('neighbour_transport fleet_state: how often this node publishes '
+                                              'its pose and u* for the others (at most control_rate_hz)',
+                                              unit='Hz', low=0.0, read_only=True))
     for name, default, text, unit in NODE_LIMITS:
         d(name, default, descriptor(text, unit=unit, low=0.0))
 
@@ -119,6 +127,23 @@ def limit_problems(limits: dict[str, float], period_s: float) -> list[str]:
             problems.append(f'{name}={limits[name]} s must be at least two control periods ({2 * period_s:g} s): '
                             'raise it, e.g. to 0.5')
     return problems
+
+
+def transport_problems(transport: str, rate_hz: float, control_rate_hz: float,
+                       neighbour_timeout_s: float) -> list[str]:
+    """What is wrong with neighbour_transport and fleet_state_rate_hz (one sentence each)."""
+    if transport not in TRANSPORTS:
+        return [f'neighbour_transport must be one of {TRANSPORTS}, got {transport!r}']
+    if transport != 'fleet_state':
+        return []
+    if not 0 < rate_hz <= control_rate_hz:
+        return [f'fleet_state_rate_hz={rate_hz} must be above 0 and at most control_rate_hz '
+                f'({control_rate_hz:g}): e.g. 10']
+    if not neighbour_timeout_s >= 2 / rate_hz:
+        return [f'neighbour_timeout_s={neighbour_timeout_s} s must be at least two fleet-state periods '
+                f'({2 / rate_hz:g} s at fleet_state_rate_hz={rate_hz:g}), or every neighbour goes stale between '
+                'two of its messages: raise it, or raise fleet_state_rate_hz']
+    return []
 
 
 def identity_problems(robot: str, fleet: list[str], model: str, target_type: str, pose_type: str) -> list[str]:

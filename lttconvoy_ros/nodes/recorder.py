@@ -6,8 +6,8 @@ with QoS that matches their publishers: best effort for odometry and the
 target (matches reliable and best-effort bases), reliable for what the convoy
 nodes publish reliably. ``extra_topics`` are subscribed like ``ros2 bag record``
 does, once a publisher is discovered, reliable if every publisher is. Per
-robot of ``fleet``: odom, cmd_vel, convoy/desired_velocity and
-convoy/target_velocity_estimate and convoy/state; plus /target/pose, /diagnostics and any
+robot of ``fleet``: odom, ground_truth, cmd_vel, convoy/desired_velocity,
+convoy/fleet_state, convoy/target_velocity_estimate and convoy/state; plus /target/pose, /diagnostics and any
 ``extra_topics`` ("topic:package/msg/Type"). Messages are stored as received
 (serialized CDR), stamped with their receive time, like ``ros2 bag record``.
 
@@ -46,6 +46,7 @@ def fleet_topics(fleet: Sequence[str], cmd_vel_type: str = topics.TWIST) -> dict
         result[topics.cmd_vel_topic(robot)] = (cmd_vel_type, True)
         result[topics.desired_velocity_topic(robot)] = (topics.VECTOR3_STAMPED, True)
         result[topics.velocity_estimate_topic(robot)] = (topics.VECTOR3_STAMPED, True)
+        result[topics.fleet_state_topic(robot)] = (topics.MULTI_DOF_JOINT_STATE, False)
         result[topics.controller_state_topic(robot)] = (topics.DIAGNOSTIC_ARRAY, True)
     return result
 

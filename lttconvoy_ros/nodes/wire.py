@@ -8,9 +8,11 @@ reader is faster, but importing it and building its type store takes longer
 than a node's whole start-up budget). So the convoy node subscribes to its
 pose, target and neighbour topics raw (``raw=True``) and reads here only
 what it uses: the stamp, the frame, the position and the
-orientation, an Odometry target's linear velocity, a Vector3Stamped's vector.
-What it publishes every tick (cmd_vel, u*, v_hat, its DiagnosticArray) is
-written here as bytes, which rclpy's ``publish`` sends as they are.
+orientation, an Odometry target's linear velocity, a Vector3Stamped's vector,
+a neighbour's fleet state (:func:`read_fleet_state`).
+What it publishes every tick (cmd_vel, u*, v_hat, its DiagnosticArray, its
+fleet state) is written here as bytes, which rclpy's ``publish`` sends as
+they are.
 
 The layout is ROS 2's CDR (XCDR1, as rclpy's serializer writes it with
 rmw_fastrtps_cpp, the middleware installed here): a 4-byte encapsulation header whose second byte is 1 for little
@@ -100,6 +102,55 @@ def read_pose(data: bytes, layout: str) -> WirePose:
     return WirePose(stamp_ns, frame_id, values[:3], Quaternion(*values[3:]), velocity)
 
 
+class WireFleetState(NamedTuple):
+    """A robot's compact state (sensor_msgs/MultiDOFJointState, :func:`write_fleet_state`)."""
+
+    pose: WirePose
+    """Its base's pose (linear_velocity None)."""
+    body_frame: str
+    """The one joint name: the robot's base frame, ``<robot>/base_link``."""
+    u: tuple[float, float, float] | None
+    """The velocity its controller commands its controlled point (u*), m/s;
+    None while no controller steers the robot."""
+
+
+def read_fleet_state(data: bytes) -> WireFleetState:
+    """The fleet state in ``data`` (the CDR of a sensor_msgs/MultiDOFJointState
+    of one robot: one joint name, one transform, at most one twist; wrenches
+    are skipped)."""
+    endian = _endian(data)
+    length = _LENGTH[endian]
+    try:
+        stamp_ns, frame_id, offset = _header(data, endian)
+        counts = []
+        offset = _aligned(offset, 4)
+        (names,) = length.unpack_from(data, offset)
+        if names != 1:
+            raise WireError(f'a fleet state names one robot, not {names}')
+        body_frame, offset = _string(data, offset + 4, endian)
+        for what, size in (('transforms', _POSE_BYTES), ('twists', _TWIST_BYTES)):
+            offset = _aligned(offset, 4)
+            (count,) = length.unpack_from(data, offset)
+            counts.append(count)
+            offset = _aligned(offset + 4, 8) if count else offset + 4
+            if count == 1 and what == 'transforms':
+                values = _POSE[endian].unpack_from(data, offset)
+            elif count == 1:
+                u = _VECTOR[endian].unpack_from(data, offset)
+            offset += count * size
+        offset = _aligned(offset, 4)
+        (wrenches,) = length.unpack_from(data, offset)
+        offset = _aligned(offset + 4, 8) + wrenches * _TWIST_BYTES if wrenches else offset + 4
+    except struct.error as exc:
+        raise WireError(f'truncated fleet state ({len(data)} bytes): {exc}') from None
+    if counts[0] != 1 or counts[1] > 1:
+        raise WireError(f'a fleet state holds one transform and at most one twist, not {counts[0]} and {counts[1]}')
+    if len(data) < offset:
+        raise WireError(f'truncated fleet state: {len(data)} bytes, at least {offset} expected')
+    pose = WirePose(stamp_ns, frame_id, values[:3], Quaternion(*values[3:]), None)
+    return WireFleetState(pose, body_frame, u if counts[1] else None)
+
+
 def read_vector(data: bytes) -> WireVector:
     """The Vector3Stamped in ``data`` (its CDR)."""
     endian = _endian(data)
@@ -170,6 +221,24 @@ def write_twist_stamped(stamp_ns: int, frame_id: str, linear: tuple[float, float
     out = _Writer()
     out.header(stamp_ns, frame_id)
     out.doubles(linear + angular)
+    return out.done()
+
+
+def write_fleet_state(stamp_ns: int, frame_id: str, body_frame: str, position: tuple[float, float, float],
+                      orientation: tuple[float, float, float, float], u: tuple[float, float, float] | None) -> bytes:
+    """A sensor_msgs/MultiDOFJointState of one robot: its base's pose in
+    ``frame_id`` (the transform of joint ``body_frame``) and, unless None,
+    its u* (m/s) as the twist's linear part; no wrench."""
+    out = _Writer()
+    out.header(stamp_ns, frame_id)
+    out.length(1)
+    out.string(body_frame)
+    out.length(1)
+    out.doubles(position + orientation)
+    out.length(0 if u is None else 1)
+    if u is not None:
+        out.doubles(u + (0.0, 0.0, 0.0))
+    out.length(0)  # wrenches
     return out.done()
 
 

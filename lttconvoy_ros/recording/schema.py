@@ -18,6 +18,7 @@ topic                                          type                             
 /target/pose                                   geometry_msgs/msg/PoseStamped         virtual_target
 /target/ground_truth                           geometry_msgs/msg/PoseStamped         virtual_target (true pose)
 /<robot>/convoy/desired_velocity               geometry_msgs/msg/Vector3Stamped      convoy_node: u*
+/<robot>/convoy/fleet_state                    sensor_msgs/msg/MultiDOFJointState    convoy_node: pose + u*
 /<robot>/convoy/target_velocity_estimate       geometry_msgs/msg/Vector3Stamped      convoy_node: v_hat
 /<robot>/convoy/state                          diagnostic_msgs/msg/DiagnosticArray   convoy_node, every tick
 /<robot>/convoy/markers                        visualization_msgs/msg/MarkerArray    convoy_node (RViz)
@@ -70,6 +71,7 @@ TWIST_STAMPED = 'geometry_msgs/msg/TwistStamped'
 POSE_STAMPED = 'geometry_msgs/msg/PoseStamped'
 VECTOR3_STAMPED = 'geometry_msgs/msg/Vector3Stamped'
 DIAGNOSTIC_ARRAY = 'diagnostic_msgs/msg/DiagnosticArray'
+MULTI_DOF_JOINT_STATE = 'sensor_msgs/msg/MultiDOFJointState'
 DIAGNOSTIC_STATUS = 'diagnostic_msgs/msg/DiagnosticStatus'
 
 # diagnostic_msgs/DiagnosticStatus names of the convoy nodes: 'lttconvoy/<robot>'.
@@ -91,6 +93,7 @@ ground_truth_topic = partial(robot_topic, name='ground_truth')
 """The simulated base's true pose, unaffected by injected faults (like motion capture)."""
 cmd_vel_topic = partial(robot_topic, name='cmd_vel')
 desired_velocity_topic = partial(robot_topic, name='convoy/desired_velocity')
+fleet_state_topic = partial(robot_topic, name='convoy/fleet_state')
 velocity_estimate_topic = partial(robot_topic, name='convoy/target_velocity_estimate')
 controller_state_topic = partial(robot_topic, name='convoy/state')
 """Every control tick: a DiagnosticArray of one status with the keys of :class:`DiagnosticKey`."""
@@ -102,6 +105,10 @@ POSE = 'pose'
 CMD_VEL = 'cmd_vel'
 DESIRED_VELOCITY = 'convoy/desired_velocity'
 VELOCITY_ESTIMATE = 'convoy/target_velocity_estimate'
+FLEET_STATE = 'convoy/fleet_state'
+"""A robot's compact state for the others (``neighbour_transport: fleet_state``):
+its base's pose (the one transform, joint ``<robot>/base_link``) and, while
+its controller steers it, its u* (the one twist's linear part, m/s)."""
 CONTROLLER_STATE = 'convoy/state'
 MARKERS = 'convoy/markers'
 ENABLE = 'convoy/enable'

@@ -1,0 +1,99 @@
+"""The convoy node's message intake: what it does with each pose, fleet
+state, u*, target pose and enable message it hears (a mixin of
+:class:`~lttconvoy_ros.nodes.convoy_node.ConvoyNode`). Every message is
+checked (frame, quaternion, then :class:`~lttconvoy_ros.core.fleet_view.FleetView`'s
+gate); one that fails is dropped, counted and named in the diagnostics."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from std_msgs.msg import Bool
+
+from ..core.geometry import quaternion_problem, yaw_of_quaternion
+from ..recording import schema
+from .wire import WireFleetState, WirePose
+
+TARGET = 'target'  # the target's track in the fleet view
+
+
+class MessageIntake:
+    """The convoy node's subscription callbacks (the node's attributes are its)."""
+
+    view: Any
+    summary: Any
+
+    def _refuse(self, why: str) -> None:
+        """A message refused before the fleet view saw it: counted there too."""
+        self.view.drop()
+        self._drop(why)
+
+    def _drop(self, why: str) -> None:
+        self.get_logger().warning(f'dropped a message: {why}', throttle_duration_sec=2.0)
+        self.summary.fault(f'dropped: {why}', self._now_s())
+
+    def _on_pose(self, name: str, pose: WirePose) -> None:
+        if self._accept_pose(name, pose) and name == self.robot:
+            self.summary.odometry += 1
+            if self.schedule.due_on_odometry(pose.stamp_ns):
+                self._tick()
+
+    def _accept_pose(self, name: str, pose: WirePose) -> bool:
+        """Robot ``name``'s pose into the fleet view, or dropped and counted (False)."""
+        if pose.frame_id != self.world_frame:
+            self._refuse(f'{name} pose in frame {pose.frame_id!r}, expected {self.world_frame!r}')
+            return False
+        invalid = quaternion_problem(pose.orientation)
+        if invalid is not None:
+            self._refuse(f'{name} pose: {invalid}')
+            return False
+        now = self.get_clock().now().nanoseconds
+        problem = self.view.accept_odometry(name, pose.stamp_ns, np.array(pose.position),
+                                            yaw_of_quaternion(pose.orientation), now * 1e-9, now)
+        if problem is not None:
+            self._drop(problem)
+        return problem is None
+
+    def _on_fleet_state(self, name: str, state: WireFleetState) -> None:
+        """A neighbour's pose and, while its controller steers it, its u*."""
+        if state.body_frame != schema.child_frame(name):
+            return self._refuse(f'{name} fleet state for {state.body_frame!r}, expected {schema.child_frame(name)!r}')
+        if self._accept_pose(name, state.pose) and state.u is not None:
+            self._on_neighbour_command(name, state.u)
+
+    def _on_neighbour_command(self, name: str, u_star: tuple[float, float, float]) -> None:
+        u = np.array(u_star[:self.params.dimension])
+        point = self._point(name) if name in self.tracks else None
+        self.view.heard_controller(name, u, self._now_s(), point)
+
+    def _on_enable(self, msg: Bool) -> None:
+        enabled = bool(msg.data)
+        if enabled != self.enabled:
+            self.get_logger().info('enabled: convoying' if enabled else 'disabled: holding the robot')
+        self.enabled = enabled
+        if not enabled:
+            self.publish_stop()  # at once, not at the next tick
+
+    def _on_target(self, pose: WirePose) -> None:
+        if pose.frame_id != self.world_frame:
+            return self._refuse(f'target in frame {pose.frame_id!r}, expected {self.world_frame!r}')
+        n = self.params.dimension
+        position = np.array(pose.position[:n])
+        velocity = None
+        if self.target_type == 'odometry' and pose.linear_velocity is not None:
+            velocity = np.array(pose.linear_velocity[:n])
+            velocity = velocity if np.all(np.isfinite(velocity)) else None
+        stamp, clock = pose.stamp_ns, self.get_clock().now().nanoseconds
+        padded = np.zeros(3)
+        padded[:n] = position
+        problem = self.view.accept_odometry(TARGET, stamp, padded, 0.0, clock * 1e-9, clock)
+        if problem is not None:
+            self._drop(problem)
+            if 'the track follows them' not in problem:
+                return
+            self.estimator.reset()  # the target stream was re-anchored: start the estimate again
+        self.summary.target += 1
+        track = self.view.tracks[TARGET]
+        self.estimator.update(track.stamp_ns, track.position[:n], known_velocity=velocity)
+        self.view.target_received_s = track.received_s

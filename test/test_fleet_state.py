@@ -1,0 +1,128 @@
+"""The compact fleet transport over DDS (``neighbour_transport: fleet_state``):
+a node hears the other robots only in their convoy/fleet_state (pose and
+u* in one sensor_msgs/MultiDOFJointState), sends its own, treats a robot
+without a u* as not cooperating, and drops bad states without losing the
+real neighbour."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import pytest
+from conftest import dds_test
+
+pytestmark = dds_test
+rclpy = pytest.importorskip('rclpy', reason='rclpy is installed by scripts/setup')
+
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from geometry_msgs.msg import Transform, Twist  # noqa: E402
+from rclpy.qos import qos_profile_sensor_data  # noqa: E402
+from rclpy.serialization import serialize_message  # noqa: E402
+from ros_harness import Feeder, collect, convoy_node, status_of, wait_for, wait_for_more  # noqa: E402
+from sensor_msgs.msg import MultiDOFJointState  # noqa: E402
+from test_convoy_node import record_steps  # noqa: E402
+
+COMPACT = dict(neighbour_transport='fleet_state', fleet_state_rate_hz=10.0, formulation='standoff')
+
+
+def fleet_state(node: Any, robot: str, x: float, y: float, u: tuple[float, float] | None = (0.0, 0.0),
+                frame: str = 'map', body: str | None = None) -> MultiDOFJointState:
+    msg = MultiDOFJointState()
+    msg.header.stamp = node.get_clock().now().to_msg()
+    msg.header.frame_id = frame
+    msg.joint_names = [body or f'{robot}/base_link']
+    transform = Transform()
+    transform.translation.x, transform.translation.y = x, y
+    transform.rotation.w = 1.0
+    msg.transforms = [transform]
+    if u is not None:
+        twist = Twist()
+        twist.linear.x, twist.linear.y = u
+        msg.twist = [twist]
+    return msg
+
+
+class StateFeeder:
+    """The neighbours' convoy nodes as the compact transport sends them: their fleet state at 10 Hz."""
+
+    def __init__(self, ros: Any, positions: dict[str, tuple[float, float]]) -> None:
+        self.ros, self.positions = ros, dict(positions)
+        self.without_u: set[str] = set()
+        self.pubs = {name: ros.probe.create_publisher(MultiDOFJointState, f'/{name}/convoy/fleet_state',
+                                                      qos_profile_sensor_data) for name in positions}
+        ros.probe.create_timer(0.1, self.publish)
+
+    def publish(self) -> None:
+        for name, (x, y) in self.positions.items():
+            u = None if name in self.without_u else (0.0, 0.0)
+            self.pubs[name].publish(fleet_state(self.ros.probe, name, x, y, u))
+
+
+def test_neighbours_are_heard_in_their_fleet_state_only_and_the_node_sends_its_own(ros):
+    sent = collect(ros, MultiDOFJointState, '/a/convoy/fleet_state')
+    states = collect(ros, DiagnosticArray, '/a/convoy/state')
+    node = convoy_node(ros, startup_wait_s=0.5, **COMPACT)
+    Feeder(ros, {'a': (0.0, 0.0), 'b': (3.0, 0.0), 'c': (0.0, 3.0)})  # odometry of all three
+    StateFeeder(ros, {'b': (3.0, 0.5)})                               # a fleet state of b only
+    wait_for(lambda: any(m.twist for m in sent), what="a's fleet state with its u*")
+    wait_for_more(states, 20)
+    assert 'c' not in node.tracks  # its odometry is not listened to
+    assert node.tracks['b'].position.tolist() == pytest.approx([3.0, 0.5, 0.0])
+    running = [m for m in sent if m.twist]
+    for msg in running:
+        assert msg.header.frame_id == 'map' and msg.joint_names == ['a/base_link'] and len(msg.transforms) == 1
+        assert (msg.transforms[0].translation.x, msg.transforms[0].translation.y) == (0.0, 0.0)
+        u = msg.twist[0].linear
+        assert all(math.isfinite(c) and abs(c) <= 0.2 + 1e-12 for c in (u.x, u.y, u.z))
+    # Sent from the tick, never more often than it.
+    ticks = sum(1 for s in states if status_of(s).get('state') == 'running')
+    assert 0 < len(running) <= ticks + 1
+
+
+def test_a_holding_node_sends_its_pose_without_a_u_star(ros):
+    sent = collect(ros, MultiDOFJointState, '/a/convoy/fleet_state')
+    convoy_node(ros, start_enabled=False, **COMPACT)
+    Feeder(ros, {'a': (1.0, -2.0)})
+    StateFeeder(ros, {'b': (3.0, 0.0), 'c': (0.0, 3.0)})
+    wait_for_more(sent, 5)
+    assert not any(m.twist for m in sent)
+    assert all((m.transforms[0].translation.x, m.transforms[0].translation.y) == (1.0, -2.0) for m in sent)
+
+
+def test_a_neighbour_whose_state_has_no_u_star_is_not_trusted_to_share_a_pair(ros):
+    diagnostics = collect(ros, DiagnosticArray, '/a/convoy/state')
+    node = convoy_node(ros, **COMPACT)
+    calls = record_steps(node)
+    Feeder(ros, {'a': (0.0, 0.0)})
+    feeder = StateFeeder(ros, {'b': (3.0, 0.0), 'c': (0.0, 3.0)})
+    wait_for(lambda: calls and calls[-1] == {'moving': 2, 'static': 0}, what='two cooperating neighbours')
+    feeder.without_u.add('c')
+    wait_for(lambda: calls[-1] == {'moving': 1, 'static': 1}, what='c no longer cooperating')
+    wait_for(lambda: any(status_of(d).get('not_cooperating') == 'c' for d in diagnostics), what='c reported')
+    feeder.without_u.discard('c')
+    wait_for(lambda: calls[-1] == {'moving': 2, 'static': 0}, what='c cooperating again')
+
+
+def test_bad_fleet_states_are_dropped_and_counted_and_the_real_neighbour_stays_heard(ros):
+    diagnostics = collect(ros, DiagnosticArray, '/a/convoy/state')
+    node = convoy_node(ros, **COMPACT)
+    Feeder(ros, {'a': (0.0, 0.0)})
+    StateFeeder(ros, {'b': (3.0, 0.0), 'c': (0.0, 3.0)})
+    wait_for(lambda: any(status_of(d).get('qp_status') == 'solved' for d in diagnostics), what='a solve')
+    dropped = node.dropped
+    probe = ros.probe
+    bad = [fleet_state(probe, 'b', 0.1, 0.0, body='c/base_link'),  # another robot's state on b's topic
+           fleet_state(probe, 'b', math.nan, 0.0), fleet_state(probe, 'b', 0.1, 0.0, frame='odom'),
+           fleet_state(probe, 'b', 1e308, 0.0)]
+    truncated = bytes(serialize_message(fleet_state(probe, 'b', 0.1, 0.0)))[:60]
+    with ros.outside_publisher(MultiDOFJointState, '/b/convoy/fleet_state', qos_profile_sensor_data) as spoof:
+        for msg in bad:
+            spoof.publish(msg)
+        wait_for(lambda: node.dropped >= dropped + 4, what='four bad states dropped')
+        spoof.publish(truncated)
+        wait_for(lambda: 'fleet state' in node.summary.last_fault, what='the truncated state dropped')
+    assert node.tracks['b'].position.tolist() == pytest.approx([3.0, 0.0, 0.0])
+    start = len(diagnostics)
+    wait_for(lambda: any(status_of(d).get('state') == 'running' for d in diagnostics[start:]), timeout_s=15,
+             what='running again once the spoofer is gone')
