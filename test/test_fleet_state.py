@@ -126,3 +126,20 @@ def test_bad_fleet_states_are_dropped_and_counted_and_the_real_neighbour_stays_h
     start = len(diagnostics)
     wait_for(lambda: any(status_of(d).get('state') == 'running' for d in diagnostics[start:]), timeout_s=15,
              what='running again once the spoofer is gone')
+
+
+def test_a_lower_state_rate_spaces_the_states_by_its_period_unless_something_changed(ros):
+    states = collect(ros, DiagnosticArray, '/a/convoy/state')
+    commands = collect(ros, Twist, '/a/cmd_vel')
+    convoy_node(ros, state_rate_hz=2.0)
+    Feeder(ros, {'a': (0.0, 0.0), 'b': (3.0, 0.0), 'c': (0.0, 3.0)})
+    wait_for(lambda: any(status_of(s).get('state') == 'running' for s in states), what='running')
+    wait_for_more(commands, 60)
+    said = [(status_of(s)['state'], s.status[0].level, s.status[0].message,
+             s.header.stamp.sec + 1e-9 * s.header.stamp.nanosec) for s in list(states)]
+    assert len(said) >= 2
+    for before, after in zip(said, said[1:]):
+        if before[:3] == after[:3]:  # nothing changed: a period apart (half a 20 Hz tick early at most)
+            assert after[3] - before[3] >= 0.5 - 0.025 - 1e-6, (before, after)
+    running = [s for s in states if status_of(s).get('state') == 'running']
+    assert running and all('qp_status' in status_of(s) and 'active' in status_of(s) for s in running)

@@ -3,7 +3,8 @@
 The real ``convoy_node`` executable runs as ``ros2 run`` would start it, in
 its robot's namespace. A feeder process plays the rest of the fleet at the
 control rate: every neighbour's odometry and desired velocity (their
-controllers are alive), the target's pose, and robot1's odometry,
+controllers are alive) or, with the compact transport, every neighbour's
+fleet state at its rate, the target's pose, and robot1's odometry,
 integrated from robot1's own cmd_vel as a unicycle would move. The
 neighbours stand on the standoff circle around a static target, robot1
 starts a little off its place, so the QP has neighbours within R to avoid.
@@ -51,9 +52,13 @@ def ring(neighbours: int) -> np.ndarray:
     return points
 
 
-def node_load(neighbours: int, duration_s: float, rate_hz: float = 20.0, warmup_s: float = 5.0) -> dict[str, Any]:
+def node_load(neighbours: int, duration_s: float, rate_hz: float = 20.0, warmup_s: float = 5.0,
+              transport: str = 'odometry', fleet_state_rate_hz: float = 10.0,
+              state_rate_hz: float = 0.0) -> dict[str, Any]:
     """The convoy node's CPU and the probe's latency with ``neighbours``
-    simulated neighbours at ``rate_hz`` (must run network-isolated)."""
+    simulated neighbours at ``rate_hz``, heard by ``transport`` (the node's
+    neighbour_transport; fleet_state at ``fleet_state_rate_hz``), its state
+    published at ``state_rate_hz`` (0: every tick). Must run network-isolated."""
     from ..core.errors import FleetError
     from ..fleet.isolation import is_isolated
     from .node_timing import LatencyProbe, command_latencies_ms
@@ -65,9 +70,12 @@ def node_load(neighbours: int, duration_s: float, rate_hz: float = 20.0, warmup_
     node_command = [str(binary), '--ros-args', '-r', '__ns:=/robot1', '-p', f'fleet:=[{",".join(names)}]',
                     '-p', 'start_enabled:=true', '-p', f'formulation:={FORMULATION}',
                     '-p', f'sensing_radius:={SENSING_RADIUS_M}', '-p', f'input_limit:={INPUT_LIMIT}',
-                    '-p', f'control_rate_hz:={rate_hz}', '-p', 'startup_wait_s:=2.0', '--log-level', 'warn']
+                    '-p', f'control_rate_hz:={rate_hz}', '-p', 'startup_wait_s:=2.0',
+                    '-p', f'neighbour_transport:={transport}', '-p', f'fleet_state_rate_hz:={fleet_state_rate_hz}',
+                    '-p', f'state_rate_hz:={state_rate_hz}',
+                    '--log-level', 'warn']
     feeder_command = [sys.executable, '-m', 'lttconvoy_ros.experiments.node_load', str(neighbours), str(rate_hz),
-                      str(duration_s + warmup_s + 5.0)]
+                      str(duration_s + warmup_s + 5.0), transport, str(fleet_state_rate_hz)]
     quiet = dict(stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     with LatencyProbe('robot1', arrival=True) as probe:
         feeder = subprocess.Popen(feeder_command, **quiet)
@@ -86,9 +94,13 @@ def node_load(neighbours: int, duration_s: float, rate_hz: float = 20.0, warmup_
             errors = [process.communicate(timeout=20)[1] for process in (node, feeder)]
     wire = command_latencies_ms(odometry, commands)
     if not len(wire) or cpu_start is None or cpu_end is None:
-        return {'neighbours': neighbours, 'error': 'no commands measured: ' + ' | '.join(e[-500:] for e in errors)}
+        return {'neighbours': neighbours, 'transport': transport,
+                'error': 'no commands measured: ' + ' | '.join(e[-500:] for e in errors)}
     window = wall_end - wall_start
-    return {'neighbours': neighbours, 'rate_hz': rate_hz, 'duration_s': round(window, 2),
+    return {'neighbours': neighbours, 'transport': transport,
+            'fleet_state_rate_hz': fleet_state_rate_hz if transport == 'fleet_state' else None,
+            'state_rate_hz': state_rate_hz,
+            'rate_hz': rate_hz, 'duration_s': round(window, 2),
             'cpu_fraction': (cpu_end - cpu_start) / window, 'commands_per_s': len(commands) / window,
             'latency_p50_ms': float(np.percentile(wire, 50)), 'latency_p99_ms': float(np.percentile(wire, 99)),
             'latency_max_ms': float(np.max(wire))}
@@ -103,7 +115,7 @@ def _cpu_s(pid: int) -> float | None:
     return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
-def feed(neighbours: int, rate_hz: float, duration_s: float) -> None:
+def feed(neighbours: int, rate_hz: float, duration_s: float, transport: str, fleet_state_rate_hz: float) -> None:
     """The feeder process: the fleet around robot1 for ``duration_s``, then exit.
 
     Long because it is one self-contained node: its publishers, its
@@ -111,8 +123,8 @@ def feed(neighbours: int, rate_hz: float, duration_s: float) -> None:
     import rclpy
     from geometry_msgs.msg import PoseStamped, Twist, Vector3Stamped
     from nav_msgs.msg import Odometry
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.qos import qos_profile_sensor_data
+    from sensor_msgs.msg import MultiDOFJointState
 
     from ..nodes.convoy_io import COMMAND_QOS, STATE_QOS
 
@@ -123,6 +135,8 @@ def feed(neighbours: int, rate_hz: float, duration_s: float) -> None:
     odometry = [node.create_publisher(Odometry, schema.odom_topic(name), qos_profile_sensor_data) for name in names]
     desired = [node.create_publisher(Vector3Stamped, schema.desired_velocity_topic(name), STATE_QOS)
                for name in names[1:]]
+    states = [node.create_publisher(MultiDOFJointState, schema.fleet_state_topic(name), qos_profile_sensor_data)
+              for name in names[1:]]
     target = node.create_publisher(PoseStamped, '/target/pose', qos_profile_sensor_data)
     command = {'v': 0.0, 'omega': 0.0}
 
@@ -131,6 +145,13 @@ def feed(neighbours: int, rate_hz: float, duration_s: float) -> None:
 
     node.create_subscription(Twist, schema.cmd_vel_topic('robot1'), on_command, COMMAND_QOS)
     period_s = 1.0 / rate_hz
+    compact = transport == 'fleet_state'
+
+    def publish_states() -> None:
+        if rclpy.ok():
+            stamp = node.get_clock().now().to_msg()
+            for k in range(1, len(names)):
+                states[k - 1].publish(_fleet_state(stamp, names[k], points[k], headings[k]))
 
     def publish() -> None:
         if not rclpy.ok():  # stopping: the context is going away
@@ -141,19 +162,24 @@ def feed(neighbours: int, rate_hz: float, duration_s: float) -> None:
         pose = PoseStamped()
         pose.header.stamp, pose.header.frame_id = stamp, schema.WORLD_FRAME
         target.publish(pose)
-        for k in range(len(names) - 1, -1, -1):  # robot1 last: its tick then sees this round's neighbours
-            msg = Odometry()
-            msg.header.stamp, msg.header.frame_id = stamp, schema.WORLD_FRAME
-            msg.pose.pose.position.x, msg.pose.pose.position.y = float(points[k, 0]), float(points[k, 1])
-            msg.pose.pose.orientation.z = math.sin(headings[k] / 2)
-            msg.pose.pose.orientation.w = math.cos(headings[k] / 2)
-            odometry[k].publish(msg)
+        for k in range(0 if compact else len(names) - 1, -1, -1):  # robot1 last: its tick sees this round's
+            odometry[k].publish(_odometry(stamp, points[k], headings[k]))
             if k:
                 alive = Vector3Stamped()
                 alive.header.stamp, alive.header.frame_id = stamp, schema.WORLD_FRAME
                 desired[k - 1].publish(alive)
 
     node.create_timer(period_s, publish)
+    if compact:
+        node.create_timer(1.0 / fleet_state_rate_hz, publish_states)
+    _spin_for(node, duration_s)
+
+
+def _spin_for(node: Any, duration_s: float) -> None:
+    """Spin ``node`` for ``duration_s`` (or until stopped), then shut down."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     deadline = time.monotonic() + duration_s
@@ -167,5 +193,30 @@ def feed(neighbours: int, rate_hz: float, duration_s: float) -> None:
         rclpy.try_shutdown()
 
 
+def _odometry(stamp: Any, point: np.ndarray, heading: float) -> Any:
+    from nav_msgs.msg import Odometry
+
+    msg = Odometry()
+    msg.header.stamp, msg.header.frame_id = stamp, schema.WORLD_FRAME
+    msg.pose.pose.position.x, msg.pose.pose.position.y = float(point[0]), float(point[1])
+    msg.pose.pose.orientation.z, msg.pose.pose.orientation.w = math.sin(heading / 2), math.cos(heading / 2)
+    return msg
+
+
+def _fleet_state(stamp: Any, name: str, point: np.ndarray, heading: float) -> Any:
+    """A neighbour's fleet state: alive (u* = 0), standing on its place."""
+    from geometry_msgs.msg import Transform, Twist
+    from sensor_msgs.msg import MultiDOFJointState
+
+    msg = MultiDOFJointState()
+    msg.header.stamp, msg.header.frame_id = stamp, schema.WORLD_FRAME
+    msg.joint_names = [schema.child_frame(name)]
+    pose = Transform()
+    pose.translation.x, pose.translation.y = float(point[0]), float(point[1])
+    pose.rotation.z, pose.rotation.w = math.sin(heading / 2), math.cos(heading / 2)
+    msg.transforms, msg.twist = [pose], [Twist()]
+    return msg
+
+
 if __name__ == '__main__':
-    feed(int(sys.argv[1]), float(sys.argv[2]), float(sys.argv[3]))
+    feed(int(sys.argv[1]), float(sys.argv[2]), float(sys.argv[3]), sys.argv[4], float(sys.argv[5]))

@@ -18,6 +18,7 @@ from sensor_msgs.msg import MultiDOFJointState
 from std_msgs.msg import Bool
 from visualization_msgs.msg import MarkerArray
 
+from ..core.watchdogs import PublishSchedule
 from ..recording import schema
 from .convoy_parameters import POSE_TYPES
 from .wire import WireError, read_fleet_state, read_pose, read_vector
@@ -97,6 +98,11 @@ def create_interfaces(node: Any) -> None:
         if compact else None
     node.v_pub = node.create_publisher(Vector3Stamped, schema.VELOCITY_ESTIMATE, STATE_QOS)
     node.state_pub = node.create_publisher(DiagnosticArray, schema.CONTROLLER_STATE, STATE_QOS)
+    state_rate_hz = g('state_rate_hz')
+    # convoy/state and v_hat every state period (0: every tick; half a tick early is on time), and a change at once.
+    node.state_schedule = PublishSchedule(1.0 / state_rate_hz if state_rate_hz > 0 else 0.0,
+                                          0.5 * node.params.control_period_s)
+    node._report_due, node._last_report = True, None
     node.summary_pub = node.create_publisher(DiagnosticArray, schema.DIAGNOSTICS_TOPIC, STATE_QOS)
     node.marker_pub = node.create_publisher(MarkerArray, schema.MARKERS, STATE_QOS)
     node.timer = node.create_timer(node.params.control_period_s, node._watchdog)

@@ -30,7 +30,7 @@ is finite and inside the limits.
 from __future__ import annotations
 
 import math
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
@@ -213,13 +213,14 @@ class ConvoyNode(MessageIntake, Node):
         return lookahead_point(track.position[:2], track.yaw, self.params.lookahead)
 
     def _tick(self) -> None:
-        now_s = self._now_s()
+        self._tick_ns = self.get_clock().now().nanoseconds
+        now_s = self._tick_ns * 1e-9
         self.schedule.last_step_s = now_s
-        values = {Key.ODOM_AGE_S: f'{self.view.own_age_s(now_s):.3f}',
-                  Key.TARGET_AGE_S: f'{self.view.target_age_s(now_s):.3f}', Key.DROPPED_MESSAGES: str(self.dropped)}
+        self._report_due = self.state_schedule.due(now_s)
+        ages = (self.view.own_age_s(now_s), self.view.target_age_s(now_s), self.dropped)
         hold = self._hold(now_s)
         if hold is not None:
-            return self._stop(*hold, values)
+            return self._stop(*hold, ages)
         own = self.tracks[self.robot]
         position = self._point(self.robot)
         points = {name: self._point(name) for name in self.view.known_neighbours()}
@@ -235,10 +236,10 @@ class ConvoyNode(MessageIntake, Node):
                                           neighbour_velocities=seen.moving_velocities)
         except ConvoyError as exc:  # validated inputs: should not happen, never crash
             self.estimator.reset()  # whatever went wrong, the estimate starts again from the next pose
-            return self._stop(NodeState.CONTROL_ERROR, DiagnosticLevel.ERROR, f'control step failed: {exc}', values)
+            return self._stop(NodeState.CONTROL_ERROR, DiagnosticLevel.ERROR, f'control step failed: {exc}', ages)
         if self.frozen.update(now_s, position, result.u):
             return self._stop(NodeState.FROZEN_ODOMETRY, DiagnosticLevel.ERROR,
-                              'stopped: own odometry frozen while commanding motion', values)
+                              'stopped: own odometry frozen while commanding motion', ages)
         if self.frozen.resumed:
             self.get_logger().info('own odometry moves again: resuming')
         self._set_state(NodeState.RUNNING, 'receiving odometry and target: convoying')
@@ -249,18 +250,20 @@ class ConvoyNode(MessageIntake, Node):
         u_star = _padded(result.u)
         self.u_pub.publish(write_vector(stamp, self.world_frame, u_star))
         self._send_fleet_state(now_s, u_star)
-        self.v_pub.publish(write_vector(stamp, self.world_frame, _padded(v_hat)))
-        values.update(schema.diagnostic_values(result.slack, result.min_barrier, result.fallback, result.reason,
-                                               result.status))
-        values.update({Key.STALE_NEIGHBOURS: ','.join(stale), Key.NOT_COOPERATING: ','.join(passive),
-                       Key.ACTIVE: ','.join(result.active),
-                       Key.SOLVE_TIME_US: f'{result.solve_time_s * 1e6:.1f}',
-                       # This tick's compute time, and how old the own odometry it used was when the command left.
-                       Key.TICK_US: f'{(sent_s - now_s) * 1e6:.1f}',
-                       Key.ODOM_TO_CMD_MS: f'{(sent_s - own.received_s) * 1e3:.3f}'})
+        if self._report_due:
+            self.v_pub.publish(write_vector(stamp, self.world_frame, _padded(v_hat)))
+
+        def values() -> dict[str, str]:  # built only when published
+            return {**schema.diagnostic_values(result.slack, result.min_barrier, result.fallback, result.reason,
+                                               result.status),
+                    Key.STALE_NEIGHBOURS: ','.join(stale), Key.NOT_COOPERATING: ','.join(passive),
+                    Key.ACTIVE: ','.join(result.active), Key.SOLVE_TIME_US: f'{result.solve_time_s * 1e6:.1f}',
+                    # This tick's compute time, and how old the own odometry it used was when the command left.
+                    Key.TICK_US: f'{(sent_s - now_s) * 1e6:.1f}',
+                    Key.ODOM_TO_CMD_MS: f'{(sent_s - own.received_s) * 1e3:.3f}'}
         level = DiagnosticLevel.WARN if (result.fallback or stale) else DiagnosticLevel.OK
         message = result.reason if result.fallback else (f'stale neighbours: {stale}' if stale else 'ok')
-        self._report(level, message, values, result.fallback)
+        self._report(level, message, ages, result.fallback, values)
 
     def _hold(self, now_s: float) -> tuple[NodeState, DiagnosticLevel, str] | None:
         """Why this tick must send a zero command (state, level, message), or None."""
@@ -293,12 +296,12 @@ class ConvoyNode(MessageIntake, Node):
                 self.get_logger().warning(message)
             self._state = state
 
-    def _stop(self, state: NodeState, level: DiagnosticLevel, message: str, values: dict[str, str]) -> None:
+    def _stop(self, state: NodeState, level: DiagnosticLevel, message: str, ages: tuple[float, float, int]) -> None:
         self._set_state(state, f'{message}: sending zero commands')
         self.publish_stop()
         self._last_u = None
         self._send_fleet_state(now_s=self._now_s(), u=None)
-        self._report(level, message, values, False)
+        self._report(level, message, ages, False)
 
     def _send(self, vx: float, vy: float, vz: float, yaw_rate: float) -> None:
         linear, angular = (float(vx), float(vy), float(vz)), (0.0, 0.0, float(yaw_rate))
@@ -325,12 +328,26 @@ class ConvoyNode(MessageIntake, Node):
         self._send(0.0, 0.0, 0.0, 0.0)
         self.frozen.commanded_stop()
 
-    def _report(self, level: DiagnosticLevel, message: str, values: dict[str, str], fallback: bool) -> None:
-        """This tick's controller state on convoy/state; counted for the summary."""
-        now_ns = self.get_clock().now().nanoseconds
-        self.state_pub.publish(write_diagnostics(now_ns, [(int(level), schema.DIAGNOSTIC_PREFIX + self.robot, message,
-                                                           self.robot, {Key.STATE: self._state.value, **values})]))
+    def _report(self, level: DiagnosticLevel, message: str, ages: tuple[float, float, int], fallback: bool,
+                values: Callable[[], dict[str, str]] | None = None) -> None:
+        """This tick's controller state on convoy/state (every state period,
+        and at once when the state, level or message changes); counted for
+        the summary. ages: the own odometry's and the target's (s), the
+        messages dropped so far; values: the controller's key-values."""
+        now_ns = self._tick_ns  # the state is the tick's
         self.summary.tick(level, message, fallback, now_ns * 1e-9)
+        said = (self._state, level, message)
+        if said != self._last_report:  # now, and the next one a state period from now
+            self.state_schedule.last_s = self.schedule.last_step_s
+        elif not self._report_due:
+            return
+        self._last_report = said
+        odom_age_s, target_age_s, dropped = ages
+        status = {Key.STATE: self._state.value, Key.ODOM_AGE_S: f'{odom_age_s:.3f}',
+                  Key.TARGET_AGE_S: f'{target_age_s:.3f}', Key.DROPPED_MESSAGES: str(dropped),
+                  **(values() if values is not None else {})}
+        self.state_pub.publish(write_diagnostics(now_ns, [(int(level), schema.DIAGNOSTIC_PREFIX + self.robot, message,
+                                                           self.robot, status)]))
 
     def _publish_summary(self) -> None:
         self.summary_pub.publish(self.summary.report(self.get_clock().now().to_msg(), self._now_s(), self._state,

@@ -31,6 +31,13 @@ NODE_LIMITS = [('odom_timeout_s', 0.5, 'own odometry older than this: zero comma
                  "robot's vehicle speed limit", 'm/s'),
                 ('future_tolerance_s', 0.5, "stamps further ahead of this node's clock are dropped", 's')]
 
+# How often the node publishes what the fleet and the recording hear: (name, default Hz, description).
+PUBLISH_RATES = [('fleet_state_rate_hz', 10.0, 'neighbour_transport fleet_state: how often this node publishes its '
+                  'pose and u* for the others (at most control_rate_hz)'),
+                 ('state_rate_hz', 0.0, 'how often convoy/state and convoy/target_velocity_estimate are published: '
+                  '0 every control tick (complete recordings); lower on WiFi (a change of state, level or message '
+                  'is published at once)')]
+
 
 def declare_parameters(node: Node) -> None:
     """Declare every parameter of the convoy node, with description, unit and range."""
@@ -84,9 +91,8 @@ def declare_parameters(node: Node) -> None:
                                  'world frame; [] or [0.0] for none', unit='m', read_only=True))
     d('arena_margin', 0.0, descriptor("how far base_link keeps inside the walls (the footprint's reach)",
                                       unit='m', low=0.0, read_only=True))
-    d('fleet_state_rate_hz', 10.0, descriptor('neighbour_transport fleet_state: how often this node publishes '
-                                              'its pose and u* for the others (at most control_rate_hz)',
-                                              unit='Hz', low=0.0, read_only=True))
+    for name, default, text in PUBLISH_RATES:
+        d(name, default, descriptor(text, unit='Hz', low=0.0, read_only=True))
     for name, default, text, unit in NODE_LIMITS:
         d(name, default, descriptor(text, unit=unit, low=0.0))
 
