@@ -169,3 +169,15 @@ def wait_for_more(messages: list[Any], count: int, timeout_s: float = 10.0) -> N
     ``count`` more have arrived."""
     start = len(messages)
     wait_for(lambda: len(messages) >= start + count, timeout_s, f'{count} more messages')
+
+
+def record_steps(node: Any) -> list[dict[str, int]]:
+    """How many moving and static neighbours each control step hands the QP."""
+    calls: list[dict[str, int]] = []
+    step = node.controller.step
+
+    def recording_step(*args: Any, **kwargs: Any) -> Any:
+        calls.append({'moving': len(args[1]), 'static': len(kwargs.get('static_neighbours', ()))})
+        return step(*args, **kwargs)
+    node.controller.step = recording_step
+    return calls

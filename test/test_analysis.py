@@ -218,3 +218,30 @@ def test_a_body_beyond_the_walls_is_a_left_the_arena_event(known):
     assert events[0]['min_distance_m'] == pytest.approx(-0.2, abs=1e-9)
     objective = evaluate_run(run).objectives['arena']
     assert not objective.passed and objective.value['left'][0]['robot'] == 0
+
+
+def test_a_directory_of_per_robot_recordings_reads_as_the_one_recording_they_split(known, tmp_path):
+    """One recorder per robot of its own topics and one of the rest, side by side."""
+    from rosbags.rosbag2 import Reader
+
+    fleet = tmp_path / 'fleet'
+    writers = {}
+    with Reader(known) as reader:
+        for connection, log_ns, raw in reader.messages():
+            robot = connection.topic.split('/')[1]
+            part = robot if robot.startswith('robot') else 'base'
+            if part not in writers:
+                writers[part] = bag.BagWriter(fleet / part)
+                if part == 'base':
+                    writers[part].set_scenario(load_run(known).scenario)
+            writers[part].write_cdr(connection.topic, connection.msgtype, log_ns, raw)
+    for writer in writers.values():
+        writer.close()
+    assert sorted(p.name for p in fleet.iterdir()) == ['base', 'robot1', 'robot2', 'robot3']
+    whole, split = evaluate_run(load_run(known)), evaluate_run(load_run(fleet))
+    assert load_run(fleet).scenario_source == 'stored in the recording'
+    assert split.final_error_norm == whole.final_error_norm
+    assert split.min_inter_robot_distance == whole.min_inter_robot_distance
+    assert split.max_input_inf_norm == whole.max_input_inf_norm
+    assert {name: o.passed for name, o in split.objectives.items()} == \
+        {name: o.passed for name, o in whole.objectives.items()}

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import pytest
 from conftest import dds_test
@@ -22,6 +21,7 @@ from ros_harness import (  # noqa: E402
     collect,
     convoy_node,
     odometry,
+    record_steps,
     status_of,
     target_pose,
     wait_for,
@@ -121,18 +121,6 @@ def test_target_as_odometry_uses_its_twist_as_known_velocity(ros):
     wait_for(lambda: any(status_of(d).get('qp_status') == 'solved' for d in diagnostics), what='a solve')
     estimate = wait_for(lambda: velocity[-1] if velocity else None, what='an estimate')
     assert estimate.vector.x == pytest.approx(0.05) and estimate.vector.y == 0.0
-
-
-def record_steps(node: Any) -> list[dict[str, int]]:
-    """How many moving and static neighbours each control step hands the QP."""
-    calls: list[dict[str, int]] = []
-    step = node.controller.step
-
-    def recording_step(*args: Any, **kwargs: Any) -> Any:
-        calls.append({'moving': len(args[1]), 'static': len(kwargs.get('static_neighbours', ()))})
-        return step(*args, **kwargs)
-    node.controller.step = recording_step
-    return calls
 
 
 def test_standoff_formulation_in_the_node_treats_silent_robots_as_static(ros):

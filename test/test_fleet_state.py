@@ -19,9 +19,8 @@ from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import Transform, Twist  # noqa: E402
 from rclpy.qos import qos_profile_sensor_data  # noqa: E402
 from rclpy.serialization import serialize_message  # noqa: E402
-from ros_harness import Feeder, collect, convoy_node, status_of, wait_for, wait_for_more  # noqa: E402
+from ros_harness import Feeder, collect, convoy_node, record_steps, status_of, wait_for, wait_for_more  # noqa: E402
 from sensor_msgs.msg import MultiDOFJointState  # noqa: E402
-from test_convoy_node import record_steps  # noqa: E402
 
 COMPACT = dict(neighbour_transport='fleet_state', fleet_state_rate_hz=10.0, formulation='standoff')
 
@@ -138,7 +137,7 @@ def test_a_lower_state_rate_spaces_the_states_by_its_period_unless_something_cha
     said = [(status_of(s)['state'], s.status[0].level, s.status[0].message,
              s.header.stamp.sec + 1e-9 * s.header.stamp.nanosec) for s in list(states)]
     assert len(said) >= 2
-    for before, after in zip(said, said[1:]):
+    for before, after in zip(said, said[1:], strict=False):
         if before[:3] == after[:3]:  # nothing changed: a period apart (half a 20 Hz tick early at most)
             assert after[3] - before[3] >= 0.5 - 0.025 - 1e-6, (before, after)
     running = [s for s in states if status_of(s).get('state') == 'running']

@@ -25,13 +25,14 @@ ROOT = Path(__file__).resolve().parents[1]
 # Keys checked against rosdistro (jazzy/distribution.yaml for the ROS
 # packages; rosdep/python.yaml for the Python keys).
 ROSDISTRO_JAZZY_PACKAGES = {'rclpy', 'builtin_interfaces', 'rcl_interfaces', 'rosgraph_msgs', 'geometry_msgs',
-                            'nav_msgs', 'std_msgs', 'diagnostic_msgs', 'visualization_msgs', 'launch', 'launch_ros'}
+                            'nav_msgs', 'sensor_msgs', 'std_msgs', 'diagnostic_msgs', 'visualization_msgs', 'launch',
+                            'launch_ros'}
 ROSDISTRO_PYTHON_KEYS = {'python3-numpy', 'python3-scipy', 'python3-yaml', 'python3-matplotlib', 'python3-tqdm',
                          'python3-pytest', 'python3-rosbags-pip', 'quadprog-pip'}
 # Which key provides each imported top-level module.
 IMPORT_KEYS = {'rclpy': 'rclpy', 'builtin_interfaces': 'builtin_interfaces', 'rcl_interfaces': 'rcl_interfaces',
                'rosgraph_msgs': 'rosgraph_msgs', 'geometry_msgs': 'geometry_msgs', 'nav_msgs': 'nav_msgs',
-               'std_msgs': 'std_msgs', 'diagnostic_msgs': 'diagnostic_msgs',
+               'sensor_msgs': 'sensor_msgs', 'std_msgs': 'std_msgs', 'diagnostic_msgs': 'diagnostic_msgs',
                'visualization_msgs': 'visualization_msgs', 'launch': 'launch', 'launch_ros': 'launch_ros',
                'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python3-yaml',
                'matplotlib': 'python3-matplotlib', 'tqdm': 'python3-tqdm', 'rosbags': 'python3-rosbags-pip',

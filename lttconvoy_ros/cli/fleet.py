@@ -16,7 +16,7 @@ from typing import Any
 
 from ..core.vocabulary import Formulation
 from ..fleet.isolation import ensure_isolated
-from ..fleet.runner import run_fleet
+from ..fleet.runner import RECORDINGS, run_fleet
 from .common import command
 from .sim import load_scenario
 
@@ -35,6 +35,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--fleet-state-rate', type=float, default=10.0, metavar='HZ',
                         help='with --neighbour-transport fleet_state: how often each node sends its state '
                         '(default 10)')
+    parser.add_argument('--recording', choices=list(RECORDINGS), default='central',
+                        help="central: one recorder of every topic (default); per_robot: one recorder per robot of "
+                        "its own topics (on a fleet over WiFi they then stay on the robot) and one of the target's")
     parser.add_argument('--out', metavar='DIR', help='recording directory (default runs/<scenario>)')
     parser.add_argument('--overwrite', action='store_true')
     parser.add_argument('--no-progress', action='store_true')
@@ -50,7 +53,7 @@ def _run(args: argparse.Namespace) -> int:
     transport = {'neighbour_transport': args.neighbour_transport, 'fleet_state_rate_hz': args.fleet_state_rate}
     overrides = {f'convoy_{name}': transport for name in scenario.robot_names}
     result = run_fleet(scenario, output, overwrite=args.overwrite, progress=not args.no_progress,
-                       overrides=overrides)
+                       overrides=overrides, recording=args.recording)
     if not args.no_report:
         result.update(_report(result['recording'], output))
     if args.json:

@@ -56,10 +56,17 @@ def executable(name: str) -> list[str]:
     return [sys.executable, '-m', f'lttconvoy_ros.nodes.{name}']
 
 
+RECORDINGS = ('central', 'per_robot')
+"""How a run is recorded: one recorder of every topic, or one per robot of
+its own topics (``<output>/<robot>``) and one of the target's and
+/diagnostics (``<output>/base``); the analysis reads either as one."""
+
+
 def node_parameters(scenario: Scenario, output: Path,
-                    overrides: dict[str, dict[str, Any]] | None = None) -> dict[str, Any]:
-    """One ROS parameter file for every node of the run, keyed by node name;
-    ``overrides`` (node name -> parameters) are merged in last (and may add nodes)."""
+                    overrides: dict[str, dict[str, Any]] | None = None, recording: str = 'central') -> dict[str, Any]:
+    """One ROS parameter file for every node of the run, keyed by node name
+    (``recording``: :data:`RECORDINGS`); ``overrides`` (node name ->
+    parameters) are merged in last (and may add nodes)."""
     params = scenario.params
     algorithm = params.to_dict()
     names = scenario.robot_names
@@ -99,12 +106,25 @@ def node_parameters(scenario: Scenario, output: Path,
         'center': pad(target.center), 'radius': float(target.radius),
         'angular_rate': float(target.angular_rate), 'start_angle': float(target.start_angle),
         'rate_hz': float(params.control_rate_hz)}}
-    result['recorder'] = {'ros__parameters': {
-        'output': str(output), 'fleet': names, 'overwrite': False,
-        'scenario_yaml': yaml.safe_dump(scenario_to_dict(scenario), sort_keys=False)}}
+    scenario_yaml = yaml.safe_dump(scenario_to_dict(scenario), sort_keys=False)
+    if recording == 'per_robot':
+        result['recorder'] = {'ros__parameters': {'output': str(output / 'base'), 'fleet': [''],
+                                                  'overwrite': False, 'scenario_yaml': scenario_yaml}}
+        for robot_name in names:
+            result[recorder_of(robot_name)] = {'ros__parameters': {
+                'output': str(output / robot_name), 'fleet': [robot_name], 'overwrite': False,
+                'shared_topics': False}}
+    else:
+        result['recorder'] = {'ros__parameters': {'output': str(output), 'fleet': names, 'overwrite': False,
+                                                  'scenario_yaml': scenario_yaml}}
     for node, values in (overrides or {}).items():
         result.setdefault(node, {'ros__parameters': {}})['ros__parameters'].update(values)
     return result
+
+
+def recorder_of(robot: str) -> str:
+    """The node name of ``robot``'s own recorder (per-robot recording)."""
+    return f'recorder_{robot}'
 
 
 def robot_namespace(robot: str) -> str:
@@ -224,21 +244,21 @@ def run_fleet(scenario: Scenario, output: Path, overwrite: bool = False, progres
               overrides: dict[str, dict[str, Any]] | None = None,
               extra_nodes: Sequence[tuple[str, str]] = (), testbed: TestBed | None = None,
               host_of: dict[str, str] | None = None,
-              events: Sequence[tuple[float, Callable[[Fleet], None]]] = ()) -> dict[str, Any]:
+              events: Sequence[tuple[float, Callable[[Fleet], None]]] = (),
+              recording: str = 'central') -> dict[str, Any]:
     """Run ``scenario`` on ROS nodes; returns exit codes, paths, timing, CPU
     per node and each node's start (wall time, s).
 
     overrides: node name -> parameters merged into the generated file;
     extra_nodes: (node name, program) started after the recorder (e.g. a
     link_relay); testbed/host_of: run each node on a test-bed host; events:
-    (seconds after the target started, action on the fleet), e.g. a SIGKILL.
+    (seconds after the target started, action on the fleet), e.g. a SIGKILL;
+    recording: :data:`RECORDINGS` (per-robot recorders run on their robot's host).
     Ctrl-C (or SIGTERM) stops the fleet in order and returns what was recorded.
     """
-    output = prepare_output(output, overwrite)
-    log_dir = output.parent / f'{output.name}_logs'
-    log_dir.mkdir(parents=True, exist_ok=True)
-    params_file = log_dir / 'params.yaml'
-    write_parameter_file(params_file, node_parameters(scenario, output, overrides), scenario.robot_names)
+    output, log_dir, params_file = _prepare(scenario, output, overwrite, overrides, recording)
+    if host_of is not None:  # a robot's own recorder runs on its host
+        host_of = {**{recorder_of(n): host_of[f'convoy_{n}'] for n in scenario.robot_names}, **host_of}
     fleet = Fleet(params_file, log_dir, testbed, host_of)
     convoy = [f'convoy_{name}' for name in scenario.robot_names]
     bases = [f'fake_{name}' for name in scenario.robot_names]
@@ -249,7 +269,7 @@ def run_fleet(scenario: Scenario, output: Path, overwrite: bool = False, progres
     previous = signal.signal(signal.SIGTERM, _raise_interrupt)
     try:
         try:
-            _start(fleet, scenario, extra_nodes)
+            _start(fleet, scenario, extra_nodes, recording)
             started = time.monotonic()
             cpu_at_start = {name: fleet.cpu_seconds(name) or 0.0 for name in fleet.processes}
             failure = _supervise(fleet, scenario, events, progress, started)
@@ -268,7 +288,7 @@ def run_fleet(scenario: Scenario, output: Path, overwrite: bool = False, progres
         codes = fleet.stop([n for n in convoy if n in fleet.processes])
         extras = [name for name, _ in extra_nodes]
         codes.update(fleet.stop([n for n in ['virtual_target', *bases, *extras] if n in fleet.processes]))
-        codes.update(fleet.stop([n for n in ['recorder'] if n in fleet.processes]))
+        codes.update(fleet.stop([n for n in fleet.processes if n == 'recorder' or n.startswith('recorder_')]))
     finally:
         signal.signal(signal.SIGTERM, previous)
         fleet.close()
@@ -281,20 +301,39 @@ def run_fleet(scenario: Scenario, output: Path, overwrite: bool = False, progres
             'run_time_s': run_s, 'interrupted': interrupted, 'cpu': cpu, 'started_at_s': starts}
 
 
-def _start(fleet: Fleet, scenario: Scenario, extra_nodes: Sequence[tuple[str, str]]) -> None:
-    """Recorder, extra nodes, bases and target; once the recorder hears every
+def _prepare(scenario: Scenario, output: Path, overwrite: bool, overrides: dict[str, dict[str, Any]] | None,
+             recording: str) -> tuple[Path, Path, Path]:
+    """(output, log directory, parameter file) of a run, the output cleared."""
+    if recording not in RECORDINGS:
+        raise FleetError(f'recording must be one of {RECORDINGS}, got {recording!r}')
+    output = prepare_output(output, overwrite)
+    log_dir = output.parent / f'{output.name}_logs'
+    log_dir.mkdir(parents=True, exist_ok=True)
+    params_file = log_dir / 'params.yaml'
+    write_parameter_file(params_file, node_parameters(scenario, output, overrides, recording), scenario.robot_names)
+    return output, log_dir, params_file
+
+
+def _start(fleet: Fleet, scenario: Scenario, extra_nodes: Sequence[tuple[str, str]], recording: str) -> None:
+    """Recorders, extra nodes, bases and target; once the recorders hear every
     base and the target, the convoy nodes (a convoy node needs the target, so
     the recording then holds the fleet's start: discovery takes seconds)."""
-    fleet.start('recorder', 'recorder')
-    fleet.wait_for('recorder', status.Event.RECORDING)
+    per_robot = recording == 'per_robot'
+    recorders = ['recorder'] + ([recorder_of(name) for name in scenario.robot_names] if per_robot else [])
+    for name in recorders:
+        fleet.start(name, 'recorder')
+    for name in recorders:
+        fleet.wait_for(name, status.Event.RECORDING)
     for name, program in extra_nodes:
         fleet.start(name, program)
     for name in scenario.robot_names:
         fleet.start(f'fake_{name}', 'fake_robot', namespace=robot_namespace(name))
     fleet.start('virtual_target', 'virtual_target')
-    for topic in [schema.TARGET_POSE_TOPIC, schema.TARGET_TRUTH_TOPIC] + [
-            t for name in scenario.robot_names for t in (schema.odom_topic(name), schema.ground_truth_topic(name))]:
+    for topic in [schema.TARGET_POSE_TOPIC, schema.TARGET_TRUTH_TOPIC]:
         fleet.wait_for('recorder', status.Event.FIRST_MESSAGE, topic=topic)
+    for name in scenario.robot_names:
+        for topic in (schema.odom_topic(name), schema.ground_truth_topic(name)):
+            fleet.wait_for(recorder_of(name) if per_robot else 'recorder', status.Event.FIRST_MESSAGE, topic=topic)
     for name in scenario.robot_names:
         fleet.start(f'convoy_{name}', 'convoy_node', namespace=robot_namespace(name))
     for name in scenario.robot_names:

@@ -8,7 +8,10 @@ nodes publish reliably. ``extra_topics`` are subscribed like ``ros2 bag record``
 does, once a publisher is discovered, reliable if every publisher is. Per
 robot of ``fleet``: odom, ground_truth, cmd_vel, convoy/desired_velocity,
 convoy/fleet_state, convoy/target_velocity_estimate and convoy/state; plus /target/pose, /diagnostics and any
-``extra_topics`` ("topic:package/msg/Type"). Messages are stored as received
+``extra_topics`` ("topic:package/msg/Type"). On a fleet over WiFi, one
+recorder per robot (``fleet`` that robot, ``shared_topics`` false) keeps
+each robot's topics off the air; the analysis reads a directory of such
+recordings as one. Messages are stored as received
 (serialized CDR), stamped with their receive time, like ``ros2 bag record``.
 
 On SIGINT/SIGTERM the file is finalized, so nothing received is lost. Every
@@ -35,11 +38,13 @@ from .common import descriptor, message_class, run_node
 RECORD_DEPTH = 1000
 
 
-def fleet_topics(fleet: Sequence[str], cmd_vel_type: str = topics.TWIST) -> dict[str, tuple[str, bool]]:
-    """topic -> (message type, reliable) of everything a fleet run publishes."""
+def fleet_topics(fleet: Sequence[str], cmd_vel_type: str = topics.TWIST,
+                 shared: bool = True) -> dict[str, tuple[str, bool]]:
+    """topic -> (message type, reliable) of everything a fleet run publishes:
+    each robot's topics, and (``shared``) the target's and /diagnostics."""
     result = {topics.TARGET_POSE_TOPIC: (topics.POSE_STAMPED, False),
               topics.TARGET_TRUTH_TOPIC: (topics.POSE_STAMPED, False),
-              topics.DIAGNOSTICS_TOPIC: (topics.DIAGNOSTIC_ARRAY, True)}
+              topics.DIAGNOSTICS_TOPIC: (topics.DIAGNOSTIC_ARRAY, True)} if shared else {}
     for robot in fleet:
         result[topics.odom_topic(robot)] = (topics.ODOMETRY, False)
         result[topics.ground_truth_topic(robot)] = (topics.ODOMETRY, False)
@@ -60,6 +65,9 @@ class Recorder(Node):
         d('fleet', [''], descriptor('robot names whose topics are recorded', read_only=True))
         d('cmd_vel_stamped', False, descriptor('cmd_vel is TwistStamped', read_only=True))
         d('extra_topics', [''], descriptor('more topics as "topic:package/msg/Type"', read_only=True))
+        d('shared_topics', True, descriptor("also record the target's topics and /diagnostics; false for a "
+                                            "recorder on a robot that keeps only that robot's own topics (they "
+                                            'then never leave the robot)', read_only=True))
         d('scenario_yaml', '', descriptor('scenario (YAML text) stored in metadata.yaml for the analysis',
                                           read_only=True))
         d('flush_period_s', 1.0, descriptor('write what was received to disk at least this often: a SIGKILL '
@@ -70,7 +78,8 @@ class Recorder(Node):
         if not output:
             raise NodeStartError('recorder: cannot start: output is empty; e.g. -p output:=runs/today')
         fleet = [name for name in g('fleet') if name]
-        known = fleet_topics(fleet, topics.TWIST_STAMPED if g('cmd_vel_stamped') else topics.TWIST)
+        known = fleet_topics(fleet, topics.TWIST_STAMPED if g('cmd_vel_stamped') else topics.TWIST,
+                             bool(g('shared_topics')))
         extra: dict[str, str] = {}
         for entry in (e for e in g('extra_topics') if e):
             topic, _, msgtype = entry.partition(':')

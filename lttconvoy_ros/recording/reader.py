@@ -30,12 +30,18 @@ DECODED_TYPES = {schema.ODOMETRY, schema.POSE_STAMPED, schema.VECTOR3_STAMPED, s
                  schema.TWIST_STAMPED, schema.DIAGNOSTIC_ARRAY}
 
 
+# The fleet's own types the analysis has no use for: skipped without a note.
+KNOWN_UNUSED = {schema.MULTI_DOF_JOINT_STATE}
+
+
 @dataclass
 class TopicMessages:
     topic: str
     msgtype: str
     log_times_ns: list[int] = field(default_factory=list)
     messages: list[Any] = field(default_factory=list)
+    topic_source: str = ''
+    """The recording it came from, in a directory of recordings."""
 
 
 @dataclass
@@ -77,8 +83,39 @@ def mcap_files(path: Path) -> tuple[list[Path], dict[str, Any]]:
 
 
 def read_recording(path: str | Path) -> Recording:
-    """Read every message of the types the analysis uses."""
+    """Read every message of the types the analysis uses: of one recording,
+    or of a directory of recordings made side by side (one per robot and
+    one of the target: :func:`recording_parts`) as one."""
     path = Path(path)
+    parts = recording_parts(path)
+    if not parts:
+        return _read_one(path)
+    merged = Recording(path, {}, {}, [])
+    for part in parts:
+        recording = _read_one(part)
+        for topic, entry in recording.topics.items():
+            if topic in merged.topics:
+                merged.notes.append(f'{topic}: in more than one of the recordings; kept the one in '
+                                    f'{merged.topics[topic].topic_source}')
+                continue
+            entry.topic_source = part.name
+            merged.topics[topic] = entry
+        merged.custom_data = {**recording.custom_data, **merged.custom_data}
+        merged.notes += [f'{part.name}: {note}' for note in recording.notes]
+        merged.truncated |= recording.truncated
+        merged.skipped_topics.update(recording.skipped_topics)
+    return merged
+
+
+def recording_parts(path: Path) -> list[Path]:
+    """The recordings inside ``path`` when it is a directory of recordings
+    (no .mcap or metadata.yaml of its own, sub-directories with them), else []."""
+    if not path.is_dir() or (path / 'metadata.yaml').exists() or any(path.glob('*.mcap')):
+        return []
+    return sorted(p for p in path.iterdir() if p.is_dir() and ((p / 'metadata.yaml').exists() or any(p.glob('*.mcap'))))
+
+
+def _read_one(path: Path) -> Recording:
     files, metadata = mcap_files(path)
     notes: list[str] = []
     if path.is_dir() and not (path / 'metadata.yaml').exists():
@@ -115,6 +152,6 @@ def read_recording(path: str | Path) -> Recording:
             where = 'at the start' if last_ns is None else f'after {count} messages'
             notes.append(f'{file.name}: truncated or damaged {where} ({type(exc).__name__}); '
                          'messages after the last complete chunk are lost')
-    for topic, msgtype in sorted(result.skipped_topics.items()):
-        notes.append(f'ignored {topic} ({msgtype}): not a type the analysis uses')
+    notes += [f'ignored {topic} ({msgtype}): not a type the analysis uses'
+              for topic, msgtype in sorted(result.skipped_topics.items()) if msgtype not in KNOWN_UNUSED]
     return result
