@@ -49,6 +49,7 @@ setup(
             'lttconvoy-batch = lttconvoy_ros.cli.batch:main',
             'lttconvoy-bench = lttconvoy_ros.cli.bench:main',
             'lttconvoy-faults = lttconvoy_ros.cli.faults:main',
+            'lttconvoy-scale = lttconvoy_ros.cli.scale:main',
             'lttconvoy-recover = lttconvoy_ros.cli.recover:main',
             'convoy_node = lttconvoy_ros.nodes.convoy_node:main',
             'fake_robot = lttconvoy_ros.nodes.fake_robot:main',

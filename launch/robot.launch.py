@@ -2,14 +2,21 @@
 
     ros2 launch lttconvoy_ros robot.launch.py robot:=hunter1 params_file:=/path/fleet.yaml
     ros2 launch lttconvoy_ros robot.launch.py robot:=scout2 fleet_namespace:=/lab cmd_vel:=/cmd_vel
+    ros2 launch lttconvoy_ros robot.launch.py robot:=scout2 discovery_server:=192.168.1.10:11811 record:=true
+
+On a fleet of several machines over WiFi (docs/scale.md): the base
+station runs ``base_station.launch.py`` (a Fast DDS discovery server), every
+robot names it in ``discovery_server``, and ``record:=true`` records the
+robot's own topics on the robot.
 
 The node holds the robot (zero commands) until true arrives on
 <fleet_namespace>/convoy/enable or on the robot's own convoy/enable, unless
 start_enabled:=true.
 """
 
-from launch.actions import DeclareLaunchArgument
-from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
+from launch.actions import DeclareLaunchArgument, SetEnvironmentVariable
+from launch.conditions import IfCondition
+from launch.substitutions import LaunchConfiguration, NotEqualsSubstitution, PathJoinSubstitution
 from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
 from launch_ros.substitutions import FindPackageShare
@@ -26,6 +33,10 @@ ARGUMENTS = [
     ('cmd_vel_stamped', 'false', 'publish geometry_msgs/TwistStamped instead of Twist'),
     ('start_enabled', 'false', 'command motion without waiting for convoy/enable'),
     ('use_sim_time', 'false', 'take time from /clock'),
+    ('discovery_server', '', "the base station's Fast DDS discovery server, host:port (e.g. 192.168.1.10:11811); "
+     "'' for DDS's own discovery"),
+    ('record', 'false', "record this robot's own topics on the robot (rosbag2 MCAP)"),
+    ('record_dir', 'lttconvoy_recordings', 'the recording goes to <record_dir>/<robot> (an existing one is refused)'),
 ]
 
 
@@ -43,4 +54,16 @@ def generate_launch_description():
         }],
         remappings=[('cmd_vel', LaunchConfiguration('cmd_vel'))],
         output='screen')
-    return LaunchDescription([*declared, convoy])
+    # Before the nodes start: their DDS participants find the fleet through the server.
+    discovery = SetEnvironmentVariable('ROS_DISCOVERY_SERVER', LaunchConfiguration('discovery_server'),
+                                       condition=IfCondition(NotEqualsSubstitution(
+                                           LaunchConfiguration('discovery_server'), '')))
+    recorder = Node(
+        package='lttconvoy_ros', executable='recorder', name='recorder',
+        namespace=[LaunchConfiguration('fleet_namespace'), '/', LaunchConfiguration('robot')],
+        parameters=[{'output': [LaunchConfiguration('record_dir'), '/', LaunchConfiguration('robot')],
+                     # A list of lists: a string array of one robot (launch_ros's rule for substitutions).
+                     'fleet': [[LaunchConfiguration('robot')]], 'shared_topics': False,
+                     'use_sim_time': ParameterValue(LaunchConfiguration('use_sim_time'), value_type=bool)}],
+        condition=IfCondition(LaunchConfiguration('record')), output='screen')
+    return LaunchDescription([*declared, discovery, convoy, recorder])

@@ -51,7 +51,7 @@ def test_colcon_build_lays_out_what_ros2_run_finds(workspace):
     assert (share / 'ament_index' / 'resource_index' / 'packages' / 'lttconvoy_ros').exists()
     assert (share / 'lttconvoy_ros' / 'config' / 'real_fleet_example.yaml').exists()
     assert (share / 'lttconvoy_ros' / 'config' / 'sros2_policy_robot1.xml').exists()
-    for launch_file in ('robot.launch.py', 'sim_fleet.launch.py'):
+    for launch_file in ('robot.launch.py', 'sim_fleet.launch.py', 'base_station.launch.py'):
         assert (share / 'lttconvoy_ros' / 'launch' / launch_file).exists(), launch_file
     assert (share / 'lttconvoy_ros' / 'rosdep' / 'lttconvoy.yaml').exists()
 

@@ -112,7 +112,7 @@ def keyword_strings(tree: ast.Module, keyword: str) -> list[str]:
 
 def test_launch_files_name_existing_executables_files_and_declared_arguments():
     scripts = console_scripts()
-    for name in ('robot.launch.py', 'sim_fleet.launch.py'):
+    for name in ('robot.launch.py', 'sim_fleet.launch.py', 'base_station.launch.py'):
         tree = launch_file(name)
         assert any(isinstance(n, ast.FunctionDef) and n.name == 'generate_launch_description' for n in tree.body)
         assert set(keyword_strings(tree, 'package')) == {'lttconvoy_ros'}
@@ -129,6 +129,9 @@ def test_launch_files_name_existing_executables_files_and_declared_arguments():
     source = Path(convoy_parameters.__file__).read_text()
     for parameter in ('cmd_vel_stamped', 'start_enabled'):
         assert f"'{parameter}'" in source
+    recorder = Path(convoy_parameters.__file__).with_name('recorder.py').read_text()
+    for parameter in ('output', 'fleet', 'shared_topics'):
+        assert f"'{parameter}'" in recorder
 
 
 def argument_names(tree: ast.Module) -> set[str]:

@@ -12,6 +12,7 @@ ROS-free; the commands that use it keep DDS on this machine
 from __future__ import annotations
 
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -308,7 +309,9 @@ def _prepare(scenario: Scenario, output: Path, overwrite: bool, overrides: dict[
         raise FleetError(f'recording must be one of {RECORDINGS}, got {recording!r}')
     output = prepare_output(output, overwrite)
     log_dir = output.parent / f'{output.name}_logs'
-    log_dir.mkdir(parents=True, exist_ok=True)
+    if log_dir.exists():  # the replaced run's: its status events would be taken for this run's
+        shutil.rmtree(log_dir)
+    log_dir.mkdir(parents=True)
     params_file = log_dir / 'params.yaml'
     write_parameter_file(params_file, node_parameters(scenario, output, overrides, recording), scenario.robot_names)
     return output, log_dir, params_file

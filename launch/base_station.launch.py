@@ -1,0 +1,39 @@
+"""The base station of a fleet over WiFi: the Fast DDS discovery server
+every robot finds the others through, and a recorder of what is not any
+one robot's (the target, /diagnostics).
+
+    ros2 launch lttconvoy_ros base_station.launch.py address:=192.168.1.10
+    # on every robot: robot.launch.py ... discovery_server:=192.168.1.10:11811
+
+The robots record their own topics (robot.launch.py record:=true); the
+analysis reads the base station's and the robots' recordings, copied into
+one directory, as one (docs/scale.md).
+"""
+
+from launch.actions import DeclareLaunchArgument, ExecuteProcess, SetEnvironmentVariable
+from launch.conditions import IfCondition
+from launch.substitutions import LaunchConfiguration
+from launch_ros.actions import Node
+
+from launch import LaunchDescription
+
+ARGUMENTS = [
+    ('address', '0.0.0.0', "the address the discovery server listens on (the base station's on the fleet's LAN)"),
+    ('port', '11811', "the discovery server's UDP port (the robots' discovery_server is <address>:<port>)"),
+    ('record', 'true', 'record the target and /diagnostics here'),
+    ('record_dir', 'lttconvoy_recordings', 'the recording goes to <record_dir>/base (an existing one is refused)'),
+]
+
+
+def generate_launch_description():
+    declared = [DeclareLaunchArgument(name, default_value=default, description=text)
+                for name, default, text in ARGUMENTS]
+    server = ExecuteProcess(cmd=['fastdds', 'discovery', '-i', '0', '-l', LaunchConfiguration('address'),
+                                 '-p', LaunchConfiguration('port')], output='screen')
+    recorder = Node(package='lttconvoy_ros', executable='recorder', name='base_recorder',
+                    parameters=[{'output': [LaunchConfiguration('record_dir'), '/base'], 'fleet': [''],
+                                 'shared_topics': True}],
+                    condition=IfCondition(LaunchConfiguration('record')), output='screen')
+    # The base station's own nodes find the fleet through the server too.
+    local = SetEnvironmentVariable('ROS_DISCOVERY_SERVER', ['127.0.0.1:', LaunchConfiguration('port')])
+    return LaunchDescription([*declared, local, server, recorder])

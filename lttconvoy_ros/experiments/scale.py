@@ -1,0 +1,233 @@
+"""A fleet's network load on the multi-host test bed, and a model of it past the bed.
+
+Each robot is a host of its own (:class:`~lttconvoy_ros.fleet.testbed.TestBed`:
+a network namespace joined to the others by a veth pair and a bridge; a
+base station, the host ``infrastructure``, runs the target and the base's
+recorder). A run of N robots convoys a target on a line for ``duration_s``,
+on the real nodes. Measured per robot, over a window in the steady state:
+the bytes and packets its interface sent (the bridge side's receive
+counters), its convoy node's CPU and control rate (its cmd_vel in the
+recording), and how long the fleet took to discover itself (from the last
+convoy node's start to the moment every node was running: a node holds
+until it has heard every robot).
+
+Two configurations: ``default`` (each node hears the others' odometry and
+u*, DDS discovery by static peers, convoy/state every tick, one recorder of
+everything on the base station) and ``wifi`` (the compact fleet state at
+10 Hz, a discovery server on the base station, convoy/state at 1 Hz, each
+robot's topics recorded on the robot).
+
+The model: per-robot transmit rate ``a + b (N - 1)`` (bytes/s, and
+packets/s), fitted by least squares to the runs of each configuration.
+On one WiFi access point every frame between two robots goes on the air
+twice (robot to access point, access point to robot), so the fleet's
+air load is ``2 N`` times a robot's, against ``AP_THROUGHPUT_BPS`` of
+payload and ``AP_FRAMES_PER_S`` unaggregated frames.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+AP_THROUGHPUT_BPS = 200e6
+"""One 802.11ac access point's effective throughput, bit/s (an assumption of the model)."""
+AP_FRAMES_PER_S = 5_000.0
+"""Unaggregated frames one access point carries per second (an assumption of the model)."""
+MODEL_COUNTS = (10, 30, 100)
+WINDOW_START_S = 12.0  # after the target starts: discovery is over
+WINDOW_END_MARGIN_S = 2.0
+
+
+@dataclass(frozen=True)
+class Configuration:
+    name: str
+    transport: str
+    discovery_server: bool
+    state_rate_hz: float
+    recording: str
+    fleet_state_rate_hz: float = 10.0
+
+    def describe(self) -> str:
+        how = ('odometry + u* of every robot' if self.transport == 'odometry'
+               else f'fleet state at {self.fleet_state_rate_hz:g} Hz')
+        return (f"{how}; {'discovery server' if self.discovery_server else 'static peers'}; "
+                f"convoy/state {'every tick' if not self.state_rate_hz else f'at {self.state_rate_hz:g} Hz'}; "
+                f"{'recorded on each robot' if self.recording == 'per_robot' else 'recorded on the base station'}")
+
+
+CONFIGURATIONS = {
+    'default': Configuration('default', 'odometry', False, 0.0, 'central'),
+    'wifi': Configuration('wifi', 'fleet_state', True, 1.0, 'per_robot'),
+}
+
+
+def scale_scenario(count: int, duration_s: float) -> Any:
+    """``count`` unicycles on a ring around a target that drives along x at 0.05 m/s."""
+    from ..core.scenarios import scenario_from_dict
+
+    radius = max(3.0, count * 2.6 / (2 * math.pi))
+    robots = [{'name': f'robot{k + 1}', 'model': 'unicycle',
+               'position': [radius * math.cos(2 * math.pi * k / count), radius * math.sin(2 * math.pi * k / count)],
+               'heading': 2 * math.pi * k / count + math.pi / 2} for k in range(count)]
+    return scenario_from_dict({'name': f'scale_{count}', 'duration_s': duration_s,
+                               'params': {'dimension': 2, 'formulation': 'standoff', 'collision_radius': 1.5,
+                                          'sensing_radius': 4.4, 'eta1': 2.0, 'eta2': 2.5, 'input_limit': 0.2,
+                                          'control_rate_hz': 20.0}, 'robots': robots,
+                               'target': {'motion': 'line', 'start': [0.0, 0.0], 'velocity': [0.05, 0.0]}})
+
+
+def _counters(index: int) -> tuple[int, int]:
+    """(bytes, packets) host ``index`` has sent so far: its veth's bridge side
+    received them (/proc/net/dev is this process's namespace's, /sys may not be)."""
+    for line in Path('/proc/net/dev').read_text().splitlines():
+        name, _, fields = line.partition(':')
+        if name.strip() == f'lttv{index}':
+            received = fields.split()
+            return int(received[0]), int(received[1])
+    raise FileNotFoundError(f'lttv{index}: no such interface in /proc/net/dev')
+
+
+def scale_run(count: int, configuration: Configuration, duration_s: float, out: Path) -> dict[str, Any]:
+    """One run of ``count`` robots on the test bed (must run network-isolated, as root)."""
+    from ..fleet.runner import run_fleet
+    from ..fleet.testbed import TestBed
+
+    scenario = scale_scenario(count, duration_s)
+    names = list(scenario.robot_names)
+    hosts = ['infrastructure', *names]
+    host_of = {'recorder': 'infrastructure', 'virtual_target': 'infrastructure'}
+    for name in names:
+        host_of[f'fake_{name}'] = host_of[f'convoy_{name}'] = name
+    convoy = {'neighbour_transport': configuration.transport, 'state_rate_hz': configuration.state_rate_hz,
+              'fleet_state_rate_hz': configuration.fleet_state_rate_hz}
+    snapshots: list[tuple[float, list[tuple[int, int]]]] = []
+
+    def snapshot(fleet: Any) -> None:
+        snapshots.append((time.monotonic(), [_counters(k) for k in range(len(hosts))]))
+
+    end_s = duration_s - WINDOW_END_MARGIN_S
+    output = out / f'{configuration.name}_{count}'
+    with TestBed(hosts, discovery_server=configuration.discovery_server) as testbed:
+        result = run_fleet(scenario, output, overwrite=True, progress=False,
+                           overrides={f'convoy_{name}': convoy for name in names}, testbed=testbed,
+                           host_of=host_of, events=[(WINDOW_START_S, snapshot), (end_s, snapshot)],
+                           recording=configuration.recording)
+    (start_s, first), (stop_s, last) = snapshots
+    window_s = stop_s - start_s
+    sent = np.array([[b - a for a, b in zip(before, after, strict=True)] for before, after in zip(first, last,
+                                                                                                   strict=True)])
+    rates = _command_rates(output, names, configuration.recording, window_s)
+    cpu = [result['cpu'][f'convoy_{name}']['cpu_fraction_of_run'] for name in names]
+    return {'configuration': configuration.name, 'robots': count, 'window_s': window_s,
+            'robot_bytes_per_s': float(sent[1:, 0].mean() / window_s),
+            'robot_packets_per_s': float(sent[1:, 1].mean() / window_s),
+            'base_bytes_per_s': float(sent[0, 0] / window_s),
+            'discovery_s': _discovery_s(output, names, configuration.recording, result['started_at_s']),
+            'convoy_cpu_mean': float(np.mean(cpu)), 'convoy_cpu_max': float(np.max(cpu)),
+            'control_rate_min_hz': min(rates), 'exit_codes': result['exit_codes']}
+
+
+def _parts(output: Path, names: list[str], recording: str) -> dict[str, Path]:
+    """Each robot's recording (per robot: its own; central: the one)."""
+    return {name: output / name if recording == 'per_robot' else output for name in names}
+
+
+def _command_rates(output: Path, names: list[str], recording: str, window_s: float) -> list[float]:
+    """Each robot's cmd_vel per second over the last ``window_s`` of its recording."""
+    from rosbags.rosbag2 import Reader
+
+    rates = []
+    for name, path in _parts(output, names, recording).items():
+        with Reader(path) as reader:
+            topic = [c for c in reader.connections if c.topic == f'/{name}/cmd_vel']
+            stamps = [t for _, t, _ in reader.messages(connections=topic)]
+        end = max(stamps)
+        rates.append(sum(1 for t in stamps if t >= end - window_s * 1e9) / window_s)
+    return rates
+
+
+def _discovery_s(output: Path, names: list[str], recording: str, started_at_s: dict[str, float]) -> float:
+    """From the last convoy node's start to the first moment every convoy node was running (s)."""
+    from ..recording.reader import read_recording
+    from ..recording.schema import DiagnosticKey, controller_state_topic
+
+    running = []
+    for name, path in _parts(output, names, recording).items():
+        entry = read_recording(path).topics[controller_state_topic(name)]
+        first = next(m for m in entry.messages
+                     if {kv.key: kv.value for kv in m.status[0].values}.get(DiagnosticKey.STATE) == 'running')
+        running.append(first.header.stamp.sec + first.header.stamp.nanosec * 1e-9)
+    return max(running) - max(started_at_s[f'convoy_{name}'] for name in names)
+
+
+def fit(rows: list[dict[str, Any]], key: str) -> tuple[float, float, float]:
+    """(a, b, worst relative error) of ``key`` ~ a + b (N - 1) over ``rows``."""
+    peers = np.array([row['robots'] - 1 for row in rows], dtype=float)
+    measured = np.array([row[key] for row in rows])
+    b, a = np.polyfit(peers, measured, 1)
+    worst = float(np.max(np.abs(a + b * peers - measured) / measured))
+    return float(a), float(b), worst
+
+
+def model(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """The fitted model of one configuration's runs and what it gives for MODEL_COUNTS."""
+    a_bytes, b_bytes, error_bytes = fit(rows, 'robot_bytes_per_s')
+    a_packets, b_packets, error_packets = fit(rows, 'robot_packets_per_s')
+    predicted = []
+    for count in MODEL_COUNTS:
+        robot_bytes = a_bytes + b_bytes * (count - 1)
+        robot_packets = a_packets + b_packets * (count - 1)
+        predicted.append({'robots': count, 'robot_bytes_per_s': robot_bytes, 'robot_packets_per_s': robot_packets,
+                          'air_bytes_fraction': 2 * count * robot_bytes * 8 / AP_THROUGHPUT_BPS,
+                          'air_frames_fraction': 2 * count * robot_packets / AP_FRAMES_PER_S})
+    return {'bytes': (a_bytes, b_bytes, error_bytes), 'packets': (a_packets, b_packets, error_packets),
+            'predicted': predicted}
+
+
+def markdown(rows: list[dict[str, Any]]) -> str:
+    """The measured table, each configuration's model and its predictions."""
+    lines = ['| configuration | N | per-robot send (kB/s) | per-robot packets/s | base station send (kB/s) '
+             '| discovery (s) | convoy node CPU mean / max | slowest control rate (Hz) |',
+             '|---|---|---|---|---|---|---|---|']
+    for row in rows:
+        lines.append(f"| {row['configuration']} | {row['robots']} | {row['robot_bytes_per_s'] / 1e3:.1f} "
+                     f"| {row['robot_packets_per_s']:.0f} | {row['base_bytes_per_s'] / 1e3:.1f} "
+                     f"| {row['discovery_s']:.1f} | {100 * row['convoy_cpu_mean']:.1f} % / "
+                     f"{100 * row['convoy_cpu_max']:.1f} % | {row['control_rate_min_hz']:.1f} |")
+    for name, configuration in CONFIGURATIONS.items():
+        chosen = [row for row in rows if row['configuration'] == name]
+        if len(chosen) < 2:
+            continue
+        fitted = model(chosen)
+        (a, b, error), (pa, pb, perror) = fitted['bytes'], fitted['packets']
+        lines += ['', f'**{name}** ({configuration.describe()}): per-robot send = {a / 1e3:.2f} + '
+                      f'{b / 1e3:.3f} (N - 1) kB/s (worst error against the runs {100 * error:.1f} %), '
+                      f'{pa:.1f} + {pb:.2f} (N - 1) packets/s (worst error {100 * perror:.1f} %); '
+                      f'on the air 2 N times that.', '',
+                  '| N | per-robot send (kB/s) | per-robot packets/s | air time, bytes (of '
+                  f'{AP_THROUGHPUT_BPS / 1e6:.0f} Mbit/s) | air time, frames (of {AP_FRAMES_PER_S:,.0f}/s) |',
+                  '|---|---|---|---|---|']
+        for p in fitted['predicted']:
+            lines.append(f"| {p['robots']} | {p['robot_bytes_per_s'] / 1e3:.1f} | {p['robot_packets_per_s']:.0f} "
+                         f"| {100 * p['air_bytes_fraction']:.1f} % | {100 * p['air_frames_fraction']:.0f} % |")
+    return '\n'.join(lines)
+
+
+def run_all(counts: list[int], configurations: list[str], duration_s: float, out: Path) -> list[dict[str, Any]]:
+    rows = []
+    for name in configurations:
+        for count in counts:
+            print(f'scale: {name}, {count} robots ...', file=sys.stderr, flush=True)
+            rows.append(scale_run(count, CONFIGURATIONS[name], duration_s, out))
+            row = rows[-1]
+            print(f"  {row['robot_bytes_per_s'] / 1e3:.1f} kB/s per robot, {row['robot_packets_per_s']:.0f} "
+                  f"packets/s, discovery {row['discovery_s']:.1f} s, slowest {row['control_rate_min_hz']:.1f} Hz",
+                  file=sys.stderr, flush=True)
+    return rows

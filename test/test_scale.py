@@ -1,0 +1,43 @@
+"""The fleet's network load: the recommended WiFi set-up on the multi-host
+test bed (compact fleet state, a discovery server, per-robot recording),
+and the traffic model (no DDS)."""
+
+import math
+
+import pytest
+from conftest import requires_isolation
+
+from lttconvoy_ros.experiments.scale import AP_FRAMES_PER_S, AP_THROUGHPUT_BPS, CONFIGURATIONS, fit, model
+
+R, TOLERANCE = 1.5, 0.015  # the scale fleets' collision radius, the discrete-time tolerance (m)
+
+
+def test_the_model_is_the_least_squares_line_in_the_number_of_peers_and_the_air_counts_each_frame_twice():
+    rows = [{'robots': n, 'robot_bytes_per_s': 1000.0 + 250.0 * (n - 1), 'robot_packets_per_s': 5.0 + 10.0 * (n - 1)}
+            for n in (3, 6, 9)]
+    assert fit(rows, 'robot_bytes_per_s') == pytest.approx((1000.0, 250.0, 0.0), abs=1e-6)
+    rows[1]['robot_packets_per_s'] *= 1.1  # one run 10 % off the line: the worst error says so
+    a, b, worst = fit(rows, 'robot_packets_per_s')
+    assert 0.0 < worst < 0.1 and b > 0
+    thirty = next(p for p in model(rows)['predicted'] if p['robots'] == 30)
+    assert thirty['robot_bytes_per_s'] == pytest.approx(1000.0 + 250.0 * 29)
+    assert thirty['air_bytes_fraction'] == pytest.approx(2 * 30 * thirty['robot_bytes_per_s'] * 8 / AP_THROUGHPUT_BPS)
+    assert thirty['air_frames_fraction'] == pytest.approx(2 * 30 * (a + b * 29) / AP_FRAMES_PER_S)
+
+
+@pytest.mark.dds
+@requires_isolation
+def test_the_wifi_set_up_convoys_safely_across_hosts_and_keeps_each_robots_topics_at_home(tmp_path):
+    from lttconvoy_ros.analysis.replay import evaluate_run, load_run
+    from lttconvoy_ros.experiments.scale import scale_run
+    from lttconvoy_ros.fleet import status
+
+    row = scale_run(3, CONFIGURATIONS['wifi'], 25.0, tmp_path)
+    assert all(code == 0 or status.hung_in_tear_down(code) for code in row['exit_codes'].values()), row
+    assert row['control_rate_min_hz'] > 0 and math.isfinite(row['discovery_s']) and row['discovery_s'] >= 0
+    assert row['robot_bytes_per_s'] > 0 and row['robot_packets_per_s'] > 0
+    out = tmp_path / 'wifi_3'
+    assert sorted(p.name for p in out.iterdir()) == ['base', 'robot1', 'robot2', 'robot3']
+    evaluation = evaluate_run(load_run(out, odom_pattern='/{robot}/ground_truth'))
+    assert evaluation.min_inter_robot_distance >= R - TOLERANCE
+    assert evaluation.max_input_inf_norm <= 0.2 + 1e-9
