@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from lttconvoy_ros.core.params import PAPER_2D, PAPER_3D
-from lttconvoy_ros.experiments.bench import goals
+from lttconvoy_ros.experiments.bench import WIFI_LOAD, goals
 from lttconvoy_ros.experiments.bench_step import (
     FLOOR,
     NODE_STEP,
@@ -53,13 +53,16 @@ def test_the_goals_table_says_met_only_where_every_instance_set_meets_the_goal()
     report = {'control_step': [_group(30.0, 20.0), _group(50.0, 20.0)],
               'simulator': [{'case': 'paper 2D (demo_2d), one run', 'robot_steps_per_cpu_s': 60_000.0}],
               'imports': {'convoy_node': 0.35},
-              'node_load': [{'neighbours': 6, 'cpu_fraction': 0.04, 'latency_p99_ms': 5.5},
-                            {'neighbours': 30, 'cpu_fraction': 0.2, 'latency_p99_ms': 1.0}]}
+              'node_load': [{'neighbours': 6, 'cpu_fraction': 0.09, 'latency_p99_ms': 1.0, 'transport': 'odometry'},
+                            {'neighbours': 6, 'cpu_fraction': 0.04, 'latency_p99_ms': 5.5, **WIFI_LOAD},
+                            {'neighbours': 30, 'cpu_fraction': 0.2, 'latency_p99_ms': 1.0, **WIFI_LOAD}]}
     table = '\n'.join(goals(report))
     assert '| node step median <= 2x the floor | 1.50-2.50x | not met |' in table
     assert 'robot-steps per CPU-second (paper scenarios) | 60,000 | met |' in table
     assert '| node import < 0.3 s | 0.350 s | not met |' in table
-    assert '| convoy node < 5 % of a core at 20 Hz, 6 neighbours | 4.0 % | met |' in table
+    # The goals are the WiFi set-up's; the odometry transport's row is in the node-load table only.
+    assert '| convoy node < 5 % of a core at 20 Hz, 6 neighbours (WiFi set-up) | 4.0 % | met |' in table
+    assert '| convoy node < 10 % of a core at 20 Hz, 30 neighbours (WiFi set-up) | 20.0 % | not met |' in table
     assert '(probe node, 6 neighbours) | 5.50 ms | not met |' in table
 
 

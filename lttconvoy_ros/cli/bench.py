@@ -15,7 +15,7 @@ import json
 import sys
 from pathlib import Path
 
-from ..experiments.bench import LOAD_NEIGHBOURS, markdown, simulator_throughput, trajectory_digests
+from ..experiments.bench import LOAD_CASES, markdown, simulator_throughput, trajectory_digests
 from ..experiments.bench_step import control_step_groups, step_breakdown
 from ..experiments.node_load import node_load
 from ..experiments.node_timing import fleet_timing, import_times, machine_note
@@ -50,7 +50,7 @@ def _run(args: argparse.Namespace) -> int:
               'simulator': simulator_throughput(args.quick), 'digests': trajectory_digests()}
     if not args.no_fleet:
         seconds = 10.0 if args.quick else 20.0
-        report['node_load'] = [node_load(neighbours, seconds) for neighbours in (LOAD_NEIGHBOURS, 30)]
+        report['node_load'] = [node_load(neighbours, seconds, **how) for neighbours, how in LOAD_CASES]
         report['fleet'] = fleet_timing(10.0 if args.quick else 30.0)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -91,8 +91,18 @@ def trajectory_digests(duration_s: float = DIGEST_DURATION_S) -> dict[str, str]:
     return digests
 
 
-# The node-load goals are measured with this many simulated neighbours.
+# The node-load goals: this many simulated neighbours (< 5 % of a core), and a
+# fleet of FLEET_NEIGHBOURS (< 10 %), both with the WiFi set-up's transport.
 LOAD_NEIGHBOURS = 6
+FLEET_NEIGHBOURS = 30
+WIFI_LOAD = {'transport': 'fleet_state', 'fleet_state_rate_hz': 10.0, 'state_rate_hz': 1.0}
+LOAD_CASES = [(LOAD_NEIGHBOURS, {'transport': 'odometry'}), (LOAD_NEIGHBOURS, WIFI_LOAD),
+              (FLEET_NEIGHBOURS, {'transport': 'odometry'}), (FLEET_NEIGHBOURS, WIFI_LOAD)]
+"""(neighbours, node_load keyword arguments) of the node-load rows."""
+
+
+def _wifi(row: dict[str, Any]) -> bool:
+    return row.get('transport') == 'fleet_state' and row.get('state_rate_hz') == WIFI_LOAD['state_rate_hz']
 
 
 def goals(report: dict[str, Any]) -> list[str]:
@@ -117,13 +127,16 @@ def goals(report: dict[str, Any]) -> list[str]:
     if imports:
         slowest_import = max(imports.values())
         rows.append((f'node import < {IMPORT_GOAL_S} s', f'{slowest_import:.3f} s', slowest_import < IMPORT_GOAL_S))
-    loads = {row['neighbours']: row for row in report.get('node_load', []) if 'cpu_fraction' in row}
+    loads = {row['neighbours']: row for row in report.get('node_load', []) if 'cpu_fraction' in row and _wifi(row)}
     if LOAD_NEIGHBOURS in loads:
         six = loads[LOAD_NEIGHBOURS]
         rows.append((f'odometry arrival -> cmd_vel arrival p99 < 5 ms (probe node, {LOAD_NEIGHBOURS} neighbours)',
                      f"{six['latency_p99_ms']:.2f} ms", six['latency_p99_ms'] < 5.0))
-        cpu = 100 * six['cpu_fraction']
-        rows.append((f'convoy node < 5 % of a core at 20 Hz, {LOAD_NEIGHBOURS} neighbours', f'{cpu:.1f} %', cpu < 5.0))
+    for count, goal in ((LOAD_NEIGHBOURS, 5.0), (FLEET_NEIGHBOURS, 10.0)):
+        if count in loads:
+            cpu = 100 * loads[count]['cpu_fraction']
+            rows.append((f'convoy node < {goal:g} % of a core at 20 Hz, {count} neighbours (WiFi set-up)',
+                         f'{cpu:.1f} %', cpu < goal))
     lines = ['| goal | measured | |', '|---|---|---|']
     lines += [f"| {goal} | {measured} | {'met' if met else 'not met'} |" for goal, measured, met in rows]
     return lines
@@ -205,12 +218,17 @@ def _node_load_lines(loads: list[dict[str, Any]]) -> list[str]:
         return []
     lines = ['', 'One convoy node (the real executable) with simulated neighbours at 20 Hz '
                  "(experiments/node_load.py): CPU from /proc over the window; latency from robot1's odometry "
-                 "arriving at a probe node's subscription to the next cmd_vel arriving there.", '',
-             '| neighbours | commands per s | CPU (% of a core) | latency p50 / p99 / max (ms) |', '|---|---|---|---|']
+                 "arriving at a probe node's subscription to the next cmd_vel arriving there. Transport: "
+                 "odometry (each neighbour's Odometry and u*, the state every tick), or the WiFi set-up "
+                 '(docs/scale.md: the fleet state at 10 Hz, the state at 1 Hz).', '',
+             '| neighbours | transport | commands per s | CPU (% of a core) | latency p50 / p99 / max (ms) |',
+             '|---|---|---|---|---|']
     for row in loads:
+        transport = 'WiFi set-up' if _wifi(row) else row.get('transport', 'odometry')
         if 'cpu_fraction' not in row:
-            lines.append(f"| {row['neighbours']} | failed: {row.get('error', '')[:200]} | | |")
+            lines.append(f"| {row['neighbours']} | {transport} | failed: {row.get('error', '')[:200]} | | |")
             continue
-        lines.append(f"| {row['neighbours']} | {row['commands_per_s']:.1f} | {100 * row['cpu_fraction']:.1f} "
+        lines.append(f"| {row['neighbours']} | {transport} | {row['commands_per_s']:.1f} "
+                     f"| {100 * row['cpu_fraction']:.1f} "
                      f"| {row['latency_p50_ms']:.2f} / {row['latency_p99_ms']:.2f} / {row['latency_max_ms']:.2f} |")
     return lines

@@ -110,7 +110,7 @@ def scale_run(count: int, configuration: Configuration, duration_s: float, out: 
     snapshots: list[tuple[float, list[tuple[int, int]]]] = []
 
     def snapshot(fleet: Any) -> None:
-        snapshots.append((time.monotonic(), [_counters(k) for k in range(len(hosts))]))
+        snapshots.append((time.time(), [_counters(k) for k in range(len(hosts))]))  # the recordings' clock
 
     end_s = duration_s - WINDOW_END_MARGIN_S
     output = out / f'{configuration.name}_{count}'
@@ -123,7 +123,7 @@ def scale_run(count: int, configuration: Configuration, duration_s: float, out: 
     window_s = stop_s - start_s
     sent = np.array([[b - a for a, b in zip(before, after, strict=True)] for before, after in zip(first, last,
                                                                                                    strict=True)])
-    rates = _command_rates(output, names, configuration.recording, window_s)
+    rates = _command_rates(output, names, configuration.recording, start_s, stop_s)
     cpu = [result['cpu'][f'convoy_{name}']['cpu_fraction_of_run'] for name in names]
     return {'configuration': configuration.name, 'robots': count, 'window_s': window_s,
             'robot_bytes_per_s': float(sent[1:, 0].mean() / window_s),
@@ -139,17 +139,16 @@ def _parts(output: Path, names: list[str], recording: str) -> dict[str, Path]:
     return {name: output / name if recording == 'per_robot' else output for name in names}
 
 
-def _command_rates(output: Path, names: list[str], recording: str, window_s: float) -> list[float]:
-    """Each robot's cmd_vel per second over the last ``window_s`` of its recording."""
+def _command_rates(output: Path, names: list[str], recording: str, start_s: float, stop_s: float) -> list[float]:
+    """Each robot's cmd_vel per second recorded between ``start_s`` and ``stop_s`` (wall time)."""
     from rosbags.rosbag2 import Reader
 
     rates = []
     for name, path in _parts(output, names, recording).items():
         with Reader(path) as reader:
             topic = [c for c in reader.connections if c.topic == f'/{name}/cmd_vel']
-            stamps = [t for _, t, _ in reader.messages(connections=topic)]
-        end = max(stamps)
-        rates.append(sum(1 for t in stamps if t >= end - window_s * 1e9) / window_s)
+            received = sum(1 for _, t, _ in reader.messages(connections=topic) if start_s <= t * 1e-9 <= stop_s)
+        rates.append(received / (stop_s - start_s))
     return rates
 
 

@@ -19,6 +19,7 @@ from rclpy.experimental import EventsExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
 
 from ..core.errors import ConvoyError, NodeStartError
 from ..fleet import status
@@ -151,8 +152,9 @@ def _spin(executor: Any, stop: dict[str, bool], drain_s: float, node: Node) -> N
     without a message (the node's ``last_message_s``, monotonic, if it keeps
     one), at most MAX_DRAIN_S: on a loaded machine messages already sent can
     take longer than ``drain_s`` to come in."""
+    never = Future()  # spin in the executor's own loop, back here every 0.1 s to see a stop request
     while not stop['requested'] and rclpy.ok():
-        executor.spin_once(timeout_sec=0.1)
+        executor.spin_until_future_complete(never, timeout_sec=0.1)
     if drain_s <= 0:
         return
     started = time.monotonic()
