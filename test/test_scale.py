@@ -13,8 +13,8 @@ R, TOLERANCE = 1.5, 0.015  # the scale fleets' collision radius, the discrete-ti
 
 
 def test_the_model_is_the_least_squares_line_in_the_number_of_peers_and_the_air_counts_each_frame_twice():
-    rows = [{'robots': n, 'robot_bytes_per_s': 1000.0 + 250.0 * (n - 1), 'robot_packets_per_s': 5.0 + 10.0 * (n - 1)}
-            for n in (3, 6, 9)]
+    rows = [{'robots': n, 'robot_bytes_per_s': 1000.0 + 250.0 * (n - 1), 'robot_packets_per_s': 5.0 + 10.0 * (n - 1),
+             'control_rate_min_hz': 20.0} for n in (3, 6, 9)]
     assert fit(rows, 'robot_bytes_per_s') == pytest.approx((1000.0, 250.0, 0.0), abs=1e-6)
     rows[1]['robot_packets_per_s'] *= 1.1  # one run 10 % off the line: the worst error says so
     a, b, worst = fit(rows, 'robot_packets_per_s')
@@ -23,6 +23,9 @@ def test_the_model_is_the_least_squares_line_in_the_number_of_peers_and_the_air_
     assert thirty['robot_bytes_per_s'] == pytest.approx(1000.0 + 250.0 * 29)
     assert thirty['air_bytes_fraction'] == pytest.approx(2 * 30 * thirty['robot_bytes_per_s'] * 8 / AP_THROUGHPUT_BPS)
     assert thirty['air_frames_fraction'] == pytest.approx(2 * 30 * (a + b * 29) / AP_FRAMES_PER_S)
+    # A run that did not hold the control rate (the bed's CPU ran out) is left out of the fit.
+    starved = rows + [{'robots': 12, 'robot_bytes_per_s': 1.0, 'robot_packets_per_s': 1.0, 'control_rate_min_hz': 15.0}]
+    assert model(starved)['bytes'][:2] == pytest.approx(model(rows)['bytes'][:2])
 
 
 @pytest.mark.dds

@@ -41,6 +41,9 @@ AP_THROUGHPUT_BPS = 200e6
 AP_FRAMES_PER_S = 5_000.0
 """Unaggregated frames one access point carries per second (an assumption of the model)."""
 MODEL_COUNTS = (10, 30, 100)
+HELD_RATE_HZ = 19.0
+"""A run whose slowest node stepped slower than this was limited by the bed's
+CPU (every node of the fleet on one machine), not by its network: left out of the fit."""
 WINDOW_START_S = 12.0  # after the target starts: discovery is over
 WINDOW_END_MARGIN_S = 2.0
 
@@ -176,7 +179,9 @@ def fit(rows: list[dict[str, Any]], key: str) -> tuple[float, float, float]:
 
 
 def model(rows: list[dict[str, Any]]) -> dict[str, Any]:
-    """The fitted model of one configuration's runs and what it gives for MODEL_COUNTS."""
+    """The fitted model of one configuration's runs (those that held the
+    control rate) and what it gives for MODEL_COUNTS."""
+    rows = [row for row in rows if row['control_rate_min_hz'] >= HELD_RATE_HZ]
     a_bytes, b_bytes, error_bytes = fit(rows, 'robot_bytes_per_s')
     a_packets, b_packets, error_packets = fit(rows, 'robot_packets_per_s')
     predicted = []
@@ -202,21 +207,53 @@ def markdown(rows: list[dict[str, Any]]) -> str:
                      f"{100 * row['convoy_cpu_max']:.1f} % | {row['control_rate_min_hz']:.1f} |")
     for name, configuration in CONFIGURATIONS.items():
         chosen = [row for row in rows if row['configuration'] == name]
-        if len(chosen) < 2:
+        held = [row for row in chosen if row['control_rate_min_hz'] >= HELD_RATE_HZ]
+        if len({row['robots'] for row in held}) < 2:
             continue
+        left_out = sorted(row['robots'] for row in chosen if row not in held)
         fitted = model(chosen)
         (a, b, error), (pa, pb, perror) = fitted['bytes'], fitted['packets']
         lines += ['', f'**{name}** ({configuration.describe()}): per-robot send = {a / 1e3:.2f} + '
                       f'{b / 1e3:.3f} (N - 1) kB/s (worst error against the runs {100 * error:.1f} %), '
                       f'{pa:.1f} + {pb:.2f} (N - 1) packets/s (worst error {100 * perror:.1f} %); '
-                      f'on the air 2 N times that.', '',
+                      f'on the air 2 N times that.'
+                      + (f' Left out of the fit: N = {left_out} (a node stepped below {HELD_RATE_HZ:g} Hz: the '
+                         "bed's CPU, not its network, limited the run)." if left_out else ''), '',
                   '| N | per-robot send (kB/s) | per-robot packets/s | air time, bytes (of '
                   f'{AP_THROUGHPUT_BPS / 1e6:.0f} Mbit/s) | air time, frames (of {AP_FRAMES_PER_S:,.0f}/s) |',
                   '|---|---|---|---|---|']
         for p in fitted['predicted']:
             lines.append(f"| {p['robots']} | {p['robot_bytes_per_s'] / 1e3:.1f} | {p['robot_packets_per_s']:.0f} "
                          f"| {100 * p['air_bytes_fraction']:.1f} % | {100 * p['air_frames_fraction']:.0f} % |")
+        if configuration.transport == 'fleet_state':
+            lines += _range_limited_lines(fitted, configuration)
     return '\n'.join(lines)
+
+
+IN_RANGE = 6
+"""Neighbours within the sensing radius of a robot in a large fleet (a ring of standoff spacing), for the
+range-limited projection."""
+SUMMARY_RATE_HZ = 1.0
+
+
+def _range_limited_lines(fitted: dict[str, Any], configuration: Configuration) -> list[str]:
+    """What the fitted per-peer cost gives if each robot sent its fleet state
+    at full rate only to the IN_RANGE robots within the sensing radius and
+    at SUMMARY_RATE_HZ to the rest (not built: a projection)."""
+    (a, b, _), (pa, pb, _) = fitted['bytes'], fitted['packets']
+    slow = SUMMARY_RATE_HZ / configuration.fleet_state_rate_hz
+    lines = ['', f'Projected, not built: each robot sending its state at {configuration.fleet_state_rate_hz:g} Hz '
+                 f'only to the {IN_RANGE} robots within its sensing radius and at {SUMMARY_RATE_HZ:g} Hz to the '
+                 f'others (per-robot send = a + b k + b {slow:g} (N - 1 - k), k = {IN_RANGE}):', '',
+             '| N | per-robot send (kB/s) | air time, bytes | air time, frames |', '|---|---|---|---|']
+    for count in MODEL_COUNTS:
+        k = min(IN_RANGE, count - 1)
+        robot_bytes = a + b * (k + slow * (count - 1 - k))
+        robot_packets = pa + pb * (k + slow * (count - 1 - k))
+        air_bytes = 2 * count * robot_bytes * 8 / AP_THROUGHPUT_BPS
+        lines.append(f'| {count} | {robot_bytes / 1e3:.1f} | {100 * air_bytes:.1f} % '
+                     f'| {100 * 2 * count * robot_packets / AP_FRAMES_PER_S:.0f} % |')
+    return lines
 
 
 def run_all(counts: list[int], configurations: list[str], duration_s: float, out: Path) -> list[dict[str, Any]]:

@@ -39,8 +39,9 @@ class MessageIntake:
             if self.schedule.due_on_odometry(pose.stamp_ns):
                 self._tick()
 
-    def _accept_pose(self, name: str, pose: WirePose) -> bool:
-        """Robot ``name``'s pose into the fleet view, or dropped and counted (False)."""
+    def _accept_pose(self, name: str, pose: WirePose, now: int | None = None) -> bool:
+        """Robot ``name``'s pose into the fleet view, or dropped and counted
+        (False); ``now``: the node's clock (ns), if the caller has read it."""
         if pose.frame_id != self.world_frame:
             self._refuse(f'{name} pose in frame {pose.frame_id!r}, expected {self.world_frame!r}')
             return False
@@ -48,7 +49,8 @@ class MessageIntake:
         if invalid is not None:
             self._refuse(f'{name} pose: {invalid}')
             return False
-        now = self.get_clock().now().nanoseconds
+        if now is None:
+            now = self.get_clock().now().nanoseconds
         problem = self.view.accept_odometry(name, pose.stamp_ns, np.array(pose.position),
                                             yaw_of_quaternion(pose.orientation), now * 1e-9, now)
         if problem is not None:
@@ -59,13 +61,17 @@ class MessageIntake:
         """A neighbour's pose and, while its controller steers it, its u*."""
         if state.body_frame != schema.child_frame(name):
             return self._refuse(f'{name} fleet state for {state.body_frame!r}, expected {schema.child_frame(name)!r}')
-        if self._accept_pose(name, state.pose) and state.u is not None:
-            self._on_neighbour_command(name, state.u)
+        now = self.get_clock().now().nanoseconds
+        if self._accept_pose(name, state.pose, now) and state.u is not None:
+            self._heard(name, state.u, now * 1e-9)
 
     def _on_neighbour_command(self, name: str, u_star: tuple[float, float, float]) -> None:
-        u = np.array(u_star[:self.params.dimension])
+        self._heard(name, u_star, self._now_s())
+
+    def _heard(self, name: str, u_star: tuple[float, float, float], now_s: float) -> None:
+        """Robot ``name``'s controller said u* (m/s) at ``now_s``."""
         point = self._point(name) if name in self.tracks else None
-        self.view.heard_controller(name, u, self._now_s(), point)
+        self.view.heard_controller(name, np.array(u_star[:self.params.dimension]), now_s, point)
 
     def _on_enable(self, msg: Bool) -> None:
         enabled = bool(msg.data)

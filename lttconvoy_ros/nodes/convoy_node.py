@@ -30,6 +30,7 @@ is finite and inside the limits.
 from __future__ import annotations
 
 import math
+from functools import cached_property
 from typing import Any, Callable, Sequence
 
 import numpy as np
@@ -156,6 +157,11 @@ class ConvoyNode(MessageIntake, Node):
             self.get_logger().error(f'more than one publisher on {duplicated}: sending zero commands')
         self.duplicated = duplicated
 
+    @cached_property
+    def planar_robots(self) -> frozenset[str]:
+        """The fleet's robots steered through a look-ahead point."""
+        return frozenset(name for name, m in self.models.items() if RobotModel(m).planar)
+
     @property
     def tracks(self) -> dict[str, Track]:
         return self.view.tracks
@@ -208,7 +214,7 @@ class ConvoyNode(MessageIntake, Node):
     def _point(self, name: str) -> np.ndarray:
         """The point robot ``name``'s controller steers (its NID look-ahead if planar), m."""
         track = self.tracks[name]
-        if not RobotModel(self.models[name]).planar:
+        if name not in self.planar_robots:
             return track.position[:self.params.dimension].copy()
         return lookahead_point(track.position[:2], track.yaw, self.params.lookahead)
 
