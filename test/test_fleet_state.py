@@ -142,3 +142,19 @@ def test_a_lower_state_rate_spaces_the_states_by_its_period_unless_something_cha
             assert after[3] - before[3] >= 0.5 - 0.025 - 1e-6, (before, after)
     running = [s for s in states if status_of(s).get('state') == 'running']
     assert running and all('qp_status' in status_of(s) and 'active' in status_of(s) for s in running)
+
+
+def test_a_node_whose_own_odometry_stops_sends_no_pose_twice(ros):
+    """The others refuse a stamp they have had, and a few refusals mark a
+    stream as conflicting: a stale robot must not make its neighbours stop."""
+    sent = collect(ros, MultiDOFJointState, '/a/convoy/fleet_state')
+    states = collect(ros, DiagnosticArray, '/a/convoy/state')
+    convoy_node(ros, **COMPACT)
+    feeder = Feeder(ros, {'a': (0.0, 0.0)})
+    StateFeeder(ros, {'b': (3.0, 0.0), 'c': (0.0, 3.0)})
+    wait_for(lambda: any(m.twist for m in sent), what='a running fleet state')
+    feeder.silent.add('a')
+    wait_for(lambda: any(status_of(s).get('state') == 'stale own odometry' for s in states), what='stale odometry')
+    wait_for_more(states, 10)  # ten more ticks without a new own pose
+    stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in list(sent)]
+    assert stamps == sorted(set(stamps)), 'a pose sent twice, or out of order'

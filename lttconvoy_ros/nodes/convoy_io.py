@@ -96,6 +96,7 @@ def create_interfaces(node: Any) -> None:
     # Best effort, as the poses: over WiFi an old state is better lost than resent.
     node.fleet_state_pub = node.create_publisher(MultiDOFJointState, schema.FLEET_STATE, qos_profile_sensor_data) \
         if compact else None
+    node._fleet_state_stamp_ns = -1  # the own pose's stamp in the last fleet state sent
     node.v_pub = node.create_publisher(Vector3Stamped, schema.VELOCITY_ESTIMATE, STATE_QOS)
     node.state_pub = node.create_publisher(DiagnosticArray, schema.CONTROLLER_STATE, STATE_QOS)
     state_rate_hz = g('state_rate_hz')

@@ -322,8 +322,12 @@ class ConvoyNode(MessageIntake, Node):
         fleet-state period (neighbour_transport fleet_state); None: no
         controller steers the robot (holding, stopped)."""
         own = self.tracks.get(self.robot)
-        if self.fleet_state_pub is None or own is None or not self.fleet_state_schedule.due(now_s):
+        # Only a newer pose: the others refuse a stamp they have had (a replay), and
+        # several refusals would mark this robot's stream as conflicting.
+        if self.fleet_state_pub is None or own is None or own.stamp_ns <= self._fleet_state_stamp_ns \
+                or not self.fleet_state_schedule.due(now_s):
             return
+        self._fleet_state_stamp_ns = own.stamp_ns
         half_yaw = 0.5 * own.yaw
         self.fleet_state_pub.publish(write_fleet_state(
             own.stamp_ns, self.world_frame, schema.child_frame(self.robot), _three(own.position),
