@@ -4,6 +4,8 @@
     lttconvoy-batch --seeds 5 --cases "2D N=3"             # cases whose name has these words
     lttconvoy-batch --suite generalization --seeds 100 --formulations standoff \
         --doc docs/generalization.md                       # the generalization suite, into its doc
+    lttconvoy-batch --suite wide --seeds 100 --formulations standoff --cases N=30 \
+        --doc docs/scale.md                                # 30 robots over a lossy, range-limited network
 
 Writes ``results.json`` (every run, and the summary) and ``table.md`` in
 ``--out`` and prints the table. Success criteria: :mod:`lttconvoy_ros.experiments.batch`.
@@ -23,10 +25,11 @@ from ..core.vocabulary import Formulation
 from ..experiments.batch import all_cases, run_batch, select
 from ..experiments.batch_table import group_table, markdown_table, summarize
 from ..experiments.generalization import general_cases
+from ..experiments.wide_fleets import wide_cases
 from .common import EXIT_INTERRUPTED, command, doc_text, write_doc
 
 FORMULATIONS = [f.value for f in Formulation]
-SUITES = ('paper', 'generalization')
+SUITES = ('paper', 'generalization', 'wide')
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -44,7 +47,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="add the 'breakdown-in-the-way' cases (a robot breaks down in the target's path)")
     parser.add_argument('--suite', choices=SUITES, default='paper',
                         help="'paper': the fixed-fleet cases (default); 'generalization': fleets, "
-                        'starts and targets drawn per seed (lttconvoy_ros.experiments.generalization)')
+                        'starts and targets drawn per seed (lttconvoy_ros.experiments.generalization); '
+                        "'wide': 30 and 100 robots, range-limited and lossy (lttconvoy_ros.experiments.wide_fleets; "
+                        'standoff only)')
     parser.add_argument('--doc', metavar='FILE', help='also write the table into FILE between its '
                         '"<!-- lttconvoy-batch: begin -->" and "<!-- lttconvoy-batch: end -->" lines')
     parser.add_argument('--list', action='store_true', help='list the cases and exit')
@@ -53,6 +58,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _suite(args: argparse.Namespace) -> list:
+    if args.suite == 'wide':
+        return wide_cases()
     return general_cases() if args.suite == 'generalization' else all_cases(blocked=args.blocked)
 
 
@@ -62,6 +69,8 @@ def _run(args: argparse.Namespace) -> int:
         print('\n'.join(case.name for case in cases))
         return 0
     formulations = [f for f in args.formulations.split(',') if f]
+    if args.suite == 'wide' and formulations != ['standoff']:
+        raise ConvoyError('--suite wide is the standoff formulation\'s: give --formulations standoff')
     unknown = [f for f in formulations if f not in FORMULATIONS]
     if unknown or not cases or args.seeds < 1:
         raise ConvoyError(f'nothing to run (unknown formulations {unknown}, '

@@ -22,6 +22,7 @@ through the same parser as user files (:func:`load_scenario_file`). Schema::
     obstacles: [{center: [2, 8, 0], radius: 1.2}]
     arena: {vertices: [[0, 0], [5, 0], [5, 5], [0, 5]], margin: 0.3}   # convex polygon (x, y; m)
     breakdowns: [{robot: robot4, time_s: 0.5}]
+    network: {range_m: 4.4, fast_rate_hz: 10, summary_rate_hz: 1, loss: 0.1, delay_s: 0.05}   # simulator (.network)
 
 With an arena, every robot's start (base_link) and the target's whole path
 must lie at least ``margin`` inside it; random starts are drawn inside it.
@@ -47,6 +48,7 @@ import yaml
 from . import scenario_checks as checks
 from .errors import ConvoyError, ScenarioError
 from .geometry import Arena, Obstacle, random_positions
+from .network import NetworkModel, network_from_dict
 from .params import ConvoyParams, body_problems, check_target_speed, from_mapping
 from .vehicles import reference_offset
 from .vocabulary import RobotModel, choice
@@ -131,6 +133,8 @@ class Scenario:
     breakdowns: tuple[Breakdown, ...] = ()
     description: str = ''
     arena: Arena | None = None
+    network: NetworkModel | None = None
+    """What each robot hears of the others (the simulator; None: every position, at once)."""
     random_start: Mapping[str, Any] | None = field(default=None, compare=False)
 
     @property
@@ -160,7 +164,7 @@ def _number(value: Any, what: str, positive: bool = False) -> float:
 
 
 KNOWN_KEYS = {'name', 'description', 'duration_s', 'params', 'robot_model', 'robots',
-              'random_start', 'target', 'obstacles', 'breakdowns', 'arena'}
+              'random_start', 'target', 'obstacles', 'breakdowns', 'arena', 'network'}
 
 
 def scenario_from_dict(data: Mapping[str, Any], seed: int | None = None, feasible: bool = True) -> Scenario:
@@ -204,7 +208,8 @@ def scenario_from_dict(data: Mapping[str, Any], seed: int | None = None, feasibl
         _check_inside(arena, robots, target, duration, params.control_period_s)
     return Scenario(name=name, params=params, robots=tuple(robots), target=target,
                     duration_s=duration, obstacles=tuple(obstacles), breakdowns=tuple(breakdowns),
-                    description=str(data.get('description', '')), random_start=random_start, arena=arena)
+                    description=str(data.get('description', '')), random_start=random_start, arena=arena,
+                    network=network_from_dict(data.get('network')))
 
 
 def _breakdowns(data: Any, names: Sequence[str]) -> list[Breakdown]:
@@ -384,4 +389,5 @@ def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
         'breakdowns': [{'robot': b.robot, 'time_s': b.time_s} for b in scenario.breakdowns],
         **({'arena': {'vertices': [list(v) for v in scenario.arena.vertices], 'margin': scenario.arena.margin}}
            if scenario.arena is not None else {}),
+        **({'network': scenario.network.to_dict()} if scenario.network is not None else {}),
     }

@@ -29,6 +29,7 @@ from .errors import ScenarioError
 from .estimator import TargetVelocityEstimator
 from .fleet_view import car_like_pair_kinds, cooperating_centroid, neighbour_kinds
 from .metrics import Evaluation, Tolerances, evaluate
+from .network import FleetViews, top_speed
 from .nid import integrate_unicycle, limit_command, lookahead_point, unicycle_command
 from .qp import FleetController
 from .qp.rows import BodyOffsets
@@ -110,6 +111,8 @@ def _compatible(scenarios: Sequence[Scenario]) -> None:
     for other in scenarios[1:]:
         same = (other.params == first.params and other.duration_s == first.duration_s
                 and other.obstacles == first.obstacles and other.arena == first.arena
+                and (other.network is first.network is None or
+                     (first.network is not None and first.network.same_channel(other.network)))
                 and [r.model for r in other.robots] == [r.model for r in first.robots])
         if not same:
             raise ScenarioError(f'simulate_many: {other.name!r} differs from {first.name!r} in params, '
@@ -150,6 +153,9 @@ class _Fleet:
         self.target_paths = list(dict.fromkeys(scenario.target for scenario in scenarios))
         self.path_of_run = np.array([self.target_paths.index(scenario.target) for scenario in scenarios])
         self.estimators = [TargetVelocityEstimator(self.params) for _ in self.target_paths]
+        networks = [scenario.network for scenario in scenarios]
+        self.views = FleetViews(networks, self.count, self.params.control_period_s,  # type: ignore[arg-type]
+                                self.controlled_points()) if first.network is not None else None
 
     def controlled_points(self) -> np.ndarray:
         """(total, n) the points the controllers steer (the NID look-ahead of planar robots), m."""
@@ -280,28 +286,14 @@ def _step(fleet: _Fleet, controller: FleetController, series: _Series, k: int, l
         return
     run_w = fleet.run_of[working]
     v_hats = np.array([estimator.velocity() for estimator in fleet.estimators])[fleet.path_of_run[run_w]]
-    # Who each working robot sees: the other robots of its own run. A broken
-    # robot falls silent in a fleet; the same rule as the node's decides
-    # whether it counts as standing.
-    by_run = points.reshape(runs, count, n)
-    kinds = neighbour_kinds(params, broken_now).reshape(runs, count)[run_w]
-    kinds[np.arange(len(working)), fleet.member_of[working]] = NeighbourKind.ABSENT
+    others, kinds, centroid, body = _seen(fleet, k, working, points, broken_now, controller.body_offset > 0)
     velocities = None
     if params.standoff:
-        if fleet.car_like.any():
-            kinds[:] = car_like_pair_kinds(kinds, fleet.car_like[working],
-                                           fleet.car_like.reshape(runs, count)[run_w])
         # Every robot's measured controlled-point velocity: standing robots'
         # barriers and the squeezed fallback use it.
         velocities = fleet.point_velocities.reshape(runs, count, n)[run_w]
-    centroid = None
-    if params.standoff:
-        centroid = cooperating_centroid(by_run, (~broken_now).reshape(runs, count))[run_w]
-    body = None
-    if controller.body_offset:
-        body = BodyOffsets(fleet.offsets[working], fleet.offsets.reshape(runs, count)[run_w])
     steering = _steering(fleet, working)
-    result = controller.step(points[working], by_run[run_w], kinds, x_d[run_w], v_hats,
+    result = controller.step(points[working], others, kinds, x_d[run_w], v_hats,
                              centroid=centroid, slots=working, body=body, steering=steering,
                              other_velocities=velocities)
     if steering is not None:
@@ -312,6 +304,37 @@ def _step(fleet: _Fleet, controller: FleetController, series: _Series, k: int, l
     velocities = np.zeros((runs * count, n))
     velocities[working] = result.u
     fleet.move(velocities, working, broken_now, series.commands[k])
+
+
+def _seen(fleet: _Fleet, k: int, working: np.ndarray, points: np.ndarray, broken_now: np.ndarray,
+          offsets: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, BodyOffsets | None]:
+    """What each working robot's QP gets of the others: (their points (B,
+    count, n), kinds (B, count), the centroid (B, n) of the standoff
+    formulation, the body offsets). Without a network model, the other
+    robots of its own run where they are; a broken robot falls silent, and
+    the same rule as the node's decides whether it counts as standing. With
+    one, what it has heard of them (:class:`.network.FleetViews`)."""
+    params = fleet.params
+    runs, count, n = fleet.runs, fleet.count, params.dimension
+    run_w = fleet.run_of[working]
+    silent = broken_now.reshape(runs, count)[run_w]
+    others, body_others = points.reshape(runs, count, n)[run_w], fleet.offsets.reshape(runs, count)[run_w]
+    if fleet.views is not None:  # what each robot has heard, not where the others are
+        fleet.views.update(k, points, fleet.point_velocities, ~broken_now)
+        others, silent, travel, carried = fleet.views.observed(k, working, points, top_speed(params.input_limit, n),
+                                                      np.linalg.norm(fleet.point_velocities, axis=-1))
+        body_others = body_others + travel
+    kinds = neighbour_kinds(params, silent)
+    kinds[np.arange(len(working)), fleet.member_of[working]] = NeighbourKind.ABSENT
+    if params.standoff and fleet.car_like.any():
+        kinds[:] = car_like_pair_kinds(kinds, fleet.car_like[working], fleet.car_like.reshape(runs, count)[run_w])
+    centroid = None
+    if params.standoff and fleet.views is not None:
+        centroid = cooperating_centroid(carried, ~silent)  # of whom it sees cooperate, where they are by now
+    elif params.standoff:
+        centroid = cooperating_centroid(points.reshape(runs, count, n), (~broken_now).reshape(runs, count))[run_w]
+    body = BodyOffsets(fleet.offsets[working], body_others) if offsets or fleet.views is not None else None
+    return others, kinds, centroid, body
 
 
 def _record(series: _Series, k: int, fleet: _Fleet, working: np.ndarray, result: Any, v_hats: np.ndarray) -> None:

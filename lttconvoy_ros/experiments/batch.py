@@ -62,6 +62,7 @@ from ..core.simulator import SimResult, simulate_many
 from ..core.vehicles import MODEL_LIMITS, reference_offset
 from ..core.vocabulary import RobotModel
 from .generalization import GeneralCase, run_general
+from .wide_fleets import WideCase, build_wide, wide_duration_s
 
 VARIANTS = ('plain', 'obstacles', 'breakdown')
 # Opt-in (lttconvoy-batch --blocked): a robot breaks down in the target's way,
@@ -246,14 +247,18 @@ def run_one(case: Case, seed: int, formulation: str,
     return run_many(case, [seed], formulation, criteria)[0]
 
 
-def run_many(case: Case | GeneralCase, seeds: Sequence[int], formulation: str,
+def run_many(case: Case | GeneralCase | WideCase, seeds: Sequence[int], formulation: str,
              criteria: SuccessCriteria = SuccessCriteria()) -> list[dict[str, Any]]:
     """Simulate the runs of one case side by side (:func:`simulate_many`; each
     run is independent) and judge each; JSON-ready records in seed order.
-    A generalization case draws a fleet per seed: its runs go one by one."""
+    A generalization case draws a fleet per seed: its runs go one by one.
+    A large fleet's case is the standoff formulation's only."""
     if isinstance(case, GeneralCase):
         return run_general(case, seeds, formulation)
-    scenarios = [build_scenario(case, seed, formulation) for seed in seeds]
+    if isinstance(case, WideCase):
+        scenarios = [build_wide(case, seed) for seed in seeds]
+    else:
+        scenarios = [build_scenario(case, seed, formulation) for seed in seeds]
     results = simulate_many(scenarios)
     return [judge(case.name, seed, formulation, result, criteria) for seed, result in zip(seeds, results, strict=True)]
 
@@ -362,8 +367,10 @@ def run_batch(cases: Sequence[Case | GeneralCase], seeds: Sequence[int], formula
     return records
 
 
-def _cost(case: Case | GeneralCase, formulation: str) -> float:
+def _cost(case: Case | GeneralCase | WideCase, formulation: str) -> float:
     """Robot-steps of one run, roughly (the generalization cases draw theirs)."""
+    if isinstance(case, WideCase):
+        return case.robots * wide_duration_s(case) * 20.0
     if isinstance(case, GeneralCase):
         return 6 * (200 * 20 if case.dimension == 2 else 30 * 50)
     return case.robots * case_duration_s(case) * case_params(case, formulation).control_rate_hz
