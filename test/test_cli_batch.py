@@ -50,3 +50,14 @@ def test_a_doc_without_markers_is_refused_in_one_line(tmp_path):
                    '--formulations', 'standoff', '--workers', '1', '--no-progress', '--out', str(tmp_path / 'out'),
                    '--doc', str(doc))
     assert done.returncode == 2 and 'Traceback' not in done.stderr and 'lttconvoy-batch: begin' in done.stderr
+
+
+def test_the_wide_suite_lists_both_sizes_both_networks_and_is_the_standoff_formulations_only():
+    listed = run_cli('--suite', 'wide', '--list')
+    assert listed.returncode == 0
+    assert listed.stdout.split('\n')[:4] == ['2D N=30 uni line plain (range-limited, lossy)',
+                                             '2D N=30 uni line plain (everyone, at once)',
+                                             '2D N=100 uni line plain (range-limited, lossy)',
+                                             '2D N=100 uni line plain (everyone, at once)']
+    refused = run_cli('--suite', 'wide', '--seeds', '1')
+    assert refused.returncode == 2 and '--formulations standoff' in refused.stderr

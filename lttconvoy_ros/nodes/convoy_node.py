@@ -5,10 +5,11 @@ Runs in its robot's namespace (``ros2 run lttconvoy_ros convoy_node --ros-args
 part of the namespace, and the robots' namespaces share a parent, the fleet
 namespace (``/``, or ``/fleet`` for ``/fleet/scout2``). It hears its own pose
 (``odom``: Odometry; or ``pose``: PoseWithCovarianceStamped), the other
-robots' under ``<fleet namespace>/<name>/``, the target and the enable
-topics, and publishes ``cmd_vel``, u*, v_hat, the per-tick state, RViz
-markers and a summary on ``/diagnostics`` (the table in
-:mod:`lttconvoy_ros.recording.schema`).
+robots' under ``<fleet namespace>/<name>/`` (their odometry and u*, or with
+``neighbour_transport: fleet_state`` their compact fleet state), the target
+and the enable topics, and publishes ``cmd_vel``, u*, v_hat, the per-tick
+state (or at ``state_rate_hz``), its fleet state, RViz markers and a
+summary on ``/diagnostics`` (the table in :mod:`lttconvoy_ros.recording.schema`).
 
 One clock: the node's (ROS time; ``/clock`` with ``use_sim_time``) for ages,
 timers and stamps. Every robot's clock must agree with it to well under
