@@ -233,7 +233,7 @@ def markdown(rows: list[dict[str, Any]]) -> str:
 IN_RANGE = 6
 """Neighbours within the sensing radius of a robot in a large fleet (a ring of standoff spacing), for the
 range-limited projection."""
-SUMMARY_RATE_HZ = 1.0
+SUMMARY_RATE_HZ = 2.0  # the summary of the simulated range-limited fleets (experiments.wide_fleets)
 
 
 def _range_limited_lines(fitted: dict[str, Any], configuration: Configuration) -> list[str]:
@@ -242,9 +242,10 @@ def _range_limited_lines(fitted: dict[str, Any], configuration: Configuration) -
     at SUMMARY_RATE_HZ to the rest (not built: a projection)."""
     (a, b, _), (pa, pb, _) = fitted['bytes'], fitted['packets']
     slow = SUMMARY_RATE_HZ / configuration.fleet_state_rate_hz
-    lines = ['', f'Projected, not built: each robot sending its state at {configuration.fleet_state_rate_hz:g} Hz '
-                 f'only to the {IN_RANGE} robots within its sensing radius and at {SUMMARY_RATE_HZ:g} Hz to the '
-                 f'others (per-robot send = a + b k + b {slow:g} (N - 1 - k), k = {IN_RANGE}):', '',
+    lines = ['', f'Projected, not built into the node (simulated: docs/scale.md, below): each robot sending its '
+                 f'state at {configuration.fleet_state_rate_hz:g} Hz only to the robots within its sensing radius '
+                 f'(k = {IN_RANGE} of them, more than a ring has) and at {SUMMARY_RATE_HZ:g} Hz to the others '
+                 f'(per-robot send = a + b k + b {slow:g} (N - 1 - k)):', '',
              '| N | per-robot send (kB/s) | air time, bytes | air time, frames |', '|---|---|---|---|']
     for count in MODEL_COUNTS:
         k = min(IN_RANGE, count - 1)
