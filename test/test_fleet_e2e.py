@@ -67,36 +67,6 @@ def test_fleet_of_three_convoys_the_target_safely(tmp_path):
     assert np.all(np.isfinite(speeds)) and np.abs(speeds[:, 0]).max() <= 1.5 and np.abs(speeds[:, 1]).max() <= 2.0
 
 
-def test_a_fleet_on_the_compact_transport_convoys_safely_and_records_each_robots_fleet_state(tmp_path):
-    """Every convoy node hears the others only in their convoy/fleet_state
-    at 10 Hz (half the control rate), each robot's topics recorded by a
-    recorder of its own: what must hold on any machine."""
-    out = tmp_path / 'run'
-    done = subprocess.run([str(BIN / 'lttconvoy-fleet'), '--scenario', 'demo_2d', '--formulation', 'standoff',
-                           '--neighbour-transport', 'fleet_state', '--fleet-state-rate', '10', '--duration', '25',
-                           '--recording', 'per_robot',
-                           '--out', str(out), '--no-progress', '--no-report', '--json'],
-                          capture_output=True, text=True, timeout=240)
-    assert done.returncode == 0, done.stderr[-3000:]
-    result = json.loads(done.stdout.strip().splitlines()[-1])
-    assert all(clean_exit(code) for code in result['exit_codes'].values()), result['exit_codes']
-    run = load_run(out)
-    evaluation = evaluate_run(run)
-    assert evaluation.min_inter_robot_distance >= 1.5 - 0.01
-    assert run.max_input_inf_norm() is not None and run.max_input_inf_norm() <= 0.2 + 1e-9
-    assert np.all(np.linalg.norm(run.centres[-1] - run.target[-1], axis=1) < 1.5 * 1.5)
-    assert sorted(p.name for p in out.iterdir()) == ['base', *run.robots]
-    for robot in run.robots:
-        with Reader(out / robot) as reader:
-            assert {c.topic.split('/')[1] for c in reader.connections} == {robot}  # its own topics only
-            states = [c for c in reader.connections if c.topic == f'/{robot}/convoy/fleet_state']
-            ticks = [c for c in reader.connections if c.topic == f'/{robot}/convoy/state']
-            sent = sum(1 for _ in reader.messages(connections=states))
-            stepped = sum(1 for _ in reader.messages(connections=ticks))
-        # From the tick, at most one per tick; and sent while the node ran.
-        assert 0 < sent <= stepped, (robot, sent, stepped)
-
-
 def test_a_mixed_fleet_inside_walls_keeps_its_bodies_apart_and_the_hunter_inside_its_turning_limit(tmp_path):
     """The paper's fleet (a car-like Hunter and two Scouts) in its 5 m x 5 m
     arena, standoff formulation, on the real nodes: what must hold on any

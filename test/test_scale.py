@@ -31,6 +31,8 @@ def test_the_model_is_the_least_squares_line_in_the_number_of_peers_and_the_air_
 @pytest.mark.dds
 @requires_isolation
 def test_the_wifi_set_up_convoys_safely_across_hosts_and_keeps_each_robots_topics_at_home(tmp_path):
+    from rosbags.rosbag2 import Reader
+
     from lttconvoy_ros.analysis.replay import evaluate_run, load_run
     from lttconvoy_ros.experiments.scale import scale_run
     from lttconvoy_ros.fleet import status
@@ -41,6 +43,15 @@ def test_the_wifi_set_up_convoys_safely_across_hosts_and_keeps_each_robots_topic
     assert row['robot_bytes_per_s'] > 0 and row['robot_packets_per_s'] > 0
     out = tmp_path / 'wifi_3'
     assert sorted(p.name for p in out.iterdir()) == ['base', 'robot1', 'robot2', 'robot3']
+    for robot in ('robot1', 'robot2', 'robot3'):
+        with Reader(out / robot) as reader:
+            assert {c.topic.split('/')[1] for c in reader.connections} == {robot}  # its own topics only
+            states = [c for c in reader.connections if c.topic == f'/{robot}/convoy/fleet_state']
+            commands = [c for c in reader.connections if c.topic == f'/{robot}/cmd_vel']
+            sent = sum(1 for _ in reader.messages(connections=states))
+            ticks = sum(1 for _ in reader.messages(connections=commands))
+        # From the tick, at most one per tick (each tick sends one command); and sent while the node ran.
+        assert 0 < sent <= ticks, (robot, sent, ticks)
     evaluation = evaluate_run(load_run(out, odom_pattern='/{robot}/ground_truth'))
     assert evaluation.min_inter_robot_distance >= R - TOLERANCE
     assert evaluation.max_input_inf_norm <= 0.2 + 1e-9
