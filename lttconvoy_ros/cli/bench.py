@@ -11,7 +11,6 @@ step) and :mod:`lttconvoy_ros.experiments.bench` (the simulator).
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -19,7 +18,7 @@ from ..experiments.bench import LOAD_CASES, markdown, simulator_throughput, traj
 from ..experiments.bench_step import control_step_groups, step_breakdown
 from ..experiments.node_load import node_load
 from ..experiments.node_timing import fleet_timing, import_times, machine_note
-from .common import command, doc_text, write_doc
+from .common import command, doc_text, publish_results
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -52,15 +51,7 @@ def _run(args: argparse.Namespace) -> int:
         seconds = 10.0 if args.quick else 20.0
         report['node_load'] = [node_load(neighbours, seconds, **how) for neighbours, how in LOAD_CASES]
         report['fleet'] = fleet_timing(10.0 if args.quick else 30.0)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / 'bench.json').write_text(json.dumps(report, indent=2))
-    table = markdown(report)
-    (out / 'bench.md').write_text(table + '\n')
-    if args.doc:
-        write_doc(Path(args.doc), 'lttconvoy-bench', table)
-    print(table)
-    print(f'\nresults in {out}/bench.json and {out}/bench.md')
+    publish_results(Path(args.out), 'bench', report, markdown(report), args.doc, 'lttconvoy-bench')
     return 0
 
 

@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import json
 import signal
 import sys
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import Any, Callable, Sequence
 
 from ..core.errors import ConvoyError
 
@@ -64,3 +65,16 @@ def write_doc(path: Path, tool: str, text: str) -> None:
     before, rest = doc_text(path, tool).split(begin, 1)
     after = rest.split(end, 1)[1]
     path.write_text(f'{before}{begin}\n{text}\n{end}{after}')
+
+
+def publish_results(out: Path, name: str, data: Any, table: str, doc: str | None, tool: str) -> None:
+    """A measuring tool's results: ``<name>.json`` and ``<name>.md`` in
+    ``out``, the table into ``doc`` (between the tool's lines) if given, and
+    on the terminal."""
+    out.mkdir(parents=True, exist_ok=True)
+    (out / f'{name}.json').write_text(json.dumps(data, indent=2))
+    (out / f'{name}.md').write_text(table + '\n')
+    if doc:
+        write_doc(Path(doc), tool, table)
+    print(table)
+    print(f'\nresults in {out}/{name}.json and {out}/{name}.md')

@@ -11,13 +11,12 @@ Runs network-isolated, as root (the test bed makes network namespaces).
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
 from ..core.errors import ConvoyError
 from ..experiments.scale import CONFIGURATIONS, markdown, run_all
-from .common import command, doc_text, write_doc
+from .common import command, doc_text, publish_results
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -43,13 +42,7 @@ def _run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     rows = run_all(sorted(args.counts), args.configurations, 20.0 if args.quick else 30.0, out)
-    (out / 'scale.json').write_text(json.dumps(rows, indent=1))
-    table = markdown(rows)
-    (out / 'scale.md').write_text(table + '\n')
-    if args.doc:
-        write_doc(Path(args.doc), 'lttconvoy-scale', table)
-    print(table)
-    print(f'\nresults in {out}/scale.json and {out}/scale.md')
+    publish_results(out, 'scale', rows, markdown(rows), args.doc, 'lttconvoy-scale')
     return 0
 
 

@@ -261,7 +261,7 @@ class FleetView:
                            -bounds, bounds)
         age_s = np.array([now_s - self.tracks[name].stamp_ns * 1e-9 for name in known])
         age_s = np.clip(age_s, 0.0, self.limits.neighbour_timeout_s)
-        speed = np.where(cooperating, params.input_limit * math.sqrt(n), np.linalg.norm(measured, axis=1))
+        speed = np.where(cooperating, top_speed(params.input_limit, n), np.linalg.norm(measured, axis=1))
         offset = np.array([offsets[name] for name in known]) + speed * age_s
         return NeighbourSet(stacked[moving], stacked[standing], np.concatenate([offset[moving], offset[standing]]),
                             measured[standing], self.stale_neighbours(now_s), passive, stacked[cooperating],
@@ -341,6 +341,11 @@ def _advanced(last: Track | None, new: Track) -> Track:
     else:
         new.velocity, new.anchor = last.velocity, last.anchor
     return new
+
+
+def top_speed(input_limit: float, dimension: int) -> float:
+    """A cooperating robot's controlled point moves at most this fast, m/s (zeta per axis)."""
+    return input_limit * math.sqrt(dimension)
 
 
 def neighbour_kinds(params: ConvoyParams, silent: np.ndarray) -> np.ndarray:

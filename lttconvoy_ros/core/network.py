@@ -19,7 +19,6 @@ body offset).
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass
 from typing import Any, Mapping
 
@@ -152,8 +151,3 @@ class FleetViews:
         age_s = np.minimum(age_s, NEIGHBOUR_TIMEOUT_S)
         carried = views + self.velocities[working] * age_s[..., None]
         return views, silent, speed * age_s, carried
-
-
-def top_speed(input_limit: float, dimension: int) -> float:
-    """A cooperating robot's controlled point moves at most this fast, m/s (zeta per axis)."""
-    return input_limit * math.sqrt(dimension)

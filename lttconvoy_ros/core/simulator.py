@@ -27,9 +27,9 @@ from tqdm import tqdm
 
 from .errors import ScenarioError
 from .estimator import TargetVelocityEstimator
-from .fleet_view import car_like_pair_kinds, cooperating_centroid, neighbour_kinds
+from .fleet_view import car_like_pair_kinds, cooperating_centroid, neighbour_kinds, top_speed
 from .metrics import Evaluation, Tolerances, evaluate
-from .network import FleetViews, top_speed
+from .network import FleetViews
 from .nid import integrate_unicycle, limit_command, lookahead_point, unicycle_command
 from .qp import FleetController
 from .qp.rows import BodyOffsets
