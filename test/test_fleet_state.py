@@ -22,6 +22,8 @@ from rclpy.serialization import serialize_message  # noqa: E402
 from ros_harness import Feeder, collect, convoy_node, record_steps, status_of, wait_for, wait_for_more  # noqa: E402
 from sensor_msgs.msg import MultiDOFJointState  # noqa: E402
 
+from lttconvoy_ros.core.full_rate import FullRateRange  # noqa: E402
+
 COMPACT = dict(neighbour_transport='fleet_state', fleet_state_rate_hz=10.0, formulation='standoff')
 
 
@@ -43,19 +45,31 @@ def fleet_state(node: Any, robot: str, x: float, y: float, u: tuple[float, float
 
 
 class StateFeeder:
-    """The neighbours' convoy nodes as the compact transport sends them: their fleet state at 10 Hz."""
+    """The neighbours' convoy nodes as the compact transport sends them: their
+    fleet state at 10 Hz (and with ``summary_every`` every that many a copy
+    on their fleet summary); ``velocities`` (m/s) move them."""
 
-    def __init__(self, ros: Any, positions: dict[str, tuple[float, float]]) -> None:
+    def __init__(self, ros: Any, positions: dict[str, tuple[float, float]], summary_every: int = 0) -> None:
         self.ros, self.positions = ros, dict(positions)
+        self.velocities: dict[str, tuple[float, float]] = {}
         self.without_u: set[str] = set()
         self.pubs = {name: ros.probe.create_publisher(MultiDOFJointState, f'/{name}/convoy/fleet_state',
                                                       qos_profile_sensor_data) for name in positions}
+        self.summaries = {name: ros.probe.create_publisher(MultiDOFJointState, f'/{name}/convoy/fleet_summary',
+                                                           qos_profile_sensor_data) for name in positions}
+        self.summary_every, self.sent = summary_every, 0
         ros.probe.create_timer(0.1, self.publish)
 
     def publish(self) -> None:
-        for name, (x, y) in self.positions.items():
+        self.sent += 1
+        for name, (x, y) in list(self.positions.items()):
+            vx, vy = self.velocities.get(name, (0.0, 0.0))
+            self.positions[name] = x, y = x + 0.1 * vx, y + 0.1 * vy
             u = None if name in self.without_u else (0.0, 0.0)
-            self.pubs[name].publish(fleet_state(self.ros.probe, name, x, y, u))
+            msg = fleet_state(self.ros.probe, name, x, y, u)
+            self.pubs[name].publish(msg)
+            if self.summary_every and self.sent % self.summary_every == 0:
+                self.summaries[name].publish(msg)
 
 
 def test_neighbours_are_heard_in_their_fleet_state_only_and_the_node_sends_its_own(ros):
@@ -158,3 +172,55 @@ def test_a_node_whose_own_odometry_stops_sends_no_pose_twice(ros):
     wait_for_more(states, 10)  # ten more ticks without a new own pose
     stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in list(sent)]
     assert stamps == sorted(set(stamps)), 'a pose sent twice, or out of order'
+
+
+SUMMARY = dict(COMPACT, fleet_summary_rate_hz=2.0, max_plausible_speed=5.0)
+
+
+def _stamp_s(msg: Any) -> float:
+    return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+
+
+def test_with_a_summary_near_robots_are_heard_at_the_full_rate_and_far_ones_in_their_summary(ros):
+    sent = collect(ros, MultiDOFJointState, '/a/convoy/fleet_state')
+    summaries = collect(ros, MultiDOFJointState, '/a/convoy/fleet_summary')
+    diagnostics = collect(ros, DiagnosticArray, '/a/convoy/state')
+    node = convoy_node(ros, **SUMMARY)
+    calls = record_steps(node)
+    Feeder(ros, {'a': (0.0, 0.0)})
+    StateFeeder(ros, {'b': (3.0, 0.0), 'c': (0.0, 20.0)}, summary_every=5)
+    wait_for(lambda: set(node.full_rate) == {'b'} and 'c' in node.tracks and calls, what='b at full rate, c heard')
+    wait_for(lambda: any(status_of(d).get('full_rate_neighbours') == 'b' for d in diagnostics), what='reported')
+    start = len(diagnostics)
+    wait_for_more(diagnostics, 40)  # two seconds: c is heard four times in its summary
+    assert node.dropped == 0, node.summary.last_fault  # the copies of a state on both topics are taken once
+    assert calls[-1] == {'moving': 2, 'static': 0}    # c cooperates, though heard at 2 Hz
+    later = [status_of(d) for d in diagnostics[start:]]
+    assert later and all(s['state'] == 'running' and not s['stale_neighbours'] for s in later)
+    assert node.view.summary_heard == {'c': 0.5} and set(node.full_rate) == {'b'}
+    # This node's summary: copies of its fleet states, a summary period apart (half a tick early at most).
+    wait_for(lambda: len(summaries) >= 3, what="a's summaries")
+    stamps = {_stamp_s(m) for m in list(sent)}
+    times = [_stamp_s(m) for m in list(summaries)]
+    assert all(t in stamps for t in times)
+    assert all(later - before >= 0.5 - 0.025 - 1e-6 for before, later in zip(times, times[1:], strict=False))
+
+
+def test_a_robot_coming_near_is_heard_at_the_full_rate_and_one_going_away_in_its_summary(ros):
+    states = collect(ros, DiagnosticArray, '/a/convoy/state')
+    node = convoy_node(ros, **SUMMARY)
+    Feeder(ros, {'a': (0.0, 0.0)})
+    reach = FullRateRange.for_fleet(node.params.sensing_radius, node.full_rate_margin_m, max(node.offsets.values()))
+    feeder = StateFeeder(ros, {'b': (-3.0, 0.0), 'c': (0.0, reach.reach_m + 1.0)}, summary_every=5)
+    wait_for(lambda: 'c' in node.tracks and set(node.full_rate) == {'b'}, what='c far')
+    feeder.velocities['c'] = (0.0, -0.5)
+    wait_for(lambda: 'c' in node.full_rate and 'c' in node.full_rate_heard_s, what='c heard at the full rate')
+    assert node.tracks['c'].position[1] > reach.reach_m - 1.0  # before it counts for a collision row
+    assert 'c' not in node.view.summary_heard
+    feeder.velocities['c'] = (0.0, 0.5)
+    wait_for(lambda: 'c' not in node.full_rate, what='c let go')
+    assert node.tracks['c'].position[1] > reach.release_m
+    assert node.view.summary_heard == {'c': 0.5}
+    wait_for(lambda: node.tracks['c'].position[1] > reach.release_m + 1.0, what='c farther')
+    assert node.dropped == 0, node.summary.last_fault
+    assert all(status_of(s).get('state') in ('starting', 'running') for s in states)

@@ -14,6 +14,7 @@ from lttconvoy_ros.core.fleet_view import (
     cooperating_centroid,
     neighbour_kinds,
 )
+from lttconvoy_ros.core.full_rate import RELEASE_HYSTERESIS_M, FullRateRange
 from lttconvoy_ros.core.params import PAPER_2D
 from lttconvoy_ros.core.vocabulary import NeighbourKind
 from lttconvoy_ros.core.watchdogs import FrozenOdometryDetector, PublishSchedule, StepSchedule
@@ -141,6 +142,37 @@ def test_a_neighbour_heard_at_its_fleet_state_rate_stays_cooperating():
         fleet = _two_neighbours(10.0, 10.0, 10.0, heartbeat_period_s=heartbeat_s)
         fleet.heard_controller('b', np.zeros(2), 9.6, points['b'])  # 0.4 s ago: 8 control periods at 20 Hz
         assert fleet.cooperating('b', 10.0, 0.05) is alive
+
+
+def test_a_robot_heard_only_in_its_summary_has_that_periods_windows():
+    points = {'b': np.array([2.0, 0.0]), 'c': np.array([-2.0, 0.0])}
+    fleet = _two_neighbours(10.0, 8.6, 8.6, heartbeat_period_s=0.1)  # both last heard 1.4 s ago
+    for name in ('b', 'c'):
+        fleet.tracks[name].received_s = 8.6
+        fleet.heard_controller(name, np.zeros(2), 8.6, points[name])
+    fleet.summary_heard['c'] = 0.5  # c: in its 2 Hz summary only
+    assert fleet.fresh_window_s('b') == 1.0 and fleet.fresh_window_s('c') == 2.0
+    assert fleet.stale_neighbours(10.0) == ['b']
+    assert not fleet.cooperating('b', 10.0, 0.05) and fleet.cooperating('c', 10.0, 0.05)
+    assert fleet.stale_neighbours(10.7) == ['b', 'c']
+    # Its pose's age counts for up to its window: 1.4 s of travel, b's only its neighbour timeout's 1 s.
+    seen = fleet.neighbours(PAPER_2D, 10.0, points, {'b': 0.1, 'c': 0.1})  # the paper's: both move
+    bound = PAPER_2D.input_limit * math.sqrt(2)
+    assert seen.offsets.tolist() == pytest.approx([0.1 + bound * 1.0, 0.1 + bound * 1.4])
+    del fleet.summary_heard['c']  # heard at the full rate again: the node's own windows
+    assert fleet.stale_neighbours(10.0) == ['b', 'c']
+
+
+def test_robots_are_heard_at_the_full_rate_when_near_and_let_go_only_well_beyond():
+    reach = FullRateRange.for_fleet(4.4, 1.0, 0.2)
+    assert reach.reach_m == pytest.approx(5.8) and reach.release_m == pytest.approx(5.8 + RELEASE_HYSTERESIS_M)
+    own = np.array([1.0, 1.0, 0.0])
+    at = {name: own + np.array([d, 0.0, 0.0]) for name, d in
+          (('near', 5.7), ('edge', 5.9), ('between', 6.0), ('far', 6.4), ('lost', math.nan))}
+    start, stop = reach.changes(own, at, heard=set())
+    assert start == ['near']                 # only within the reach...
+    start, stop = reach.changes(own, at, heard={'near', 'edge', 'between', 'far', 'lost'})
+    assert start == [] and stop == ['far', 'lost']  # ...and let go beyond the release (or when unknown)
 
 
 def test_frozen_odometry_is_detected_after_the_timeout_and_clears_when_it_moves():

@@ -115,12 +115,21 @@ class FleetView:
     dropped: int = 0
     input_limit: float = 0.2
     """zeta, m/s: a neighbour's u* above a quarter of it must move its base."""
+    summary_heard: dict[str, float] = field(default_factory=dict)
+    """Robots heard only in their fleet summary, by its period (s): their
+    heartbeat and staleness windows are that period's."""
     _refusals: dict[str, _Refusals] = field(default_factory=dict)
     _controllers: dict[str, _Controller] = field(default_factory=dict)
 
     @property
     def others(self) -> list[str]:
         return [name for name in self.fleet if name != self.robot]
+
+    def fresh_window_s(self, name: str) -> float:
+        """Robot ``name`` silent for longer than this is stale (s): the
+        neighbour timeout, or HEARTBEAT_PERIODS of its summary if that is
+        all it is heard in."""
+        return max(self.limits.neighbour_timeout_s, HEARTBEAT_PERIODS * self.summary_heard.get(name, 0.0))
 
     def stamp_problem(self, stamp_ns: int, last_ns: int | None, clock_ns: int) -> str | None:
         """Why a stamp is refused (None: accepted): not newer than the last
@@ -224,8 +233,8 @@ class FleetView:
         track = self.tracks.get(name)
         if heard is None or track is None:
             return False
-        fresh = now_s - track.received_s <= self.limits.neighbour_timeout_s
-        period_s = max(period_s, self.limits.heartbeat_period_s)
+        fresh = now_s - track.received_s <= self.fresh_window_s(name)
+        period_s = max(period_s, self.limits.heartbeat_period_s, self.summary_heard.get(name, 0.0))
         alive = now_s - heard.received_s <= max(HEARTBEAT_PERIODS * period_s, 0.25)
         return fresh and alive and heard.following.frozen_at is None
 
@@ -242,9 +251,9 @@ class FleetView:
         A neighbour's pose is as old as its stamp (``now_s`` is the same
         clock): by now it may have moved on, a cooperating one at most at
         its controller's top speed (zeta per axis), another one at its
-        measured speed. That distance (for an age of at most the neighbour
-        timeout) is added to its body offset, so that r holds from where
-        it may be, not from where it was."""
+        measured speed. That distance (for an age of at most its
+        :meth:`fresh_window_s`) is added to its body offset, so that r holds
+        from where it may be, not from where it was."""
         known = list(points)
         n = params.dimension
         passive = [name for name in known if not self.cooperating(name, now_s, params.control_period_s)]
@@ -260,7 +269,7 @@ class FleetView:
         measured = np.clip(np.array([self.tracks[name].velocity[:n] for name in known]).reshape(-1, n),
                            -bounds, bounds)
         age_s = np.array([now_s - self.tracks[name].stamp_ns * 1e-9 for name in known])
-        age_s = np.clip(age_s, 0.0, self.limits.neighbour_timeout_s)
+        age_s = np.clip(age_s, 0.0, [self.fresh_window_s(name) for name in known])
         speed = np.where(cooperating, top_speed(params.input_limit, n), np.linalg.norm(measured, axis=1))
         offset = np.array([offsets[name] for name in known]) + speed * age_s
         return NeighbourSet(stacked[moving], stacked[standing], np.concatenate([offset[moving], offset[standing]]),
@@ -297,9 +306,9 @@ class FleetView:
         return [name for name in self.others if name in self.tracks]
 
     def stale_neighbours(self, now_s: float) -> list[str]:
-        """Neighbours heard once but silent for longer than the neighbour timeout."""
+        """Neighbours heard once but silent for longer than their :meth:`fresh_window_s`."""
         return [name for name in self.known_neighbours()
-                if now_s - self.tracks[name].received_s > self.limits.neighbour_timeout_s]
+                if now_s - self.tracks[name].received_s > self.fresh_window_s(name)]
 
 
 @dataclass

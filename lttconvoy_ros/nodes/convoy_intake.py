@@ -12,8 +12,7 @@ import numpy as np
 from std_msgs.msg import Bool
 
 from ..core.geometry import quaternion_problem, yaw_of_quaternion
-from ..recording import schema
-from .wire import WireFleetState, WirePose
+from .wire import WirePose
 
 TARGET = 'target'  # the target's track in the fleet view
 
@@ -56,14 +55,6 @@ class MessageIntake:
         if problem is not None:
             self._drop(problem)
         return problem is None
-
-    def _on_fleet_state(self, name: str, state: WireFleetState) -> None:
-        """A neighbour's pose and, while its controller steers it, its u*."""
-        if state.body_frame != schema.child_frame(name):
-            return self._refuse(f'{name} fleet state for {state.body_frame!r}, expected {schema.child_frame(name)!r}')
-        now = self.get_clock().now().nanoseconds
-        if self._accept_pose(name, state.pose, now) and state.u is not None:
-            self._heard(name, state.u, now * 1e-9)
 
     def _on_neighbour_command(self, name: str, u_star: tuple[float, float, float]) -> None:
         self._heard(name, u_star, self._now_s())

@@ -30,6 +30,7 @@ STATE_QOS = COMMAND_QOS
 ENABLE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 SUMMARY_PERIOD_S = 1.0
 MARKER_PERIOD_S = 0.5
+FULL_RATE_CHECK_PERIOD_S = 0.25  # how often a node with a fleet summary reviews whom it hears at the full rate
 POSE_MESSAGES = {'odometry': Odometry, 'pose_with_covariance': PoseWithCovarianceStamped}
 """pose_type -> the robots' pose message."""
 TARGET_MESSAGES = {'pose': PoseStamped, 'pose_with_covariance': PoseWithCovarianceStamped, 'odometry': Odometry}
@@ -54,26 +55,39 @@ def _u_star(data: bytes) -> tuple[float, float, float]:
     return read_vector(data).vector
 
 
-def create_interfaces(node: Any) -> None:
-    """The convoy node's subscriptions, publishers and timers (its attributes)."""
-    g = node._value
+def _subscribe_fleet(node: Any, neighbour_pose_topic: str) -> list[str]:
+    """The subscriptions to the fleet's poses (or fleet states and summaries);
+    the topics only the fleet may publish on."""
     own_topic = POSE_TYPES[node.pose_type]
-    neighbour_topic = g('neighbour_pose_topic') or own_topic
+    neighbour_topic = neighbour_pose_topic or own_topic
     pose_message = POSE_MESSAGES[node.pose_type]
     guarded = []
     compact = node.neighbour_transport == 'fleet_state'
+    node.full_rate, node.full_rate_heard_s = {}, {}  # subscriptions to full-rate fleet states; last heard (s)
     for name in node.fleet:
         if compact and name != node.robot:
-            subscription = node.create_subscription(
-                MultiDOFJointState, node.robot_topic(name, schema.FLEET_STATE),
-                _raw(node, f'{name} fleet state', read_fleet_state, partial(node._on_fleet_state, name)),
-                qos_profile_sensor_data, raw=True)
-        else:
-            topic = own_topic if name == node.robot else node.robot_topic(name, neighbour_topic)
-            subscription = node.create_subscription(
-                pose_message, topic, _raw(node, f'{name} pose', partial(read_pose, layout=node.pose_type),
-                                          partial(node._on_pose, name)), qos_profile_sensor_data, raw=True)
+            guarded.append(node.robot_topic(name, schema.FLEET_STATE))
+            if node.summary_period_s:  # the full rate while near (FullRateRange), this always
+                guarded.append(node.create_subscription(
+                    MultiDOFJointState, node.robot_topic(name, schema.FLEET_SUMMARY),
+                    _raw(node, f'{name} fleet summary', read_fleet_state, partial(node._on_fleet_summary, name)),
+                    qos_profile_sensor_data, raw=True).topic_name)
+            else:
+                subscribe_full_rate(node, name)
+            continue
+        topic = own_topic if name == node.robot else node.robot_topic(name, neighbour_topic)
+        subscription = node.create_subscription(
+            pose_message, topic, _raw(node, f'{name} pose', partial(read_pose, layout=node.pose_type),
+                                      partial(node._on_pose, name)), qos_profile_sensor_data, raw=True)
         guarded.append(subscription.topic_name)
+    return guarded
+
+
+def create_interfaces(node: Any) -> None:
+    """The convoy node's subscriptions, publishers and timers (its attributes)."""
+    g = node._value
+    compact = node.neighbour_transport == 'fleet_state'
+    guarded = _subscribe_fleet(node, g('neighbour_pose_topic'))
     target_topic = g('target_topic') or f'{node.fleet_namespace}/target/pose'
     subscription = node.create_subscription(
         TARGET_MESSAGES[node.target_type], target_topic,
@@ -96,6 +110,8 @@ def create_interfaces(node: Any) -> None:
     # Best effort, as the poses: over WiFi an old state is better lost than resent.
     node.fleet_state_pub = node.create_publisher(MultiDOFJointState, schema.FLEET_STATE, qos_profile_sensor_data) \
         if compact else None
+    node.fleet_summary_pub = node.create_publisher(MultiDOFJointState, schema.FLEET_SUMMARY,
+                                                   qos_profile_sensor_data) if node.summary_period_s else None
     node._fleet_state_stamp_ns = -1  # the own pose's stamp in the last fleet state sent
     node.v_pub = node.create_publisher(Vector3Stamped, schema.VELOCITY_ESTIMATE, STATE_QOS)
     node.state_pub = node.create_publisher(DiagnosticArray, schema.CONTROLLER_STATE, STATE_QOS)
@@ -113,3 +129,13 @@ def create_interfaces(node: Any) -> None:
     node.create_timer(1.0, node._check_publishers)
     node.create_timer(SUMMARY_PERIOD_S, node._publish_summary)
     node.create_timer(MARKER_PERIOD_S, node._publish_markers)
+    if node.summary_period_s:
+        node.create_timer(FULL_RATE_CHECK_PERIOD_S, node._update_full_rate)
+
+
+def subscribe_full_rate(node: Any, name: str) -> None:
+    """Hear robot ``name``'s fleet state at the full rate (``node.full_rate``)."""
+    node.full_rate[name] = node.create_subscription(
+        MultiDOFJointState, node.robot_topic(name, schema.FLEET_STATE),
+        _raw(node, f'{name} fleet state', read_fleet_state, partial(node._on_fleet_state, name)),
+        qos_profile_sensor_data, raw=True)

@@ -30,7 +30,6 @@ is finite and inside the limits.
 
 from __future__ import annotations
 
-import math
 from functools import cached_property
 from typing import Any, Callable, Sequence
 
@@ -47,7 +46,7 @@ from ..core.params import NUMERIC_FIELDS, ConvoyParams, body_problems, check
 from ..core.qp import ConvoyController
 from ..core.vehicles import VehicleLimits, reference_offset
 from ..core.vocabulary import RobotModel
-from ..core.watchdogs import FrozenOdometryDetector, PublishSchedule, StartupWait, StepSchedule
+from ..core.watchdogs import FrozenOdometryDetector, StartupWait, StepSchedule
 from ..recording import schema
 from ..recording.schema import DiagnosticKey as Key
 from ..recording.schema import DiagnosticLevel, NodeState
@@ -63,20 +62,19 @@ from .convoy_parameters import (
     namespace_problems,
     params_from_node,
     speed_bounds,
-    transport_problems,
 )
 from .convoy_reports import Summary
+from .convoy_transport import FleetTransport
 from .markers import view_markers
 from .wire import (
     write_diagnostics,
-    write_fleet_state,
     write_twist,
     write_twist_stamped,
     write_vector,
 )
 
 
-class ConvoyNode(MessageIntake, Node):
+class ConvoyNode(FleetTransport, MessageIntake, Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('convoy_node', **kwargs)
         declare_parameters(self)
@@ -96,9 +94,7 @@ class ConvoyNode(MessageIntake, Node):
                 problems.append(f'robot_model {self.model} needs dimension 2')
             self.obstacles = obstacles_from_flat(g('obstacles'), self.params.dimension)
             problems += limit_problems({name: g(name) for name, *_ in NODE_LIMITS}, self.params.control_period_s)
-            self.neighbour_transport, rate_hz = g('neighbour_transport'), g('fleet_state_rate_hz')
-            problems += transport_problems(self.neighbour_transport, rate_hz, self.params.control_rate_hz,
-                                           g('neighbour_timeout_s'))
+            problems += self._transport()
             self.limits = VehicleLimits(g('max_speed'), g('max_yaw_rate'), g('min_turning_radius'),
                                         bool(g('allow_reversing')))
             if self.model == RobotModel.CAR_LIKE and not self.limits.min_turning_radius > 0:
@@ -116,9 +112,6 @@ class ConvoyNode(MessageIntake, Node):
             self.get_logger().warning(warning)
         self.models = models
         self.car_like = frozenset(name for name, m in models.items() if m == RobotModel.CAR_LIKE)
-        # Half a control period early is on time: ticks jitter about the period.
-        self.fleet_state_schedule = PublishSchedule(1.0 / rate_hz if self.neighbour_transport == 'fleet_state'
-                                                    else 0.0, 0.5 * self.params.control_period_s)
         self.view = FleetView(self.robot, fleet, ViewLimits(**{name: g(name) for name, *_ in NODE_LIMITS},
                                                             speed_bounds=self._speed_bounds(),
                                                             heartbeat_period_s=self.fleet_state_schedule.period_s),
@@ -267,7 +260,8 @@ class ConvoyNode(MessageIntake, Node):
                     Key.ACTIVE: ','.join(result.active), Key.SOLVE_TIME_US: f'{result.solve_time_s * 1e6:.1f}',
                     # This tick's compute time, and how old the own odometry it used was when the command left.
                     Key.TICK_US: f'{(sent_s - now_s) * 1e6:.1f}',
-                    Key.ODOM_TO_CMD_MS: f'{(sent_s - own.received_s) * 1e3:.3f}'}
+                    Key.ODOM_TO_CMD_MS: f'{(sent_s - own.received_s) * 1e3:.3f}',
+                    **({Key.FULL_RATE: ','.join(self.full_rate)} if self.summary_period_s else {})}
         level = DiagnosticLevel.WARN if (result.fallback or stale) else DiagnosticLevel.OK
         message = result.reason if result.fallback else (f'stale neighbours: {stale}' if stale else 'ok')
         self._report(level, message, ages, result.fallback, values)
@@ -318,22 +312,6 @@ class ConvoyNode(MessageIntake, Node):
         else:
             self.cmd_pub.publish(write_twist(linear, angular))
 
-    def _send_fleet_state(self, now_s: float, u: tuple[float, float, float] | None) -> None:
-        """This robot's pose (as last heard) and u* for the others, every
-        fleet-state period (neighbour_transport fleet_state); None: no
-        controller steers the robot (holding, stopped)."""
-        own = self.tracks.get(self.robot)
-        # Only a newer pose: the others refuse a stamp they have had (a replay), and
-        # several refusals would mark this robot's stream as conflicting.
-        if self.fleet_state_pub is None or own is None or own.stamp_ns <= self._fleet_state_stamp_ns \
-                or not self.fleet_state_schedule.due(now_s):
-            return
-        self._fleet_state_stamp_ns = own.stamp_ns
-        half_yaw = 0.5 * own.yaw
-        self.fleet_state_pub.publish(write_fleet_state(
-            own.stamp_ns, self.world_frame, schema.child_frame(self.robot), _three(own.position),
-            (0.0, 0.0, math.sin(half_yaw), math.cos(half_yaw)), u))
-
     def publish_stop(self) -> None:
         """Send a zero command (watchdogs, shutdown)."""
         self._send(0.0, 0.0, 0.0, 0.0)
@@ -367,11 +345,6 @@ class ConvoyNode(MessageIntake, Node):
     def _publish_markers(self) -> None:  # built only while someone (RViz) subscribes
         if self.robot in self.tracks and self.marker_pub.get_subscription_count() > 0:
             self.marker_pub.publish(view_markers(self, TARGET))
-
-
-def _three(values: np.ndarray) -> tuple[float, float, float]:
-    x, y, z = values.tolist()
-    return x, y, z
 
 
 def _padded(values: np.ndarray) -> tuple[float, float, float]:

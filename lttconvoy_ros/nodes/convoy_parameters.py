@@ -5,6 +5,7 @@ and their checks. The algorithm's parameters are declared from
 
 from __future__ import annotations
 
+import math
 import re
 from typing import Any
 
@@ -34,6 +35,11 @@ NODE_LIMITS = [('odom_timeout_s', 0.5, 'own odometry older than this: zero comma
 # How often the node publishes what the fleet and the recording hear: (name, default Hz, description).
 PUBLISH_RATES = [('fleet_state_rate_hz', 10.0, 'neighbour_transport fleet_state: how often this node publishes its '
                   'pose and u* for the others (at most control_rate_hz)'),
+                 ('fleet_summary_rate_hz', 0.0, 'neighbour_transport fleet_state: 0 hears every robot at '
+                  'fleet_state_rate_hz; above 0 (below fleet_state_rate_hz; every robot of the fleet the same), each '
+                  'node also publishes its fleet state at this rate on convoy/fleet_summary, and hears a robot at '
+                  'the full rate only while its base is within sensing_radius + full_rate_margin_m (plus twice the '
+                  "look-ahead) of this one's, in its summary otherwise (for WiFi: fewer frames on the air)"),
                  ('state_rate_hz', 0.0, 'how often convoy/state and convoy/target_velocity_estimate are published: '
                   '0 every control tick (complete recordings); lower on WiFi (a change of state, level or message '
                   'is published at once)')]
@@ -89,6 +95,9 @@ def declare_parameters(node: Node) -> None:
     d('allow_reversing', True, descriptor('car_like: the controller may drive the base backwards', read_only=True))
     d('arena', [0.0], descriptor('walls every body stays inside: a convex polygon [x1, y1, x2, y2, ...] in the '
                                  'world frame; [] or [0.0] for none', unit='m', read_only=True))
+    d('full_rate_margin_m', 1.0, descriptor('fleet_summary_rate_hz > 0: how far beyond sensing_radius a robot is '
+                                            'heard at the full fleet-state rate (before it counts for a collision '
+                                            'row)', unit='m', low=0.0, read_only=True))
     d('arena_margin', 0.0, descriptor("how far base_link keeps inside the walls (the footprint's reach)",
                                       unit='m', low=0.0, read_only=True))
     for name, default, text in PUBLISH_RATES:
@@ -136,12 +145,15 @@ def limit_problems(limits: dict[str, float], period_s: float) -> list[str]:
 
 
 def transport_problems(transport: str, rate_hz: float, control_rate_hz: float,
-                       neighbour_timeout_s: float) -> list[str]:
-    """What is wrong with neighbour_transport and fleet_state_rate_hz (one sentence each)."""
+                       neighbour_timeout_s: float, summary_rate_hz: float = 0.0, margin_m: float = 1.0) -> list[str]:
+    """What is wrong with neighbour_transport, fleet_state_rate_hz,
+    fleet_summary_rate_hz and full_rate_margin_m (one sentence each)."""
     if transport not in TRANSPORTS:
         return [f'neighbour_transport must be one of {TRANSPORTS}, got {transport!r}']
     if transport != 'fleet_state':
-        return []
+        return ([] if summary_rate_hz == 0 else
+                [f"fleet_summary_rate_hz={summary_rate_hz} needs neighbour_transport 'fleet_state' (the summary "
+                 "is a fleet state): set it, or set fleet_summary_rate_hz to 0"])
     if not 0 < rate_hz <= control_rate_hz:
         return [f'fleet_state_rate_hz={rate_hz} must be above 0 and at most control_rate_hz '
                 f'({control_rate_hz:g}): e.g. 10']
@@ -149,6 +161,11 @@ def transport_problems(transport: str, rate_hz: float, control_rate_hz: float,
         return [f'neighbour_timeout_s={neighbour_timeout_s} s must be at least two fleet-state periods '
                 f'({2 / rate_hz:g} s at fleet_state_rate_hz={rate_hz:g}), or every neighbour goes stale between '
                 'two of its messages: raise it, or raise fleet_state_rate_hz']
+    if not (summary_rate_hz == 0 or 0 < summary_rate_hz < rate_hz):
+        return [f'fleet_summary_rate_hz={summary_rate_hz} must be 0 (no summary) or above 0 and below '
+                f'fleet_state_rate_hz ({rate_hz:g}): e.g. 2']
+    if not (math.isfinite(margin_m) and margin_m >= 0):
+        return [f'full_rate_margin_m={margin_m} m must be finite and at least 0: e.g. 1.0']
     return []
 
 

@@ -19,6 +19,8 @@ topic                                          type                             
 /target/ground_truth                           geometry_msgs/msg/PoseStamped         virtual_target (true pose)
 /<robot>/convoy/desired_velocity               geometry_msgs/msg/Vector3Stamped      convoy_node: u*
 /<robot>/convoy/fleet_state                    sensor_msgs/msg/MultiDOFJointState    convoy_node: pose + u*
+/<robot>/convoy/fleet_summary                  sensor_msgs/msg/MultiDOFJointState    convoy_node: the same,
+                                                                                     slower (not recorded)
 /<robot>/convoy/target_velocity_estimate       geometry_msgs/msg/Vector3Stamped      convoy_node: v_hat
 /<robot>/convoy/state                          diagnostic_msgs/msg/DiagnosticArray   convoy_node, every tick
 /<robot>/convoy/markers                        visualization_msgs/msg/MarkerArray    convoy_node (RViz)
@@ -109,6 +111,9 @@ FLEET_STATE = 'convoy/fleet_state'
 """A robot's compact state for the others (``neighbour_transport: fleet_state``):
 its base's pose (the one transform, joint ``<robot>/base_link``) and, while
 its controller steers it, its u* (the one twist's linear part, m/s)."""
+FLEET_SUMMARY = 'convoy/fleet_summary'
+"""Every fleet_summary_rate_hz, a copy of one of the robot's fleet states:
+what the robots it is not near hear of it."""
 CONTROLLER_STATE = 'convoy/state'
 MARKERS = 'convoy/markers'
 ENABLE = 'convoy/enable'
@@ -165,6 +170,8 @@ class DiagnosticKey:
     STALE_NEIGHBOURS = 'stale_neighbours'
     NOT_COOPERATING = 'not_cooperating'
     """Neighbours without evidence of a live controller whose base follows it."""
+    FULL_RATE = 'full_rate_neighbours'
+    """With a fleet summary: the robots heard at the full fleet-state rate (the near ones)."""
     ACTIVE = 'active'
     SOLVE_TIME_US = 'solve_time_us'
     TICK_US = 'tick_us'
