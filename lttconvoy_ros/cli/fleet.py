@@ -35,6 +35,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--fleet-state-rate', type=float, default=10.0, metavar='HZ',
                         help='with --neighbour-transport fleet_state: how often each node sends its state '
                         '(default 10)')
+    parser.add_argument('--fleet-summary-rate', type=float, default=0.0, metavar='HZ',
+                        help='with --neighbour-transport fleet_state: above 0, each node hears a robot at the full '
+                        'rate only while it is near, in its summary at this rate otherwise (default 0: every robot '
+                        'at the full rate)')
     parser.add_argument('--recording', choices=list(RECORDINGS), default='central',
                         help="central: one recorder of every topic (default); per_robot: one recorder per robot of "
                         "its own topics (on a fleet over WiFi they then stay on the robot) and one of the target's")
@@ -50,7 +54,8 @@ def _run(args: argparse.Namespace) -> int:
     ensure_isolated()
     scenario = load_scenario(args)
     output = Path(args.out or f'runs/{scenario.name}')
-    transport = {'neighbour_transport': args.neighbour_transport, 'fleet_state_rate_hz': args.fleet_state_rate}
+    transport = {'neighbour_transport': args.neighbour_transport, 'fleet_state_rate_hz': args.fleet_state_rate,
+                 'fleet_summary_rate_hz': args.fleet_summary_rate}
     overrides = {f'convoy_{name}': transport for name in scenario.robot_names}
     result = run_fleet(scenario, output, overwrite=args.overwrite, progress=not args.no_progress,
                        overrides=overrides, recording=args.recording)

@@ -1,7 +1,7 @@
 """``lttconvoy-scale``: a fleet's network load on the multi-host test bed, and its model for larger fleets.
 
     lttconvoy-scale                           # N = 3, 6, 9, 12, both configurations (~15 min)
-    lttconvoy-scale --counts 3 6 --quick      # shorter runs
+    lttconvoy-scale --counts 3 6 9 --quick    # shorter runs
     lttconvoy-scale --doc docs/scale.md       # also the tables into the doc
 
 What is measured and the model: :mod:`lttconvoy_ros.experiments.scale`.
@@ -34,8 +34,9 @@ def build_parser() -> argparse.ArgumentParser:
 def _run(args: argparse.Namespace) -> int:
     from ..fleet.isolation import ensure_isolated
 
-    if any(count < 2 for count in args.counts) or len(set(args.counts)) < 2:
-        raise ConvoyError('--counts: at least two different fleet sizes of 2 robots or more (the model is a line)')
+    if any(count < 2 for count in args.counts) or len(set(args.counts)) < 3:
+        raise ConvoyError('--counts: at least three different fleet sizes of 2 robots or more (the WiFi '
+                          "configuration's model has three coefficients)")
     if args.doc:
         doc_text(Path(args.doc), 'lttconvoy-scale')
     ensure_isolated()

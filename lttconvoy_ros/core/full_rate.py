@@ -26,6 +26,8 @@ from typing import Collection, Mapping
 import numpy as np
 
 RELEASE_HYSTERESIS_M = 0.5
+DEFAULT_MARGIN_M = 1.0
+"""The node's ``full_rate_margin_m`` unless set: beyond R, m."""
 
 
 @dataclass(frozen=True)

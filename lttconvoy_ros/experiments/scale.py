@@ -14,11 +14,16 @@ until it has heard every robot).
 Two configurations: ``default`` (each node hears the others' odometry and
 u*, DDS discovery by static peers, convoy/state every tick, one recorder of
 everything on the base station) and ``wifi`` (the compact fleet state at
-10 Hz, a discovery server on the base station, convoy/state at 1 Hz, each
-robot's topics recorded on the robot).
+10 Hz from the robots near, a 2 Hz fleet summary from the others, a
+discovery server on the base station, convoy/state at 1 Hz, each robot's
+topics recorded on the robot).
 
 The model: per-robot transmit rate ``a + b (N - 1)`` (bytes/s, and
-packets/s), fitted by least squares to the runs of each configuration.
+packets/s), fitted by least squares to the runs of each configuration;
+with a fleet summary ``a + b (N - 1) + c k``, where k is how many robots
+hear a robot at the full rate (measured: the mean of the nodes'
+``full_rate_neighbours`` over the window; for the predictions, the robots
+within reach on the scenario's ring).
 On one WiFi access point every frame between two robots goes on the air
 twice (robot to access point, access point to robot), so the fleet's
 air load is ``2 N`` times a robot's, against ``AP_THROUGHPUT_BPS`` of
@@ -56,10 +61,13 @@ class Configuration:
     state_rate_hz: float
     recording: str
     fleet_state_rate_hz: float = 10.0
+    fleet_summary_rate_hz: float = 0.0
 
     def describe(self) -> str:
         how = ('odometry + u* of every robot' if self.transport == 'odometry'
                else f'fleet state at {self.fleet_state_rate_hz:g} Hz')
+        if self.fleet_summary_rate_hz:
+            how += f' from the robots near, a {self.fleet_summary_rate_hz:g} Hz summary from the others'
         return (f"{how}; {'discovery server' if self.discovery_server else 'static peers'}; "
                 f"convoy/state {'every tick' if not self.state_rate_hz else f'at {self.state_rate_hz:g} Hz'}; "
                 f"{'recorded on each robot' if self.recording == 'per_robot' else 'recorded on the base station'}")
@@ -67,7 +75,7 @@ class Configuration:
 
 CONFIGURATIONS = {
     'default': Configuration('default', 'odometry', False, 0.0, 'central'),
-    'wifi': Configuration('wifi', 'fleet_state', True, 1.0, 'per_robot'),
+    'wifi': Configuration('wifi', 'fleet_state', True, 1.0, 'per_robot', fleet_summary_rate_hz=2.0),
 }
 
 
@@ -109,7 +117,8 @@ def scale_run(count: int, configuration: Configuration, duration_s: float, out: 
     for name in names:
         host_of[f'fake_{name}'] = host_of[f'convoy_{name}'] = name
     convoy = {'neighbour_transport': configuration.transport, 'state_rate_hz': configuration.state_rate_hz,
-              'fleet_state_rate_hz': configuration.fleet_state_rate_hz}
+              'fleet_state_rate_hz': configuration.fleet_state_rate_hz,
+              'fleet_summary_rate_hz': configuration.fleet_summary_rate_hz}
     snapshots: list[tuple[float, list[tuple[int, int]]]] = []
 
     def snapshot(fleet: Any) -> None:
@@ -134,7 +143,10 @@ def scale_run(count: int, configuration: Configuration, duration_s: float, out: 
             'base_bytes_per_s': float(sent[0, 0] / window_s),
             'discovery_s': _discovery_s(output, names, configuration.recording, result['started_at_s']),
             'convoy_cpu_mean': float(np.mean(cpu)), 'convoy_cpu_max': float(np.max(cpu)),
-            'control_rate_min_hz': min(rates), 'exit_codes': result['exit_codes']}
+            'control_rate_min_hz': min(rates), 'exit_codes': result['exit_codes'],
+            'full_rate_mean': (_full_rate_mean(output, names, configuration.recording, start_s, stop_s)
+                               if configuration.fleet_summary_rate_hz else float(count - 1)),
+            'full_rate_ring': ring_full_rate(scenario) if configuration.fleet_summary_rate_hz else count - 1}
 
 
 def _parts(output: Path, names: list[str], recording: str) -> dict[str, Path]:
@@ -155,6 +167,34 @@ def _command_rates(output: Path, names: list[str], recording: str, start_s: floa
     return rates
 
 
+def _full_rate_mean(output: Path, names: list[str], recording: str, start_s: float, stop_s: float) -> float:
+    """How many robots a node heard at the full rate, on average over the
+    nodes' states between ``start_s`` and ``stop_s`` (wall time)."""
+    from ..recording.reader import read_recording
+    from ..recording.schema import DiagnosticKey, controller_state_topic
+
+    counts = []
+    for name, path in _parts(output, names, recording).items():
+        for m in read_recording(path).topics[controller_state_topic(name)].messages:
+            values = {kv.key: kv.value for kv in m.status[0].values}
+            if DiagnosticKey.FULL_RATE in values and start_s <= m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 \
+                    <= stop_s:
+                counts.append(len([n for n in values[DiagnosticKey.FULL_RATE].split(',') if n]))
+    return float(np.mean(counts)) if counts else math.nan
+
+
+def ring_full_rate(scenario: Any) -> int:
+    """How many others are within full-rate reach of a robot on the scenario's start ring (the bases)."""
+    from ..core.full_rate import DEFAULT_MARGIN_M, FullRateRange
+    from ..core.vehicles import reference_offset
+
+    params = scenario.params
+    offset = reference_offset('unicycle', params.lookahead)
+    reach = FullRateRange.for_fleet(params.sensing_radius, DEFAULT_MARGIN_M, offset)
+    starts = np.array([robot.position[:2] for robot in scenario.robots])
+    return int(np.sum(np.linalg.norm(starts[1:] - starts[0], axis=1) <= reach.reach_m))
+
+
 def _discovery_s(output: Path, names: list[str], recording: str, started_at_s: dict[str, float]) -> float:
     """From the last convoy node's start to the first moment every convoy node was running (s)."""
     from ..recording.reader import read_recording
@@ -169,92 +209,82 @@ def _discovery_s(output: Path, names: list[str], recording: str, started_at_s: d
     return max(running) - max(started_at_s[f'convoy_{name}'] for name in names)
 
 
-def fit(rows: list[dict[str, Any]], key: str) -> tuple[float, float, float]:
-    """(a, b, worst relative error) of ``key`` ~ a + b (N - 1) over ``rows``."""
-    peers = np.array([row['robots'] - 1 for row in rows], dtype=float)
+def fit(rows: list[dict[str, Any]], key: str, near: bool = False) -> tuple[tuple[float, ...], float]:
+    """((a, b) of ``key`` ~ a + b (N - 1), or with ``near`` (a, b, c) of
+    a + b (N - 1) + c k, k the row's ``full_rate_mean``; the worst relative
+    error) by least squares over ``rows``."""
+    columns = [np.ones(len(rows)), np.array([row['robots'] - 1 for row in rows], dtype=float)]
+    if near:
+        columns.append(np.array([row['full_rate_mean'] for row in rows]))
+    design = np.stack(columns, axis=1)
     measured = np.array([row[key] for row in rows])
-    b, a = np.polyfit(peers, measured, 1)
-    worst = float(np.max(np.abs(a + b * peers - measured) / measured))
-    return float(a), float(b), worst
+    coefficients = np.linalg.lstsq(design, measured, rcond=None)[0]
+    worst = float(np.max(np.abs(design @ coefficients - measured) / measured))
+    return tuple(float(c) for c in coefficients), worst
 
 
-def model(rows: list[dict[str, Any]]) -> dict[str, Any]:
+def _rate(coefficients: tuple[float, ...], count: int, near: int) -> float:
+    return coefficients[0] + coefficients[1] * (count - 1) + (coefficients[2] * near if len(coefficients) > 2 else 0)
+
+
+def model(rows: list[dict[str, Any]], near: bool = False) -> dict[str, Any]:
     """The fitted model of one configuration's runs (those that held the
-    control rate) and what it gives for MODEL_COUNTS."""
+    control rate) and what it gives for MODEL_COUNTS (``near``: k robots
+    hear each one at the full rate, those within reach on the scenario's ring)."""
     rows = [row for row in rows if row['control_rate_min_hz'] >= HELD_RATE_HZ]
-    a_bytes, b_bytes, error_bytes = fit(rows, 'robot_bytes_per_s')
-    a_packets, b_packets, error_packets = fit(rows, 'robot_packets_per_s')
+    bytes_fit, bytes_error = fit(rows, 'robot_bytes_per_s', near)
+    packets_fit, packets_error = fit(rows, 'robot_packets_per_s', near)
     predicted = []
     for count in MODEL_COUNTS:
-        robot_bytes = a_bytes + b_bytes * (count - 1)
-        robot_packets = a_packets + b_packets * (count - 1)
-        predicted.append({'robots': count, 'robot_bytes_per_s': robot_bytes, 'robot_packets_per_s': robot_packets,
+        k = ring_full_rate(scale_scenario(count, 1.0)) if near else count - 1
+        robot_bytes, robot_packets = _rate(bytes_fit, count, k), _rate(packets_fit, count, k)
+        predicted.append({'robots': count, 'full_rate': k, 'robot_bytes_per_s': robot_bytes,
+                          'robot_packets_per_s': robot_packets,
                           'air_bytes_fraction': 2 * count * robot_bytes * 8 / AP_THROUGHPUT_BPS,
                           'air_frames_fraction': 2 * count * robot_packets / AP_FRAMES_PER_S})
-    return {'bytes': (a_bytes, b_bytes, error_bytes), 'packets': (a_packets, b_packets, error_packets),
-            'predicted': predicted}
+    return {'bytes': (bytes_fit, bytes_error), 'packets': (packets_fit, packets_error), 'predicted': predicted}
+
+
+def _formula(coefficients: tuple[float, ...], scale: float, unit: str, digits: int) -> str:
+    a, b, *c = (value / scale for value in coefficients)
+    return f'{a:.{digits}f} + {b:.{digits + 1}f} (N - 1)' + (f' + {c[0]:.{digits + 1}f} k' if c else '') + f' {unit}'
 
 
 def markdown(rows: list[dict[str, Any]]) -> str:
     """The measured table, each configuration's model and its predictions."""
     lines = ['| configuration | N | per-robot send (kB/s) | per-robot packets/s | base station send (kB/s) '
-             '| discovery (s) | convoy node CPU mean / max | slowest control rate (Hz) |',
-             '|---|---|---|---|---|---|---|---|']
+             '| discovery (s) | convoy node CPU mean / max | slowest control rate (Hz) | heard at full rate, k |',
+             '|---|---|---|---|---|---|---|---|---|']
     for row in rows:
         lines.append(f"| {row['configuration']} | {row['robots']} | {row['robot_bytes_per_s'] / 1e3:.1f} "
                      f"| {row['robot_packets_per_s']:.0f} | {row['base_bytes_per_s'] / 1e3:.1f} "
                      f"| {row['discovery_s']:.1f} | {100 * row['convoy_cpu_mean']:.1f} % / "
-                     f"{100 * row['convoy_cpu_max']:.1f} % | {row['control_rate_min_hz']:.1f} |")
+                     f"{100 * row['convoy_cpu_max']:.1f} % | {row['control_rate_min_hz']:.1f} "
+                     f"| {row['full_rate_mean']:.2f} (ring: {row['full_rate_ring']}) |")
     for name, configuration in CONFIGURATIONS.items():
         chosen = [row for row in rows if row['configuration'] == name]
         held = [row for row in chosen if row['control_rate_min_hz'] >= HELD_RATE_HZ]
-        if len({row['robots'] for row in held}) < 2:
+        near = configuration.fleet_summary_rate_hz > 0
+        if len({row['robots'] for row in held}) < (3 if near else 2):
             continue
         left_out = sorted(row['robots'] for row in chosen if row not in held)
-        fitted = model(chosen)
-        (a, b, error), (pa, pb, perror) = fitted['bytes'], fitted['packets']
-        lines += ['', f'**{name}** ({configuration.describe()}): per-robot send = {a / 1e3:.2f} + '
-                      f'{b / 1e3:.3f} (N - 1) kB/s (worst error against the runs {100 * error:.1f} %), '
-                      f'{pa:.1f} + {pb:.2f} (N - 1) packets/s (worst error {100 * perror:.1f} %); '
-                      f'on the air 2 N times that.'
+        fitted = model(chosen, near)
+        (bytes_fit, error), (packets_fit, perror) = fitted['bytes'], fitted['packets']
+        lines += ['', f'**{name}** ({configuration.describe()}): per-robot send = '
+                      f'{_formula(bytes_fit, 1e3, "kB/s", 2)} (worst error against the runs {100 * error:.1f} %), '
+                      f'{_formula(packets_fit, 1.0, "packets/s", 1)} (worst error {100 * perror:.1f} %)'
+                      + ('; k: the robots that hear it at the full rate' if near else '')
+                      + '; on the air 2 N times that.'
                       + (f' Left out of the fit: N = {left_out} (a node stepped below {HELD_RATE_HZ:g} Hz: the '
                          "bed's CPU, not its network, limited the run)." if left_out else ''), '',
-                  '| N | per-robot send (kB/s) | per-robot packets/s | air time, bytes (of '
+                  '| N | k | per-robot send (kB/s) | per-robot packets/s | air time, bytes (of '
                   f'{AP_THROUGHPUT_BPS / 1e6:.0f} Mbit/s) | air time, frames (of {AP_FRAMES_PER_S:,.0f}/s) |',
-                  '|---|---|---|---|---|']
+                  '|---|---|---|---|---|---|']
         for p in fitted['predicted']:
-            lines.append(f"| {p['robots']} | {p['robot_bytes_per_s'] / 1e3:.1f} | {p['robot_packets_per_s']:.0f} "
-                         f"| {100 * p['air_bytes_fraction']:.1f} % | {100 * p['air_frames_fraction']:.0f} % |")
-        if configuration.transport == 'fleet_state':
-            lines += _range_limited_lines(fitted, configuration)
+            lines.append(f"| {p['robots']} | {p['full_rate']} | {p['robot_bytes_per_s'] / 1e3:.1f} "
+                         f"| {p['robot_packets_per_s']:.0f} | {100 * p['air_bytes_fraction']:.1f} % "
+                         f"| {100 * p['air_frames_fraction']:.0f} % |")
     return '\n'.join(lines)
-
-
-IN_RANGE = 6
-"""Neighbours within the sensing radius of a robot in a large fleet (a ring of standoff spacing), for the
-range-limited projection."""
-SUMMARY_RATE_HZ = 2.0  # the summary of the simulated range-limited fleets (experiments.wide_fleets)
-
-
-def _range_limited_lines(fitted: dict[str, Any], configuration: Configuration) -> list[str]:
-    """What the fitted per-peer cost gives if each robot sent its fleet state
-    at full rate only to the IN_RANGE robots within the sensing radius and
-    at SUMMARY_RATE_HZ to the rest (not built: a projection)."""
-    (a, b, _), (pa, pb, _) = fitted['bytes'], fitted['packets']
-    slow = SUMMARY_RATE_HZ / configuration.fleet_state_rate_hz
-    lines = ['', f'Projected, not built into the node (simulated: docs/scale.md, below): each robot sending its '
-                 f'state at {configuration.fleet_state_rate_hz:g} Hz only to the robots within its sensing radius '
-                 f'(k = {IN_RANGE} of them, more than a ring has) and at {SUMMARY_RATE_HZ:g} Hz to the others '
-                 f'(per-robot send = a + b k + b {slow:g} (N - 1 - k)):', '',
-             '| N | per-robot send (kB/s) | air time, bytes | air time, frames |', '|---|---|---|---|']
-    for count in MODEL_COUNTS:
-        k = min(IN_RANGE, count - 1)
-        robot_bytes = a + b * (k + slow * (count - 1 - k))
-        robot_packets = pa + pb * (k + slow * (count - 1 - k))
-        air_bytes = 2 * count * robot_bytes * 8 / AP_THROUGHPUT_BPS
-        lines.append(f'| {count} | {robot_bytes / 1e3:.1f} | {100 * air_bytes:.1f} % '
-                     f'| {100 * 2 * count * robot_packets / AP_FRAMES_PER_S:.0f} % |')
-    return lines
 
 
 def run_all(counts: list[int], configurations: list[str], duration_s: float, out: Path) -> list[dict[str, Any]]:

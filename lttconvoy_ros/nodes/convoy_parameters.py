@@ -11,6 +11,7 @@ from typing import Any
 
 from rclpy.node import Node
 
+from ..core.full_rate import DEFAULT_MARGIN_M
 from ..core.params import NUMERIC_FIELDS, ConvoyParams, from_mapping, spec
 from ..core.vehicles import model_limits
 from ..core.vocabulary import RobotModel, choice
@@ -95,9 +96,9 @@ def declare_parameters(node: Node) -> None:
     d('allow_reversing', True, descriptor('car_like: the controller may drive the base backwards', read_only=True))
     d('arena', [0.0], descriptor('walls every body stays inside: a convex polygon [x1, y1, x2, y2, ...] in the '
                                  'world frame; [] or [0.0] for none', unit='m', read_only=True))
-    d('full_rate_margin_m', 1.0, descriptor('fleet_summary_rate_hz > 0: how far beyond sensing_radius a robot is '
-                                            'heard at the full fleet-state rate (before it counts for a collision '
-                                            'row)', unit='m', low=0.0, read_only=True))
+    d('full_rate_margin_m', DEFAULT_MARGIN_M,
+      descriptor('fleet_summary_rate_hz > 0: how far beyond sensing_radius a robot is heard at the full '
+                 'fleet-state rate (before it counts for a collision row)', unit='m', low=0.0, read_only=True))
     d('arena_margin', 0.0, descriptor("how far base_link keeps inside the walls (the footprint's reach)",
                                       unit='m', low=0.0, read_only=True))
     for name, default, text in PUBLISH_RATES:
