@@ -37,6 +37,15 @@
     input_limit: 0.2
     odom_timeout_s: 0.5
     target_timeout_s: 0.5
+    # Over WiFi (docs/scale.md; every robot the same): each robot's pose and
+    # u* in one small fleet state at 10 Hz, heard at that rate only by the
+    # robots near it, by the others in a 2 Hz summary; convoy/state once a
+    # second (a change at once). With a discovery server on the base station:
+    # robot.launch.py discovery_server:=<base IP>:11811.
+    neighbour_transport: fleet_state
+    fleet_state_rate_hz: 10.0
+    fleet_summary_rate_hz: 2.0
+    state_rate_hz: 1.0
     # The lab's walls (x1, y1, x2, y2, ... in the map frame, a convex polygon):
     # every base_link keeps arena_margin inside them.
     arena: [0.0, 0.0, 5.0, 0.0, 5.0, 5.0, 0.0, 5.0]

@@ -49,7 +49,7 @@ def test_with_a_summary_the_model_counts_the_robots_heard_at_the_full_rate_apart
         assert p['full_rate'] == ring_full_rate(scale_scenario(p['robots'], 1.0)) <= p['robots'] - 1
         assert p['robot_bytes_per_s'] == pytest.approx(500.0 + 60.0 * (p['robots'] - 1) + 300.0 * p['full_rate'])
     reach = FullRateRange.for_fleet(4.4, DEFAULT_MARGIN_M, 0.2).reach_m
-    assert 2 <= fitted['predicted'][1]['full_rate'] <= 2 * int(reach / 2.6) < 29  # a ring spaced 2.6 m
+    assert 2 <= fitted['predicted'][1]['full_rate'] <= 2 * int(reach / R) < 29  # a ring spaced at least r
 
 
 @pytest.mark.dds
@@ -62,12 +62,12 @@ def test_the_wifi_set_up_convoys_safely_across_hosts_hears_far_robots_in_their_s
     from lttconvoy_ros.experiments.scale import scale_run
     from lttconvoy_ros.fleet import status
 
-    robots = [f'robot{k}' for k in range(1, 10)]
+    robots = [f'robot{k}' for k in range(1, 13)]
     row = scale_run(len(robots), CONFIGURATIONS['wifi'], 25.0, tmp_path)
     assert all(code == 0 or status.hung_in_tear_down(code) for code in row['exit_codes'].values()), row
     assert row['control_rate_min_hz'] > 0 and math.isfinite(row['discovery_s']) and row['discovery_s'] >= 0
     assert row['robot_bytes_per_s'] > 0 and row['robot_packets_per_s'] > 0
-    # On a ring of nine, a robot's farthest are out of reach: heard in their summary only.
+    # On the standoff circle of twelve, a robot's farthest are out of reach: heard in their summary only.
     assert 2 <= row['full_rate_mean'] < len(robots) - 1, row
     out = tmp_path / f'wifi_{len(robots)}'
     assert sorted(p.name for p in out.iterdir()) == sorted(['base', *robots])

@@ -95,7 +95,8 @@ def trajectory_digests(duration_s: float = DIGEST_DURATION_S) -> dict[str, str]:
 # fleet of FLEET_NEIGHBOURS (< 10 %), both with the WiFi set-up's transport.
 LOAD_NEIGHBOURS = 6
 FLEET_NEIGHBOURS = 30
-WIFI_LOAD = {'transport': 'fleet_state', 'fleet_state_rate_hz': 10.0, 'state_rate_hz': 1.0}
+WIFI_LOAD = {'transport': 'fleet_state', 'fleet_state_rate_hz': 10.0, 'state_rate_hz': 1.0,
+             'fleet_summary_rate_hz': 2.0}
 LOAD_CASES = [(LOAD_NEIGHBOURS, {'transport': 'odometry'}), (LOAD_NEIGHBOURS, WIFI_LOAD),
               (FLEET_NEIGHBOURS, {'transport': 'odometry'}), (FLEET_NEIGHBOURS, WIFI_LOAD)]
 """(neighbours, node_load keyword arguments) of the node-load rows."""

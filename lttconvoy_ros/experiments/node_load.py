@@ -4,7 +4,8 @@ The real ``convoy_node`` executable runs as ``ros2 run`` would start it, in
 its robot's namespace. A feeder process plays the rest of the fleet at the
 control rate: every neighbour's odometry and desired velocity (their
 controllers are alive) or, with the compact transport, every neighbour's
-fleet state at its rate, the target's pose, and robot1's odometry,
+fleet state at its rate (and with a fleet summary every fifth or so also
+on its summary topic), the target's pose, and robot1's odometry,
 integrated from robot1's own cmd_vel as a unicycle would move. The
 neighbours stand on the standoff circle around a static target, robot1
 starts a little off its place, so the QP has neighbours within R to avoid.
@@ -54,11 +55,12 @@ def ring(neighbours: int) -> np.ndarray:
 
 def node_load(neighbours: int, duration_s: float, rate_hz: float = 20.0, warmup_s: float = 5.0,
               transport: str = 'odometry', fleet_state_rate_hz: float = 10.0,
-              state_rate_hz: float = 0.0) -> dict[str, Any]:
+              state_rate_hz: float = 0.0, fleet_summary_rate_hz: float = 0.0) -> dict[str, Any]:
     """The convoy node's CPU and the probe's latency with ``neighbours``
     simulated neighbours at ``rate_hz``, heard by ``transport`` (the node's
-    neighbour_transport; fleet_state at ``fleet_state_rate_hz``), its state
-    published at ``state_rate_hz`` (0: every tick). Must run network-isolated."""
+    neighbour_transport; fleet_state at ``fleet_state_rate_hz``, and a
+    summary at ``fleet_summary_rate_hz`` if > 0), its state published at
+    ``state_rate_hz`` (0: every tick). Must run network-isolated."""
     from ..core.errors import FleetError
     from ..fleet.isolation import is_isolated
     from .node_timing import LatencyProbe, command_latencies_ms
@@ -72,10 +74,10 @@ def node_load(neighbours: int, duration_s: float, rate_hz: float = 20.0, warmup_
                     '-p', f'sensing_radius:={SENSING_RADIUS_M}', '-p', f'input_limit:={INPUT_LIMIT}',
                     '-p', f'control_rate_hz:={rate_hz}', '-p', 'startup_wait_s:=2.0',
                     '-p', f'neighbour_transport:={transport}', '-p', f'fleet_state_rate_hz:={fleet_state_rate_hz}',
-                    '-p', f'state_rate_hz:={state_rate_hz}',
+                    '-p', f'state_rate_hz:={state_rate_hz}', '-p', f'fleet_summary_rate_hz:={fleet_summary_rate_hz}',
                     '--log-level', 'warn']
     feeder_command = [sys.executable, '-m', 'lttconvoy_ros.experiments.node_load', str(neighbours), str(rate_hz),
-                      str(duration_s + warmup_s + 5.0), transport, str(fleet_state_rate_hz)]
+                      str(duration_s + warmup_s + 5.0), transport, str(fleet_state_rate_hz), str(fleet_summary_rate_hz)]
     quiet = dict(stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     with LatencyProbe('robot1', arrival=True) as probe:
         feeder = subprocess.Popen(feeder_command, **quiet)
@@ -99,7 +101,7 @@ def node_load(neighbours: int, duration_s: float, rate_hz: float = 20.0, warmup_
     window = wall_end - wall_start
     return {'neighbours': neighbours, 'transport': transport,
             'fleet_state_rate_hz': fleet_state_rate_hz if transport == 'fleet_state' else None,
-            'state_rate_hz': state_rate_hz,
+            'state_rate_hz': state_rate_hz, 'fleet_summary_rate_hz': fleet_summary_rate_hz,
             'rate_hz': rate_hz, 'duration_s': round(window, 2),
             'cpu_fraction': (cpu_end - cpu_start) / window, 'commands_per_s': len(commands) / window,
             'latency_p50_ms': float(np.percentile(wire, 50)), 'latency_p99_ms': float(np.percentile(wire, 99)),
@@ -115,7 +117,8 @@ def _cpu_s(pid: int) -> float | None:
     return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
-def feed(neighbours: int, rate_hz: float, duration_s: float, transport: str, fleet_state_rate_hz: float) -> None:
+def feed(neighbours: int, rate_hz: float, duration_s: float, transport: str, fleet_state_rate_hz: float,
+         fleet_summary_rate_hz: float = 0.0) -> None:
     """The feeder process: the fleet around robot1 for ``duration_s``, then exit.
 
     Long because it is one self-contained node: its publishers, its
@@ -124,7 +127,6 @@ def feed(neighbours: int, rate_hz: float, duration_s: float, transport: str, fle
     from geometry_msgs.msg import PoseStamped, Twist, Vector3Stamped
     from nav_msgs.msg import Odometry
     from rclpy.qos import qos_profile_sensor_data
-    from sensor_msgs.msg import MultiDOFJointState
 
     from ..nodes.convoy_io import COMMAND_QOS, STATE_QOS
 
@@ -135,8 +137,7 @@ def feed(neighbours: int, rate_hz: float, duration_s: float, transport: str, fle
     odometry = [node.create_publisher(Odometry, schema.odom_topic(name), qos_profile_sensor_data) for name in names]
     desired = [node.create_publisher(Vector3Stamped, schema.desired_velocity_topic(name), STATE_QOS)
                for name in names[1:]]
-    states = [node.create_publisher(MultiDOFJointState, schema.fleet_state_topic(name), qos_profile_sensor_data)
-              for name in names[1:]]
+    states = _FleetStates(node, names[1:], fleet_state_rate_hz, fleet_summary_rate_hz)
     target = node.create_publisher(PoseStamped, '/target/pose', qos_profile_sensor_data)
     command = {'v': 0.0, 'omega': 0.0}
 
@@ -149,9 +150,7 @@ def feed(neighbours: int, rate_hz: float, duration_s: float, transport: str, fle
 
     def publish_states() -> None:
         if rclpy.ok():
-            stamp = node.get_clock().now().to_msg()
-            for k in range(1, len(names)):
-                states[k - 1].publish(_fleet_state(stamp, names[k], points[k], headings[k]))
+            states.publish(node.get_clock().now().to_msg(), points[1:], headings[1:])
 
     def publish() -> None:
         if not rclpy.ok():  # stopping: the context is going away
@@ -173,6 +172,31 @@ def feed(neighbours: int, rate_hz: float, duration_s: float, transport: str, fle
     if compact:
         node.create_timer(1.0 / fleet_state_rate_hz, publish_states)
     _spin_for(node, duration_s)
+
+
+class _FleetStates:
+    """The neighbours' fleet states, and with a summary rate every so many a copy on their summary topics."""
+
+    def __init__(self, node: Any, names: list[str], rate_hz: float, summary_rate_hz: float) -> None:
+        from rclpy.qos import qos_profile_sensor_data
+        from sensor_msgs.msg import MultiDOFJointState
+
+        self.names = names
+        self.states = [node.create_publisher(MultiDOFJointState, schema.fleet_state_topic(name),
+                                             qos_profile_sensor_data) for name in names]
+        self.summaries = [node.create_publisher(MultiDOFJointState, schema.robot_topic(name, schema.FLEET_SUMMARY),
+                                                qos_profile_sensor_data) for name in names] if summary_rate_hz else []
+        self.every = max(1, round(rate_hz / summary_rate_hz)) if summary_rate_hz else 0
+        self.sent = 0
+
+    def publish(self, stamp: Any, points: np.ndarray, headings: np.ndarray) -> None:
+        self.sent += 1
+        summary = bool(self.every) and self.sent % self.every == 0
+        for k, name in enumerate(self.names):
+            msg = _fleet_state(stamp, name, points[k], headings[k])
+            self.states[k].publish(msg)
+            if summary:
+                self.summaries[k].publish(msg)
 
 
 def _spin_for(node: Any, duration_s: float) -> None:
@@ -219,4 +243,4 @@ def _fleet_state(stamp: Any, name: str, point: np.ndarray, heading: float) -> An
 
 
 if __name__ == '__main__':
-    feed(int(sys.argv[1]), float(sys.argv[2]), float(sys.argv[3]), sys.argv[4], float(sys.argv[5]))
+    feed(int(sys.argv[1]), float(sys.argv[2]), float(sys.argv[3]), sys.argv[4], float(sys.argv[5]), float(sys.argv[6]))

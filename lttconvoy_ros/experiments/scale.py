@@ -23,7 +23,7 @@ packets/s), fitted by least squares to the runs of each configuration;
 with a fleet summary ``a + b (N - 1) + c k``, where k is how many robots
 hear a robot at the full rate (measured: the mean of the nodes'
 ``full_rate_neighbours`` over the window; for the predictions, the robots
-within reach on the scenario's ring).
+within reach of one on the scenario's standoff circle).
 On one WiFi access point every frame between two robots goes on the air
 twice (robot to access point, access point to robot), so the fleet's
 air load is ``2 N`` times a robot's, against ``AP_THROUGHPUT_BPS`` of
@@ -80,17 +80,21 @@ CONFIGURATIONS = {
 
 
 def scale_scenario(count: int, duration_s: float) -> Any:
-    """``count`` unicycles on a ring around a target that drives along x at 0.05 m/s."""
+    """``count`` unicycles on their standoff circle around a target that
+    drives along x at 0.05 m/s: the convoy's steady state from the start,
+    so that who is near whom does not change over the measured window."""
+    from ..core.params import from_mapping
+    from ..core.qp.standoff import standoff_radii
     from ..core.scenarios import scenario_from_dict
 
-    radius = max(3.0, count * 2.6 / (2 * math.pi))
+    params = {'dimension': 2, 'formulation': 'standoff', 'collision_radius': 1.5, 'sensing_radius': 4.4,
+              'eta1': 2.0, 'eta2': 2.5, 'input_limit': 0.2, 'control_rate_hz': 20.0}
+    radius, _ = standoff_radii(from_mapping(params), count)
     robots = [{'name': f'robot{k + 1}', 'model': 'unicycle',
                'position': [radius * math.cos(2 * math.pi * k / count), radius * math.sin(2 * math.pi * k / count)],
                'heading': 2 * math.pi * k / count + math.pi / 2} for k in range(count)]
-    return scenario_from_dict({'name': f'scale_{count}', 'duration_s': duration_s,
-                               'params': {'dimension': 2, 'formulation': 'standoff', 'collision_radius': 1.5,
-                                          'sensing_radius': 4.4, 'eta1': 2.0, 'eta2': 2.5, 'input_limit': 0.2,
-                                          'control_rate_hz': 20.0}, 'robots': robots,
+    return scenario_from_dict({'name': f'scale_{count}', 'duration_s': duration_s, 'params': params,
+                               'robots': robots,
                                'target': {'motion': 'line', 'start': [0.0, 0.0], 'velocity': [0.05, 0.0]}})
 
 
@@ -140,6 +144,7 @@ def scale_run(count: int, configuration: Configuration, duration_s: float, out: 
     return {'configuration': configuration.name, 'robots': count, 'window_s': window_s,
             'robot_bytes_per_s': float(sent[1:, 0].mean() / window_s),
             'robot_packets_per_s': float(sent[1:, 1].mean() / window_s),
+            'each_robot_packets_per_s': (sent[1:, 1] / window_s).round(1).tolist(),
             'base_bytes_per_s': float(sent[0, 0] / window_s),
             'discovery_s': _discovery_s(output, names, configuration.recording, result['started_at_s']),
             'convoy_cpu_mean': float(np.mean(cpu)), 'convoy_cpu_max': float(np.max(cpu)),
@@ -184,7 +189,7 @@ def _full_rate_mean(output: Path, names: list[str], recording: str, start_s: flo
 
 
 def ring_full_rate(scenario: Any) -> int:
-    """How many others are within full-rate reach of a robot on the scenario's start ring (the bases)."""
+    """How many others are within full-rate reach of a robot on the scenario's ring (the bases)."""
     from ..core.full_rate import DEFAULT_MARGIN_M, FullRateRange
     from ..core.vehicles import reference_offset
 
@@ -260,7 +265,7 @@ def markdown(rows: list[dict[str, Any]]) -> str:
                      f"| {row['robot_packets_per_s']:.0f} | {row['base_bytes_per_s'] / 1e3:.1f} "
                      f"| {row['discovery_s']:.1f} | {100 * row['convoy_cpu_mean']:.1f} % / "
                      f"{100 * row['convoy_cpu_max']:.1f} % | {row['control_rate_min_hz']:.1f} "
-                     f"| {row['full_rate_mean']:.2f} (ring: {row['full_rate_ring']}) |")
+                     f"| {row['full_rate_mean']:.2f} (circle: {row['full_rate_ring']}) |")
     for name, configuration in CONFIGURATIONS.items():
         chosen = [row for row in rows if row['configuration'] == name]
         held = [row for row in chosen if row['control_rate_min_hz'] >= HELD_RATE_HZ]

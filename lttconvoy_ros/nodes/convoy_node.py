@@ -261,7 +261,9 @@ class ConvoyNode(FleetTransport, MessageIntake, Node):
                     # This tick's compute time, and how old the own odometry it used was when the command left.
                     Key.TICK_US: f'{(sent_s - now_s) * 1e6:.1f}',
                     Key.ODOM_TO_CMD_MS: f'{(sent_s - own.received_s) * 1e3:.3f}',
-                    **({Key.FULL_RATE: ','.join(self.full_rate)} if self.summary_period_s else {})}
+                    **({Key.FULL_RATE: ','.join(self.full_rate),
+                        Key.FULL_RATE_SUBSCRIBERS: str(self.fleet_state_pub.get_subscription_count())}
+                       if self.summary_period_s else {})}
         level = DiagnosticLevel.WARN if (result.fallback or stale) else DiagnosticLevel.OK
         message = result.reason if result.fallback else (f'stale neighbours: {stale}' if stale else 'ok')
         self._report(level, message, ages, result.fallback, values)

@@ -101,6 +101,9 @@ class FleetTransport:
             self.destroy_subscription(self.full_rate.pop(name))
             self.full_rate_heard_s.pop(name, None)
             self.view.summary_heard[name] = self.summary_period_s
+        if start or stop:
+            change = (f' (now also {start})' if start else '') + (f' (no longer {stop})' if stop else '')
+            self.get_logger().info(f'hearing at the full rate: {sorted(self.full_rate)}{change}')
 
 
 def _three(values: np.ndarray) -> tuple[float, float, float]:

@@ -172,6 +172,8 @@ class DiagnosticKey:
     """Neighbours without evidence of a live controller whose base follows it."""
     FULL_RATE = 'full_rate_neighbours'
     """With a fleet summary: the robots heard at the full fleet-state rate (the near ones)."""
+    FULL_RATE_SUBSCRIBERS = 'full_rate_subscribers'
+    """With a fleet summary: the subscriptions to this robot's full-rate fleet state (a recorder's too)."""
     ACTIVE = 'active'
     SOLVE_TIME_US = 'solve_time_us'
     TICK_US = 'tick_us'
