@@ -30,3 +30,12 @@ def ros():
     harness = Ros()
     yield harness
     harness.close()
+
+
+@pytest.fixture
+def events_ros():
+    """The harness spun by rclpy's events executor, as convoy_node spins."""
+    from ros_harness import Ros
+    harness = Ros(events_executor=True)
+    yield harness
+    harness.close()

@@ -15,6 +15,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 
@@ -33,16 +34,29 @@ def wait_for(condition: Callable[[], Any], timeout_s: float = 10.0, what: str = 
 
 
 class Ros:
-    def __init__(self) -> None:
+    def __init__(self, events_executor: bool = False) -> None:
+        """``events_executor``: spin with rclpy's events executor, as
+        ``convoy_node`` does. It does not let another thread create
+        entities while it spins: make the nodes, publishers and timers
+        first, then :meth:`start` it."""
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor = (EventsExecutor if events_executor else SingleThreadedExecutor)(context=self.context)
         self.nodes: list[Any] = []
         self.outsiders = 0
         self.probe = rclpy.create_node('probe', context=self.context)
         self.add(self.probe)
-        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self.stopping = threading.Event()
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        if not events_executor:
+            self.start()
+
+    def start(self) -> None:
         self.thread.start()
+
+    def _spin(self) -> None:
+        while not self.stopping.is_set():
+            self.executor.spin_once(timeout_sec=0.05)
 
     def add(self, node: Any) -> Any:
         self.nodes.append(node)
@@ -62,9 +76,11 @@ class Ros:
             node.destroy_node()
 
     def close(self) -> None:
-        self.executor.shutdown(timeout_sec=5)
-        self.thread.join(timeout=5)
+        self.stopping.set()
+        if self.thread.is_alive():
+            self.thread.join(timeout=5)
         assert not self.thread.is_alive()
+        self.executor.shutdown(timeout_sec=5)
         for node in self.nodes:
             node.destroy_node()
         rclpy.try_shutdown(context=self.context)

@@ -207,11 +207,21 @@ def test_with_a_summary_near_robots_are_heard_at_the_full_rate_and_far_ones_in_t
 
 
 def test_a_robot_coming_near_is_heard_at_the_full_rate_and_one_going_away_in_its_summary(ros):
+    _comes_near_and_goes_away(ros)
+
+
+def test_subscriptions_come_and_go_under_the_events_executor_the_node_runs_in(events_ros):
+    _comes_near_and_goes_away(events_ros)
+
+
+def _comes_near_and_goes_away(ros: Any) -> None:
     states = collect(ros, DiagnosticArray, '/a/convoy/state')
     node = convoy_node(ros, **SUMMARY)
     Feeder(ros, {'a': (0.0, 0.0)})
     reach = FullRateRange.for_fleet(node.params.sensing_radius, node.full_rate_margin_m, max(node.offsets.values()))
     feeder = StateFeeder(ros, {'b': (-3.0, 0.0), 'c': (0.0, reach.reach_m + 1.0)}, summary_every=5)
+    if not ros.thread.is_alive():
+        ros.start()  # the events executor: once everything is made
     wait_for(lambda: 'c' in node.tracks and set(node.full_rate) == {'b'}, what='c far')
     feeder.velocities['c'] = (0.0, -0.5)
     wait_for(lambda: 'c' in node.full_rate and 'c' in node.full_rate_heard_s, what='c heard at the full rate')

@@ -68,14 +68,15 @@ class FleetTransport:
         if state.body_frame != schema.child_frame(name):
             return self._refuse(f'{name} fleet state for {state.body_frame!r}, expected {schema.child_frame(name)!r}')
         now = self.get_clock().now().nanoseconds
-        if self.summary_period_s:
-            if not summary:  # heard at the full rate: its own windows again
-                self.full_rate_heard_s[name] = now * 1e-9
-                self.view.summary_heard.pop(name, None)
-            track = self.tracks.get(name)
-            if track is not None and state.pose.stamp_ns == track.stamp_ns:
-                return  # the copy of a state taken from the other topic
-        if self._accept_pose(name, state.pose, now) and state.u is not None:
+        track = self.tracks.get(name)
+        # With a summary, a state may come on both topics: the copy of one taken is ignored.
+        copy = bool(self.summary_period_s) and track is not None and state.pose.stamp_ns == track.stamp_ns
+        if not (copy or self._accept_pose(name, state.pose, now)):
+            return
+        if self.summary_period_s and not summary:  # heard at the full rate: its own windows again
+            self.full_rate_heard_s[name] = now * 1e-9
+            self.view.summary_heard.pop(name, None)
+        if not copy and state.u is not None:
             self._heard(name, state.u, now * 1e-9)
 
     def _on_fleet_summary(self, name: str, state: WireFleetState) -> None:
