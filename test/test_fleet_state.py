@@ -190,6 +190,8 @@ def test_with_a_summary_near_robots_are_heard_at_the_full_rate_and_far_ones_in_t
     Feeder(ros, {'a': (0.0, 0.0)})
     StateFeeder(ros, {'b': (3.0, 0.0), 'c': (0.0, 20.0)}, summary_every=5)
     wait_for(lambda: set(node.full_rate) == {'b'} and 'c' in node.tracks and calls, what='b at full rate, c heard')
+    # Both topics of every neighbour are watched for a second publisher, subscribed to or not.
+    assert {f'/{r}/convoy/{t}' for r in 'bc' for t in ('fleet_state', 'fleet_summary')} <= set(node.guarded)
     wait_for(lambda: any(status_of(d).get('full_rate_neighbours') == 'b' for d in diagnostics), what='reported')
     start = len(diagnostics)
     wait_for_more(diagnostics, 40)  # two seconds: c is heard four times in its summary

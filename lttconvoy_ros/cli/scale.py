@@ -1,6 +1,6 @@
 """``lttconvoy-scale``: a fleet's network load on the multi-host test bed, and its model for larger fleets.
 
-    lttconvoy-scale                           # N = 3, 6, 9, 12, both configurations (~15 min)
+    lttconvoy-scale                           # N = 3, 6, 9, 12, both configurations (~8 min here)
     lttconvoy-scale --counts 3 6 9 --quick    # shorter runs
     lttconvoy-scale --doc docs/scale.md       # also the tables into the doc
 

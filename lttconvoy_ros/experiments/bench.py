@@ -221,7 +221,8 @@ def _node_load_lines(loads: list[dict[str, Any]]) -> list[str]:
                  "(experiments/node_load.py): CPU from /proc over the window; latency from robot1's odometry "
                  "arriving at a probe node's subscription to the next cmd_vel arriving there. Transport: "
                  "odometry (each neighbour's Odometry and u*, the state every tick), or the WiFi set-up "
-                 '(docs/scale.md: the fleet state at 10 Hz, the state at 1 Hz).', '',
+                 '(docs/scale.md: the fleet state at 10 Hz from the neighbours near, a 2 Hz summary from all, the '
+                 'state at 1 Hz).', '',
              '| neighbours | transport | commands per s | CPU (% of a core) | latency p50 / p99 / max (ms) |',
              '|---|---|---|---|---|']
     for row in loads:
