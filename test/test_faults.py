@@ -66,14 +66,19 @@ def test_multi_host_test_bed_carries_the_fleet_across_namespaces(tmp_path):
     assert row['stopped_at_end'] == [], row
 
 
-def test_the_fleet_discovers_itself_through_a_discovery_server_on_the_test_bed(tmp_path):
+def test_the_wifi_set_up_discovers_itself_through_a_discovery_server_and_avoids_a_dead_robot(tmp_path):
     """The WiFi set-up: no multicast, no static peers, every participant a
-    client of one Fast DDS discovery server on the infrastructure host."""
-    done, rows = run_faults(tmp_path, '--hosts', '--discovery-server', '--only', 'target-pause')
+    client of one Fast DDS discovery server on the infrastructure host; the
+    nodes hear each other in their fleet states and summaries. A robot whose
+    convoy node is killed is then silent altogether (its base's odometry
+    stays on the robot): the others avoid it where it was last heard."""
+    done, rows = run_faults(tmp_path, '--hosts', '--discovery-server', '--wifi', '--only', 'target-pause',
+                            'convoy-node-sigkill')
     assert done.returncode == 0, done.stderr[-3000:]
     row = rows['target-pause']
-    assert row['hosts'] is True and row['discovery_server'] is True
+    assert row['hosts'] is True and row['discovery_server'] is True and row['wifi'] is True
     assert_safe(row)
     # The target's pause was heard and recovered from across the hosts.
     assert any('stale target pose' in stop for stop in row['watchdog_stops'])
     assert row['stopped_at_end'] == [], row
+    assert_safe(rows['convoy-node-sigkill'])

@@ -30,3 +30,19 @@ def test_holonomic_robots_move_as_fast_as_the_box_allows(tmp_path):
     convoy = node_parameters(scenario, tmp_path / 'run')[f'convoy_{scenario.robot_names[0]}']['ros__parameters']
     assert convoy['robot_model'] == 'holonomic'
     assert convoy['max_speed'] == pytest.approx(scenario.params.input_limit * 3 ** 0.5)
+
+
+def test_the_fault_runs_with_the_wifi_set_up_give_every_convoy_node_its_transport():
+    from lttconvoy_ros.core.errors import ConvoyError
+    from lttconvoy_ros.fleet.faults import SCENARIOS, build
+    from lttconvoy_ros.fleet.runner import WIFI_SET_UP
+
+    dies = next(f for f in SCENARIOS if f.name == 'robot-dies-n6')
+    scenario, overrides, _ = build(dies, 5.0, 20.0, wifi=True)
+    for name in scenario.robot_names:
+        assert WIFI_SET_UP.items() <= overrides[f'convoy_{name}'].items()
+    assert overrides[f'fake_{scenario.robot_names[1]}']['breakdown_time_s'] == 5.0  # the fault is kept
+    assert not any(key.startswith('convoy_') for key in build(dies, 5.0, 20.0)[1])
+    relayed = next(f for f in SCENARIOS if f.relay is not None)
+    with pytest.raises(ConvoyError, match='relay'):
+        build(relayed, 5.0, 20.0, wifi=True)

@@ -163,6 +163,23 @@ def test_a_robot_heard_only_in_its_summary_has_that_periods_windows():
     assert fleet.stale_neighbours(10.0) == ['b', 'c']
 
 
+def test_a_silent_neighbour_stands_where_it_was_last_heard_not_moving_on_at_its_last_velocity():
+    """Its pose no longer moves: with its last velocity in its row, the
+    others would close in on it for as long as it stays silent."""
+    params = PAPER_2D.replace(formulation='standoff')
+    fleet = view()
+    for k in range(3):  # b drives at 0.3 m/s along x, then goes silent at 10.2 s
+        t = 10.0 + 0.1 * k
+        assert fleet.accept_odometry('b', int(t * S), np.array([2.0 + 0.03 * k, 0.0, 0.0]), 0.0, now_s=t,
+                                     clock_ns=int(t * S)) is None
+    points = {'b': np.array([2.06, 0.0])}
+    seen = fleet.neighbours(params, 10.3, points, {'b': 0.1})
+    assert seen.stale == [] and seen.static_velocities.tolist() == [pytest.approx([0.3, 0.0])]
+    seen = fleet.neighbours(params, 13.0, points, {'b': 0.1})  # 2.8 s later: stale
+    assert seen.stale == ['b'] and seen.static_velocities.tolist() == [[0.0, 0.0]]
+    assert seen.offsets.tolist() == pytest.approx([0.1 + 0.3 * 1.0])  # it may have gone on for a timeout
+
+
 def test_robots_are_heard_at_the_full_rate_when_near_and_let_go_only_well_beyond():
     reach = FullRateRange.for_fleet(4.4, 1.0, 0.2)
     assert reach.reach_m == pytest.approx(5.8) and reach.release_m == pytest.approx(5.8 + RELEASE_HYSTERESIS_M)

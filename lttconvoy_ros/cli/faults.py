@@ -4,6 +4,7 @@
     lttconvoy-faults --quick            # the subset CI runs (~2 min)
     lttconvoy-faults --hosts            # every robot on a host (network namespace) of its own
     lttconvoy-faults --hosts --discovery-server   # ... discovering each other through a discovery server
+    lttconvoy-faults --hosts --discovery-server --wifi   # ... with the WiFi set-up's transport (docs/scale.md)
     lttconvoy-faults --only wifi dies   # scenarios whose name contains one of these words
 
 The scenarios and what is measured: :mod:`lttconvoy_ros.fleet.faults`.
@@ -33,6 +34,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--discovery-server', action='store_true',
                         help='with --hosts: DDS discovery through a Fast DDS discovery server on the '
                         "infrastructure host, not static peers (the set-up for WiFi fleets)")
+    parser.add_argument('--wifi', action='store_true',
+                        help="the convoy nodes with the WiFi set-up's transport (fleet state, its summary, the state "
+                        'at 1 Hz; docs/scale.md); the link-relay scenario cannot run with it')
     parser.add_argument('--only', nargs='+', metavar='WORD', help='scenarios whose name contains one of these')
     parser.add_argument('--out', default='runs/faults', metavar='DIR')
     parser.add_argument('--list', action='store_true', help='list the scenarios and exit')
@@ -44,8 +48,11 @@ def _chosen(args: argparse.Namespace) -> list[Any]:
     if args.discovery_server and not args.hosts:
         raise ConvoyError('--discovery-server needs --hosts (the multi-host test bed)')
     if args.only:
-        return [f for f in SCENARIOS if any(word in f.name for word in args.only)]
-    return [f for f in SCENARIOS if not args.quick or f.name in QUICK]
+        chosen = [f for f in SCENARIOS if any(word in f.name for word in args.only)]
+    else:
+        chosen = [f for f in SCENARIOS if not args.quick or f.name in QUICK]
+    # The relay carries odometry: with the WiFi set-up's fleet states it would relay nothing the nodes hear.
+    return [f for f in chosen if not (args.wifi and f.relay is not None)]
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -65,7 +72,7 @@ def _run(args: argparse.Namespace) -> int:
         for k, fault in enumerate(chosen, 1):
             print(f'[{k}/{len(chosen)}] {fault.name} ...', file=sys.stderr, flush=True)
             try:
-                rows.append(run_fault(fault, out, args.quick, args.hosts, args.discovery_server))
+                rows.append(run_fault(fault, out, args.quick, args.hosts, args.discovery_server, args.wifi))
             except ConvoyError as exc:
                 rows.append({'scenario': fault.name, 'error': str(exc)})
                 print(f'lttconvoy-faults: {fault.name} failed: {exc}', file=sys.stderr)
@@ -83,7 +90,7 @@ def _run(args: argparse.Namespace) -> int:
     done = [row for row in rows if 'error' not in row]
     header = (f"{len(done)} fault scenarios in {time.monotonic() - started:.0f} s"
               f"{' (quick)' if args.quick else ''}{', multi-host test bed' if args.hosts else ''}"
-              f"{', discovery server' if args.discovery_server else ''}")
+              f"{', discovery server' if args.discovery_server else ''}{', WiFi set-up' if args.wifi else ''}")
     (out / 'faults.json').write_text(json.dumps({'note': header, 'rows': rows}, indent=1))
     table = markdown(done)
     (out / 'faults.md').write_text(header + '\n\n' + table + '\n')

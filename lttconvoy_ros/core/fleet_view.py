@@ -253,7 +253,10 @@ class FleetView:
         its controller's top speed (zeta per axis), another one at its
         measured speed. That distance (for an age of at most its
         :meth:`fresh_window_s`) is added to its body offset, so that r holds
-        from where it may be, not from where it was."""
+        from where it may be, not from where it was. A stale neighbour stands
+        where it was last heard, with velocity 0: its last measured velocity
+        with a pose that no longer moves would let the others close in on it
+        for as long as it stays silent."""
         known = list(points)
         n = params.dimension
         passive = [name for name in known if not self.cooperating(name, now_s, params.control_period_s)]
@@ -272,9 +275,11 @@ class FleetView:
         age_s = np.clip(age_s, 0.0, [self.fresh_window_s(name) for name in known])
         speed = np.where(cooperating, top_speed(params.input_limit, n), np.linalg.norm(measured, axis=1))
         offset = np.array([offsets[name] for name in known]) + speed * age_s
+        stale = self.stale_neighbours(now_s)
+        if stale:  # kept where last heard, standing: its pose no longer moves, nor may its velocity
+            measured[np.array([name in stale for name in known])] = 0.0
         return NeighbourSet(stacked[moving], stacked[standing], np.concatenate([offset[moving], offset[standing]]),
-                            measured[standing], self.stale_neighbours(now_s), passive, stacked[cooperating],
-                            measured[moving])
+                            measured[standing], stale, passive, stacked[cooperating], measured[moving])
 
     def conflicts(self, now_s: float) -> list[str]:
         """Streams with CONFLICT_REFUSALS or more refused messages in the last

@@ -17,6 +17,7 @@ import time
 from dataclasses import replace
 from typing import Any
 
+from ..fleet.runner import WIFI_SET_UP
 from .bench_step import FLOOR, NODE_STEP
 
 # The goals the tables are judged against.
@@ -95,8 +96,7 @@ def trajectory_digests(duration_s: float = DIGEST_DURATION_S) -> dict[str, str]:
 # fleet of FLEET_NEIGHBOURS (< 10 %), both with the WiFi set-up's transport.
 LOAD_NEIGHBOURS = 6
 FLEET_NEIGHBOURS = 30
-WIFI_LOAD = {'transport': 'fleet_state', 'fleet_state_rate_hz': 10.0, 'state_rate_hz': 1.0,
-             'fleet_summary_rate_hz': 2.0}
+WIFI_LOAD = {('transport' if key == 'neighbour_transport' else key): value for key, value in WIFI_SET_UP.items()}
 LOAD_CASES = [(LOAD_NEIGHBOURS, {'transport': 'odometry'}), (LOAD_NEIGHBOURS, WIFI_LOAD),
               (FLEET_NEIGHBOURS, {'transport': 'odometry'}), (FLEET_NEIGHBOURS, WIFI_LOAD)]
 """(neighbours, node_load keyword arguments) of the node-load rows."""

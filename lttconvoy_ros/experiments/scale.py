@@ -41,6 +41,8 @@ from typing import Any
 
 import numpy as np
 
+from ..fleet.runner import WIFI_SET_UP
+
 AP_THROUGHPUT_BPS = 200e6
 """One 802.11ac access point's effective throughput, bit/s (an assumption of the model)."""
 AP_FRAMES_PER_S = 5_000.0
@@ -75,7 +77,8 @@ class Configuration:
 
 CONFIGURATIONS = {
     'default': Configuration('default', 'odometry', False, 0.0, 'central'),
-    'wifi': Configuration('wifi', 'fleet_state', True, 1.0, 'per_robot', fleet_summary_rate_hz=2.0),
+    'wifi': Configuration('wifi', WIFI_SET_UP['neighbour_transport'], True, WIFI_SET_UP['state_rate_hz'], 'per_robot',
+                          WIFI_SET_UP['fleet_state_rate_hz'], WIFI_SET_UP['fleet_summary_rate_hz']),
 }
 
 

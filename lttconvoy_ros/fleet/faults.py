@@ -22,6 +22,7 @@ from typing import Any, Callable
 
 from ..analysis.faults import fault_metrics
 from ..analysis.replay import load_run
+from ..core.errors import ConvoyError
 from ..core.metrics import COLLISION_TOLERANCE_RATIO
 from ..core.scenarios import Scenario, load_builtin, with_overrides
 from ..core.vehicles import model_limits
@@ -29,7 +30,7 @@ from ..core.vocabulary import RobotModel
 from ..recording import schema
 from ..recording.reader import read_recording
 from . import status
-from .runner import node_parameters, run_fleet
+from .runner import WIFI_SET_UP, node_parameters, run_fleet
 from .testbed import TestBed
 
 ONSET_S, DURATION_S = 25.0, 50.0
@@ -116,9 +117,12 @@ SCENARIOS = [
 ]
 
 
-def build(fault: FaultScenario, onset_s: float, duration_s: float) -> tuple[Scenario, dict[str, dict[str, Any]],
-                                                                            list[tuple[str, str]]]:
-    """(scenario, parameter overrides, extra nodes) of one fault run."""
+def build(fault: FaultScenario, onset_s: float, duration_s: float,
+          wifi: bool = False) -> tuple[Scenario, dict[str, dict[str, Any]], list[tuple[str, str]]]:
+    """(scenario, parameter overrides, extra nodes) of one fault run; ``wifi``:
+    the convoy nodes with WIFI_SET_UP's transport."""
+    if wifi and fault.relay is not None:
+        raise ConvoyError(f"{fault.name}: the link relay carries odometry, not the WiFi set-up's fleet states")
     scenario = with_overrides(load_builtin(fault.fleet), duration_s=duration_s, formulation='standoff')
     if fault.starts:
         scenario = replace(scenario, robots=tuple(
@@ -136,6 +140,8 @@ def build(fault: FaultScenario, onset_s: float, duration_s: float) -> tuple[Scen
         extra.append(('link_relay', 'link_relay'))
     if fault.kill_recorder:
         extra.append(('recorder_reference', 'recorder'))
+    for name in scenario.robot_names if wifi else []:
+        overrides.setdefault(f'convoy_{name}', {}).update(WIFI_SET_UP)
     return scenario, overrides, extra
 
 
@@ -154,9 +160,9 @@ def sigkill_loss(killed: Path, reference: Path, kill_ns: int) -> dict[str, Any]:
 
 
 def run_fault(fault: FaultScenario, out: Path, quick: bool, hosts: bool,
-              discovery_server: bool = False) -> dict[str, Any]:
+              discovery_server: bool = False, wifi: bool = False) -> dict[str, Any]:
     onset_s, duration_s = (QUICK_ONSET_S, QUICK_DURATION_S) if quick else (ONSET_S, DURATION_S)
-    scenario, overrides, extra = build(fault, onset_s, duration_s)
+    scenario, overrides, extra = build(fault, onset_s, duration_s, wifi)
     output = out / fault.name
     if fault.kill_recorder:
         reference = dict(node_parameters(scenario, output)['recorder']['ros__parameters'])
@@ -196,7 +202,8 @@ def run_fault(fault: FaultScenario, out: Path, quick: bool, hosts: bool,
     # The onset in the run's time (0 = the first sample of the recording's grid).
     onset = _onset(fault, scenario, result, onset_s, (killed_at + signalled_at)[:1], run.start_ns * 1e-9)
     row = {'scenario': fault.name, 'robots': len(scenario.robots), 'where': fault.where, 'onset_s': onset,
-           'hosts': hosts, 'discovery_server': discovery_server, 'crashed': crashed, 'hung_in_tear_down': hung,
+           'hosts': hosts, 'discovery_server': discovery_server, 'wifi': wifi, 'crashed': crashed,
+           'hung_in_tear_down': hung,
            **fault_metrics(run, onset, fault.gone(scenario), limits=limits)}
     if fault.kill_recorder:
         row['sigkill'] = sigkill_loss(output, source, int(killed_at[0] * 1e9))

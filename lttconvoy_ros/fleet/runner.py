@@ -62,6 +62,11 @@ RECORDINGS = ('central', 'per_robot')
 its own topics (``<output>/<robot>``) and one of the target's and
 /diagnostics (``<output>/base``); the analysis reads either as one."""
 
+WIFI_SET_UP = {'neighbour_transport': 'fleet_state', 'fleet_state_rate_hz': 10.0, 'fleet_summary_rate_hz': 2.0,
+               'state_rate_hz': 1.0}
+"""The convoy nodes' parameters of the set-up recommended for a fleet over
+WiFi (docs/scale.md; with a discovery server and per-robot recording)."""
+
 
 def node_parameters(scenario: Scenario, output: Path,
                     overrides: dict[str, dict[str, Any]] | None = None, recording: str = 'central') -> dict[str, Any]:
