@@ -1,14 +1,18 @@
 """The standoff formulation's guarantees on fixed seeds (no timings)."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from lttconvoy_ros.core.errors import ConvoyParamError
+from lttconvoy_ros.core.geometry import Obstacle
 from lttconvoy_ros.core.metrics import evaluate
-from lttconvoy_ros.core.params import PAPER_2D, ConvoyParams, from_mapping
+from lttconvoy_ros.core.params import PAPER_2D, ConvoyParams, check, from_mapping
 from lttconvoy_ros.core.qp import ConvoyController, barrier_rows, standoff_radii
+from lttconvoy_ros.core.scenarios import load_builtin
+from lttconvoy_ros.core.simulator import simulate
 from lttconvoy_ros.experiments.batch import Case, SuccessCriteria, build_scenario, run_one
 
 
@@ -81,8 +85,26 @@ def test_standoff_reaches_every_objective_where_faithful_does_not(case, seed):
 
 
 def test_standoff_scenario_passes_the_papers_objectives():
-    from lttconvoy_ros.core.simulator import simulate
     scenario = build_scenario(Case(2, 4, 'holonomic', 'line', 'plain'), 3, 'standoff')
     result = simulate(scenario)
     evaluation = evaluate(result.times, result.points, result.target, scenario.params, inputs=result.u)
     assert evaluation.passed, {k: o.value for k, o in evaluation.objectives.items() if not o.passed}
+
+
+def test_the_papers_obstacle_rows_let_a_robot_into_a_standing_obstacle_and_standoff_keeps_it_out():
+    """The paper writes the obstacle rows relative to v_hat (as if obstacles
+    moved with the target). Its own obstacle scenario never makes them bind;
+    with the first obstacle grown to 1.6 m the faithful fleet goes in, the
+    standoff one stays out, and the parameter check says so."""
+    paper = load_builtin('paper_3d_obstacles')
+    grown = (Obstacle(paper.obstacles[0].center, 1.6),) + paper.obstacles[1:]
+    clearance = {}
+    for formulation in ('faithful', 'standoff'):
+        scenario = replace(paper, obstacles=grown, params=paper.params.replace(formulation=formulation))
+        verdict = simulate(scenario).evaluate().objectives['obstacles']
+        clearance[formulation] = verdict.value['min_clearance_m']
+        warned = [w for w in check(scenario.params, len(grown)).warnings if 'obstacle' in w]
+        assert bool(warned) == (formulation == 'faithful')
+    assert clearance['faithful'] < -0.1, clearance  # the body 10 cm or more inside
+    assert clearance['standoff'] >= 0.0, clearance
+    assert not [w for w in check(paper.params).warnings if 'obstacle' in w]  # no obstacles, no warning

@@ -87,7 +87,7 @@ def _run(args: argparse.Namespace) -> int:
         return 0
     scenario = load_scenario(args)
     # The warnings a convoy node logs at start-up for the same parameters.
-    for warning in check(scenario.params).warnings:
+    for warning in check(scenario.params, len(scenario.obstacles)).warnings:
         print(f'lttconvoy-sim: warning: {warning}', file=sys.stderr)
     if args.out:
         from ..recording.bag import prepare_output

@@ -127,12 +127,12 @@ class ParamCheck:
     warnings: list[str] = field(default_factory=list)
 
 
-def check(params: ConvoyParams) -> ParamCheck:
-    """Every problem and warning of a parameter set, as sentences with a fix."""
+def check(params: ConvoyParams, obstacle_count: int = 0) -> ParamCheck:
+    """Every problem and warning of a parameter set, as sentences with a fix
+    (``obstacle_count``: the static obstacles the controller is given)."""
     problems = _positive_problems(params)
-    warnings: list[str] = []
     if problems:
-        return ParamCheck(problems, warnings)
+        return ParamCheck(problems, [])
 
     if not MIN_RATE_HZ <= params.control_rate_hz <= MAX_RATE_HZ:
         problems.append(f'control_rate_hz={params.control_rate_hz} must be between {MIN_RATE_HZ:g} and '
@@ -154,6 +154,12 @@ def check(params: ConvoyParams) -> ParamCheck:
             and not params.keepout_radius < params.standoff_radius):
         problems.append(f'keepout_radius={params.keepout_radius} must be smaller than '
                         f'standoff_radius={params.standoff_radius}: the keep-out lies inside the standoff sphere')
+    return ParamCheck(problems, _warnings(params, obstacle_count))
+
+
+def _warnings(params: ConvoyParams, obstacle_count: int) -> list[str]:
+    """What a parameter set allows but should not (see :func:`check`)."""
+    warnings: list[str] = []
     if params.slack_weight <= 1.0:
         warnings.append(
             f'slack_weight l={params.slack_weight} <= 1: the paper asks for l > 1 so that '
@@ -162,7 +168,13 @@ def check(params: ConvoyParams) -> ParamCheck:
         warnings.append(
             f'lookahead={params.lookahead} m is not small against r={params.collision_radius} m: the controlled '
             'point is far from the robot centre')
-    return ParamCheck(problems, warnings)
+    if obstacle_count and not params.standoff:
+        warnings.append(
+            f'formulation faithful with {obstacle_count} obstacle(s): the paper writes the obstacle rows relative '
+            'to the target velocity estimate, -e . (u - v_hat), as if the obstacles moved with the target, so a '
+            'robot following the target can enter a standing obstacle; formulation standoff uses the robot\'s '
+            'own velocity for everything that stands')
+    return warnings
 
 
 def _positive_problems(params: ConvoyParams) -> list[str]:

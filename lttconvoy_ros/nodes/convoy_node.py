@@ -108,7 +108,7 @@ class ConvoyNode(FleetTransport, MessageIntake, Node):
             problems.append(str(exc))
         if problems:
             raise NodeStartError('convoy_node: cannot start: ' + '; '.join(problems))
-        for warning in check(self.params).warnings:
+        for warning in check(self.params, len(self.obstacles)).warnings:
             self.get_logger().warning(warning)
         self.models = models
         self.car_like = frozenset(name for name, m in models.items() if m == RobotModel.CAR_LIKE)
