@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import platform
 import subprocess
 import sys
@@ -154,12 +155,17 @@ def _version(package: str) -> str:
 
 def import_times(repeats: int = 5) -> dict[str, float]:
     """Seconds to import each node's module in a fresh interpreter (median
-    of ``repeats``; the interpreter's own start is not counted)."""
+    of ``repeats``; the interpreter's own start is not counted), with the
+    modules' bytecode cached as on a robot after the first start (an
+    environment that forbids writing it, PYTHONDONTWRITEBYTECODE, would time
+    the compiler on every start instead: a warm-up import writes it)."""
+    env = {name: value for name, value in os.environ.items() if name != 'PYTHONDONTWRITEBYTECODE'}
     out = {}
     for module in ('lttconvoy_ros.nodes.convoy_node', 'lttconvoy_ros.nodes.fake_robot',
                    'lttconvoy_ros.nodes.virtual_target'):
+        subprocess.run([sys.executable, '-c', f'import {module}'], env=env, capture_output=True, check=True)
         probe = f'import time; t = time.perf_counter(); import {module}; print(time.perf_counter() - t)'
-        seconds = [float(subprocess.run([sys.executable, '-c', probe], capture_output=True, text=True,
+        seconds = [float(subprocess.run([sys.executable, '-c', probe], capture_output=True, text=True, env=env,
                                         check=True).stdout) for _ in range(repeats)]
         out[module] = float(np.median(seconds))
     return out
