@@ -46,3 +46,28 @@ def test_the_fault_runs_with_the_wifi_set_up_give_every_convoy_node_its_transpor
     relayed = next(f for f in SCENARIOS if f.relay is not None)
     with pytest.raises(ConvoyError, match='relay'):
         build(relayed, 5.0, 20.0, wifi=True)
+
+
+def test_the_recorder_kill_counts_the_same_window_and_topics_in_both_recordings(tmp_path):
+    """The killed recorder started before the reference and recorded a topic
+    it did not: only what both recorded between the later start and the
+    kill counts (whole-file counts once reported more kept than recorded)."""
+    from lttconvoy_ros.fleet.faults import sigkill_loss
+    from lttconvoy_ros.recording import bag, schema
+
+    second = 1_000_000_000
+
+    def record(path, topics, start_s, end_s):
+        with bag.BagWriter(path) as writer:
+            for k in range(int(start_s * 10), int(end_s * 10)):  # 10 Hz
+                stamp = k * second // 10
+                for topic in topics:
+                    writer.write(topic, schema.POSE_STAMPED, stamp, bag.pose_stamped(stamp, 'map', [0.0, 0.0]))
+
+    record(tmp_path / 'killed', ['/a', '/b'], 0.0, 8.5)   # from 0 s, until its kill took effect
+    record(tmp_path / 'reference', ['/a', '/c'], 2.0, 12.0)
+    loss = sigkill_loss(tmp_path / 'killed', tmp_path / 'reference', 9 * second)
+    assert loss['reference_messages_before_kill'] == 71   # /a at 2.0 .. 9.0 s
+    assert loss['kept_messages'] == 65                    # /a at 2.0 .. 8.4 s
+    assert loss['lost_messages'] == 6
+    assert abs(loss['kept_until_s_before_kill'] - 0.6) < 1e-9

@@ -169,7 +169,8 @@ def markdown(report: dict[str, Any]) -> str:
                          f"| {result['max_error_mps']:.1e} | {result['max_violation']:.1e} | {load} |")
     imports = report.get('imports')
     if imports:
-        lines += ['', f'Importing a node (fresh interpreter, median of 5; goal < {IMPORT_GOAL_S} s):', '',
+        lines += ['', 'Importing a node (fresh interpreter, its bytecode cached as after a first start, median of 5; '
+                  f'goal < {IMPORT_GOAL_S} s):', '',
                   '| module | import (s) |', '|---|---|']
         lines += [f'| {name} | {value:.3f} |' for name, value in imports.items()]
     breakdown = report.get('step_breakdown')

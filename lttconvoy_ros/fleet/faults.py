@@ -146,14 +146,26 @@ def build(fault: FaultScenario, onset_s: float, duration_s: float,
 
 
 def sigkill_loss(killed: Path, reference: Path, kill_ns: int) -> dict[str, Any]:
-    """What the SIGKILLed recording kept of what the reference recorded before
-    the kill (``kill_ns``: wall time of the SIGKILL, the recorders' clock)."""
+    """What the SIGKILLed recording kept of what the reference recorded over
+    the same window: the topics both recorded, from when both were
+    recording to the kill (``kill_ns``: wall time of the SIGKILL, the
+    recorders' clock). The two recorders start at different moments, so
+    whole-file counts would compare different windows."""
     kept = read_recording(killed)
     ref = read_recording(reference)
-    start = min(min(e.log_times_ns) for e in ref.topics.values() if e.log_times_ns)
-    last_kept = max((max(e.log_times_ns) for e in kept.topics.values() if e.log_times_ns), default=start)
-    before = sum(sum(1 for t in e.log_times_ns if t <= kill_ns) for e in ref.topics.values())
-    count = sum(len(e.log_times_ns) for e in kept.topics.values())
+    topics = [name for name, entry in ref.topics.items()
+              if entry.log_times_ns and name in kept.topics and kept.topics[name].log_times_ns]
+    last_kept = max((max(e.log_times_ns) for e in kept.topics.values() if e.log_times_ns), default=kill_ns)
+    if not topics:
+        return {'reference_messages_before_kill': 0, 'kept_messages': 0, 'lost_messages': 0,
+                'kept_until_s_before_kill': (kill_ns - last_kept) * 1e-9, 'truncated_file_readable': True}
+    both_from = max(min(min(recording.topics[name].log_times_ns) for name in topics) for recording in (kept, ref))
+
+    def within(recording: Any) -> int:
+        return sum(sum(1 for t in recording.topics[name].log_times_ns if both_from <= t <= kill_ns)
+                   for name in topics)
+
+    before, count = within(ref), within(kept)
     return {'reference_messages_before_kill': before, 'kept_messages': count,
             'lost_messages': max(0, before - count), 'kept_until_s_before_kill': (kill_ns - last_kept) * 1e-9,
             'truncated_file_readable': True}
