@@ -17,9 +17,19 @@ rclpy = pytest.importorskip('rclpy', reason='rclpy is installed by scripts/setup
 
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import Transform, Twist  # noqa: E402
+from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.qos import qos_profile_sensor_data  # noqa: E402
 from rclpy.serialization import serialize_message  # noqa: E402
-from ros_harness import Feeder, collect, convoy_node, record_steps, status_of, wait_for, wait_for_more  # noqa: E402
+from ros_harness import (  # noqa: E402
+    Feeder,
+    collect,
+    convoy_node,
+    odometry,
+    record_steps,
+    status_of,
+    wait_for,
+    wait_for_more,
+)
 from sensor_msgs.msg import MultiDOFJointState  # noqa: E402
 
 from lttconvoy_ros.core.full_rate import FullRateRange  # noqa: E402
@@ -236,3 +246,35 @@ def _comes_near_and_goes_away(ros: Any) -> None:
     wait_for(lambda: node.tracks['c'].position[1] > reach.release_m + 1.0, what='c farther')
     assert node.dropped == 0, node.summary.last_fault
     assert all(status_of(s).get('state') in ('starting', 'running') for s in states)
+
+
+def test_a_node_with_a_second_source_on_its_own_odometry_sends_no_pose_until_it_is_gone(ros):
+    """A spoofer on a's own odometry (2.2 m off, stamped 0.45 s ahead, 100 Hz):
+    a's track may follow either source, so a sends no fleet state at all
+    while it holds, and the others keep it where it really was; never the
+    spoofed pose. Once the spoofer is gone a sends its pose again."""
+    import time
+
+    sent = collect(ros, MultiDOFJointState, '/a/convoy/fleet_state')
+    diagnostics = collect(ros, DiagnosticArray, '/a/convoy/state')
+    convoy_node(ros, **COMPACT)
+    Feeder(ros, {'a': (0.0, 0.0)})
+    StateFeeder(ros, {'b': (3.0, 0.0), 'c': (0.0, 3.0)})
+    wait_for(lambda: any(m.twist for m in sent), what="a's fleet state while it runs")
+    with ros.outside_publisher(Odometry, '/a/odom', qos_profile_sensor_data) as spoof:
+        began, held_at = time.monotonic(), None
+        while time.monotonic() - began < 4.0:
+            msg = odometry(ros.probe, 2.2, 0.0)
+            msg.header.stamp.nanosec += 450_000_000  # the stamp's fraction carries into the seconds below
+            msg.header.stamp.sec += msg.header.stamp.nanosec // 1_000_000_000
+            msg.header.stamp.nanosec %= 1_000_000_000
+            spoof.publish(msg)
+            if held_at is None and any(status_of(d).get('state') == 'untrusted input' for d in diagnostics):
+                held_at = len(sent)
+            time.sleep(0.01)
+        assert held_at is not None, 'a never held on its two sources'
+        assert len(sent) <= held_at + 1  # at most one already on its way when it held
+    assert all(abs(m.transforms[0].translation.x) < 0.5 for m in sent), 'the spoofed pose was sent'
+    count = len(sent)
+    wait_for(lambda: len(sent) > count + 3, timeout_s=15, what="a's pose again once the spoofer is gone")
+    assert all(abs(m.transforms[0].translation.x) < 0.5 for m in sent)

@@ -80,6 +80,8 @@ def _subscribe_fleet(node: Any, neighbour_pose_topic: str) -> list[str]:
             pose_message, topic, _raw(node, f'{name} pose', partial(read_pose, layout=node.pose_type),
                                       partial(node._on_pose, name)), qos_profile_sensor_data, raw=True)
         guarded.append(subscription.topic_name)
+        if name == node.robot:
+            node.own_pose_topic = subscription.topic_name
     return guarded
 
 

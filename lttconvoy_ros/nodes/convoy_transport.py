@@ -28,6 +28,8 @@ class FleetTransport:
 
     view: Any
     params: Any
+    own_pose_topic: str
+    duplicated: list[str]
 
     def _transport(self) -> list[str]:
         """How the other robots are heard and this one is sent (neighbour_transport, fleet_state_rate_hz,
@@ -52,7 +54,7 @@ class FleetTransport:
         # Only a newer pose: the others refuse a stamp they have had (a replay), and
         # several refusals would mark this robot's stream as conflicting.
         if self.fleet_state_pub is None or own is None or own.stamp_ns <= self._fleet_state_stamp_ns \
-                or not self.fleet_state_schedule.due(now_s):
+                or not self.fleet_state_schedule.due(now_s) or self._own_pose_untrusted(now_s):
             return
         self._fleet_state_stamp_ns = own.stamp_ns
         half_yaw = 0.5 * own.yaw
@@ -61,6 +63,15 @@ class FleetTransport:
         self.fleet_state_pub.publish(state)
         if self.fleet_summary_pub is not None and self.summary_schedule.due(now_s):
             self.fleet_summary_pub.publish(state)  # a copy: a robot hearing both takes the stamp once
+
+    def _own_pose_untrusted(self, now_s: float) -> bool:
+        """Two sources on this robot's own pose (a second publisher, or
+        messages that conflict): its track may follow either, so it sends no
+        pose at all. The others then keep it where they last heard it, and
+        it stands (this node holds it); with the pose they would take
+        whichever source the track follows, and could drive into the real
+        robot."""
+        return self.own_pose_topic in self.duplicated or self.robot in self.view.conflicts(now_s)
 
     def _on_fleet_state(self, name: str, state: WireFleetState, summary: bool = False) -> None:
         """A neighbour's pose and, while its controller steers it, its u*
