@@ -170,8 +170,7 @@ def markdown(report: dict[str, Any]) -> str:
     imports = report.get('imports')
     if imports:
         lines += ['', 'Importing a node (fresh interpreter, its bytecode cached as after a first start, median of 5; '
-                  f'goal < {IMPORT_GOAL_S} s):', '',
-                  '| module | import (s) |', '|---|---|']
+                  f'goal < {IMPORT_GOAL_S} s):', '', '| module | import (s) |', '|---|---|']
         lines += [f'| {name} | {value:.3f} |' for name, value in imports.items()]
     breakdown = report.get('step_breakdown')
     if breakdown:
