@@ -88,7 +88,8 @@ def declare_parameters(node: Node) -> None:
         d(name, float(getattr(defaults, name)),
           descriptor(field_spec.description, unit=field_spec.unit, low=0.0))  # type: ignore[union-attr]
     d('obstacles', [0.0], descriptor('static obstacles, flattened [x, y, (z,) radius, ...] in the world '
-                                     'frame; [] or [0.0] for none', unit='m'))
+                                     'frame; [] or [0.0] for none (formulation faithful: the paper\'s rows '
+                                     'let a robot following the target into one; warned at start-up)', unit='m'))
     d('max_speed', 1.5, descriptor('vehicle speed limit', unit='m/s', low=0.0))
     d('max_yaw_rate', 2.0, descriptor('vehicle yaw-rate limit', unit='rad/s', low=0.0))
     d('min_turning_radius', 0.0, descriptor('0 for robots that turn on the spot; Hunter 1.0: 1.37 '
