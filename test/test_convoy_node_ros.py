@@ -5,6 +5,7 @@ on /diagnostics and the RViz markers."""
 from __future__ import annotations
 
 import math
+import time
 from typing import Any
 
 import pytest
@@ -187,3 +188,18 @@ def test_after_the_start_up_wait_a_node_convoys_without_a_robot_never_heard(ros)
     feeder = Feeder(ros, FLEET)
     feeder.silent.add('c')
     wait_for(lambda: any(moving(c) for c in commands), what='a moving command after the wait')
+
+
+def test_once_a_stop_is_requested_the_node_neither_ticks_nor_takes_messages(ros):
+    """What arrives after SIGINT/SIGTERM is left alone (run_node answers
+    stop_requested), so that a backlog on a busy machine cannot hold the
+    node in its spin past its stop deadline."""
+    commands = collect(ros, Twist, '/a/cmd_vel')
+    node = convoy_node(ros)
+    Feeder(ros, FLEET)
+    wait_for(lambda: any(moving(c) for c in commands), what='a moving command')
+    node.stop_requested = lambda: True
+    stamp = node.tracks['a'].stamp_ns
+    count = len(commands)
+    time.sleep(0.5)  # ten odometry periods
+    assert node.tracks['a'].stamp_ns == stamp and len(commands) <= count + 1

@@ -73,6 +73,7 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
         try:
             node = factory()
             check_overrides(node)
+            node.stop_requested = lambda: stop['requested']  # type: ignore[attr-defined]
         except (ConvoyError, ParameterException, RCLError, TypeError, ValueError) as exc:
             _refuse(exc)
         else:

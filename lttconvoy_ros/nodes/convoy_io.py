@@ -39,8 +39,13 @@ TARGET_MESSAGES = {'pose': PoseStamped, 'pose_with_covariance': PoseWithCovarian
 
 def _raw(node: Any, what: str, read: Callable[[bytes], Any], handle: Callable[[Any], None]) -> Callable[[bytes], None]:
     """A raw subscription's callback: ``read`` the bytes, then ``handle`` what
-    they hold; bytes that do not parse are dropped and counted."""
+    they hold; bytes that do not parse are dropped and counted. Once a stop
+    is requested it does nothing: on a machine too busy to keep up, the
+    messages queued by then would hold the node in its spin past its stop
+    deadline."""
     def callback(data: bytes) -> None:
+        if node.stop_requested():
+            return
         try:
             message = read(data)
         except WireError as exc:

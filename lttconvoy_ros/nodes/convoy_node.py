@@ -212,7 +212,14 @@ class ConvoyNode(FleetTransport, MessageIntake, Node):
             return track.position[:self.params.dimension].copy()
         return lookahead_point(track.position[:2], track.yaw, self.params.lookahead)
 
+    def stop_requested(self) -> bool:
+        """Whether the process was asked to stop (SIGINT, SIGTERM): run_node
+        replaces this with its own answer; a node spun elsewhere never is."""
+        return False
+
     def _tick(self) -> None:
+        if self.stop_requested():  # the last zero command follows from the shutdown
+            return
         self._tick_ns = self.get_clock().now().nanoseconds
         now_s = self._tick_ns * 1e-9
         self.schedule.last_step_s = now_s
