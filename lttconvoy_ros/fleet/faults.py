@@ -156,10 +156,9 @@ def sigkill_loss(killed: Path, reference: Path, kill_ns: int) -> dict[str, Any]:
     topics = [name for name, entry in ref.topics.items()
               if entry.log_times_ns and name in kept.topics and kept.topics[name].log_times_ns]
     last_kept = max((max(e.log_times_ns) for e in kept.topics.values() if e.log_times_ns), default=kill_ns)
-    if not topics:
-        return {'reference_messages_before_kill': 0, 'kept_messages': 0, 'lost_messages': 0,
-                'kept_until_s_before_kill': (kill_ns - last_kept) * 1e-9, 'truncated_file_readable': True}
-    both_from = max(min(min(recording.topics[name].log_times_ns) for name in topics) for recording in (kept, ref))
+    # From when both were recording (no common topic: an empty window).
+    both_from = (max(min(min(r.topics[name].log_times_ns) for name in topics) for r in (kept, ref))
+                 if topics else kill_ns)
 
     def within(recording: Any) -> int:
         return sum(sum(1 for t in recording.topics[name].log_times_ns if both_from <= t <= kill_ns)
