@@ -9,15 +9,15 @@ from lttconvoy_ros.core.geometry import Arena, Obstacle
 from lttconvoy_ros.core.params import PAPER_2D, PAPER_3D
 from lttconvoy_ros.core.qp.one_robot import SCREEN_WITH_NUMPY_FROM, one_robot_rows
 from lttconvoy_ros.core.qp.rows import BodyOffsets, build_rows, obstacle_arrays
-from lttconvoy_ros.core.vocabulary import NeighbourKind
+from lttconvoy_ros.core.vocabulary import NeighbourKind, RowKind
 
 KINDS = [NeighbourKind.ABSENT, NeighbourKind.MOVING, NeighbourKind.STANDING, NeighbourKind.STEERED]
 
 
-def _draw(rng, params, others, obstacles, coincident):
+def _draw(rng, params, others, obstacles, coincident, spread=6.0):
     n = params.dimension
     x = rng.uniform(-3, 3, n)
-    points = x + rng.uniform(-6, 6, (others, n))
+    points = x + rng.uniform(-spread, spread, (others, n))
     if coincident and others:
         points[0] = x  # two robots at one point: the direction is the first axis
     kinds = rng.choice(KINDS, others).astype(np.int8)
@@ -38,12 +38,15 @@ def _same(one, batch):
 
 @pytest.mark.parametrize('params', [PAPER_2D, PAPER_3D], ids=['2D', '3D'])
 @pytest.mark.parametrize('formulation', ['faithful', 'standoff'])
-@pytest.mark.parametrize('others', [0, 3, SCREEN_WITH_NUMPY_FROM + 5])
-def test_the_one_robot_rows_are_the_batched_builders_rows(params, formulation, others):
-    rng = np.random.default_rng(others + 7 * params.dimension)
+@pytest.mark.parametrize('others,spread', [(0, 6.0), (3, 6.0), (SCREEN_WITH_NUMPY_FROM + 5, 6.0),
+                                           (SCREEN_WITH_NUMPY_FROM + 5, 2.5)],
+                         ids=['alone', 'few', 'many screened', 'many within R'])
+def test_the_one_robot_rows_are_the_batched_builders_rows(params, formulation, others, spread):
+    rng = np.random.default_rng(others + 7 * params.dimension + int(spread))
     params = params.replace(formulation=formulation)
+    most_within_r = 0
     for draw in range(60):
-        x, points, kinds, target, v_hat, centers = _draw(rng, params, others, draw % 3, draw % 7 == 0)
+        x, points, kinds, target, v_hat, centers = _draw(rng, params, others, draw % 3, draw % 7 == 0, spread)
         obstacles = [Obstacle(tuple(c), float(rng.uniform(0.2, 1.0))) for c in centers]
         obstacle_centers, obstacle_radii = obstacle_arrays(obstacles, params.dimension)
         standoff = (float(rng.uniform(1, 4)), float(rng.uniform(0.3, 0.9))) if params.standoff else None
@@ -55,6 +58,9 @@ def test_the_one_robot_rows_are_the_batched_builders_rows(params, formulation, o
         batch = build_rows(params, x[None], points, kinds[None], target, v_hat[None], obstacle_centers,
                            obstacle_radii, standoff, body, velocities, arena)
         _same(one, batch)
+        most_within_r = max(most_within_r, int(np.isin(one.kind, (RowKind.NEIGHBOUR, RowKind.STATIC)).sum()))
+    if spread < 3.0:  # many within R after the screen
+        assert most_within_r >= SCREEN_WITH_NUMPY_FROM
 
 
 def test_only_robots_within_the_sensing_radius_get_rows_in_both_screens():

@@ -114,6 +114,7 @@ class FleetController:
         self._workspaces: dict[int, OsqpWorkspace] = {}
         self._daqp = params.qp_solver == QpSolver.DAQP
         self._linear = np.zeros(n + 1)  # the QP's linear term -2 nominal, 0 (for the slack)
+        self._linear_u = self._linear[:-1]
         self._detours = DetourMemory(params.control_period_s)  # by slot: what each robot's detour follows
         self._radii: dict[int, tuple[float, float]] = {}  # working count -> (rho, rho_min), one robot
 
@@ -232,8 +233,8 @@ class FleetController:
         z, status, iterations = self._solve_one(rows.matrix, rows.upper, nominal, 0)
         if z is None:
             z, ok = np.zeros(n + 1), False
-        else:
-            ok = self._feasible_alone(rows, z)
+        else:  # _solve_one leaves the box and delta >= 0 exact: the rows remain
+            ok = self._rows_hold(rows, z)
         result = FleetStep(z[None, :n], z[n:], np.zeros(1, dtype=bool), [status], [''],
                            np.array([min(rows.barrier.tolist())]), np.zeros(1), np.array([iterations]), rows, 0.0)
         return result, [] if ok else [0]
@@ -373,24 +374,29 @@ class FleetController:
         return ok & (np.abs(u).max(axis=1) <= zeta * (1 + FEASIBILITY_TOL)) & (slack >= 0)
 
     def _feasible_alone(self, rows: RowBatch, z: np.ndarray) -> bool:
-        """One robot's z = [u, delta]: every row (M z, the slack's column is
-        only the target row's), the box and delta >= 0 (to FEASIBILITY_TOL)."""
+        """One robot's z = [u, delta]: every row, the box and delta >= 0 (to FEASIBILITY_TOL)."""
         values = z.tolist()
         if values[-1] < 0 or max(map(abs, values[:-1])) > self.params.input_limit * (1 + FEASIBILITY_TOL):
             return False
-        residual = rows.matrix @ z - rows.upper  # every row within the tolerance (a NaN is not), else the scaled test
+        return self._rows_hold(rows, z)
+
+    @staticmethod
+    def _rows_hold(rows: RowBatch, z: np.ndarray) -> bool:
+        """One robot's rows M z <= upper (the slack's column is only the target
+        row's) to FEASIBILITY_TOL, scaled by max(1, |upper|); a NaN fails."""
+        residual = rows.matrix @ z - rows.upper  # every row within the tolerance, else the scaled test
         return (all(value <= FEASIBILITY_TOL for value in residual.tolist())
                 or bool((residual <= FEASIBILITY_TOL * np.maximum(1.0, np.abs(rows.upper))).all()))
 
     def _solve_one(self, matrix: np.ndarray, upper: np.ndarray, nominal: np.ndarray,
                    slot: int) -> tuple[np.ndarray | None, str, int]:
-        if self.params.qp_solver == QpSolver.OSQP:
+        if not self._daqp:
             workspace = self._workspaces.get(slot)
             if workspace is None:
                 workspace = self._workspaces[slot] = OsqpWorkspace(self.params, max(8, len(upper)))
             z, status, iterations = workspace.solve(matrix, upper, nominal)
         else:
-            np.multiply(nominal, -2.0, out=self._linear[:-1])  # DAQP does not keep it
+            np.multiply(nominal, -2.0, out=self._linear_u)  # DAQP does not keep it
             z, status, iterations = self._dense.solve(self._linear, matrix, upper)
         if z is not None:  # bounds hold up to rounding: make them exact
             zeta, values = self.params.input_limit, z.tolist()

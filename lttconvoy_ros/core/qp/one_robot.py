@@ -6,7 +6,8 @@ few elements every numpy call costs about a microsecond whatever its size,
 so the batched builder spends more on its bookkeeping (owners, gathers,
 index lists) than on the rows. Here each row is a handful of float
 operations, and the arrays are made once at the end. The neighbours are
-screened by distance with numpy when there are many. The two builders are
+screened by distance with numpy when there are many. (Their rows computed
+with numpy, even 15 within R, took longer than this loop.) The two builders are
 tested against each other on every kind of row.
 """
 
@@ -36,14 +37,6 @@ def _unit(offset: list[float]) -> tuple[float, list[float]]:
     if distance > COINCIDENT_M:
         return distance, [c / distance for c in offset]
     return distance, [1.0] + [0.0] * (len(offset) - 1)
-
-
-def _direction(x: list[float], point: list[float], distance: float) -> list[float]:
-    """(x - point) / distance, ``distance`` = |x - point|; the first axis if
-    the two coincide (as :func:`_unit`)."""
-    if distance > COINCIDENT_M:
-        return [(a - b) / distance for a, b in zip(x, point, strict=True)]
-    return [1.0] + [0.0] * (len(x) - 1)
 
 
 def _dot(p: list[float], q: list[float]) -> float:
@@ -88,7 +81,8 @@ def one_robot_rows(params: ConvoyParams, position: np.ndarray, others: np.ndarra
     head = len(upper)
     barrier, radius = [math.inf] * head, [math.nan] * head
     measured: list[float] | None = None if other_velocities is None else [math.nan] * head
-    candidates = range(len(kinds))
+    margin = 0.0 if standoff is None else float(reaction_margin(params, math.sqrt(_dot(v, v))))
+    candidates: range | list[int] = range(len(kinds))
     if len(kinds) >= SCREEN_WITH_NUMPY_FROM:
         away = position - others
         candidates = ((np.einsum('ki,ki->k', away, away) <= params.sensing_radius ** 2)
@@ -96,33 +90,37 @@ def one_robot_rows(params: ConvoyParams, position: np.ndarray, others: np.ndarra
     points, kind_of, offsets = others.tolist(), kinds.tolist(), None if body is None else body.others.tolist()
     velocities = None if other_velocities is None else other_velocities.tolist()
     big_r = params.sensing_radius
-    margin = 0.0 if standoff is None else float(reaction_margin(params, math.sqrt(_dot(v, v))))
     full_pair = velocities if standoff is not None else None  # moving neighbours' rows for the pair in full
     for j in candidates:
         point = points[j]
         distance = math.dist(x, point)
         if distance > big_r or kind_of[j] == _ABSENT:
             continue
-        e = _direction(x, point, distance)
+        # The row's -e, and -(-e . w) for e . w (negation is exact).
+        if distance > COINCIDENT_M:
+            row = [(b - a) / distance for a, b in zip(x, point)]
+        else:
+            row = [-1.0] + [0.0] * (len(x) - 1)
         size = r if offsets is None else r + own + offsets[j]
         h = distance - size
         moving = kind_of[j] == _MOVING
         if standoff is not None and not moving:  # it stands, or moves as measured
-            relative = 0.0 if velocities is None else _dot(e, velocities[j])
+            relative = 0.0 if velocities is None else -_dot(row, velocities[j])
         else:
-            relative = _dot(e, v)
-        matrix.append([-c for c in e] + [0.0])
+            relative = -_dot(row, v)
         bound = gamma * (h - margin if moving else h) - relative
         if moving and full_pair is not None:  # its share not done: the pair in full
-            bound = min(bound, 2 * gamma * (h - margin) - _dot(e, full_pair[j]))
+            bound = min(bound, 2 * gamma * (h - margin) + _dot(row, full_pair[j]))
+        if measured is not None and velocities is not None:  # (both or neither)
+            trusted = float(reaction_margin(params, math.sqrt(_dot(velocities[j], velocities[j]))))
+            measured.append(2 * gamma * (h - trusted) + _dot(row, velocities[j]) if moving else math.nan)
+        row.append(0.0)
+        matrix.append(row)
         upper.append(bound)
         kind.append(_NEIGHBOUR if moving else _STATIC)
         index.append(j)
         barrier.append(h)
         radius.append(size)
-        if measured is not None and velocities is not None:  # (both or neither)
-            trusted = float(reaction_margin(params, math.sqrt(_dot(velocities[j], velocities[j]))))
-            measured.append(2 * gamma * (h - trusted) - _dot(e, velocities[j]) if moving else math.nan)
     for k, (center, size) in enumerate(zip(obstacle_centers.tolist(), obstacle_radii.tolist(), strict=True)):
         distance, e = _unit(_minus(x, center))
         size += own
@@ -140,3 +138,4 @@ def one_robot_rows(params: ConvoyParams, position: np.ndarray, others: np.ndarra
                     np.array(radius), None if measured is None else np.array(measured))
     return rows if arena is None else with_walls(params, rows, position[None], arena,
                                                  None if body is None else body.own)
+
