@@ -66,6 +66,71 @@ def test_the_goals_table_says_met_only_where_every_instance_set_meets_the_goal()
     assert '(probe node, 6 neighbours) | 5.50 ms | not met |' in table
 
 
+def test_a_goal_not_met_comes_with_its_cause_as_the_run_measured_it():
+    from lttconvoy_ros.experiments import bench_sim_parts as parts
+    from lttconvoy_ros.experiments.bench import fleet_label
+    from lttconvoy_ros.experiments.bench_step import (
+        ESTIMATOR_PART,
+        FLOOR_ROWS_PART,
+        NID_PART,
+        NODE_ROWS_PART,
+        QP_STEP_PART,
+    )
+
+    breakdown = {FLOOR: 40.0, FLOOR_ROWS_PART: 25.0, NODE_ROWS_PART: 12.0, QP_STEP_PART: 60.0, ESTIMATOR_PART: 11.0,
+                 NID_PART: 3.0}
+    case = 'paper 2D (demo_2d), one run'
+    group = _group(100.0, 40.0)
+    group['results'][NODE_STEP]['p99_us'] = 350.0
+    group['results'][FLOOR]['p99_us'] = 120.0
+    report = {'control_step': [{**group, 'load_average': [0.9, 1.1]}],
+              'step_breakdown': [{'instances': 'five', 'median_us': breakdown},
+                                 {'instances': 'thirty', 'median_us': {**breakdown, NODE_ROWS_PART: 50.0}}],
+              'simulator': [{'case': case, 'robot_steps_per_cpu_s': 7_000.0},
+                            {'case': fleet_label(100), 'us_per_robot_step': 30.0},
+                            {'case': fleet_label(1000), 'us_per_robot_step': 60.0}],
+              'simulator_parts': [{'case': case, 'total_us': 140.0,
+                                   'us_per_robot_step': {parts.SOLVES: 15.0, parts.ROWS: 35.0, parts.QP_REST: 40.0}},
+                                  {'case': fleet_label(100), 'us_per_robot_step': {parts.SEEN: 3.0, parts.ROWS: 9.0}},
+                                  {'case': fleet_label(1000),
+                                   'us_per_robot_step': {parts.SEEN: 12.0, parts.ROWS: 30.0}}],
+              'node_load': [{'neighbours': 6, 'cpu_fraction': 0.062, 'latency_p50_ms': 1.2, 'latency_p99_ms': 5.2,
+                             **WIFI_LOAD},
+                            {'neighbours': 6, 'cpu_fraction': 0.016, 'latency_p50_ms': 0.9, 'latency_p99_ms': 2.8,
+                             **WIFI_LOAD, 'floor': True}]}
+    rows = {line.split(' | ')[0].lstrip('| '): line for line in goals(report)}
+    step = rows['node step median <= 2x the floor']
+    assert "| not met | five: over the floor's 40 us, the estimator's part of a tick 11 us, the NID's 3 us" in step
+    assert "thirty: the node's rows 50 us against the floor's 25 us" in step
+    tail = rows['node step p99 < 300 us (idle machine)']
+    assert "p99 is up to 3.0x its median in the same passes: the tail is the machine's (1-minute load 0.90" in tail
+    assert ('140 us per robot-step (the goal leaves 20): the DAQP solves 15 us, the rows 35 us, the rest of the QP '
+            'step 40 us, the rest 50 us') in rows['one simulator run >= 50,000 robot-steps per CPU-second (paper '
+                                                  'scenarios)']
+    assert 'transport floor (rclpy and DDS, the same messages): 1.6 % of a core' in step.join(rows.values())
+    assert "the package's Python in the callbacks: the other 4.6 %" in rows[
+        'convoy node < 5 % of a core at 20 Hz, 6 neighbours (WiFi set-up)']
+    assert 'p99 2.80 ms' in rows['odometry arrival -> cmd_vel arrival p99 < 5 ms (probe node, 6 neighbours)']
+    assert rows['u within 1e-9 m/s of the exact reference'].endswith('| met |  |')  # met: no cause
+    flat = rows["cost per robot-step flat to N = 1000 (at most 1.25x N = 100's)"]
+    assert '| 60.0 us against 30.0 us (2.00x) | not met | per robot-step, who sees whom 3 -> 12 us' in flat
+    assert 'the rows 9 -> 30 us from N = 100 to 1000' in flat
+
+
+def test_the_simulator_parts_add_up_to_the_run_and_the_timers_are_taken_out():
+    from lttconvoy_ros.core.estimator import TargetVelocityEstimator
+    from lttconvoy_ros.core.qp.solvers import DenseSolver
+    from lttconvoy_ros.experiments.bench_sim_parts import SOLVES, simulator_parts
+
+    update, solve = TargetVelocityEstimator.update, DenseSolver.solve
+    for case in simulator_parts(quick=True):
+        us = case['us_per_robot_step']
+        assert case['robot_steps'] > 0 and us[SOLVES] > 0
+        assert sum(us.values()) == pytest.approx(case['total_us'])
+        assert all(value >= 0 for name, value in us.items() if not name.startswith('rest of the step'))
+    assert TargetVelocityEstimator.update is update and DenseSolver.solve is solve
+
+
 def test_the_node_load_feeder_places_the_fleet_on_its_standoff_circle():
     from lttconvoy_ros.experiments.node_load import ring, robot_names
 

@@ -278,3 +278,23 @@ def test_a_node_with_a_second_source_on_its_own_odometry_sends_no_pose_until_it_
     count = len(sent)
     wait_for(lambda: len(sent) > count + 3, timeout_s=15, what="a's pose again once the spoofer is gone")
     assert all(abs(m.transforms[0].translation.x) < 0.5 for m in sent)
+
+
+def test_the_benchmarks_transport_floor_has_the_convoy_nodes_subscriptions_and_publishers(ros):
+    """The bench's floor (rclpy and DDS alone) stands in for a convoy node with
+    the WiFi set-up: the same topics in, of the same types, once its
+    neighbours are near; the same out but the markers (sent only to a
+    subscriber)."""
+    from lttconvoy_ros.experiments.node_floor import floor_node
+
+    node = convoy_node(ros, namespace='/robot1', fleet=['robot1', 'robot2', 'robot3'], **SUMMARY)
+    floor = ros.add(floor_node(2, 20.0, 10.0, 2.0, 1.0, context=ros.context))
+    Feeder(ros, {'robot1': (0.0, 0.0)})
+    StateFeeder(ros, {'robot2': (3.0, 0.0), 'robot3': (0.0, 3.0)}, summary_every=5)
+    wait_for(lambda: set(node.full_rate) == {'robot2', 'robot3'}, what='both neighbours at the full rate')
+
+    def interfaces(entities):
+        return {(entity.topic_name, entity.msg_type) for entity in entities}
+    assert interfaces(floor.subscriptions) == interfaces(node.subscriptions)
+    markers = {(topic, kind) for topic, kind in interfaces(node.publishers) if topic.endswith('/convoy/markers')}
+    assert len(markers) == 1 and interfaces(floor.publishers) == interfaces(node.publishers) - markers

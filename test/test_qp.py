@@ -294,6 +294,6 @@ def test_the_lone_robots_answer_check_refuses_a_nan_row_wherever_it_is(row):
     assert rows.upper.shape == (3,)
     z = np.zeros(3)
     z[2] = max(0.0, -rows.upper[0])  # the slack makes the target row hold at u = 0
-    assert controller.fleet._feasible_alone(rows, z)
+    assert controller.fleet._rows_hold(rows, z)
     rows.upper[row] = math.nan
-    assert not controller.fleet._feasible_alone(rows, z)
+    assert not controller.fleet._rows_hold(rows, z)

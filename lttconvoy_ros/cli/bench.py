@@ -15,6 +15,7 @@ import sys
 from pathlib import Path
 
 from ..experiments.bench import LOAD_CASES, markdown, simulator_throughput, trajectory_digests
+from ..experiments.bench_sim_parts import simulator_parts
 from ..experiments.bench_step import control_step_groups, step_breakdown
 from ..experiments.node_load import node_load
 from ..experiments.node_timing import fleet_timing, import_times, machine_note
@@ -46,7 +47,8 @@ def _run(args: argparse.Namespace) -> int:
         ensure_isolated()  # the fleet part starts DDS
     report = {'machine': machine_note(), 'control_step': control_step_groups(args.quick),
               'step_breakdown': step_breakdown(args.quick), 'imports': import_times(),
-              'simulator': simulator_throughput(args.quick), 'digests': trajectory_digests()}
+              'simulator': simulator_throughput(args.quick), 'simulator_parts': simulator_parts(args.quick),
+              'digests': trajectory_digests()}
     if not args.no_fleet:
         seconds = 10.0 if args.quick else 20.0
         report['node_load'] = [node_load(neighbours, seconds, **how) for neighbours, how in LOAD_CASES]

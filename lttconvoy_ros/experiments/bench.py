@@ -18,7 +18,15 @@ from dataclasses import replace
 from typing import Any
 
 from ..fleet.runner import WIFI_SET_UP
-from .bench_step import FLOOR, NODE_STEP
+from .bench_step import (
+    ESTIMATOR_PART,
+    FLOOR,
+    FLOOR_ROWS_PART,
+    NID_PART,
+    NODE_ROWS_PART,
+    NODE_STEP,
+    QP_STEP_PART,
+)
 
 # The goals the tables are judged against.
 FLOOR_RATIO_GOAL = 2.0      # the node step's median within this many times the floor's
@@ -27,7 +35,7 @@ IMPORT_GOAL_S = 0.3         # importing a node, s
 
 
 def simulator_throughput(quick: bool) -> list[dict[str, Any]]:
-    from ..core.scenarios import load_builtin, scenario_from_dict
+    from ..core.scenarios import load_builtin
     from ..core.simulator import simulate_many
     from .batch import Case, build_scenario
 
@@ -41,15 +49,8 @@ def simulator_throughput(quick: bool) -> list[dict[str, Any]]:
                                (Case(3, 6, 'holonomic', 'line', 'plain'), 5.0)):
             cases.append((f'{case.name}, {formulation}, {runs} seeded runs side by side',
                           [build_scenario(case, seed, formulation) for seed in range(runs)], duration))
-    for count in ((10, 30) if quick else (10, 30, 100, 300)):
-        side = math.ceil(math.sqrt(count))
-        # Fixed density: a grid 2 m apart, the target in the middle.
-        positions = [[2.0 * (k % side), 2.0 * (k // side)] for k in range(count)]
-        centre = [2.0 * (side - 1) / 2 + 1.0, 2.0 * (side - 1) / 2 + 1.0]
-        scenario = scenario_from_dict({'params': {'dimension': 2}, 'duration_s': 2.0,
-                                       'robots': [{'name': f'r{k}', 'position': p} for k, p in enumerate(positions)],
-                                       'target': {'motion': 'static', 'start': centre}})
-        cases.append((f'2D fleet N={count}, fixed density (2 m grid), one run', [scenario], 2.0))
+    for count in ((10, 30) if quick else FLEET_SIZES):
+        cases.append((fleet_label(count), [fixed_density_fleet(count)], 2.0))
     for label, scenarios, duration in cases:
         scenarios = [replace(scenario, duration_s=duration,
                              robots=tuple(replace(r, model='holonomic') for r in scenario.robots))
@@ -65,6 +66,27 @@ def simulator_throughput(quick: bool) -> list[dict[str, Any]]:
                      'load_average': load})
         print(f"{label:70s} {rows[-1]['robot_steps_per_cpu_s']:10.0f} robot-steps per CPU-second", file=sys.stderr)
     return rows
+
+
+FLEET_SIZES = (10, 30, 100, 300, 1000)
+# Cost per robot-step flat: at the largest fleet at most this many times the reference fleet's.
+FLAT_N, FLAT_REFERENCE_N, FLAT_RATIO_GOAL = 1000, 100, 1.25
+
+
+def fleet_label(count: int) -> str:
+    return f'2D fleet N={count}, fixed density (2 m grid), one run'
+
+
+def fixed_density_fleet(count: int) -> Any:
+    """A 2D fleet of ``count`` on a grid 2 m apart, a static target in the middle, 2 s."""
+    from ..core.scenarios import scenario_from_dict
+
+    side = math.ceil(math.sqrt(count))
+    positions = [[2.0 * (k % side), 2.0 * (k // side)] for k in range(count)]
+    centre = [2.0 * (side - 1) / 2 + 1.0, 2.0 * (side - 1) / 2 + 1.0]
+    return scenario_from_dict({'params': {'dimension': 2}, 'duration_s': 2.0,
+                               'robots': [{'name': f'r{k}', 'position': p} for k, p in enumerate(positions)],
+                               'target': {'motion': 'static', 'start': centre}})
 
 
 DIGEST_DURATION_S = 30.0  # of each built-in scenario's trajectories
@@ -98,49 +120,126 @@ LOAD_NEIGHBOURS = 6
 FLEET_NEIGHBOURS = 30
 WIFI_LOAD = {('transport' if key == 'neighbour_transport' else key): value for key, value in WIFI_SET_UP.items()}
 LOAD_CASES = [(LOAD_NEIGHBOURS, {'transport': 'odometry'}), (LOAD_NEIGHBOURS, WIFI_LOAD),
+              (LOAD_NEIGHBOURS, {**WIFI_LOAD, 'floor': True}),
               (FLEET_NEIGHBOURS, {'transport': 'odometry'}), (FLEET_NEIGHBOURS, WIFI_LOAD)]
-"""(neighbours, node_load keyword arguments) of the node-load rows."""
+"""(neighbours, node_load keyword arguments) of the node-load rows; ``floor``:
+the transport floor (:mod:`.node_floor`) in the convoy node's place."""
 
 
 def _wifi(row: dict[str, Any]) -> bool:
-    return row.get('transport') == 'fleet_state' and row.get('state_rate_hz') == WIFI_LOAD['state_rate_hz']
+    return (row.get('transport') == 'fleet_state' and row.get('state_rate_hz') == WIFI_LOAD['state_rate_hz']
+            and not row.get('floor'))
 
 
 def goals(report: dict[str, Any]) -> list[str]:
-    """The goals' table: each goal, what was measured, met or not."""
+    """The goals' table: each goal, what was measured, met or not, and for a
+    goal not met its cause as this run measured it.
+
+    Long because each goal is one short paragraph of the same table."""
     node = [g['results'][NODE_STEP] for g in report['control_step'] if 'median_us' in g['results'].get(NODE_STEP, {})]
     floor = [g['results'][FLOOR] for g in report['control_step'] if 'median_us' in g['results'].get(FLOOR, {})]
     rows = []
     if node and floor:
         ratios = [a['median_us'] / b['median_us'] for a, b in zip(node, floor, strict=True)]
         rows.append((f'node step median <= {FLOOR_RATIO_GOAL:.0f}x the floor', f'{min(ratios):.2f}-{max(ratios):.2f}x',
-                     max(ratios) <= FLOOR_RATIO_GOAL))
+                     max(ratios) <= FLOOR_RATIO_GOAL, _step_cause(report)))
         worst_p99 = max(result['p99_us'] for result in node)
-        rows.append(('node step p99 < 300 us (idle machine)', f'{worst_p99:.0f} us', worst_p99 < 300))
+        loads = [load for g in report['control_step'] for load in g.get('load_average', [])]
+        floor_tail = max(result['p99_us'] / result['median_us'] for result in floor)
+        rows.append(('node step p99 < 300 us (idle machine)', f'{worst_p99:.0f} us', worst_p99 < 300,
+                     f"the floor's own p99 is up to {floor_tail:.1f}x its median in the same passes: the tail is "
+                     f"the machine's (1-minute load {min(loads, default=math.nan):.2f}-"
+                     f"{max(loads, default=math.nan):.2f})"))
         error = max(result['max_error_mps'] for result in node)
-        rows.append(('u within 1e-9 m/s of the exact reference', f'{error:.1e}', error <= 1e-9))
+        rows.append(('u within 1e-9 m/s of the exact reference', f'{error:.1e}', error <= 1e-9, ''))
     single = [row for row in report['simulator'] if row['case'].endswith('one run') and 'paper' in row['case']]
     if single:
-        slowest = min(row['robot_steps_per_cpu_s'] for row in single)
+        slowest = min(single, key=lambda row: row['robot_steps_per_cpu_s'])
         rows.append((f'one simulator run >= {SIMULATOR_GOAL:,} robot-steps per CPU-second (paper scenarios)',
-                     f'{slowest:,.0f}', slowest >= SIMULATOR_GOAL))
+                     f"{slowest['robot_steps_per_cpu_s']:,.0f}", slowest['robot_steps_per_cpu_s'] >= SIMULATOR_GOAL,
+                     _simulator_cause(report, slowest['case'])))
+    per_step = {row['case']: row['us_per_robot_step'] for row in report['simulator'] if 'us_per_robot_step' in row}
+    if fleet_label(FLAT_N) in per_step and fleet_label(FLAT_REFERENCE_N) in per_step:
+        big, reference = per_step[fleet_label(FLAT_N)], per_step[fleet_label(FLAT_REFERENCE_N)]
+        rows.append((f'cost per robot-step flat to N = {FLAT_N} (at most {FLAT_RATIO_GOAL}x N = {FLAT_REFERENCE_N}\'s)',
+                     f'{big:.1f} us against {reference:.1f} us ({big / reference:.2f}x)',
+                     big <= FLAT_RATIO_GOAL * reference, _flat_cause(report)))
     imports = report.get('imports', {})
     if imports:
         slowest_import = max(imports.values())
-        rows.append((f'node import < {IMPORT_GOAL_S} s', f'{slowest_import:.3f} s', slowest_import < IMPORT_GOAL_S))
+        rows.append((f'node import < {IMPORT_GOAL_S} s', f'{slowest_import:.3f} s', slowest_import < IMPORT_GOAL_S,
+                     f'slowest: {max(imports, key=imports.get)}'))
     loads = {row['neighbours']: row for row in report.get('node_load', []) if 'cpu_fraction' in row and _wifi(row)}
+    floors = [row for row in report.get('node_load', []) if row.get('floor') and 'cpu_fraction' in row]
     if LOAD_NEIGHBOURS in loads:
         six = loads[LOAD_NEIGHBOURS]
+        cause = ''
+        if floors:
+            cause = (f"the transport floor (the same messages in and out, callbacks doing nothing): p99 "
+                     f"{floors[0]['latency_p99_ms']:.2f} ms; the node's Python between the odometry and its command "
+                     f"adds the rest (p50 {floors[0]['latency_p50_ms']:.2f} -> {six['latency_p50_ms']:.2f} ms)")
         rows.append((f'odometry arrival -> cmd_vel arrival p99 < 5 ms (probe node, {LOAD_NEIGHBOURS} neighbours)',
-                     f"{six['latency_p99_ms']:.2f} ms", six['latency_p99_ms'] < 5.0))
+                     f"{six['latency_p99_ms']:.2f} ms", six['latency_p99_ms'] < 5.0, cause))
     for count, goal in ((LOAD_NEIGHBOURS, 5.0), (FLEET_NEIGHBOURS, 10.0)):
         if count in loads:
             cpu = 100 * loads[count]['cpu_fraction']
+            cause = ''
+            if floors and count == LOAD_NEIGHBOURS:
+                rclpy_share = 100 * floors[0]['cpu_fraction']
+                cause = (f'the transport floor (rclpy and DDS, the same messages): {rclpy_share:.1f} % of a core; '
+                         f"the package's Python in the callbacks: the other {cpu - rclpy_share:.1f} %")
             rows.append((f'convoy node < {goal:g} % of a core at 20 Hz, {count} neighbours (WiFi set-up)',
-                         f'{cpu:.1f} %', cpu < goal))
-    lines = ['| goal | measured | |', '|---|---|---|']
-    lines += [f"| {goal} | {measured} | {'met' if met else 'not met'} |" for goal, measured, met in rows]
+                         f'{cpu:.1f} %', cpu < goal, cause))
+    lines = ['| goal | measured | | measured cause of a shortfall |', '|---|---|---|---|']
+    lines += [f"| {goal} | {measured} | {'met' if met else 'not met'} | {'' if met else cause} |"
+              for goal, measured, met, cause in rows]
     return lines
+
+
+def _step_cause(report: dict[str, Any]) -> str:
+    """The node step over its floor, part by part (the step breakdown)."""
+    groups = report.get('step_breakdown') or []
+    if not groups:
+        return ''
+    few = groups[0]['median_us']
+    text = (f"{groups[0]['instances']}: over the floor's {few[FLOOR]:.0f} us, the estimator's part of a tick "
+            f"{few[ESTIMATOR_PART]:.0f} us, the NID's {few[NID_PART]:.0f} us and the QP step "
+            f"{few[QP_STEP_PART]:.0f} us, of which the rows {few[NODE_ROWS_PART]:.0f} us (the floor's "
+            f"{few[FLOOR_ROWS_PART]:.0f} us), the rest the solve, the check of the answer and the result objects")
+    if len(groups) > 1:
+        many = groups[1]['median_us']
+        text += (f"; {groups[1]['instances']}: the node's rows {many[NODE_ROWS_PART]:.0f} us against the floor's "
+                 f"{many[FLOOR_ROWS_PART]:.0f} us, a Python loop over the neighbours within R")
+    return text
+
+
+def _flat_cause(report: dict[str, Any]) -> str:
+    """What grows per robot-step from the reference fleet to the largest (the simulator parts)."""
+    from .bench_sim_parts import ROWS, SEEN
+
+    parts = {row['case']: row['us_per_robot_step'] for row in report.get('simulator_parts', [])}
+    big, reference = parts.get(fleet_label(FLAT_N)), parts.get(fleet_label(FLAT_REFERENCE_N))
+    if big is None or reference is None:
+        return ''
+    return (f'per robot-step, who sees whom {reference[SEEN]:.0f} -> {big[SEEN]:.0f} us and the rows '
+            f'{reference[ROWS]:.0f} -> {big[ROWS]:.0f} us from N = {FLAT_REFERENCE_N} to {FLAT_N}: every pair of '
+            'robots is looked at (there is no grid or k-d tree)')
+
+
+def _simulator_cause(report: dict[str, Any], case: str) -> str:
+    """Where the slowest one-run case's time went (the simulator parts)."""
+    from .bench_sim_parts import QP_REST, ROWS, SOLVES
+
+    parts = {row['case']: row for row in report.get('simulator_parts', [])}.get(case)
+    if parts is None:
+        return ''
+    us = parts['us_per_robot_step']
+    budget = 1e6 / SIMULATOR_GOAL
+    return (f"{case}: {parts['total_us']:.0f} us per robot-step (the goal leaves {budget:.0f}): the DAQP solves "
+            f"{us[SOLVES]:.0f} us, the rows {us[ROWS]:.0f} us, the rest of the QP step {us[QP_REST]:.0f} us, the "
+            f"rest {parts['total_us'] - us[SOLVES] - us[ROWS] - us[QP_REST]:.0f} us: numpy calls on arrays of a few "
+            'robots. In Python floats they would round differently from numpy, and the trajectories must stay '
+            'bit-identical')
 
 
 def markdown(report: dict[str, Any]) -> str:
@@ -172,11 +271,8 @@ def markdown(report: dict[str, Any]) -> str:
         lines += ['', 'Importing a node (fresh interpreter, its bytecode cached as after a first start, median of 5; '
                   f'goal < {IMPORT_GOAL_S} s):', '', '| module | import (s) |', '|---|---|']
         lines += [f'| {name} | {value:.3f} |' for name, value in imports.items()]
-    breakdown = report.get('step_breakdown')
-    if breakdown:
-        lines += ['', f"Where the step's time goes ({breakdown['instances']}; medians, the same passes):", '',
-                  '| part | median (us) |', '|---|---|']
-        lines += [f'| {name} | {value:.1f} |' for name, value in breakdown['median_us'].items()]
+    lines += _breakdown_lines(report.get('step_breakdown') or [])
+    lines += _simulator_parts_lines(report.get('simulator_parts', []))
     lines += ['', f'Simulator goal: one run at {SIMULATOR_GOAL:,} robot-steps per CPU-second or more.', '',
               '| simulator case | robots | robot-steps per CPU-second | CPU us per robot-step | load |',
               '|---|---|---|---|---|']
@@ -205,6 +301,27 @@ def markdown(report: dict[str, Any]) -> str:
     return '\n'.join(lines)
 
 
+def _breakdown_lines(breakdowns: list[dict[str, Any]]) -> list[str]:
+    if not breakdowns:
+        return []
+    header = ' | '.join(f"{group['instances']} (us)" for group in breakdowns)
+    lines = ['', "Where the node step's time goes (medians, every part timed alone over the same instances, "
+                 'interleaved):', '', f'| part | {header} |', '|---|' + '---|' * len(breakdowns)]
+    return lines + [f'| {part} | ' + ' | '.join(f"{group['median_us'][part]:.1f}" for group in breakdowns) + ' |'
+                    for part in breakdowns[0]['median_us']]
+
+
+def _simulator_parts_lines(cases: list[dict[str, Any]]) -> list[str]:
+    if not cases:
+        return []
+    lines = ['', "Where one simulator run's time goes (wall time per robot-step, a timer around each part; "
+                 'experiments/bench_sim_parts.py):', '',
+             '| part | ' + ' | '.join(f"{case['case']} (us)" for case in cases) + ' |', '|---|' + '---|' * len(cases)]
+    lines += [f'| {part} | ' + ' | '.join(f"{case['us_per_robot_step'][part]:.1f}" for case in cases) + ' |'
+              for part in cases[0]['us_per_robot_step']]
+    return lines + ['| whole run | ' + ' | '.join(f"{case['total_us']:.1f}" for case in cases) + ' |']
+
+
 def _digest_lines(digests: dict[str, str]) -> list[str]:
     if not digests:
         return []
@@ -222,11 +339,14 @@ def _node_load_lines(loads: list[dict[str, Any]]) -> list[str]:
                  "arriving at a probe node's subscription to the next cmd_vel arriving there. Transport: "
                  "odometry (each neighbour's Odometry and u*, the state every tick), or the WiFi set-up "
                  '(docs/scale.md: the fleet state at 10 Hz from the neighbours near, a 2 Hz summary from all, the '
-                 'state at 1 Hz).', '',
+                 'state at 1 Hz). The transport floor (experiments/node_floor.py) runs in the convoy node\'s place '
+                 'with its subscriptions and publishes, its callbacks doing nothing else.', '',
              '| neighbours | transport | commands per s | CPU (% of a core) | latency p50 / p99 / max (ms) |',
              '|---|---|---|---|---|']
     for row in loads:
         transport = 'WiFi set-up' if _wifi(row) else row.get('transport', 'odometry')
+        if row.get('floor'):
+            transport = 'transport floor, WiFi set-up'
         if 'cpu_fraction' not in row:
             lines.append(f"| {row['neighbours']} | {transport} | failed: {row.get('error', '')[:200]} | | |")
             continue

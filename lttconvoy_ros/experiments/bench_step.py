@@ -316,28 +316,46 @@ def control_step_groups(quick: bool) -> list[dict[str, Any]]:
     return groups
 
 
-def step_breakdown(quick: bool) -> dict[str, Any]:
-    """Where the node step's time goes, layer by layer, on the recorded
-    paper_3d_line_a instances (interleaved like the solvers): the floor's
-    rows alone, the floor, the package's rows alone (the node's builder and
-    the simulator's), its step of a batch of one (rows, solve, checks), the
-    one-robot wrapper, the estimator update."""
+# The parts of the step breakdown the goals' table explains the node step by.
+ESTIMATOR_PART = 'target estimator (update, velocity, prediction)'
+NID_PART = 'NID and vehicle limits (vehicle_command)'
+NODE_ROWS_PART = "package rows (one_robot_rows, the node's)"
+FLOOR_ROWS_PART = 'floor rows (numpy)'
+QP_STEP_PART = 'package QP step (ConvoyController.step)'
+
+
+def step_breakdown(quick: bool) -> list[dict[str, Any]]:
+    """Where the node step's time goes, layer by layer (interleaved like the
+    solvers), on the recorded paper_3d_line_a instances (5 neighbours) and
+    the recorded dense 3D fleet (30): the floor's rows alone, the floor, the
+    package's rows alone (the node's builder and the simulator's), its step
+    of a batch of one (rows, solve, checks), the one-robot wrapper, the
+    estimator's part of a tick and the NID's, and the whole node step."""
+    steps = 100 if quick else 400
+    return [_breakdown(label, *recorded_instances(name, steps if robots is None else steps // 2, robots), quick)
+            for label, name, robots in (('recorded paper_3d_line_a (5 neighbours)', 'paper_3d_line_a', None),
+                                        ('recorded 3D dense fleet (30 neighbours)', '', 31))]
+
+
+def _breakdown(label: str, params: ConvoyParams, instances: list[Instance], quick: bool) -> dict[str, Any]:
     from ..core.qp.one_robot import one_robot_rows
     from ..core.qp.rows import build_rows
     from ..core.vocabulary import NeighbourKind
 
-    params, instances = recorded_instances('paper_3d_line_a', 100 if quick else 400)
     neighbours = len(instances[0][1])
     controller = ConvoyController(params, neighbour_capacity=neighbours)
     fleet = controller.fleet
     kinds = np.full((1, neighbours), NeighbourKind.MOVING, dtype=np.int8)
-    floor_rows = FloorRows(params, neighbours)
     estimator = TargetVelocityEstimator(params)
+    limits = model_limits('holonomic', params.input_limit, params.dimension)
+    period_ns = int(params.control_period_s * 1e9)
     clock = {'ns': 0}
 
-    def estimate(instance: Instance) -> None:
-        clock['ns'] += int(params.control_period_s * 1e9)
+    def estimate(instance: Instance) -> None:  # as package_node_step's
+        clock['ns'] += period_ns
         estimator.update(clock['ns'], instance[2])
+        estimator.velocity()
+        estimator.predicted_target(clock['ns'] + period_ns // 10)
 
     def rows_only(instance: Instance) -> None:
         x, others, target, v_hat = instance
@@ -354,12 +372,15 @@ def step_breakdown(quick: bool) -> dict[str, Any]:
         fleet.step(x[None], others, kinds, target, v_hat[None], check_inputs=False)
 
     parts: dict[str, Solver] = {
-        'floor rows (numpy)': floor_rows.build, FLOOR: floor_solver(params, neighbours),
-        "package rows (one_robot_rows, the node's)": rows_only,
+        FLOOR_ROWS_PART: FloorRows(params, neighbours).build, FLOOR: floor_solver(params, neighbours),
+        NODE_ROWS_PART: rows_only,
         "package rows (build_rows, the simulator's batched builder)": batched_rows,
         'package step of a batch of one (FleetController.step)': batched,
-        'package QP step (ConvoyController.step)': lambda instance: controller.step(*instance).u,
-        'target estimator update': estimate}
+        QP_STEP_PART: lambda instance: controller.step(*instance).u,
+        ESTIMATOR_PART: estimate,
+        NID_PART: lambda instance: vehicle_command('holonomic', instance[3], 0.0, params.lookahead,
+                                                   params.input_limit, limits),
+        NODE_STEP: package_node_step(params, neighbours)}
     timed = time_interleaved(parts, instances, 2 if quick else 5)
-    return {'instances': 'recorded paper_3d_line_a (5 neighbours)',
+    return {'instances': label,
             'median_us': {name: float(np.median(record['times'])) * 1e6 for name, record in timed.items()}}

@@ -55,12 +55,13 @@ def ring(neighbours: int) -> np.ndarray:
 
 def node_load(neighbours: int, duration_s: float, rate_hz: float = 20.0, warmup_s: float = 5.0,
               transport: str = 'odometry', fleet_state_rate_hz: float = 10.0,
-              state_rate_hz: float = 0.0, fleet_summary_rate_hz: float = 0.0) -> dict[str, Any]:
+              state_rate_hz: float = 0.0, fleet_summary_rate_hz: float = 0.0, floor: bool = False) -> dict[str, Any]:
     """The convoy node's CPU and the probe's latency with ``neighbours``
     simulated neighbours at ``rate_hz``, heard by ``transport`` (the node's
     neighbour_transport; fleet_state at ``fleet_state_rate_hz``, and a
     summary at ``fleet_summary_rate_hz`` if > 0), its state published at
-    ``state_rate_hz`` (0: every tick). Must run network-isolated."""
+    ``state_rate_hz`` (0: every tick). ``floor``: the transport floor
+    (:mod:`.node_floor`, fleet_state only) in its place. Must run network-isolated."""
     from ..core.errors import FleetError
     from ..fleet.isolation import is_isolated
     from .node_timing import LatencyProbe, command_latencies_ms
@@ -76,6 +77,9 @@ def node_load(neighbours: int, duration_s: float, rate_hz: float = 20.0, warmup_
                     '-p', f'neighbour_transport:={transport}', '-p', f'fleet_state_rate_hz:={fleet_state_rate_hz}',
                     '-p', f'state_rate_hz:={state_rate_hz}', '-p', f'fleet_summary_rate_hz:={fleet_summary_rate_hz}',
                     '--log-level', 'warn']
+    if floor:
+        node_command = [sys.executable, '-m', 'lttconvoy_ros.experiments.node_floor', str(neighbours), str(rate_hz),
+                        str(fleet_state_rate_hz), str(fleet_summary_rate_hz), str(state_rate_hz)]
     feeder_command = [sys.executable, '-m', 'lttconvoy_ros.experiments.node_load', str(neighbours), str(rate_hz),
                       str(duration_s + warmup_s + 5.0), transport, str(fleet_state_rate_hz), str(fleet_summary_rate_hz)]
     quiet = dict(stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
@@ -99,7 +103,7 @@ def node_load(neighbours: int, duration_s: float, rate_hz: float = 20.0, warmup_
         return {'neighbours': neighbours, 'transport': transport,
                 'error': 'no commands measured: ' + ' | '.join(e[-500:] for e in errors)}
     window = wall_end - wall_start
-    return {'neighbours': neighbours, 'transport': transport,
+    return {'neighbours': neighbours, 'transport': transport, 'floor': floor,
             'fleet_state_rate_hz': fleet_state_rate_hz if transport == 'fleet_state' else None,
             'state_rate_hz': state_rate_hz, 'fleet_summary_rate_hz': fleet_summary_rate_hz,
             'rate_hz': rate_hz, 'duration_s': round(window, 2),

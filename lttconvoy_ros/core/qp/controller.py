@@ -364,27 +364,21 @@ class FleetController:
     def _feasible(self, rows: RowBatch, u: np.ndarray, slack: np.ndarray) -> np.ndarray:
         """(B,) bool: every row, the box and delta >= 0 hold (to FEASIBILITY_TOL)."""
         n = self.params.dimension
+        zeta = self.params.input_limit
         if rows.count == 1:  # the same test, without the per-owner bookkeeping
-            return np.array([self._feasible_alone(rows, np.append(u[0], slack[0]))])
+            values = u[0].tolist()
+            return np.array([slack[0] >= 0 and max(map(abs, values)) <= zeta * (1 + FEASIBILITY_TOL)
+                             and self._rows_hold(rows, np.append(u[0], slack[0]))])
         residual = (np.einsum('ij,ij->i', rows.matrix[:, :n], u[rows.owner]) + rows.matrix[:, n] * slack[rows.owner]
                     - rows.upper)
         bad = residual > FEASIBILITY_TOL * np.maximum(1.0, np.abs(rows.upper))
         ok = np.bincount(rows.owner[bad], minlength=rows.count) == 0
-        zeta = self.params.input_limit
         return ok & (np.abs(u).max(axis=1) <= zeta * (1 + FEASIBILITY_TOL)) & (slack >= 0)
-
-    def _feasible_alone(self, rows: RowBatch, z: np.ndarray) -> bool:
-        """One robot's z = [u, delta]: every row, the box and delta >= 0 (to FEASIBILITY_TOL)."""
-        values = z.tolist()
-        if values[-1] < 0 or max(map(abs, values[:-1])) > self.params.input_limit * (1 + FEASIBILITY_TOL):
-            return False
-        return self._rows_hold(rows, z)
 
     @staticmethod
     def _rows_hold(rows: RowBatch, z: np.ndarray) -> bool:
-        """One robot's rows M z <= upper (the slack's column is only the target
-        row's) to FEASIBILITY_TOL, scaled by max(1, |upper|); a NaN fails."""
-        residual = rows.matrix @ z - rows.upper  # every row within the tolerance, else the scaled test
+        """One robot's rows M z <= upper to FEASIBILITY_TOL (scaled by max(1, |upper|)); a NaN fails."""
+        residual = rows.matrix @ z - rows.upper  # the slack's column is only the target row's
         return (all(value <= FEASIBILITY_TOL for value in residual.tolist())
                 or bool((residual <= FEASIBILITY_TOL * np.maximum(1.0, np.abs(rows.upper))).all()))
 

@@ -39,6 +39,15 @@ def _unit(offset: list[float]) -> tuple[float, list[float]]:
     return distance, [1.0] + [0.0] * (len(offset) - 1)
 
 
+def _towards(x: list[float], point: list[float], distance: float) -> list[float]:
+    """(point - x) / distance, ``distance`` = |x - point|: minus the unit
+    vector from ``point`` to x (the first axis if the two coincide, as
+    :func:`_unit`)."""
+    if distance > COINCIDENT_M:
+        return [(b - a) / distance for a, b in zip(x, point, strict=True)]
+    return [-1.0] + [0.0] * (len(x) - 1)
+
+
 def _dot(p: list[float], q: list[float]) -> float:
     return sum(map(operator.mul, p, q))
 
@@ -96,11 +105,7 @@ def one_robot_rows(params: ConvoyParams, position: np.ndarray, others: np.ndarra
         distance = math.dist(x, point)
         if distance > big_r or kind_of[j] == _ABSENT:
             continue
-        # The row's -e, and -(-e . w) for e . w (negation is exact).
-        if distance > COINCIDENT_M:
-            row = [(b - a) / distance for a, b in zip(x, point)]
-        else:
-            row = [-1.0] + [0.0] * (len(x) - 1)
+        row = _towards(x, point, distance)  # the row's -e; e . w is -(row . w), negation being exact
         size = r if offsets is None else r + own + offsets[j]
         h = distance - size
         moving = kind_of[j] == _MOVING
