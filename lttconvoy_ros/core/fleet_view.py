@@ -25,7 +25,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .params import ConvoyParams
-from .vocabulary import NeighbourKind
+from .qp.steering import car_like_pair_kinds
+from .vocabulary import KIND_MOVING, KIND_STANDING
 from .watchdogs import FrozenOdometryDetector
 
 # A jump gate allowance for odometry noise on top of speed x time, metres.
@@ -261,25 +262,31 @@ class FleetView:
         n = params.dimension
         passive = [name for name in known if not self.cooperating(name, now_s, params.control_period_s)]
         kinds = neighbour_kinds(params, np.array([name in passive for name in known], dtype=bool))
-        cooperating = kinds == NeighbourKind.MOVING
+        cooperating = (kinds == KIND_MOVING).tolist()
         if params.standoff and car_like:
             kinds = car_like_pair_kinds(kinds, self.robot in car_like,
                                         np.array([name in car_like for name in known], dtype=bool))
-        moving, standing = kinds == NeighbourKind.MOVING, (kinds == NeighbourKind.STANDING) | (
-            kinds == NeighbourKind.STEERED)
-        stacked = np.array([points[name] for name in known]).reshape(-1, n)
-        bounds = np.array([self.limits.speed_bound(name) for name in known])[:, None]
-        measured = np.clip(np.array([self.tracks[name].velocity[:n] for name in known]).reshape(-1, n),
-                           -bounds, bounds)
-        age_s = np.array([now_s - self.tracks[name].stamp_ns * 1e-9 for name in known])
-        age_s = np.clip(age_s, 0.0, [self.fresh_window_s(name) for name in known])
-        speed = np.where(cooperating, top_speed(params.input_limit, n), np.linalg.norm(measured, axis=1))
-        offset = np.array([offsets[name] for name in known]) + speed * age_s
-        stale = self.stale_neighbours(now_s)
-        if stale:  # kept where last heard, standing: its pose no longer moves, nor may its velocity
-            measured[np.array([name in stale for name in known])] = 0.0
-        return NeighbourSet(stacked[moving], stacked[standing], np.concatenate([offset[moving], offset[standing]]),
-                            measured[standing], stale, passive, stacked[cooperating], measured[moving])
+        stale, top = self.stale_neighbours(now_s), top_speed(params.input_limit, n)
+        # One pass in Python floats (a numpy call costs a microsecond or two
+        # whatever its size): per group, moving or not, points, offsets, velocities.
+        seen: dict[bool, tuple[list, list, list]] = {True: ([], [], []), False: ([], [], [])}
+        together = []
+        for name, kind, cooperates in zip(known, kinds.tolist(), cooperating, strict=True):
+            track, bound = self.tracks[name], self.limits.speed_bound(name)
+            velocity = [min(max(c, -bound), bound) for c in track.velocity[:n].tolist()]
+            age_s = min(max(now_s - track.stamp_ns * 1e-9, 0.0), self.fresh_window_s(name))
+            speed = top if cooperates else math.sqrt(sum(c * c for c in velocity))
+            point = points[name].tolist()
+            together += [point] if cooperates else []
+            for column, value in zip(seen[kind == KIND_MOVING], (point, offsets[name] + speed * age_s,
+                                                                  [0.0] * n if name in stale else velocity),
+                                     strict=True):
+                column.append(value)
+        (moving, moving_offsets, moving_velocities), (standing, standing_offsets, standing_velocities) = \
+            seen[True], seen[False]
+        return NeighbourSet(_rows(moving, n), _rows(standing, n), np.array(moving_offsets + standing_offsets, float),
+                            _rows(standing_velocities, n), stale, passive, _rows(together, n),
+                            _rows(moving_velocities, n))
 
     def conflicts(self, now_s: float) -> list[str]:
         """Streams with CONFLICT_REFUSALS or more refused messages in the last
@@ -342,6 +349,11 @@ class NeighbourSet:
         return cooperating_centroid(points, np.ones(len(points), dtype=bool))
 
 
+def _rows(values: list[list[float]], n: int) -> np.ndarray:
+    """(len(values), n) floats."""
+    return np.array(values, dtype=float).reshape(-1, n)
+
+
 def _advanced(last: Track | None, new: Track) -> Track:
     """``new`` with its measured velocity, from ``last``'s anchor."""
     if last is None or last.anchor is None:
@@ -370,24 +382,7 @@ def neighbour_kinds(params: ConvoyParams, silent: np.ndarray) -> np.ndarray:
     centroid); the paper's controller treats every robot as moving.
     """
     standing = np.asarray(silent, dtype=bool) & params.standoff
-    return np.where(standing, NeighbourKind.STANDING, NeighbourKind.MOVING).astype(np.int8)
-
-
-def car_like_pair_kinds(kinds: np.ndarray, observer_car: np.ndarray | bool, observed_car: np.ndarray) -> np.ndarray:
-    """``kinds`` (..., K) with the pairs that involve a car-like robot marked
-    STEERED (standoff formulation): a car cannot always take its share of a
-    pair, so each robot of such a pair keeps it in full, against the other's
-    measured velocity. Measured over 100 seeds of each mixed-fleet case: with
-    the car keeping no share, or only its share, a squeezed robot was run
-    into (bodies down to 1.157 m and 1.349 m for r = 1.5 m); with both
-    keeping the pair in full, never below r - 1 %. ``observer_car`` (...,)
-    or (..., 1), ``observed_car`` (..., K) bool."""
-    moving = kinds == NeighbourKind.MOVING
-    observer = np.asarray(observer_car, dtype=bool)
-    if observer.ndim and observer.shape[-1] != 1:
-        observer = observer[..., None]
-    observed = np.asarray(observed_car, dtype=bool)
-    return np.where(moving & (observer | observed), NeighbourKind.STEERED, kinds).astype(np.int8)
+    return np.where(standing, KIND_STANDING, KIND_MOVING).astype(np.int8)
 
 
 def cooperating_centroid(points: np.ndarray, cooperating: np.ndarray) -> np.ndarray:

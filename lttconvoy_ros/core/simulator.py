@@ -27,16 +27,16 @@ from tqdm import tqdm
 
 from .errors import ScenarioError
 from .estimator import TargetVelocityEstimator
-from .fleet_view import car_like_pair_kinds, cooperating_centroid, neighbour_kinds, top_speed
+from .fleet_view import cooperating_centroid, neighbour_kinds, top_speed
 from .metrics import Evaluation, Tolerances, evaluate
 from .network import FleetViews
 from .nid import integrate_unicycle, limit_command, lookahead_point, unicycle_command
 from .qp import FleetController
 from .qp.rows import BodyOffsets
-from .qp.steering import Steering
+from .qp.steering import Steering, car_like_pair_kinds
 from .scenarios import Scenario
 from .vehicles import HUNTER_1_ACTUATION, MODEL_LIMITS, SteeringActuator, reference_offset
-from .vocabulary import NeighbourKind, RobotModel
+from .vocabulary import KIND_ABSENT, RobotModel
 
 
 @dataclass
@@ -325,7 +325,7 @@ def _seen(fleet: _Fleet, k: int, working: np.ndarray, points: np.ndarray, broken
                                                       np.linalg.norm(fleet.point_velocities, axis=-1))
         body_others = body_others + travel
     kinds = neighbour_kinds(params, silent)
-    kinds[np.arange(len(working)), fleet.member_of[working]] = NeighbourKind.ABSENT
+    kinds[np.arange(len(working)), fleet.member_of[working]] = KIND_ABSENT
     if params.standoff and fleet.car_like.any():
         kinds[:] = car_like_pair_kinds(kinds, fleet.car_like[working], fleet.car_like.reshape(runs, count)[run_w])
     centroid = None

@@ -27,7 +27,7 @@ import numpy as np
 from ..errors import ConvoyInputError, ConvoyParamError
 from ..geometry import Arena, Obstacle
 from ..params import ConvoyParams, body_problems, validate
-from ..vocabulary import NeighbourKind, QpSolver, RowKind
+from ..vocabulary import KIND_MOVING, KIND_STEERED, ROW_NEIGHBOUR, ROW_STEERING, ROW_TARGET, QpSolver
 from .detour import detoured_nominal, standing_rows
 from .fallback import fallback_command, hard_violation
 from .lift import lift
@@ -50,7 +50,7 @@ from .way_round import DetourMemory
 # robots (the simulator), and always in front of OSQP. A lone robot's QP goes
 # straight to DAQP, which is cheaper than the relaxation's array work.
 RELAXATION_MIN_BATCH = 4
-_COOPERATING = (int(NeighbourKind.MOVING), int(NeighbourKind.STEERED))
+_COOPERATING = (KIND_MOVING, KIND_STEERED)
 
 
 @dataclass
@@ -131,7 +131,7 @@ class FleetController:
         if not self.params.standoff:
             return velocity_estimates
         if centroid is None:  # this robot and the moving robots it knows of
-            moving = ((kinds == NeighbourKind.MOVING) | (kinds == NeighbourKind.STEERED)).astype(float)
+            moving = ((kinds == KIND_MOVING) | (kinds == KIND_STEERED)).astype(float)
             seen = moving @ others if others.ndim == 2 else np.einsum('bk,bkn->bn', moving, others)
             centroid = (positions + seen) / (1.0 + moving.sum(axis=1))[:, None]
         # Centring: the tangential part of this pull spreads the robots
@@ -142,7 +142,7 @@ class FleetController:
             # 0 at R. On the sphere it spreads the robots evenly (a good hull
             # in 3D, where a ring also centres but has no interior).
             big_r = self.params.sensing_radius
-            pairs = np.flatnonzero(rows.kind == RowKind.NEIGHBOUR)
+            pairs = np.flatnonzero(rows.kind == ROW_NEIGHBOUR)
             radius = self.params.collision_radius if rows.radius is None else rows.radius[pairs]
             weights = (big_r - (rows.barrier[pairs] + radius)) / big_r
             push = np.zeros_like(nominal)
@@ -162,7 +162,7 @@ class FleetController:
                 rows.upper[:count] += along * (np.maximum(demanded, 0.0) + speed)
         if self.params.dimension == 3 and self.params.spreading_gain:
             # A flat fleet stays flat: lift it out of its plane (.lift).
-            counted = (kinds == NeighbourKind.MOVING) | (kinds == NeighbourKind.STEERED)
+            counted = (kinds == KIND_MOVING) | (kinds == KIND_STEERED)
             nominal = nominal + lift(positions, others, np.broadcast_to(counted, (len(positions), counted.shape[-1])),
                                      target, self.params.spreading_gain * self.params.input_limit)
         return nominal
@@ -266,7 +266,7 @@ class FleetController:
             if count not in self._radii:  # (they depend on the count only)
                 self._radii[count] = standoff_radii(self.params, count, self.body_offset)
             return np.array([self._radii[count][0]]), np.array([self._radii[count][1]])
-        working = 1 + ((kinds == NeighbourKind.MOVING) | (kinds == NeighbourKind.STEERED)).sum(axis=1)
+        working = 1 + ((kinds == KIND_MOVING) | (kinds == KIND_STEERED)).sum(axis=1)
         return working_radii(self.params, np.minimum(working, self.fleet_size), self.body_offset)
 
     def _solve_pending(self, result: FleetStep, pending: np.ndarray, nominal: np.ndarray,
@@ -328,10 +328,10 @@ class FleetController:
     def _nappe_rows(base: ConstraintSet, heading: float, slope: float, direction: float) -> ConstraintSet:
         """A car's safety filter: every hard row (no target row: the tracking
         law does the approach) and the two rows of one nappe of its cone."""
-        hard = base.kind != RowKind.TARGET
+        hard = base.kind != ROW_TARGET
         cone = steering_rows(heading, slope, direction, base.matrix.shape[1] - 1)
         return ConstraintSet(np.vstack([base.matrix[hard], cone]), np.concatenate([base.upper[hard], np.zeros(2)]),
-                             np.concatenate([base.kind[hard], np.full(2, RowKind.STEERING, dtype=np.int8)]),
+                             np.concatenate([base.kind[hard], np.full(2, ROW_STEERING, dtype=np.int8)]),
                              np.concatenate([base.index[hard], np.full(2, -1)]))
 
     def _steered(self, result: FleetStep, robot: int, u: np.ndarray) -> None:

@@ -53,11 +53,11 @@ from typing import Sequence
 import numpy as np
 
 from ..params import ConvoyParams
-from ..vocabulary import NeighbourKind, RowKind
+from ..vocabulary import KIND_STANDING, ROW_OBSTACLE, ROW_STATIC
 from .rows import RowBatch
 from .way_round import DetourMemory, cross, gives_way, orient, pack, still_steps, thing_key
 
-_STANDING = (int(RowKind.STATIC), int(RowKind.OBSTACLE))
+_STANDING = (ROW_STATIC, ROW_OBSTACLE)
 # Things nearer than this fraction of the reach count as touched: a tangent
 # that runs into one of them is blocked.
 CONTACT_RATIO = 0.25
@@ -304,7 +304,7 @@ def standing_rows(rows: RowBatch, kinds: np.ndarray) -> np.ndarray:
     stands = (rows.kind == _STANDING[1]) | static
     if static.any():
         seen = kinds[rows.owner[static], rows.index[static]]
-        stands[np.flatnonzero(static)[seen != NeighbourKind.STANDING]] = False
+        stands[np.flatnonzero(static)[seen != KIND_STANDING]] = False
     return stands
 
 

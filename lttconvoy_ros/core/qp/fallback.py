@@ -32,7 +32,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..params import ConvoyParams
-from ..vocabulary import RowKind
+from ..vocabulary import ROW_KEEPOUT, ROW_NEIGHBOUR, ROW_STEERING, RowKind
 from .rows import ConstraintSet
 from .solvers import FEASIBILITY_TOL, INFINITY, DenseSolver
 
@@ -90,9 +90,9 @@ def least_violation_command(constraints: ConstraintSet, params: ConvoyParams,
     in_full = None
     if measured is not None and np.isfinite(measured).any():
         in_full = np.where(np.isfinite(measured), measured, upper)
-    moving = (kinds == RowKind.KEEPOUT) | (kinds == RowKind.NEIGHBOUR)
-    stages = ((1, kinds == RowKind.KEEPOUT, upper), (2, kinds == RowKind.KEEPOUT, in_full),
-              (3, moving, upper if in_full is None else in_full), (4, kinds != RowKind.STEERING, upper))
+    moving = (kinds == ROW_KEEPOUT) | (kinds == ROW_NEIGHBOUR)
+    stages = ((1, kinds == ROW_KEEPOUT, upper), (2, kinds == ROW_KEEPOUT, in_full),
+              (3, moving, upper if in_full is None else in_full), (4, kinds != ROW_STEERING, upper))
     for stage, softened, bounds in stages:
         if bounds is None or (not softened.any() and stage != 2) or (stage == 3 and softened.all()):
             continue  # no measured velocities to take in full, nothing to soften, or stage 4 anyway
@@ -132,6 +132,6 @@ def fallback_command(constraints: ConstraintSet, params: ConvoyParams,
     # Rows are -e . u <= ...; the outward normal of a violated barrier is e = -row.
     outward = -matrix[residual > 0].sum(axis=0)
     peak = float(np.max(np.abs(outward)))
-    if peak > 1e-12 and not np.any(constraints.kind == RowKind.STEERING):
+    if peak > 1e-12 and not np.any(constraints.kind == ROW_STEERING):
         return outward * (zeta / peak), 'moving away from violated barriers'
     return np.zeros(n), 'stopped (violated barriers cancel out)'

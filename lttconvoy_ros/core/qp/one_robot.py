@@ -20,11 +20,9 @@ import numpy as np
 
 from ..geometry import COINCIDENT_M, Arena
 from ..params import ConvoyParams
-from ..vocabulary import NeighbourKind, RowKind
+from ..vocabulary import KIND_ABSENT, KIND_MOVING, ROW_KEEPOUT, ROW_NEIGHBOUR, ROW_OBSTACLE, ROW_STATIC, ROW_TARGET
 from .rows import BodyOffsets, RowBatch, reaction_margin, with_walls
 
-_ABSENT, _MOVING = int(NeighbourKind.ABSENT), int(NeighbourKind.MOVING)
-_TARGET, _KEEPOUT, _NEIGHBOUR, _STATIC, _OBSTACLE = (int(kind) for kind in list(RowKind)[:5])
 # From this many other robots on, the ones beyond R are screened out with
 # numpy first (one array pass beats a Python loop over all of them).
 SCREEN_WITH_NUMPY_FROM = 12
@@ -77,7 +75,7 @@ def one_robot_rows(params: ConvoyParams, position: np.ndarray, others: np.ndarra
     a_dot_v = _dot(a, v)
     if standoff is None:
         matrix, upper = [a + [-1.0]], [a_dot_v - params.eta1 * d_target]
-        kind, index = [_TARGET], [-1]
+        kind, index = [ROW_TARGET], [-1]
     else:
         rho, rho_min = standoff
         sign = (d_target > rho) - (d_target < rho)
@@ -86,7 +84,7 @@ def one_robot_rows(params: ConvoyParams, position: np.ndarray, others: np.ndarra
         matrix = [[sign * c for c in a] + [-1.0], [-c for c in a] + [0.0]]
         upper = [sign * a_dot_v - min(params.eta1 * abs(d_target - rho), params.input_limit),
                  -a_dot_v + gamma * (d_target - (rho_min + own))]
-        kind, index = [_TARGET, _KEEPOUT], [-1, -1]
+        kind, index = [ROW_TARGET, ROW_KEEPOUT], [-1, -1]
     head = len(upper)
     barrier, radius = [math.inf] * head, [math.nan] * head
     measured: list[float] | None = None if other_velocities is None else [math.nan] * head
@@ -95,7 +93,7 @@ def one_robot_rows(params: ConvoyParams, position: np.ndarray, others: np.ndarra
     if len(kinds) >= SCREEN_WITH_NUMPY_FROM:
         away = position - others
         candidates = ((np.einsum('ki,ki->k', away, away) <= params.sensing_radius ** 2)
-                      & (kinds != _ABSENT)).nonzero()[0].tolist()
+                      & (kinds != KIND_ABSENT)).nonzero()[0].tolist()
     points, kind_of, offsets = others.tolist(), kinds.tolist(), None if body is None else body.others.tolist()
     velocities = None if other_velocities is None else other_velocities.tolist()
     big_r = params.sensing_radius
@@ -103,12 +101,12 @@ def one_robot_rows(params: ConvoyParams, position: np.ndarray, others: np.ndarra
     for j in candidates:
         point = points[j]
         distance = math.dist(x, point)
-        if distance > big_r or kind_of[j] == _ABSENT:
+        if distance > big_r or kind_of[j] == KIND_ABSENT:
             continue
         row = _towards(x, point, distance)  # the row's -e; e . w is -(row . w), negation being exact
         size = r if offsets is None else r + own + offsets[j]
         h = distance - size
-        moving = kind_of[j] == _MOVING
+        moving = kind_of[j] == KIND_MOVING
         if standoff is not None and not moving:  # it stands, or moves as measured
             relative = 0.0 if velocities is None else -_dot(row, velocities[j])
         else:
@@ -122,7 +120,7 @@ def one_robot_rows(params: ConvoyParams, position: np.ndarray, others: np.ndarra
         row.append(0.0)
         matrix.append(row)
         upper.append(bound)
-        kind.append(_NEIGHBOUR if moving else _STATIC)
+        kind.append(ROW_NEIGHBOUR if moving else ROW_STATIC)
         index.append(j)
         barrier.append(h)
         radius.append(size)
@@ -132,7 +130,7 @@ def one_robot_rows(params: ConvoyParams, position: np.ndarray, others: np.ndarra
         h = distance - size
         matrix.append([-c for c in e] + [0.0])
         upper.append(gamma * h - (0.0 if standoff is not None else _dot(e, v)))
-        kind.append(_OBSTACLE)
+        kind.append(ROW_OBSTACLE)
         index.append(k)
         barrier.append(h)
         radius.append(size)

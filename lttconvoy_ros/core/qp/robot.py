@@ -11,7 +11,7 @@ import numpy as np
 from ..errors import ConvoyInputError
 from ..geometry import Arena, Obstacle, as_checked, as_points
 from ..params import ConvoyParams
-from ..vocabulary import NeighbourKind, RowKind
+from ..vocabulary import ROW_NEIGHBOUR, NeighbourKind
 from .controller import FleetController
 from .rows import BodyOffsets, RowBatch, row_label
 from .solvers import ACTIVE_TOL
@@ -49,7 +49,7 @@ class StepResult:
         rows = self._rows
         if rows is None:
             return ()
-        return tuple(rows.index[rows.kind == RowKind.NEIGHBOUR].tolist())
+        return tuple(rows.index[rows.kind == ROW_NEIGHBOUR].tolist())
 
     @property
     def active(self) -> tuple[str, ...]:

@@ -24,10 +24,18 @@ import numpy as np
 
 from ..geometry import Arena, Obstacle, unit_vectors
 from ..params import ConvoyParams
-from ..vocabulary import NeighbourKind, RowKind
-
-_ABSENT, _MOVING = int(NeighbourKind.ABSENT), int(NeighbourKind.MOVING)
-_TARGET, _KEEPOUT, _NEIGHBOUR, _STATIC, _OBSTACLE, _ARENA, _STEERING = (int(kind) for kind in RowKind)
+from ..vocabulary import (
+    KIND_ABSENT,
+    KIND_MOVING,
+    KIND_STANDING,
+    ROW_ARENA,
+    ROW_KEEPOUT,
+    ROW_NEIGHBOUR,
+    ROW_OBSTACLE,
+    ROW_STATIC,
+    ROW_TARGET,
+    RowKind,
+)
 
 
 def reaction_margin(params: ConvoyParams, trusted_speed: np.ndarray | float) -> np.ndarray | float:
@@ -89,16 +97,16 @@ def _offsets(params: ConvoyParams, positions: np.ndarray, others: np.ndarray, ki
     count, n = positions.shape
     owners = [np.arange(count)]
     offsets = [positions - target]
-    kinds_out = [np.full(count, _TARGET, dtype=np.int8)]
+    kinds_out = [np.full(count, ROW_TARGET, dtype=np.int8)]
     indices = [np.full(count, -1)]
     radii = [np.zeros(count)]
     if kinds.shape[1]:
         pair_offsets = positions[:, None, :] - (others if others.ndim == 3 else others[None, :, :])
         distances_sq = np.einsum('bki,bki->bk', pair_offsets, pair_offsets)
-        owner, index = np.nonzero((kinds != _ABSENT) & (distances_sq <= params.sensing_radius ** 2))
+        owner, index = np.nonzero((kinds != KIND_ABSENT) & (distances_sq <= params.sensing_radius ** 2))
         owners.append(owner)
         offsets.append(pair_offsets[owner, index])
-        kinds_out.append(np.where(kinds[owner, index] == _MOVING, _NEIGHBOUR, _STATIC).astype(np.int8))
+        kinds_out.append(np.where(kinds[owner, index] == KIND_MOVING, ROW_NEIGHBOUR, ROW_STATIC).astype(np.int8))
         indices.append(index)
         radius = np.full(len(owner), params.collision_radius)
         if body is not None:
@@ -109,7 +117,7 @@ def _offsets(params: ConvoyParams, positions: np.ndarray, others: np.ndarray, ki
         owner, index = np.divmod(np.arange(count * len(obstacle_radii)), len(obstacle_radii))
         owners.append(owner)
         offsets.append((positions[:, None, :] - obstacle_centers[None, :, :]).reshape(-1, n))
-        kinds_out.append(np.full(len(owner), _OBSTACLE, dtype=np.int8))
+        kinds_out.append(np.full(len(owner), ROW_OBSTACLE, dtype=np.int8))
         indices.append(index)
         radii.append(obstacle_radii[index] if body is None else obstacle_radii[index] + body.own[owner])
     return _Offsets(np.concatenate(owners), np.concatenate(offsets), np.concatenate(kinds_out),
@@ -196,8 +204,8 @@ def build_rows(params: ConvoyParams, positions: np.ndarray, others: np.ndarray, 
     matrix[first:, :n] = -direction[count:]
     relative = e_dot_v[count:]
     if standoff is not None:
-        relative = np.where(kind[count:] == _NEIGHBOUR, relative, 0.0)
-        static = np.flatnonzero(kind[count:] == _STATIC)
+        relative = np.where(kind[count:] == ROW_NEIGHBOUR, relative, 0.0)
+        static = np.flatnonzero(kind[count:] == ROW_STATIC)
         if other_velocities is not None and len(static):
             # A robot that does not cooperate takes no share of the pair: the
             # barrier uses its measured velocity (0 for one that stands).
@@ -207,7 +215,7 @@ def build_rows(params: ConvoyParams, positions: np.ndarray, others: np.ndarray, 
             relative[static] = np.einsum('ij,ij->i', direction[count:][static], velocity)
     upper[first:] = -gamma * (radius[count:] - distance[count:]) - relative
     barrier = distance[count:] - radius[count:]
-    moving = np.flatnonzero(kind[count:] == _NEIGHBOUR)
+    moving = np.flatnonzero(kind[count:] == ROW_NEIGHBOUR)
     if standoff is not None:  # each moving neighbour's barrier less its reaction margin
         margin = reaction_margin(params, np.linalg.norm(velocity_estimates, axis=1)[owner[count:][moving]])
         upper[first + moving] -= gamma * margin
@@ -226,7 +234,7 @@ def build_rows(params: ConvoyParams, positions: np.ndarray, others: np.ndarray, 
     if head_count == 2:
         robots = np.arange(count)
         owner = np.concatenate([robots, owner])
-        kind = np.concatenate([kind[:count], np.full(count, _KEEPOUT, dtype=np.int8), kind[count:]])
+        kind = np.concatenate([kind[:count], np.full(count, ROW_KEEPOUT, dtype=np.int8), kind[count:]])
         indices.insert(0, np.full(count, -1))
     barriers = np.concatenate([np.full(first, math.inf), barrier])
     radii = np.concatenate([np.full(first, math.nan), radius[count:]])
@@ -244,7 +252,7 @@ def with_walls(params: ConvoyParams, rows: RowBatch, positions: np.ndarray, aren
     radius = np.full(len(rows.upper), math.nan) if rows.radius is None else rows.radius
     return RowBatch(np.concatenate([rows.owner, np.repeat(np.arange(count), walls)]),
                     np.vstack([rows.matrix, wall_matrix]), np.concatenate([rows.upper, wall_upper]),
-                    np.concatenate([rows.kind, np.full(len(wall_upper), _ARENA, dtype=np.int8)]),
+                    np.concatenate([rows.kind, np.full(len(wall_upper), ROW_ARENA, dtype=np.int8)]),
                     np.concatenate([rows.index, np.tile(np.arange(walls), count)]),
                     np.concatenate([rows.barrier, wall_barrier]), count,
                     np.concatenate([radius, np.repeat(np.broadcast_to(inset, (count,)), walls)]),
@@ -292,7 +300,7 @@ class ConstraintSet:
     @property
     def hard(self) -> np.ndarray:
         """(rows,) bool: the rows without slack (every row but the target's)."""
-        return self.kind != _TARGET
+        return self.kind != ROW_TARGET
 
     @property
     def labels(self) -> list[str]:
@@ -304,9 +312,9 @@ class ConstraintSet:
 def row_label(kind: int, index: int, moving_count: int) -> str:
     """A readable name of one row (diagnostics, logs)."""
     label = RowKind(kind).label
-    if kind in (_TARGET, _KEEPOUT):
+    if kind in (ROW_TARGET, ROW_KEEPOUT):
         return label
-    if kind == _STATIC:
+    if kind == ROW_STATIC:
         return f'{label}:{index - moving_count}'
     return f'{label}:{index}'
 
@@ -335,8 +343,7 @@ def barrier_rows(params: ConvoyParams, position: np.ndarray, neighbours: np.ndar
     moving = np.asarray(neighbours, dtype=float).reshape(-1, n)
     static = np.zeros((0, n)) if static_neighbours is None else np.asarray(static_neighbours, float).reshape(-1, n)
     others = np.vstack([moving, static])
-    kinds = np.concatenate([np.full(len(moving), NeighbourKind.MOVING),
-                            np.full(len(static), NeighbourKind.STANDING)])[None, :]
+    kinds = np.concatenate([np.full(len(moving), KIND_MOVING), np.full(len(static), KIND_STANDING)])[None, :]
     centers, radii = obstacle_arrays(obstacles, n)
     rows = build_rows(params, np.asarray(position, float)[None, :], others, kinds.astype(np.int8),
                       np.asarray(target, float), np.asarray(velocity_estimate, float)[None, :],

@@ -33,7 +33,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..vocabulary import RowKind
+from ..vocabulary import ROW_NEIGHBOUR
 from .wayfinding import WayField, way_field
 
 if TYPE_CHECKING:
@@ -145,7 +145,7 @@ def gives_way(wall: _Wall, robot: int, direction: np.ndarray, key: int, steps_st
     if steps_still < stall_steps:
         return None
     rows = wall.rows
-    touched = np.flatnonzero((rows.owner == robot) & (rows.kind == RowKind.NEIGHBOUR)
+    touched = np.flatnonzero((rows.owner == robot) & (rows.kind == ROW_NEIGHBOUR)
                              & (rows.barrier < touch_m))
     toward = rows.matrix[touched, :2]  # unit, from the robot to the neighbour
     blocking = (toward @ direction > 0.0) & (toward @ PRIORITY_AXIS > 0)
