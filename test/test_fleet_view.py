@@ -9,6 +9,7 @@ import pytest
 
 from lttconvoy_ros.core.fleet_view import (
     FleetView,
+    NeighbourSet,
     ViewLimits,
     car_like_pair_kinds,
     cooperating_centroid,
@@ -85,6 +86,16 @@ def test_cooperating_centroid_leaves_out_the_others_and_batches():
     batch = np.stack([points, points + 1.0])
     mask = np.array([[True, True, False], [True, False, False]])
     assert np.allclose(cooperating_centroid(batch, mask), [[1.0, 0.0], [1.0, 1.0]])
+
+
+def test_a_nodes_centroid_is_the_simulators_bit_for_bit():
+    """The node sums its few points in Python floats: the same sums, in the same order, as the batched centroid."""
+    rng = np.random.default_rng(4)
+    for count in [0, 1, 2, 5, 9] * 40:
+        own, cooperating = rng.uniform(-50, 50, 3), rng.uniform(-50, 50, (count, 3))
+        seen = NeighbourSet(cooperating, np.zeros((0, 3)), np.zeros(count), np.zeros((0, 3)), [], [])
+        points = np.vstack([own, cooperating])
+        assert np.array_equal(seen.centroid(own), cooperating_centroid(points, np.ones(count + 1, dtype=bool)))
 
 
 def test_schedule_steps_once_per_period_whatever_the_odometry_rate():

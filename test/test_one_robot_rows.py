@@ -72,3 +72,28 @@ def test_only_robots_within_the_sensing_radius_get_rows_in_both_screens():
                               np.array([0.0, 5.0]), np.zeros(2), np.zeros((0, 2)), np.zeros(0), None)
         assert rows.index.tolist() == [-1, 0]
         assert math.isclose(rows.barrier[1], params.sensing_radius - 0.01 - params.collision_radius)
+
+
+@pytest.mark.parametrize('dimension', [2, 3])
+def test_the_grid_finds_the_pairs_every_pair_test_finds_with_the_same_offsets(dimension):
+    """A large fleet's pairs within R through a grid of cells: the same pairs,
+    in the same order, with bit for bit the same offsets, as looking at every
+    pair; also for pairs exactly R apart and robots far from the rest."""
+    from lttconvoy_ros.core.qp import rows as rows_module
+
+    rng = np.random.default_rng(dimension)
+    radius = 4.0
+    count = rows_module.GRID_FROM + 50
+    others = rng.uniform(-12, 12, (count, dimension)) if dimension == 2 else rng.uniform(-8, 8, (count, dimension))
+    others[1] = others[0] + np.eye(dimension)[0] * radius          # exactly R apart
+    others[2] = others[0] - np.eye(dimension)[-1] * radius
+    others[3] += 1e4                                               # far from everyone
+    positions = others[:count - 10] + rng.normal(0, 1e-3, (count - 10, dimension))
+    kinds = rng.choice([NeighbourKind.ABSENT, NeighbourKind.MOVING, NeighbourKind.STANDING],
+                       (len(positions), count), p=[0.1, 0.6, 0.3]).astype(np.int8)
+    positions[0], kinds[0, 1:3] = others[0], NeighbourKind.MOVING  # robot 0 sees 1 and 2, R away
+    grid = rows_module._grid_pairs(radius, positions, others, kinds)
+    every = rows_module._pairs_within(radius, positions, others[None].repeat(len(positions), axis=0), kinds)
+    assert len(every[0]) > 5 * count  # many pairs, so the comparison means something
+    for found, expected in zip(grid, every, strict=True):
+        np.testing.assert_array_equal(found, expected)

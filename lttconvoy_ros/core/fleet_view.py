@@ -344,9 +344,10 @@ class NeighbourSet:
     """(M, n) the moving ones' measured velocities, m/s (the squeezed fallback's)."""
 
     def centroid(self, own_point: np.ndarray) -> np.ndarray:
-        """The centroid the standoff formulation centres: this robot and the cooperating neighbours."""
-        points = np.vstack([own_point, self.moving if self.cooperating is None else self.cooperating])
-        return cooperating_centroid(points, np.ones(len(points), dtype=bool))
+        """The centroid the standoff formulation centres: this robot and the
+        cooperating neighbours (summed in order, as :func:`cooperating_centroid`)."""
+        points = [own_point.tolist()] + (self.moving if self.cooperating is None else self.cooperating).tolist()
+        return np.array([sum(column) / len(points) for column in zip(*points, strict=True)])
 
 
 def _rows(values: list[list[float]], n: int) -> np.ndarray:

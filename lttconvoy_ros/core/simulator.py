@@ -291,7 +291,9 @@ def _step(fleet: _Fleet, controller: FleetController, series: _Series, k: int, l
     if params.standoff:
         # Every robot's measured controlled-point velocity: standing robots'
         # barriers and the squeezed fallback use it.
-        velocities = fleet.point_velocities.reshape(runs, count, n)[run_w]
+        velocities = fleet.point_velocities
+        if others.ndim == 3:
+            velocities = velocities.reshape(runs, count, n)[run_w]
     steering = _steering(fleet, working)
     result = controller.step(points[working], others, kinds, x_d[run_w], v_hats,
                              centroid=centroid, slots=working, body=body, steering=steering,
@@ -309,7 +311,8 @@ def _step(fleet: _Fleet, controller: FleetController, series: _Series, k: int, l
 def _seen(fleet: _Fleet, k: int, working: np.ndarray, points: np.ndarray, broken_now: np.ndarray,
           offsets: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, BodyOffsets | None]:
     """What each working robot's QP gets of the others: (their points (B,
-    count, n), kinds (B, count), the centroid (B, n) of the standoff
+    count, n), or (count, n) shared by all in one run without a network
+    model, kinds (B, count), the centroid (B, n) of the standoff
     formulation, the body offsets). Without a network model, the other
     robots of its own run where they are; a broken robot falls silent, and
     the same rule as the node's decides whether it counts as standing. With
@@ -318,7 +321,10 @@ def _seen(fleet: _Fleet, k: int, working: np.ndarray, points: np.ndarray, broken
     runs, count, n = fleet.runs, fleet.count, params.dimension
     run_w = fleet.run_of[working]
     silent = broken_now.reshape(runs, count)[run_w]
-    others, body_others = points.reshape(runs, count, n)[run_w], fleet.offsets.reshape(runs, count)[run_w]
+    if fleet.views is None and runs == 1 and len(working) > 1:  # one array of the others for all (not N copies)
+        others, body_others = points, fleet.offsets
+    else:
+        others, body_others = points.reshape(runs, count, n)[run_w], fleet.offsets.reshape(runs, count)[run_w]
     if fleet.views is not None:  # what each robot has heard, not where the others are
         fleet.views.update(k, points, fleet.point_velocities, ~broken_now)
         others, silent, travel, carried = fleet.views.observed(k, working, points, top_speed(params.input_limit, n),

@@ -90,6 +90,56 @@ class _Offsets:
     radius: np.ndarray
 
 
+# From this many robots known to a batch of as many on, shared by all, the
+# pairs within R are found through a grid of cells R wide instead of by
+# looking at every pair (N x N arrays at N = 1000).
+GRID_FROM = 200
+
+
+def _pairs_within(radius: float, positions: np.ndarray, others: np.ndarray,
+                  kinds: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(owner, index, x_owner - x_index) of the pairs within ``radius`` (m)
+    whose kind is not ABSENT, by owner then index (np.nonzero's order);
+    positions (B, n), others (K, n) or (B, K, n), kinds (B, K)."""
+    if others.ndim == 2 and min(kinds.shape) >= GRID_FROM:
+        return _grid_pairs(radius, positions, others, kinds)
+    pair_offsets = positions[:, None, :] - (others if others.ndim == 3 else others[None, :, :])
+    distances_sq = np.einsum('bki,bki->bk', pair_offsets, pair_offsets)
+    owner, index = np.nonzero((kinds != KIND_ABSENT) & (distances_sq <= radius ** 2))
+    return owner, index, pair_offsets[owner, index]
+
+
+def _grid_pairs(radius: float, positions: np.ndarray, others: np.ndarray,
+                kinds: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_pairs_within` through a grid: the candidates are the others in
+    the 3^n cells around each robot's, then the same test as every pair gets
+    (the same subtraction and sum, so the same pairs and offsets)."""
+    n = positions.shape[1]
+    # Cells a hair wider than R: a pair R apart is never two cells apart by rounding.
+    cells = np.floor(np.vstack([positions, others]) / (radius * (1 + 1e-9))).astype(np.int64)
+    cells -= cells.min(axis=0) - 1                      # every cell and its neighbours >= 0
+    strides = np.cumprod(np.concatenate([[1], cells.max(axis=0)[:-1] + 2]))
+    own_keys, other_keys = cells[:len(positions)] @ strides, cells[len(positions):] @ strides
+    order = np.argsort(other_keys, kind='stable')
+    sorted_keys = other_keys[order]
+    owners, indices = [], []
+    for step in np.array(np.meshgrid(*[[-1, 0, 1]] * n, indexing='ij')).reshape(n, -1).T:
+        keys = own_keys + step @ strides
+        start, stop = np.searchsorted(sorted_keys, keys, 'left'), np.searchsorted(sorted_keys, keys, 'right')
+        lengths = stop - start
+        owner = np.repeat(np.arange(len(positions)), lengths)
+        within = np.arange(lengths.sum()) - np.repeat(np.cumsum(lengths) - lengths, lengths)
+        owners.append(owner)
+        indices.append(order[np.repeat(start, lengths) + within])
+    owner, index = np.concatenate(owners), np.concatenate(indices)
+    sort = np.lexsort((index, owner))
+    owner, index = owner[sort], index[sort]
+    pair_offsets = positions[owner] - others[index]
+    distances_sq = np.einsum('pi,pi->p', pair_offsets, pair_offsets)
+    keep = (kinds[owner, index] != KIND_ABSENT) & (distances_sq <= radius ** 2)
+    return owner[keep], index[keep], pair_offsets[keep]
+
+
 def _offsets(params: ConvoyParams, positions: np.ndarray, others: np.ndarray, kinds: np.ndarray,
              target: np.ndarray, obstacle_centers: np.ndarray, obstacle_radii: np.ndarray,
              body: BodyOffsets | None) -> _Offsets:
@@ -101,11 +151,9 @@ def _offsets(params: ConvoyParams, positions: np.ndarray, others: np.ndarray, ki
     indices = [np.full(count, -1)]
     radii = [np.zeros(count)]
     if kinds.shape[1]:
-        pair_offsets = positions[:, None, :] - (others if others.ndim == 3 else others[None, :, :])
-        distances_sq = np.einsum('bki,bki->bk', pair_offsets, pair_offsets)
-        owner, index = np.nonzero((kinds != KIND_ABSENT) & (distances_sq <= params.sensing_radius ** 2))
+        owner, index, pair_offsets = _pairs_within(params.sensing_radius, positions, others, kinds)
         owners.append(owner)
-        offsets.append(pair_offsets[owner, index])
+        offsets.append(pair_offsets)
         kinds_out.append(np.where(kinds[owner, index] == KIND_MOVING, ROW_NEIGHBOUR, ROW_STATIC).astype(np.int8))
         indices.append(index)
         radius = np.full(len(owner), params.collision_radius)
