@@ -1,11 +1,14 @@
 """``lttconvoy-bench``: the control step and the simulator, measured against baselines in one run.
 
-    lttconvoy-bench                    # everything, ~2 min; JSON + Markdown in runs/bench/
-    lttconvoy-bench --quick            # fewer instances
+    lttconvoy-bench                    # everything, ~12 min; JSON + Markdown in runs/bench/
+    lttconvoy-bench --quick            # fewer instances and shorter runs, ~4 min
     lttconvoy-bench --digests          # only the simulator's trajectory digests (before/after a change)
 
 What is measured and against what: :mod:`lttconvoy_ros.experiments.bench_step` (the control
-step) and :mod:`lttconvoy_ros.experiments.bench` (the simulator).
+step), :mod:`lttconvoy_ros.experiments.bench` (the simulator, and the goals' table with the
+measured cause of each shortfall), :mod:`lttconvoy_ros.experiments.bench_sim_parts` (where a
+simulator run's time goes), :mod:`lttconvoy_ros.experiments.node_load` and
+:mod:`lttconvoy_ros.experiments.node_floor` (one convoy node, and its transport floor).
 """
 
 from __future__ import annotations
