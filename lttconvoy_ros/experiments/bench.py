@@ -27,6 +27,7 @@ from .bench_step import (
     NODE_STEP,
     QP_STEP_PART,
 )
+from .node_timing import IMPORT_FLOOR_NAME
 
 # The goals the tables are judged against.
 FLOOR_RATIO_GOAL = 2.0      # the node step's median within this many times the floor's
@@ -164,11 +165,15 @@ def goals(report: dict[str, Any]) -> list[str]:
         rows.append((f'cost per robot-step flat to N = {FLAT_N} (at most {FLAT_RATIO_GOAL}x N = {FLAT_REFERENCE_N}\'s)',
                      f'{big:.1f} us against {reference:.1f} us ({big / reference:.2f}x)',
                      big <= FLAT_RATIO_GOAL * reference, _flat_cause(report)))
-    imports = report.get('imports', {})
+    imports = {name: s for name, s in report.get('imports', {}).items() if name != IMPORT_FLOOR_NAME}
     if imports:
-        slowest_import = max(imports.values())
-        rows.append((f'node import < {IMPORT_GOAL_S} s', f'{slowest_import:.3f} s', slowest_import < IMPORT_GOAL_S,
-                     f'slowest: {max(imports, key=imports.get)}'))
+        slowest = max(imports, key=imports.get)
+        floor_s = report['imports'].get(IMPORT_FLOOR_NAME)
+        cause = '' if floor_s is None else (
+            f'{slowest}: numpy, rclpy and the message modules alone take {floor_s:.3f} s in this run, the '
+            f'package\'s own modules the other {imports[slowest] - floor_s:.3f} s')
+        rows.append((f'node import < {IMPORT_GOAL_S} s', f'{imports[slowest]:.3f} s', imports[slowest] < IMPORT_GOAL_S,
+                     cause))
     loads = {row['neighbours']: row for row in report.get('node_load', []) if 'cpu_fraction' in row and _wifi(row)}
     floors = [row for row in report.get('node_load', []) if row.get('floor') and 'cpu_fraction' in row]
     if LOAD_NEIGHBOURS in loads:

@@ -153,19 +153,28 @@ def _version(package: str) -> str:
         return 'not installed'
 
 
+# What any of the nodes must import, whatever the package does: numpy, rclpy
+# with its executors, and the message modules they use (the import's floor).
+IMPORT_FLOOR = ('numpy', 'rclpy', 'rclpy.node', 'rclpy.executors', 'rclpy.experimental', 'builtin_interfaces.msg',
+                'diagnostic_msgs.msg', 'geometry_msgs.msg', 'nav_msgs.msg', 'rcl_interfaces.msg', 'sensor_msgs.msg',
+                'std_msgs.msg', 'visualization_msgs.msg')
+IMPORT_FLOOR_NAME = 'floor: numpy, rclpy and the message modules'
+
+
 def import_times(repeats: int = 5) -> dict[str, float]:
     """Seconds to import each node's module in a fresh interpreter (median
     of ``repeats``; the interpreter's own start is not counted), with the
     modules' bytecode cached as on a robot after the first start (an
     environment that forbids writing it, PYTHONDONTWRITEBYTECODE, would time
-    the compiler on every start instead: a warm-up import writes it)."""
+    the compiler on every start instead: a warm-up import writes it); last,
+    under IMPORT_FLOOR_NAME, the same for IMPORT_FLOOR alone."""
     env = {name: value for name, value in os.environ.items() if name != 'PYTHONDONTWRITEBYTECODE'}
     out = {}
-    for module in ('lttconvoy_ros.nodes.convoy_node', 'lttconvoy_ros.nodes.fake_robot',
-                   'lttconvoy_ros.nodes.virtual_target'):
-        subprocess.run([sys.executable, '-c', f'import {module}'], env=env, capture_output=True, check=True)
-        probe = f'import time; t = time.perf_counter(); import {module}; print(time.perf_counter() - t)'
+    for name, modules in (('lttconvoy_ros.nodes.convoy_node',) * 2, ('lttconvoy_ros.nodes.fake_robot',) * 2,
+                          ('lttconvoy_ros.nodes.virtual_target',) * 2, (IMPORT_FLOOR_NAME, ', '.join(IMPORT_FLOOR))):
+        subprocess.run([sys.executable, '-c', f'import {modules}'], env=env, capture_output=True, check=True)
+        probe = f'import time; t = time.perf_counter(); import {modules}; print(time.perf_counter() - t)'
         seconds = [float(subprocess.run([sys.executable, '-c', probe], capture_output=True, text=True, env=env,
                                         check=True).stdout) for _ in range(repeats)]
-        out[module] = float(np.median(seconds))
+        out[name] = float(np.median(seconds))
     return out
