@@ -76,18 +76,19 @@ def test_a_goal_not_met_comes_with_its_cause_as_the_run_measured_it():
         NODE_ROWS_PART,
         QP_STEP_PART,
     )
-    from lttconvoy_ros.experiments.node_timing import IMPORT_FLOOR_NAME
+    from lttconvoy_ros.experiments.node_timing import FLOOR_SUFFIX
 
     breakdown = {FLOOR: 40.0, FLOOR_ROWS_PART: 25.0, NODE_ROWS_PART: 12.0, QP_STEP_PART: 60.0, ESTIMATOR_PART: 11.0,
                  NID_PART: 3.0}
     case = 'paper 2D (demo_2d), one run'
+    fake, convoy = 'lttconvoy_ros.nodes.fake_robot', 'lttconvoy_ros.nodes.convoy_node'
     group = _group(100.0, 40.0)
     group['results'][NODE_STEP]['p99_us'] = 350.0
     group['results'][FLOOR]['p99_us'] = 120.0
     report = {'control_step': [{**group, 'load_average': [0.9, 1.1]}],
               'step_breakdown': [{'instances': 'five', 'median_us': breakdown},
                                  {'instances': 'thirty', 'median_us': {**breakdown, NODE_ROWS_PART: 50.0}}],
-              'imports': {'lttconvoy_ros.nodes.fake_robot': 0.31, IMPORT_FLOOR_NAME: 0.2},
+              'imports': {fake: 0.31, fake + FLOOR_SUFFIX: 0.2, convoy: 0.25, convoy + FLOOR_SUFFIX: 0.3},
               'simulator': [{'case': case, 'robot_steps_per_cpu_s': 7_000.0},
                             {'case': fleet_label(100), 'us_per_robot_step': 30.0},
                             {'case': fleet_label(1000), 'us_per_robot_step': 60.0}],
@@ -114,7 +115,7 @@ def test_a_goal_not_met_comes_with_its_cause_as_the_run_measured_it():
         'convoy node < 5 % of a core at 20 Hz, 6 neighbours (WiFi set-up)']
     assert 'p99 2.80 ms' in rows['odometry arrival -> cmd_vel arrival p99 < 5 ms (probe node, 6 neighbours)']
     assert rows['u within 1e-9 m/s of the exact reference'].endswith('| met |  |')  # met: no cause
-    assert ('| 0.310 s | not met | lttconvoy_ros.nodes.fake_robot: numpy, rclpy and the message modules alone take '
+    assert ('| 0.310 s | not met | lttconvoy_ros.nodes.fake_robot: its numpy, rclpy and message modules alone take '
             "0.200 s in this run, the package's own modules the other 0.110 s |") in rows['node import < 0.3 s']
     flat = rows["cost per robot-step flat to N = 1000 (at most 1.25x N = 100's)"]
     assert '| 60.0 us against 30.0 us (2.00x) | not met | per robot-step, who sees whom 3 -> 12 us' in flat

@@ -27,7 +27,7 @@ from .bench_step import (
     NODE_STEP,
     QP_STEP_PART,
 )
-from .node_timing import IMPORT_FLOOR_NAME
+from .node_timing import FLOOR_SUFFIX
 
 # The goals the tables are judged against.
 FLOOR_RATIO_GOAL = 2.0      # the node step's median within this many times the floor's
@@ -165,12 +165,12 @@ def goals(report: dict[str, Any]) -> list[str]:
         rows.append((f'cost per robot-step flat to N = {FLAT_N} (at most {FLAT_RATIO_GOAL}x N = {FLAT_REFERENCE_N}\'s)',
                      f'{big:.1f} us against {reference:.1f} us ({big / reference:.2f}x)',
                      big <= FLAT_RATIO_GOAL * reference, _flat_cause(report)))
-    imports = {name: s for name, s in report.get('imports', {}).items() if name != IMPORT_FLOOR_NAME}
+    imports = {name: s for name, s in report.get('imports', {}).items() if not name.endswith(FLOOR_SUFFIX)}
     if imports:
         slowest = max(imports, key=imports.get)
-        floor_s = report['imports'].get(IMPORT_FLOOR_NAME)
+        floor_s = report['imports'].get(slowest + FLOOR_SUFFIX)
         cause = '' if floor_s is None else (
-            f'{slowest}: numpy, rclpy and the message modules alone take {floor_s:.3f} s in this run, the '
+            f'{slowest}: its numpy, rclpy and message modules alone take {floor_s:.3f} s in this run, the '
             f'package\'s own modules the other {imports[slowest] - floor_s:.3f} s')
         rows.append((f'node import < {IMPORT_GOAL_S} s', f'{imports[slowest]:.3f} s', imports[slowest] < IMPORT_GOAL_S,
                      cause))

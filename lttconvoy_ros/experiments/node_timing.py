@@ -153,12 +153,12 @@ def _version(package: str) -> str:
         return 'not installed'
 
 
-# What any of the nodes must import, whatever the package does: numpy, rclpy
-# with its executors, and the message modules they use (the import's floor).
+# What a node must import whatever the package does, those of these it uses:
+# numpy, rclpy with its executors, and the message modules (its import's floor).
 IMPORT_FLOOR = ('numpy', 'rclpy', 'rclpy.node', 'rclpy.executors', 'rclpy.experimental', 'builtin_interfaces.msg',
                 'diagnostic_msgs.msg', 'geometry_msgs.msg', 'nav_msgs.msg', 'rcl_interfaces.msg', 'sensor_msgs.msg',
                 'std_msgs.msg', 'visualization_msgs.msg')
-IMPORT_FLOOR_NAME = 'floor: numpy, rclpy and the message modules'
+FLOOR_SUFFIX = ': its numpy, rclpy and message modules alone'
 
 
 def import_times(repeats: int = 5) -> dict[str, float]:
@@ -166,15 +166,19 @@ def import_times(repeats: int = 5) -> dict[str, float]:
     of ``repeats``; the interpreter's own start is not counted), with the
     modules' bytecode cached as on a robot after the first start (an
     environment that forbids writing it, PYTHONDONTWRITEBYTECODE, would time
-    the compiler on every start instead: a warm-up import writes it); last,
-    under IMPORT_FLOOR_NAME, the same for IMPORT_FLOOR alone."""
+    the compiler on every start instead: a warm-up import writes it); after
+    each, under its name + FLOOR_SUFFIX, the same for the modules of
+    IMPORT_FLOOR that it imports, alone."""
     env = {name: value for name, value in os.environ.items() if name != 'PYTHONDONTWRITEBYTECODE'}
     out = {}
-    for name, modules in (('lttconvoy_ros.nodes.convoy_node',) * 2, ('lttconvoy_ros.nodes.fake_robot',) * 2,
-                          ('lttconvoy_ros.nodes.virtual_target',) * 2, (IMPORT_FLOOR_NAME, ', '.join(IMPORT_FLOOR))):
-        subprocess.run([sys.executable, '-c', f'import {modules}'], env=env, capture_output=True, check=True)
-        probe = f'import time; t = time.perf_counter(); import {modules}; print(time.perf_counter() - t)'
-        seconds = [float(subprocess.run([sys.executable, '-c', probe], capture_output=True, text=True, env=env,
-                                        check=True).stdout) for _ in range(repeats)]
-        out[name] = float(np.median(seconds))
+    for module in ('lttconvoy_ros.nodes.convoy_node', 'lttconvoy_ros.nodes.fake_robot',
+                   'lttconvoy_ros.nodes.virtual_target'):
+        warm_up = f'import sys, {module}; print(",".join(m for m in {IMPORT_FLOOR!r} if m in sys.modules))'
+        floor = subprocess.run([sys.executable, '-c', warm_up], env=env, capture_output=True, text=True,
+                               check=True).stdout.strip()
+        for name, modules in ((module, module), (module + FLOOR_SUFFIX, floor)):
+            probe = f'import time; t = time.perf_counter(); import {modules}; print(time.perf_counter() - t)'
+            seconds = [float(subprocess.run([sys.executable, '-c', probe], capture_output=True, text=True, env=env,
+                                            check=True).stdout) for _ in range(repeats)]
+            out[name] = float(np.median(seconds))
     return out
