@@ -224,3 +224,25 @@ def test_one_absurd_target_pose_is_dropped_and_the_node_keeps_convoying(ros):
     wait_for(lambda: any(status_of(d).get('qp_status') == 'solved' for d in diagnostics[start:]),
              what='solving again')
     assert all(math.isfinite(x) for x in node.estimator.velocity())
+
+
+def test_a_flood_of_bad_messages_is_logged_once_a_period_and_every_one_counted(ros, monkeypatch):
+    """Dropping a message costs no logger call within the log period: rclpy's
+    own throttle looks its caller up on the disk every call (about a
+    millisecond), which a flood of bad messages would turn into a core."""
+    import lttconvoy_ros.nodes.convoy_intake as intake
+
+    node = convoy_node(ros)
+    logged = []
+    logger = node.get_logger()
+    monkeypatch.setattr(node, 'get_logger', lambda: logger)
+    monkeypatch.setattr(logger, 'warning', lambda message, **options: logged.append(message))
+    clock = {'s': 1000.0}
+    monkeypatch.setattr(intake, 'monotonic', lambda: clock['s'])  # this module's clock only
+    for k in range(500):
+        node._refuse(f'bad message {k}')
+    assert logged == ['dropped a message: bad message 0']
+    assert node.dropped == 500 and 'bad message 499' in node.summary.last_fault
+    clock['s'] += intake.DROP_LOG_PERIOD_S
+    node._refuse('a later one')
+    assert logged[-1] == 'dropped a message: a later one' and len(logged) == 2

@@ -6,6 +6,8 @@ gate); one that fails is dropped, counted and named in the diagnostics."""
 
 from __future__ import annotations
 
+import math
+from time import monotonic
 from typing import Any
 
 import numpy as np
@@ -15,6 +17,8 @@ from ..core.geometry import quaternion_problem, yaw_of_quaternion
 from .wire import WirePose
 
 TARGET = 'target'  # the target's track in the fleet view
+# A dropped message is logged at most once in this many seconds (each is counted and in the diagnostics).
+DROP_LOG_PERIOD_S = 2.0
 
 
 class MessageIntake:
@@ -22,6 +26,7 @@ class MessageIntake:
 
     view: Any
     summary: Any
+    _drop_logged_s = -math.inf  # monotonic, s: when a dropped message was last logged
 
     def _refuse(self, why: str) -> None:
         """A message refused before the fleet view saw it: counted there too."""
@@ -29,7 +34,13 @@ class MessageIntake:
         self._drop(why)
 
     def _drop(self, why: str) -> None:
-        self.get_logger().warning(f'dropped a message: {why}', throttle_duration_sec=2.0)
+        # The throttle is checked here: rclpy's own looks its caller up on the
+        # disk on every call, about a millisecond, so that a flood of bad
+        # messages would take a core from the node.
+        now_s = monotonic()
+        if now_s - self._drop_logged_s >= DROP_LOG_PERIOD_S:
+            self._drop_logged_s = now_s
+            self.get_logger().warning(f'dropped a message: {why}')
         self.summary.fault(f'dropped: {why}', self._now_s())
 
     def _on_pose(self, name: str, pose: WirePose) -> None:

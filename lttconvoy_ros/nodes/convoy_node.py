@@ -121,6 +121,7 @@ class ConvoyNode(FleetTransport, MessageIntake, Node):
         self.enabled = bool(g('start_enabled'))
         self._state = NodeState.STARTING
         self.startup = StartupWait(self._value('startup_wait_s'))
+        self._warned_unheard = False
         self.summary = Summary(self.robot, self._now_s())
         self._last_u: np.ndarray | None = None
         create_interfaces(self)
@@ -293,8 +294,9 @@ class ConvoyNode(FleetTransport, MessageIntake, Node):
         unheard = [name for name in self.fleet if name not in self.tracks]
         if self.startup.holding(unheard, now_s):
             return NodeState.STARTING, DiagnosticLevel.OK, f'starting: no pose yet from {unheard}'
-        if unheard:
-            self.get_logger().warning(f'convoying without ever having heard {unheard}', once=True)
+        if unheard and not self._warned_unheard:  # (rclpy's once=True costs a caller lookup on every call)
+            self._warned_unheard = True
+            self.get_logger().warning(f'convoying without ever having heard {unheard}')
         return None
 
     def _set_state(self, state: NodeState, message: str) -> None:
