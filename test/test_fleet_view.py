@@ -11,12 +11,12 @@ from lttconvoy_ros.core.fleet_view import (
     FleetView,
     NeighbourSet,
     ViewLimits,
-    car_like_pair_kinds,
     cooperating_centroid,
     neighbour_kinds,
 )
 from lttconvoy_ros.core.full_rate import RELEASE_HYSTERESIS_M, FullRateRange
 from lttconvoy_ros.core.params import PAPER_2D
+from lttconvoy_ros.core.qp.steering import car_like_pair_kinds
 from lttconvoy_ros.core.vocabulary import NeighbourKind
 from lttconvoy_ros.core.watchdogs import FrozenOdometryDetector, PublishSchedule, StepSchedule
 

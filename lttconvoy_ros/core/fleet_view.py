@@ -277,11 +277,12 @@ class FleetView:
             age_s = min(max(now_s - track.stamp_ns * 1e-9, 0.0), self.fresh_window_s(name))
             speed = top if cooperates else math.sqrt(sum(c * c for c in velocity))
             point = points[name].tolist()
-            together += [point] if cooperates else []
-            for column, value in zip(seen[kind == KIND_MOVING], (point, offsets[name] + speed * age_s,
-                                                                  [0.0] * n if name in stale else velocity),
-                                     strict=True):
-                column.append(value)
+            if cooperates:
+                together.append(point)
+            points_of, offsets_of, velocities_of = seen[kind == KIND_MOVING]
+            points_of.append(point)
+            offsets_of.append(offsets[name] + speed * age_s)
+            velocities_of.append([0.0] * n if name in stale else velocity)
         (moving, moving_offsets, moving_velocities), (standing, standing_offsets, standing_velocities) = \
             seen[True], seen[False]
         return NeighbourSet(_rows(moving, n), _rows(standing, n), np.array(moving_offsets + standing_offsets, float),
