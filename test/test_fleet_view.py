@@ -10,6 +10,7 @@ import pytest
 from lttconvoy_ros.core.fleet_view import (
     FleetView,
     NeighbourSet,
+    RefusalKind,
     ViewLimits,
     cooperating_centroid,
     neighbour_kinds,
@@ -48,7 +49,7 @@ def test_implausible_odometry_is_dropped_with_its_reason(position, yaw, stamp_s,
     fleet = view()
     fleet.accept_odometry('b', 10 * S, np.array([1.0, 2.0, 0.0]), 0.0, now_s=0.0, clock_ns=10 * S)
     problem = fleet.accept_odometry('b', int(stamp_s * S), np.array(position), yaw, now_s=1.0, clock_ns=11 * S)
-    assert problem is not None and needle in problem
+    assert problem is not None and needle in problem.reason
     assert fleet.dropped == 1 and fleet.tracks['b'].stamp_ns == 10 * S  # the last good one stays
 
 
@@ -226,7 +227,7 @@ def test_creeping_commands_and_ordered_stops_are_not_frozen_odometry():
 def test_absurd_magnitudes_never_reach_a_track():
     fleet = view()
     problem = fleet.accept_odometry('b', S, np.array([1e308, 0.0, 0.0]), 0.0, now_s=0.0, clock_ns=S)
-    assert problem is not None and 'implausible' in problem and 'b' not in fleet.tracks
+    assert problem is not None and problem.kind is RefusalKind.IMPLAUSIBLE_POSITION and 'b' not in fleet.tracks
 
 
 def test_a_stamp_ahead_of_the_clock_cannot_hold_back_the_genuine_stream():
@@ -245,7 +246,7 @@ def test_a_bad_first_message_cannot_lock_the_genuine_stream_out():
     fleet.accept_odometry('b', S, np.array([40.0, 0.0, 0.0]), 0.0, now_s=0.0, clock_ns=S)  # bogus, first
     results = [fleet.accept_odometry('b', S + k * 50_000_000, np.array([0.01 * k, 0.0, 0.0]), 0.0,
                                      now_s=0.05 * k, clock_ns=S + k * 50_000_000) for k in range(1, 8)]
-    assert 'the track follows them' in results[4] and results[5] is None and results[6] is None
+    assert results[4].kind is RefusalKind.REANCHORED and results[5] is None and results[6] is None
     assert fleet.tracks['b'].position[0] == pytest.approx(0.07)
 
 

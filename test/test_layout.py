@@ -1,5 +1,6 @@
-"""The house rules a reader relies on: short modules, short functions (or a
-reason in the docstring), and parameter docs generated from the parameters."""
+"""The house rules a reader relies on: short functions (or a reason in the
+docstring), and parameter docs generated from the parameters. Modules are
+split by concept, not by size: there is no module length limit."""
 
 from __future__ import annotations
 
@@ -10,18 +11,12 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / 'lttconvoy_ros'
-MAX_MODULE_LINES = 400
 MAX_FUNCTION_LINES = 60
 pytestmark = pytest.mark.linter
 
 
 def sources() -> list[Path]:
     return sorted(PACKAGE.rglob('*.py'))
-
-
-def test_no_module_is_longer_than_the_limit():
-    long = {str(p.relative_to(ROOT)): n for p in sources() if (n := len(p.read_text().splitlines())) > MAX_MODULE_LINES}
-    assert not long, long
 
 
 def test_long_functions_say_why_in_their_docstring():

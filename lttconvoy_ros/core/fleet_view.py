@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from enum import Enum
 
 import numpy as np
 
@@ -46,6 +47,31 @@ VELOCITY_WINDOW_S = 0.1
 # its stream as conflicting: two sources, or a clock far off (seconds).
 CONFLICT_WINDOW_S = 1.0
 CONFLICT_REFUSALS = 3
+
+
+class RefusalKind(Enum):
+    """Why the gate refused a message (each a defined reaction: dropped and counted)."""
+
+    NOT_FINITE = 'not finite'
+    IMPLAUSIBLE_POSITION = 'implausible position'
+    NOT_NEWER = 'stamp not newer'
+    FUTURE = 'stamp in the future'
+    JUMP = 'implausible jump'
+    REANCHORED = 'track re-anchored'
+    """Refused as a jump, but the last REANCHOR_MESSAGES were consistent with
+    each other: the message is kept and the track follows them from now on."""
+
+
+@dataclass(frozen=True)
+class Refusal:
+    """A message the gate refused (or, REANCHORED, kept after refusing its stream a while)."""
+
+    kind: RefusalKind
+    reason: str
+    """For operators: what was wrong, with the robot's name."""
+
+    def __str__(self) -> str:
+        return self.reason
 
 
 @dataclass(frozen=True)
@@ -132,44 +158,47 @@ class FleetView:
         all it is heard in."""
         return max(self.limits.neighbour_timeout_s, HEARTBEAT_PERIODS * self.summary_heard.get(name, 0.0))
 
-    def stamp_problem(self, stamp_ns: int, last_ns: int | None, clock_ns: int) -> str | None:
+    def stamp_problem(self, stamp_ns: int, last_ns: int | None, clock_ns: int) -> Refusal | None:
         """Why a stamp is refused (None: accepted): not newer than the last
         accepted one, or further ahead of the clock than the tolerance."""
         if last_ns is not None and stamp_ns <= last_ns:
-            return 'stamp not newer than the last one (duplicate or out of order)'
+            return Refusal(RefusalKind.NOT_NEWER, 'stamp not newer than the last one (duplicate or out of order)')
         if stamp_ns - clock_ns > int(self.limits.future_tolerance_s * 1e9):
-            return 'stamp in the future'
+            return Refusal(RefusalKind.FUTURE, 'stamp in the future')
         return None
 
     def odometry_problem(self, name: str, stamp_ns: int, position: np.ndarray, yaw: float,
-                         clock_ns: int) -> str | None:
+                         clock_ns: int) -> Refusal | None:
         """Why a message of robot (or 'target') ``name`` is refused (None: plausible)."""
         values = position.tolist()  # a few floats: Python's arithmetic beats numpy's per-call cost
         if not (all(math.isfinite(c) for c in values) and math.isfinite(yaw)):
-            return f'{name} odometry has NaN/inf'
+            return Refusal(RefusalKind.NOT_FINITE, f'{name} odometry has NaN/inf')
         farthest = max(abs(c) for c in values)
         if farthest > WORLD_LIMIT_M:
-            return f'{name} position {farthest:.3g} m from the origin is implausible'
+            return Refusal(RefusalKind.IMPLAUSIBLE_POSITION,
+                           f'{name} position {farthest:.3g} m from the origin is implausible')
         last = self.tracks.get(name)
         problem = self.stamp_problem(stamp_ns, None if last is None else last.stamp_ns, clock_ns)
         if problem is not None:
-            return f'{name} odometry: {problem}'
+            return Refusal(problem.kind, f'{name} odometry: {problem.reason}')
         if last is not None:
             return self._jump_problem(name, last, min(stamp_ns, clock_ns), position)
         return None
 
-    def _jump_problem(self, name: str, last: Track, stamp_ns: int, position: np.ndarray) -> str | None:
+    def _jump_problem(self, name: str, last: Track, stamp_ns: int, position: np.ndarray) -> Refusal | None:
         dt = max(stamp_ns - last.stamp_ns, 0) * 1e-9
         jump = math.dist(position.tolist(), last.position.tolist())
         bound = self.limits.speed_bound(name)
         if jump > bound * dt + JUMP_ALLOWANCE_M:
-            return f'{name} odometry jumped {jump:.2f} m in {dt:.3f} s (speed bound {bound:.3g} m/s)'
+            return Refusal(RefusalKind.JUMP,
+                           f'{name} odometry jumped {jump:.2f} m in {dt:.3f} s (speed bound {bound:.3g} m/s)')
         return None
 
     def accept_odometry(self, name: str, stamp_ns: int, position: np.ndarray, yaw: float,
-                        now_s: float, clock_ns: int) -> str | None:
+                        now_s: float, clock_ns: int) -> Refusal | None:
         """Gate one message of robot (or 'target') ``name`` and keep it if
-        plausible; the reason it was dropped, or None."""
+        plausible: None, or why it was dropped (kind REANCHORED: why the
+        track switched to it)."""
         problem = self.odometry_problem(name, stamp_ns, position, yaw, clock_ns)
         ordered_ns = min(stamp_ns, clock_ns)
         if problem is None:
@@ -179,19 +208,21 @@ class FleetView:
         if self._conflicting(name, stamp_ns, position, problem):
             refusals = self._refusals.setdefault(name, _Refusals())
             refusals.times_s = [t for t in refusals.times_s if now_s - t <= CONFLICT_WINDOW_S] + [now_s]
-            if 'jumped' in problem and self._reanchor(name, refusals, Track(ordered_ns, position, yaw, now_s)):
-                return f'{problem}; {REANCHOR_MESSAGES} consistent messages since: the track follows them'
+            if problem.kind is RefusalKind.JUMP and self._reanchor(name, refusals,
+                                                                   Track(ordered_ns, position, yaw, now_s)):
+                return Refusal(RefusalKind.REANCHORED, f'{problem.reason}; {REANCHOR_MESSAGES} consistent messages '
+                               'since: the track follows them')
         return problem
 
-    def _conflicting(self, name: str, stamp_ns: int, position: np.ndarray, problem: str) -> bool:
+    def _conflicting(self, name: str, stamp_ns: int, position: np.ndarray, problem: Refusal) -> bool:
         """A refusal that hints at a second source: a position the track
         cannot have reached (a jump, or an old or repeated stamp far from the
         track). A late or repeated message near the track is what a lossy,
         reordering link delivers, not a conflict."""
         last = self.tracks.get(name)
-        if 'jumped' in problem:
+        if problem.kind is RefusalKind.JUMP:
             return True
-        if last is None or 'not newer' not in problem:
+        if last is None or problem.kind is not RefusalKind.NOT_NEWER:
             return False
         dt = abs(stamp_ns - last.stamp_ns) * 1e-9
         jump = float(np.linalg.norm(position - last.position))

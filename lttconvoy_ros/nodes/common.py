@@ -16,13 +16,13 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
 from ..core.errors import ConvoyError, NodeStartError
 from ..fleet import status
+from .rclpy_internals import RCLError, declared_parameter_names, parameter_overrides
 
 
 def descriptor(description: str, *, unit: str = '', low: float | None = None,
@@ -41,8 +41,6 @@ def descriptor(description: str, *, unit: str = '', low: float | None = None,
                 to_value=float(high if high is not None else 1e300))]
     return result
 
-
-RCLError = _rclpy.RCLError
 
 
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
@@ -137,10 +135,11 @@ def _arm_backstop(seconds: float) -> None:
 def check_overrides(node: Node) -> None:
     """A parameter given for this node (params file, -p) that it does not
     declare is a typo: refuse to start instead of using the default."""
-    unknown = sorted(set(node._parameter_overrides) - set(node._parameters))
+    declared = declared_parameter_names(node)
+    unknown = sorted(set(parameter_overrides(node)) - declared)
     if unknown:
         raise NodeStartError(f'{node.get_name()}: unknown parameter(s) {", ".join(unknown)}: check the spelling; '
-                             f'known: {", ".join(sorted(node._parameters))}')
+                             f'known: {", ".join(sorted(declared))}')
 
 
 def _first_line(exc: BaseException) -> str:

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 from std_msgs.msg import Bool
 
+from ..core.fleet_view import RefusalKind
 from ..core.geometry import quaternion_problem, yaw_of_quaternion
 from .wire import WirePose
 
@@ -64,7 +65,7 @@ class MessageIntake:
         problem = self.view.accept_odometry(name, pose.stamp_ns, np.array(pose.position),
                                             yaw_of_quaternion(pose.orientation), now * 1e-9, now)
         if problem is not None:
-            self._drop(problem)
+            self._drop(problem.reason)
         return problem is None
 
     def _on_neighbour_command(self, name: str, u_star: tuple[float, float, float]) -> None:
@@ -97,8 +98,8 @@ class MessageIntake:
         padded[:n] = position
         problem = self.view.accept_odometry(TARGET, stamp, padded, 0.0, clock * 1e-9, clock)
         if problem is not None:
-            self._drop(problem)
-            if 'the track follows them' not in problem:
+            self._drop(problem.reason)
+            if problem.kind is not RefusalKind.REANCHORED:
                 return
             self.estimator.reset()  # the target stream was re-anchored: start the estimate again
         self.summary.target += 1

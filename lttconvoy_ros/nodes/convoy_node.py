@@ -37,14 +37,13 @@ import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 
-from ..core.errors import ConvoyError, ConvoyParamError, NodeStartError
+from ..core.errors import ConvoyError, NodeStartError
 from ..core.estimator import TargetVelocityEstimator
 from ..core.fleet_view import FleetView, Track, ViewLimits
-from ..core.geometry import arena_from_flat, obstacles_from_flat
+from ..core.geometry import arena_from_flat
 from ..core.nid import lookahead_point, vehicle_command
-from ..core.params import NUMERIC_FIELDS, ConvoyParams, body_problems, check
+from ..core.params import check
 from ..core.qp import ConvoyController
-from ..core.vehicles import VehicleLimits, reference_offset
 from ..core.vocabulary import RobotModel
 from ..core.watchdogs import FrozenOdometryDetector, StartupWait, StepSchedule
 from ..recording import schema
@@ -54,18 +53,19 @@ from .common import run_node
 from .convoy_intake import TARGET, MessageIntake
 from .convoy_io import create_interfaces
 from .convoy_parameters import (
-    NODE_LIMITS,
+    SETTINGS_INPUTS,
+    NodeSettings,
     declare_parameters,
     fleet_models,
     identity_problems,
-    limit_problems,
     namespace_problems,
-    params_from_node,
+    settings_from_values,
     speed_bounds,
 )
 from .convoy_reports import Summary
 from .convoy_transport import FleetTransport
 from .markers import view_markers
+from .rclpy_internals import parameter_overrides
 from .wire import (
     write_diagnostics,
     write_twist,
@@ -87,21 +87,16 @@ class ConvoyNode(FleetTransport, MessageIntake, Node):
         models, model_problems = fleet_models(fleet, self.model, list(g('fleet_models')))
         problems += model_problems
         self.fleet = fleet
-        self._planar_fleet = any(RobotModel(m).planar for m in models.values() if m in {r.value for r in RobotModel})
+        self.models = models
+        # The parameters given, as against defaults: at start-up, and each one set since.
+        self._explicit = set(parameter_overrides(self))
         try:
-            self.params = self._params_from_ros()
-            if RobotModel(self.model).planar and self.params.dimension != 2:
-                problems.append(f'robot_model {self.model} needs dimension 2')
-            self.obstacles = obstacles_from_flat(g('obstacles'), self.params.dimension)
-            problems += limit_problems({name: g(name) for name, *_ in NODE_LIMITS}, self.params.control_period_s)
-            problems += self._transport()
-            self.limits = VehicleLimits(g('max_speed'), g('max_yaw_rate'), g('min_turning_radius'),
-                                        bool(g('allow_reversing')))
-            if self.model == RobotModel.CAR_LIKE and not self.limits.min_turning_radius > 0:
-                problems.append('robot_model car_like needs min_turning_radius > 0 m (Hunter 1.0: 1.37)')
+            settings, setting_problems = self._settings() if not model_problems else (None, [])
+            problems += setting_problems
+            if settings is not None:
+                self.settings = settings
+                problems += self._transport()
             self.arena = arena_from_flat(g('arena'), g('arena_margin'))
-            # How far each robot's controlled point sits from its body: r holds between bodies.
-            self.offsets = {name: reference_offset(m, self.params.lookahead) for name, m in models.items()}
             if not problems:
                 self._reset_core()
         except (ConvoyError, ValueError) as exc:
@@ -110,12 +105,8 @@ class ConvoyNode(FleetTransport, MessageIntake, Node):
             raise NodeStartError('convoy_node: cannot start: ' + '; '.join(problems))
         for warning in check(self.params, len(self.obstacles)).warnings:
             self.get_logger().warning(warning)
-        self.models = models
         self.car_like = frozenset(name for name, m in models.items() if m == RobotModel.CAR_LIKE)
-        self.view = FleetView(self.robot, fleet, ViewLimits(**{name: g(name) for name, *_ in NODE_LIMITS},
-                                                            speed_bounds=self._speed_bounds(),
-                                                            heartbeat_period_s=self.fleet_state_schedule.period_s),
-                              input_limit=self.params.input_limit)
+        self.view = FleetView(self.robot, fleet, self._view_limits(), input_limit=self.params.input_limit)
         self.schedule = StepSchedule(self.params.control_period_s)
         self.frozen = FrozenOdometryDetector(g('frozen_odom_timeout_s'), self.params.input_limit)
         self.enabled = bool(g('start_enabled'))
@@ -125,7 +116,8 @@ class ConvoyNode(FleetTransport, MessageIntake, Node):
         self.summary = Summary(self.robot, self._now_s())
         self._last_u: np.ndarray | None = None
         create_interfaces(self)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.add_on_set_parameters_callback(self._check_parameter_changes)
+        self.add_post_set_parameters_callback(self._apply_parameter_changes)
         self.get_logger().info(
             f'convoy_node for {self.robot} in fleet {fleet} (fleet namespace {self.fleet_namespace or "/"}): '
             f'{self.params.control_rate_hz:g} Hz, r={self.params.collision_radius} m, '
@@ -169,27 +161,57 @@ class ConvoyNode(FleetTransport, MessageIntake, Node):
     def _value(self, name: str) -> Any:
         return self.get_parameter(name).value
 
-    def _params_from_ros(self, overrides: dict[str, Any] | None = None) -> ConvoyParams:
-        return params_from_node(self, overrides, self._planar_fleet)
+    @property
+    def settings(self) -> NodeSettings:
+        """What the run-time parameters mean now (see APPLIED_WHEN_SET)."""
+        return NodeSettings(self.params, self.obstacles, self.limits, self._timeouts, self.offsets)
 
-    def _on_set_parameters(self, changes: list[Any]) -> SetParametersResult:
-        overrides = {p.name: p.value for p in changes if p.name in NUMERIC_FIELDS}
-        if not overrides:
-            return SetParametersResult(successful=True)
-        try:
-            params = self._params_from_ros(overrides)
-            body = body_problems(params, max(self.offsets.values()))
-            if body:
-                raise ConvoyParamError(body)
-        except ConvoyError as exc:
-            return SetParametersResult(successful=False, reason=str(exc))
-        if params.control_rate_hz != self.params.control_rate_hz:
-            return SetParametersResult(successful=False,
-                                       reason='control_rate_hz cannot change at runtime: restart the node')
-        self.params = params
-        self._reset_core()
-        self.get_logger().info(f'parameters changed: {overrides}')
+    @settings.setter
+    def settings(self, settings: NodeSettings) -> None:
+        self.params, self.obstacles, self.limits = settings.params, settings.obstacles, settings.limits
+        self._timeouts, self.offsets = settings.timeouts, settings.offsets
+
+    def _settings(self, changes: dict[str, Any] | None = None) -> tuple[NodeSettings | None, list[str]]:
+        """The settings the parameters give, with ``changes`` (name: value) in place of the current values."""
+        values = {name: self._value(name) for name in SETTINGS_INPUTS}
+        values.update(changes or {})
+        known = {name: m for name, m in self.models.items() if m in {r.value for r in RobotModel}}
+        return settings_from_values(values, self._explicit | set(changes or {}), self.model, known)
+
+    def _check_parameter_changes(self, changes: list[Any]) -> SetParametersResult:
+        """A set of parameter changes, checked together with every other
+        parameter (nothing is applied here: rclpy may still refuse the set)."""
+        _, problems = self._settings({p.name: p.value for p in changes if p.name in SETTINGS_INPUTS})
+        if problems:
+            return SetParametersResult(successful=False, reason='; '.join(problems))
         return SetParametersResult(successful=True)
+
+    def _apply_parameter_changes(self, changes: list[Any]) -> None:
+        """The parameters just set, in effect from the next tick: the
+        controller is rebuilt, the estimator starts again when an algorithm
+        parameter changed, the message gate takes the new timeouts and
+        speed bounds."""
+        self._explicit |= {p.name for p in changes}
+        settings, problems = self._settings()
+        if settings is None:  # checked before the set: cannot happen
+            self.get_logger().error(f'parameters set but not applied: {"; ".join(problems)}')
+            return
+        restart_estimator = settings.params != self.params
+        self.settings = settings
+        self.view.limits = self._view_limits()
+        self.view.input_limit = self.params.input_limit
+        self.frozen.input_limit = self.params.input_limit
+        estimator = self.estimator
+        self._reset_core()
+        if not restart_estimator:
+            self.estimator = estimator
+        for warning in check(self.params, len(self.obstacles)).warnings:
+            self.get_logger().warning(warning)
+        self.get_logger().info(f'parameters changed: { {p.name: p.value for p in changes} }')
+
+    def _view_limits(self) -> ViewLimits:
+        return ViewLimits(**self._timeouts, speed_bounds=self._speed_bounds(),
+                          heartbeat_period_s=self.fleet_state_schedule.period_s)
 
     def _reset_core(self) -> None:
         car_like = self.model == RobotModel.CAR_LIKE

@@ -7,13 +7,16 @@ from __future__ import annotations
 
 import math
 import re
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, Mapping
 
 from rclpy.node import Node
 
+from ..core.errors import ConvoyError
 from ..core.full_rate import DEFAULT_MARGIN_M
-from ..core.params import NUMERIC_FIELDS, ConvoyParams, from_mapping, spec
-from ..core.vehicles import model_limits
+from ..core.geometry import Obstacle, obstacles_from_flat
+from ..core.params import NUMERIC_FIELDS, ConvoyParams, body_problems, from_mapping, spec
+from ..core.vehicles import VehicleLimits, model_limits, reference_offset
 from ..core.vocabulary import RobotModel, choice
 from ..recording import schema
 from .common import descriptor
@@ -44,6 +47,76 @@ PUBLISH_RATES = [('fleet_state_rate_hz', 10.0, 'neighbour_transport fleet_state:
                  ('state_rate_hz', 0.0, 'how often convoy/state and convoy/target_velocity_estimate are published: '
                   '0 every control tick (complete recordings); lower on WiFi (a change of state, level or message '
                   'is published at once)')]
+
+
+VEHICLE_LIMITS = ('max_speed', 'max_yaw_rate', 'min_turning_radius')
+APPLIED_WHEN_SET = tuple(name for name in NUMERIC_FIELDS if name != 'control_rate_hz') + (
+    'obstacles',) + VEHICLE_LIMITS + tuple(name for name, *_ in NODE_LIMITS)
+"""The parameters ``ros2 param set`` changes while the node runs: checked
+together with every other parameter first (a refusal says why), then
+applied from the next control tick on. Every other parameter is declared
+read-only: it shapes the node's subscriptions, timers or identity, and
+changes only with a restart."""
+SETTINGS_INPUTS = NUMERIC_FIELDS + ('dimension', 'formulation', 'qp_solver', 'allow_reversing', 'neighbour_transport',
+                                    'fleet_state_rate_hz', 'fleet_summary_rate_hz', 'full_rate_margin_m') \
+    + tuple(name for name in APPLIED_WHEN_SET if name not in NUMERIC_FIELDS)
+"""Every parameter :func:`settings_from_values` reads."""
+
+
+@dataclass(frozen=True)
+class NodeSettings:
+    """What the convoy node's run-time parameters mean, checked together."""
+
+    params: ConvoyParams
+    obstacles: tuple[Obstacle, ...]
+    limits: VehicleLimits
+    """This robot's base."""
+    timeouts: dict[str, float]
+    """The NODE_LIMITS by name (s, m/s)."""
+    offsets: dict[str, float]
+    """How far each robot's controlled point sits from its body (its NID
+    look-ahead if planar), m, by name: r holds between bodies."""
+
+
+def settings_from_values(values: Mapping[str, Any], explicit: set[str], model: str,
+                         models: dict[str, str]) -> tuple[NodeSettings | None, list[str]]:
+    """The node's settings from its parameter values (``SETTINGS_INPUTS``),
+    or None and one sentence per problem. ``explicit``: the parameters given
+    (at start-up or set since), as against defaults; in a fleet with planar
+    robots (``models``: every robot's model by name, valid ones), a
+    sensing_radius not given defaults to r + 2 lookahead + eta2
+    (Assumption 3 between bodies), one given is checked, never changed."""
+    numbers = {name: values[name] for name in NUMERIC_FIELDS + ('dimension', 'formulation', 'qp_solver')}
+    offsets = {name: reference_offset(m, float(numbers['lookahead'])) for name, m in models.items()}
+    if any(offsets.values()) and 'sensing_radius' not in explicit:
+        body = numbers['collision_radius'] + 2 * numbers['lookahead'] + numbers['eta2']
+        numbers['sensing_radius'] = max(numbers['sensing_radius'], body)
+    problems: list[str] = []
+    try:
+        params = from_mapping(numbers)
+    except ConvoyError as exc:
+        return None, [str(exc)]
+    problems += body_problems(params, max(offsets.values(), default=0.0))
+    if model in {m.value for m in RobotModel} and RobotModel(model).planar and params.dimension != 2:
+        problems.append(f'robot_model {model} needs dimension 2')
+    timeouts = {name: float(values[name]) for name, *_ in NODE_LIMITS}
+    problems += limit_problems(timeouts, params.control_period_s)
+    problems += transport_problems(values['neighbour_transport'], values['fleet_state_rate_hz'],
+                                   params.control_rate_hz, timeouts['neighbour_timeout_s'],
+                                   values['fleet_summary_rate_hz'], values['full_rate_margin_m'])
+    obstacles: tuple[Obstacle, ...] = ()
+    limits = None
+    try:
+        obstacles = obstacles_from_flat(values['obstacles'], params.dimension)
+        limits = VehicleLimits(values['max_speed'], values['max_yaw_rate'], values['min_turning_radius'],
+                               bool(values['allow_reversing']))
+    except (ConvoyError, ValueError) as exc:
+        problems.append(str(exc))
+    if limits is not None and model == RobotModel.CAR_LIKE and not limits.min_turning_radius > 0:
+        problems.append('robot_model car_like needs min_turning_radius > 0 m (Hunter 1.0: 1.37)')
+    if problems or limits is None:
+        return None, problems
+    return NodeSettings(params, obstacles, limits, timeouts, offsets), []
 
 
 def declare_parameters(node: Node) -> None:
@@ -85,8 +158,8 @@ def declare_parameters(node: Node) -> None:
     defaults = ConvoyParams()
     for name in NUMERIC_FIELDS:
         field_spec = spec(name)
-        d(name, float(getattr(defaults, name)),
-          descriptor(field_spec.description, unit=field_spec.unit, low=0.0))  # type: ignore[union-attr]
+        d(name, float(getattr(defaults, name)), descriptor(field_spec.description, unit=field_spec.unit,  # type: ignore[union-attr]
+                                                           low=0.0, read_only=name not in APPLIED_WHEN_SET))
     d('obstacles', [0.0], descriptor('static obstacles, flattened [x, y, (z,) radius, ...] in the world '
                                      'frame; [] or [0.0] for none (formulation faithful: the paper\'s rows '
                                      'let a robot following the target into one; warned at start-up)', unit='m'))
@@ -106,21 +179,6 @@ def declare_parameters(node: Node) -> None:
         d(name, default, descriptor(text, unit='Hz', low=0.0, read_only=True))
     for name, default, text, unit in NODE_LIMITS:
         d(name, default, descriptor(text, unit=unit, low=0.0))
-
-
-def params_from_node(node: Node, overrides: dict[str, Any] | None = None,
-                     planar_fleet: bool = False) -> ConvoyParams:
-    """The validated algorithm parameters from the node's (raises ConvoyParamError).
-
-    With ``planar_fleet`` and no sensing_radius given, R defaults to
-    r + 2 lookahead + eta2 (Assumption 3 between bodies) instead of the
-    paper's 4 m; a sensing_radius given explicitly is checked, never changed."""
-    names = NUMERIC_FIELDS + ('dimension', 'formulation', 'qp_solver')
-    values = {name: node.get_parameter(name).value for name in names}
-    if planar_fleet and 'sensing_radius' not in node._parameter_overrides:
-        body = values['collision_radius'] + 2 * values['lookahead'] + values['eta2']
-        values['sensing_radius'] = max(values['sensing_radius'], body)
-    return from_mapping({**values, **(overrides or {})})
 
 
 def fleet_models(fleet: list[str], own_model: str, models: list[str]) -> tuple[dict[str, str], list[str]]:
@@ -226,21 +284,30 @@ def speed_bounds(models: dict[str, str], robot: str, own_max_speed: float, param
 
 
 def node_reference() -> str:
-    """The table of the convoy node's own parameters (besides the algorithm's), from its declarations."""
+    """The table of the convoy node's own parameters (besides the algorithm's),
+    from its declarations, and which parameters ``ros2 param set`` changes."""
     from ..core.params import NUMERIC_FIELDS
 
     class Recorder:
         def __init__(self) -> None:
-            self.rows: list[tuple[str, Any, str]] = []
+            self.rows: list[tuple[str, Any, Any]] = []
 
         def declare_parameter(self, name: str, default: Any, text: Any) -> None:
-            if name not in NUMERIC_FIELDS and name not in ('dimension', 'formulation', 'qp_solver'):
-                self.rows.append((name, default, text.description))
+            self.rows.append((name, default, text))
 
     recorder = Recorder()
     declare_parameters(recorder)  # type: ignore[arg-type]
-    lines = ['| parameter | default | meaning |', '|---|---|---|']
-    lines += [f'| `{name}` | `{default!r}` | {text.replace("|", "/")} |' for name, default, text in recorder.rows]
+    algorithm = NUMERIC_FIELDS + ('dimension', 'formulation', 'qp_solver')
+    read_only = [name for name, _, text in recorder.rows if name in algorithm and text.read_only]
+    lines = ['`ros2 param set` applies a change from the next control tick on (checked first with every other '
+             'parameter; a refusal says why), for every algorithm parameter above except '
+             + ', '.join(f'`{name}`' for name in read_only) + ', and for the node parameters marked *at run time* '
+             'below. The others are read-only: they shape the subscriptions, timers or identity, and change '
+             'with a restart.', '',
+             '| parameter | default | set | meaning |', '|---|---|---|---|']
+    lines += [f'| `{name}` | `{default!r}` | {"read-only" if text.read_only else "at run time"} | '
+              f'{text.description.replace("|", "/")} |'
+              for name, default, text in recorder.rows if name not in algorithm]
     return '\n'.join(lines)
 
 
