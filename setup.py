@@ -7,7 +7,8 @@ package_name = 'lttconvoy_ros'
 setup(
     name=package_name,
     version='0.1.0',
-    packages=find_packages(exclude=['test']),
+    # benchmarks/ (timing, run from the checkout: scripts/bench) is not installed.
+    packages=find_packages(exclude=['test', 'benchmarks', 'benchmarks.*']),
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
@@ -33,7 +34,7 @@ setup(
     extras_require={
         'test': ['pytest>=8', 'quadprog>=0.1.13', 'rosdep>=0.25', 'ruff>=0.6', 'mypy>=1.10', 'colcon-core>=0.15',
                  'colcon-ros>=0.4', 'colcon-python-setup-py>=0.2'],
-        # Baselines of lttconvoy-bench only; never needed at run time.
+        # Baselines of the timing benchmarks (scripts/bench) only; never needed at run time.
         'bench': ['cvxpy>=1.5', 'quadprog>=0.1.13'],
     },
     zip_safe=True,
@@ -47,9 +48,7 @@ setup(
             'lttconvoy-fleet = lttconvoy_ros.cli.fleet:main',
             'lttconvoy-analyze = lttconvoy_ros.cli.analyze:main',
             'lttconvoy-batch = lttconvoy_ros.cli.batch:main',
-            'lttconvoy-bench = lttconvoy_ros.cli.bench:main',
             'lttconvoy-faults = lttconvoy_ros.cli.faults:main',
-            'lttconvoy-scale = lttconvoy_ros.cli.scale:main',
             'lttconvoy-recover = lttconvoy_ros.cli.recover:main',
             'convoy_node = lttconvoy_ros.nodes.convoy_node:main',
             'fake_robot = lttconvoy_ros.nodes.fake_robot:main',

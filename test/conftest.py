@@ -8,6 +8,8 @@ import pytest
 from lttconvoy_ros.fleet.isolation import is_isolated
 
 sys.path.insert(0, str(Path(__file__).parent))  # ros_harness, for the DDS tests
+# benchmarks/ (run from the checkout, not installed) for the tests of the benchmarks' own logic.
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 # DDS tests start Fast DDS participants: only inside the loopback-only
 # namespace that scripts/test (scripts/isolated) creates. scripts/test always

@@ -4,9 +4,8 @@ package's step matches the exact reference, and the goals table says what was me
 import numpy as np
 import pytest
 
-from lttconvoy_ros.core.params import PAPER_2D, PAPER_3D
-from lttconvoy_ros.experiments.bench import WIFI_LOAD, goals
-from lttconvoy_ros.experiments.bench_step import (
+from benchmarks.bench import WIFI_LOAD, goals
+from benchmarks.bench_step import (
     FLOOR,
     NODE_STEP,
     floor_solver,
@@ -17,6 +16,7 @@ from lttconvoy_ros.experiments.bench_step import (
     time_interleaved,
     violation,
 )
+from lttconvoy_ros.core.params import PAPER_2D, PAPER_3D
 
 
 @pytest.mark.parametrize('params,neighbours', [(PAPER_2D, 2), (PAPER_3D, 5), (PAPER_3D, 30)],
@@ -67,16 +67,16 @@ def test_the_goals_table_says_met_only_where_every_instance_set_meets_the_goal()
 
 
 def test_a_goal_not_met_comes_with_its_cause_as_the_run_measured_it():
-    from lttconvoy_ros.experiments import bench_sim_parts as parts
-    from lttconvoy_ros.experiments.bench import fleet_label
-    from lttconvoy_ros.experiments.bench_step import (
+    from benchmarks import bench_sim_parts as parts
+    from benchmarks.bench import fleet_label
+    from benchmarks.bench_step import (
         ESTIMATOR_PART,
         FLOOR_ROWS_PART,
         NID_PART,
         NODE_ROWS_PART,
         QP_STEP_PART,
     )
-    from lttconvoy_ros.experiments.node_timing import FLOOR_SUFFIX
+    from benchmarks.node_timing import FLOOR_SUFFIX
 
     breakdown = {FLOOR: 40.0, FLOOR_ROWS_PART: 25.0, NODE_ROWS_PART: 12.0, QP_STEP_PART: 60.0, ESTIMATOR_PART: 11.0,
                  NID_PART: 3.0}
@@ -122,22 +122,20 @@ def test_a_goal_not_met_comes_with_its_cause_as_the_run_measured_it():
     assert 'the rows 9 -> 30 us from N = 100 to 1000' in flat
 
 
-def test_the_simulator_parts_add_up_to_the_run_and_the_timers_are_taken_out():
-    from lttconvoy_ros.core.estimator import TargetVelocityEstimator
-    from lttconvoy_ros.core.qp.solvers import DenseSolver
-    from lttconvoy_ros.experiments.bench_sim_parts import SOLVES, simulator_parts
+def test_the_simulator_parts_add_up_to_the_run_and_the_timers_stop_after_it():
+    from benchmarks.bench_sim_parts import SOLVES, simulator_parts
+    from lttconvoy_ros.core import profiling
 
-    update, solve = TargetVelocityEstimator.update, DenseSolver.solve
     for case in simulator_parts(quick=True):
         us = case['us_per_robot_step']
         assert case['robot_steps'] > 0 and us[SOLVES] > 0
         assert sum(us.values()) == pytest.approx(case['total_us'])
         assert all(value >= 0 for name, value in us.items() if not name.startswith('rest of the step'))
-    assert TargetVelocityEstimator.update is update and DenseSolver.solve is solve
+    assert profiling._totals is None  # no longer collecting: marked calls cost only their check
 
 
 def test_the_node_load_feeder_places_the_fleet_on_its_standoff_circle():
-    from lttconvoy_ros.experiments.node_load import ring, robot_names
+    from benchmarks.node_load import ring, robot_names
 
     points = ring(6)
     assert robot_names(6) == [f'robot{k}' for k in range(1, 8)] and points.shape == (7, 2)
@@ -148,7 +146,7 @@ def test_the_node_load_feeder_places_the_fleet_on_its_standoff_circle():
 
 
 def test_each_command_is_timed_from_the_last_odometry_before_it():
-    from lttconvoy_ros.experiments.node_timing import command_latencies_ms
+    from benchmarks.node_timing import command_latencies_ms
     odometry = [1_000_000, 51_000_000, 101_000_000]
     commands = [500_000, 2_000_000, 53_500_000, 60_000_000, 150_000_000]
     latencies = command_latencies_ms(odometry, commands)
@@ -157,7 +155,7 @@ def test_each_command_is_timed_from_the_last_odometry_before_it():
 
 def test_trajectory_digests_are_reproducible_and_see_a_changed_trajectory(monkeypatch):
     import lttconvoy_ros.core.scenarios as scenarios
-    from lttconvoy_ros.experiments.bench import trajectory_digests
+    from benchmarks.bench import trajectory_digests
 
     monkeypatch.setattr(scenarios, 'builtin_names', lambda: ['demo_2d'])
     first, again = trajectory_digests(1.0), trajectory_digests(1.0)

@@ -285,7 +285,7 @@ def test_the_benchmarks_transport_floor_has_the_convoy_nodes_subscriptions_and_p
     the WiFi set-up: the same topics in, of the same types, once its
     neighbours are near; the same out but the markers (sent only to a
     subscriber)."""
-    from lttconvoy_ros.experiments.node_floor import floor_node
+    from benchmarks.node_floor import floor_node
 
     node = convoy_node(ros, namespace='/robot1', fleet=['robot1', 'robot2', 'robot3'], **SUMMARY)
     floor = ros.add(floor_node(2, 20.0, 10.0, 2.0, 1.0, context=ros.context))

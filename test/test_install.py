@@ -56,6 +56,17 @@ def test_colcon_build_lays_out_what_ros2_run_finds(workspace):
     assert (share / 'lttconvoy_ros' / 'rosdep' / 'lttconvoy.yaml').exists()
 
 
+def test_the_timing_benchmarks_stay_in_the_checkout(workspace):
+    """benchmarks/ runs from the checkout (scripts/bench): robots get none of it."""
+    python = f'python{sys.version_info.major}.{sys.version_info.minor}'
+    site = workspace / 'install' / 'lttconvoy_ros' / 'lib' / python / 'site-packages'
+    modules = {path.relative_to(site).as_posix() for path in site.rglob('*.py')}
+    assert any(name.startswith('lttconvoy_ros/core/') for name in modules)
+    assert not [name for name in modules if name.startswith('benchmarks/') or 'bench' in name.rsplit('/', 1)[-1]]
+    lib = workspace / 'install' / 'lttconvoy_ros' / 'lib' / 'lttconvoy_ros'
+    assert not [path.name for path in lib.iterdir() if 'bench' in path.name or 'scale' in path.name]
+
+
 def installed_env(workspace: Path) -> dict[str, str]:
     python = f'python{sys.version_info.major}.{sys.version_info.minor}'
     site = workspace / 'install' / 'lttconvoy_ros' / 'lib' / python / 'site-packages'

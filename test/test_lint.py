@@ -17,7 +17,7 @@ pytestmark = pytest.mark.linter
 def test_ruff_finds_nothing():
     done = subprocess.run([sys.executable, '-m', 'ruff', 'check', '--no-cache', '--select', 'E,W,F,B,C90,I',
                            '--line-length', '120', str(ROOT / 'lttconvoy_ros'), str(ROOT / 'test'),
-                           str(ROOT / 'launch')],
+                           str(ROOT / 'launch'), str(ROOT / 'benchmarks')],
                           capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stdout + done.stderr
 

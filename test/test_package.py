@@ -38,7 +38,7 @@ IMPORT_KEYS = {'rclpy': 'rclpy', 'builtin_interfaces': 'builtin_interfaces', 'rc
                'matplotlib': 'python3-matplotlib', 'tqdm': 'python3-tqdm', 'rosbags': 'python3-rosbags-pip',
                'osqp': 'python3-osqp-pip', 'daqp': 'python3-daqp-pip', 'mcap': 'python3-mcap-pip',
                'quadprog': 'quadprog-pip', 'pytest': 'python3-pytest'}
-# lttconvoy-bench's optional baselines (setup.py extra 'bench'), imported only when asked for.
+# The timing benchmarks' optional baselines (setup.py extra 'bench'), imported only when asked for.
 OPTIONAL_IMPORTS = {'cvxpy', 'quadprog'}
 
 
@@ -63,7 +63,7 @@ def imported_modules(folder: Path) -> set[str]:
                 modules |= {alias.name.split('.')[0] for alias in node.names}
             elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
                 modules.add(node.module.split('.')[0])
-    return modules - set(sys.stdlib_module_names) - {'lttconvoy_ros', 'conftest', 'ros_harness'}
+    return modules - set(sys.stdlib_module_names) - {'lttconvoy_ros', 'benchmarks', 'conftest', 'ros_harness'}
 
 
 def test_every_dependency_key_resolves_with_rosdistro_or_the_shipped_rosdep_file():
@@ -85,8 +85,8 @@ def test_every_import_is_declared_in_package_xml():
     kinds = declared_keys()
     run = kinds.get('exec_depend', set()) | kinds.get('depend', set())
     test = run | kinds.get('test_depend', set())
-    for folder, allowed, optional in ((ROOT / 'lttconvoy_ros', run, OPTIONAL_IMPORTS), (ROOT / 'launch', run, set()),
-                                      (ROOT / 'test', test, set())):
+    for folder, allowed, optional in ((ROOT / 'lttconvoy_ros', run, set()), (ROOT / 'launch', run, set()),
+                                      (ROOT / 'test', test, set()), (ROOT / 'benchmarks', test, OPTIONAL_IMPORTS)):
         for module in imported_modules(folder) - optional:
             assert module in IMPORT_KEYS, f'{folder.name}: no rosdep key known for import {module!r}'
             assert IMPORT_KEYS[module] in allowed, f'{folder.name} imports {module}: declare {IMPORT_KEYS[module]}'

@@ -7,8 +7,7 @@ import math
 import pytest
 from conftest import requires_isolation
 
-from lttconvoy_ros.core.full_rate import DEFAULT_MARGIN_M, FullRateRange
-from lttconvoy_ros.experiments.scale import (
+from benchmarks.scale import (
     AP_FRAMES_PER_S,
     AP_THROUGHPUT_BPS,
     CONFIGURATIONS,
@@ -17,6 +16,7 @@ from lttconvoy_ros.experiments.scale import (
     ring_full_rate,
     scale_scenario,
 )
+from lttconvoy_ros.core.full_rate import DEFAULT_MARGIN_M, FullRateRange
 
 R, TOLERANCE = 1.5, 0.015  # the scale fleets' collision radius, the discrete-time tolerance (m)
 
@@ -58,8 +58,8 @@ def test_the_wifi_set_up_convoys_safely_across_hosts_hears_far_robots_in_their_s
         tmp_path):
     from rosbags.rosbag2 import Reader
 
+    from benchmarks.scale import scale_run
     from lttconvoy_ros.analysis.replay import evaluate_run, load_run
-    from lttconvoy_ros.experiments.scale import scale_run
     from lttconvoy_ros.fleet import status
 
     robots = [f'robot{k}' for k in range(1, 13)]

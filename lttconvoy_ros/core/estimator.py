@@ -37,6 +37,7 @@ import numpy as np
 from .errors import ConvoyInputError
 from .geometry import as_point
 from .params import ConvoyParams, validate
+from .profiling import ESTIMATOR, timed
 
 # Below this magnitude (m, m/s) no step of the state update can overflow,
 # so the update runs without numpy's error-state guard (a sizeable part of
@@ -158,6 +159,7 @@ class TargetVelocityEstimator:
         self._known_velocity = None
         self._clamped: np.ndarray | None = None  # velocity(), until the next measurement
 
+    @timed(ESTIMATOR)
     def update(self, stamp_ns: int, position: object, known_velocity: object | None = None) -> bool:
         """Feed one measurement; returns False (and changes nothing) if its stamp
         is not newer than the last one (duplicate or out of order).

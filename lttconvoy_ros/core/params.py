@@ -102,6 +102,20 @@ class ConvoyParams:
         """True for the standoff formulation."""
         return self.formulation == Formulation.STANDOFF
 
+    @property
+    def barrier_gain(self) -> float:
+        """gamma = 2 zeta / eta2, 1/s: the class-K gain of every collision
+        barrier row (the paper's 2 zeta (r - d) / eta2 is gamma (r - d))."""
+        return 2 * self.input_limit / self.eta2
+
+    def sensing_radius_between_bodies(self, body_offset: float | None = None) -> float:
+        """The least R (m) for Assumption 3 between bodies, when controlled
+        points sit ``body_offset`` (m; default the NID look-ahead) from their
+        robots' bodies: the barrier keeps the points r + 2 offset apart, and
+        a neighbour must be seen eta2 before its barrier binds."""
+        offset = self.lookahead if body_offset is None else body_offset
+        return self.collision_radius + 2 * offset + self.eta2
+
     def replace(self, **changes: Any) -> 'ConvoyParams':
         """A validated copy with some fields changed."""
         return validate(dataclasses.replace(self, **changes))
@@ -218,11 +232,12 @@ def body_problems(params: ConvoyParams, body_offset: float) -> list[str]:
     if not body_offset:
         return []
     inflated = params.collision_radius + 2.0 * body_offset
-    if params.sensing_radius < inflated + params.eta2 - 1e-12:
+    least = params.sensing_radius_between_bodies(body_offset)
+    if params.sensing_radius < least - 1e-12:
         return [f'sensing_radius R={params.sensing_radius} must be >= collision_radius + 2 lookahead + eta2 = '
-                f'{inflated + params.eta2:.4g} for planar robots (Assumption 3 between bodies: the controlled '
+                f'{least:.4g} for planar robots (Assumption 3 between bodies: the controlled '
                 f'points, {body_offset:g} m ahead of the bodies, are kept {inflated:.4g} m apart): raise R to '
-                f'{inflated + params.eta2:.4g} or lower eta2 to {params.sensing_radius - inflated:.4g}']
+                f'{least:.4g} or lower eta2 to {params.sensing_radius - inflated:.4g}']
     return []
 
 

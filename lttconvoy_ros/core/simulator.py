@@ -31,6 +31,7 @@ from .fleet_view import cooperating_centroid, neighbour_kinds, top_speed
 from .metrics import Evaluation, Tolerances, evaluate
 from .network import FleetViews
 from .nid import integrate_unicycle, limit_command, lookahead_point, unicycle_command
+from .profiling import MOVE, RECORD, SEEN, timed
 from .qp import FleetController
 from .qp.rows import BodyOffsets
 from .qp.steering import Steering, car_like_pair_kinds
@@ -165,6 +166,7 @@ class _Fleet:
                                                       self.params.lookahead)
         return points
 
+    @timed(MOVE)
     def move(self, velocities: np.ndarray, working: np.ndarray, broken_now: np.ndarray,
              commands: np.ndarray) -> None:
         """Integrate one period: planar robots through the NID and their limits
@@ -308,6 +310,7 @@ def _step(fleet: _Fleet, controller: FleetController, series: _Series, k: int, l
     fleet.move(velocities, working, broken_now, series.commands[k])
 
 
+@timed(SEEN)
 def _seen(fleet: _Fleet, k: int, working: np.ndarray, points: np.ndarray, broken_now: np.ndarray,
           offsets: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, BodyOffsets | None]:
     """What each working robot's QP gets of the others: (their points (B,
@@ -343,6 +346,7 @@ def _seen(fleet: _Fleet, k: int, working: np.ndarray, points: np.ndarray, broken
     return others, kinds, centroid, body
 
 
+@timed(RECORD)
 def _record(series: _Series, k: int, fleet: _Fleet, working: np.ndarray, result: Any, v_hats: np.ndarray) -> None:
     """Store step k's answers of the working robots."""
     run_w = fleet.run_of[working]

@@ -153,7 +153,7 @@ def case_params(case: Case, formulation: str) -> ConvoyParams:
         params = ConvoyParams(formulation=formulation)          # the paper's 2D experiment
         if RobotModel(case.model).planar:
             # Assumption 3 between bodies: R >= r + 2 lookahead + eta2.
-            params = params.replace(sensing_radius=params.collision_radius + 2 * params.lookahead + params.eta2)
+            params = params.replace(sensing_radius=params.sensing_radius_between_bodies())
         return params
     return PAPER_3D.replace(control_rate_hz=50.0, formulation=formulation)
 

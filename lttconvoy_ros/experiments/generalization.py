@@ -100,7 +100,7 @@ def _params(case: GeneralCase, rng: np.random.Generator, formulation: str) -> Co
     r = float(rng.uniform(1.0, 2.0))
     if case.dimension == 2:
         base = ConvoyParams(formulation=formulation, collision_radius=r)
-        return base.replace(sensing_radius=r + 2 * base.lookahead + base.eta2)
+        return base.replace(sensing_radius=base.sensing_radius_between_bodies())
     return PAPER_3D.replace(control_rate_hz=50.0, formulation=formulation, collision_radius=r,
                             sensing_radius=r + PAPER_3D.eta2, **TURNING_GAINS)
 

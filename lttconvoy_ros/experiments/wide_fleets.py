@@ -57,7 +57,7 @@ def wide_cases(counts: tuple[int, ...] = (30, 100)) -> list[WideCase]:
 def _params() -> ConvoyParams:
     params = ConvoyParams(formulation='standoff')
     # Assumption 3 between the bodies of unicycles: R >= r + 2 lookahead + eta2.
-    return params.replace(sensing_radius=params.collision_radius + 2 * params.lookahead + params.eta2)
+    return params.replace(sensing_radius=params.sensing_radius_between_bodies())
 
 
 def build_wide(case: WideCase, seed: int) -> Scenario:

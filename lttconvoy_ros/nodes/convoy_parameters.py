@@ -89,7 +89,8 @@ def settings_from_values(values: Mapping[str, Any], explicit: set[str], model: s
     numbers = {name: values[name] for name in NUMERIC_FIELDS + ('dimension', 'formulation', 'qp_solver')}
     offsets = {name: reference_offset(m, float(numbers['lookahead'])) for name, m in models.items()}
     if any(offsets.values()) and 'sensing_radius' not in explicit:
-        body = numbers['collision_radius'] + 2 * numbers['lookahead'] + numbers['eta2']
+        body = ConvoyParams(collision_radius=float(numbers['collision_radius']), lookahead=float(numbers['lookahead']),
+                            eta2=float(numbers['eta2'])).sensing_radius_between_bodies()
         numbers['sensing_radius'] = max(numbers['sensing_radius'], body)
     problems: list[str] = []
     try:

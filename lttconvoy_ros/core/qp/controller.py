@@ -27,6 +27,7 @@ import numpy as np
 from ..errors import ConvoyInputError, ConvoyParamError
 from ..geometry import Arena, Obstacle
 from ..params import ConvoyParams, body_problems, validate
+from ..profiling import STEP, timed
 from ..vocabulary import KIND_MOVING, KIND_STEERED, ROW_NEIGHBOUR, ROW_STEERING, ROW_TARGET, QpSolver
 from .detour import detoured_nominal, standing_rows
 from .fallback import fallback_command, hard_violation
@@ -167,6 +168,7 @@ class FleetController:
                                      target, self.params.spreading_gain * self.params.input_limit)
         return nominal
 
+    @timed(STEP)
     def step(self, positions: np.ndarray, others: np.ndarray, kinds: np.ndarray, target: np.ndarray,
              velocity_estimates: np.ndarray, centroid: np.ndarray | None = None,
              slots: Sequence[int] | np.ndarray | None = None, check_inputs: bool = True,

@@ -68,7 +68,7 @@ def one_robot_rows(params: ConvoyParams, position: np.ndarray, others: np.ndarra
 
     Long because it writes every kind of row, each in a few lines.
     """
-    gamma, r = 2 * params.input_limit / params.eta2, params.collision_radius
+    gamma, r = params.barrier_gain, params.collision_radius
     own = 0.0 if body is None else float(body.own[0])
     x, v = position.tolist(), velocity_estimate.tolist()
     d_target, a = _unit(_minus(x, target.tolist()))

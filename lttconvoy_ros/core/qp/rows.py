@@ -11,7 +11,8 @@ rows (eq. ``constrain_convoying_problem``) are::
 with d_i = |x_i - x_d|, a_i = (x_i - x_d)/d_i, d_ij = |x_i - x_j|,
 e_ij = (x_i - x_j)/d_ij; the box |u|_inf <= zeta and delta >= 0 are bounds
 of the solvers, not rows. The standoff formulation changes the target rows
-and adds a keep-out row (docs/formulation.md).
+and adds a keep-out row. Every row family of both formulations, with its
+method and what it guarantees: :mod:`.formulation`.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ import numpy as np
 
 from ..geometry import Arena, Obstacle, unit_vectors
 from ..params import ConvoyParams
+from ..profiling import ROWS, timed
 from ..vocabulary import (
     KIND_ABSENT,
     KIND_MOVING,
@@ -186,6 +188,7 @@ class BodyOffsets:
     """(K,) or (B, K) the robots each one knows of."""
 
 
+@timed(ROWS)
 def build_rows(params: ConvoyParams, positions: np.ndarray, others: np.ndarray, kinds: np.ndarray,
                target: np.ndarray, velocity_estimates: np.ndarray, obstacle_centers: np.ndarray,
                obstacle_radii: np.ndarray, standoff: tuple[float | np.ndarray, float | np.ndarray] | None,
@@ -218,7 +221,7 @@ def build_rows(params: ConvoyParams, positions: np.ndarray, others: np.ndarray, 
     control step's hot path, and splitting it would copy the arrays.
     """
     count, n = positions.shape
-    zeta, eta1, gamma = params.input_limit, params.eta1, 2 * params.input_limit / params.eta2
+    zeta, eta1, gamma = params.input_limit, params.eta1, params.barrier_gain
     head_count = 1 if standoff is None else 2
     parts = _offsets(params, positions, others, kinds, target, obstacle_centers, obstacle_radii, body)
     owner, kind, radius = parts.owner, parts.kind, parts.radius
@@ -319,7 +322,7 @@ def arena_rows(params: ConvoyParams, positions: np.ndarray, arena: Arena,
     """
     count, n = positions.shape
     walls = len(arena.offsets)
-    gamma = 2 * params.input_limit / params.eta2
+    gamma = params.barrier_gain
     inset = arena.margin + (np.zeros(count) if own_offsets is None else own_offsets)
     barrier = (arena.offsets[None, :] - inset[:, None] - positions[:, :2] @ arena.normals.T).reshape(-1)
     matrix = np.zeros((count * walls, n + 1))

@@ -25,6 +25,7 @@ import daqp
 import numpy as np
 
 from ..params import ConvoyParams
+from ..profiling import SOLVE, timed
 
 # A constraint is satisfied if A z <= b + FEASIBILITY_TOL * max(1, |b|).
 FEASIBILITY_TOL = 1e-9
@@ -72,6 +73,7 @@ class DenseSolver:
         for a QP solved only once (the fallback's): (z or None, status, iterations)."""
         return cls(hessian_diagonal, lower_bounds, upper_bounds).solve(linear, matrix, upper)
 
+    @timed(SOLVE)
     def solve(self, linear: np.ndarray, matrix: np.ndarray,
               upper: np.ndarray) -> tuple[np.ndarray | None, str, int]:
         """(z or None, status, iterations) for rows ``matrix z <= upper``."""

@@ -1,10 +1,10 @@
-"""``lttconvoy-scale``: a fleet's network load on the multi-host test bed, and its model for larger fleets.
+"""``scripts/bench scale``: a fleet's network load on the multi-host test bed, and its model for larger fleets.
 
-    lttconvoy-scale                           # N = 3, 6, 9, 12, both configurations (~8 min here)
-    lttconvoy-scale --counts 3 6 9 --quick    # shorter runs
-    lttconvoy-scale --doc docs/scale.md       # also the tables into the doc
+    scripts/bench scale                           # N = 3, 6, 9, 12, both configurations (~8 min here)
+    scripts/bench scale --counts 3 6 9 --quick    # shorter runs
+    scripts/bench scale --doc docs/scale.md       # also the tables into the doc
 
-What is measured and the model: :mod:`lttconvoy_ros.experiments.scale`.
+What is measured and the model: :mod:`benchmarks.scale`.
 Runs network-isolated, as root (the test bed makes network namespaces).
 """
 
@@ -14,13 +14,14 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..core.errors import ConvoyError
-from ..experiments.scale import CONFIGURATIONS, markdown, run_all
-from .common import command, doc_text, publish_results
+from lttconvoy_ros.cli.common import command, doc_text, publish_results
+from lttconvoy_ros.core.errors import ConvoyError
+
+from .scale import CONFIGURATIONS, markdown, run_all
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog='lttconvoy-scale', description=__doc__.split('\n')[0])
+    parser = argparse.ArgumentParser(prog='scripts/bench scale', description=__doc__.split('\n')[0])
     parser.add_argument('--counts', nargs='+', type=int, default=[3, 6, 9, 12], metavar='N',
                         help='fleet sizes (default 3 6 9 12)')
     parser.add_argument('--configurations', nargs='+', choices=list(CONFIGURATIONS), default=list(CONFIGURATIONS))
@@ -32,7 +33,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from ..fleet.isolation import ensure_isolated
+    from lttconvoy_ros.fleet.isolation import ensure_isolated
 
     if any(count < 2 for count in args.counts) or len(set(args.counts)) < 3:
         raise ConvoyError('--counts: at least three different fleet sizes of 2 robots or more (the WiFi '

@@ -1,4 +1,4 @@
-"""One convoy node under a fleet's load, with simulated neighbours (``lttconvoy-bench``).
+"""One convoy node under a fleet's load, with simulated neighbours (``scripts/bench``).
 
 The real ``convoy_node`` executable runs as ``ros2 run`` would start it, in
 its robot's namespace. A feeder process plays the rest of the fleet at the
@@ -29,9 +29,9 @@ from typing import Any
 
 import numpy as np
 
-from ..core.params import ConvoyParams
-from ..core.qp.standoff import standoff_radii
-from ..recording import schema
+from lttconvoy_ros.core.params import ConvoyParams
+from lttconvoy_ros.core.qp.standoff import standoff_radii
+from lttconvoy_ros.recording import schema
 
 FORMULATION = 'standoff'
 SENSING_RADIUS_M = 4.4
@@ -62,12 +62,13 @@ def node_load(neighbours: int, duration_s: float, rate_hz: float = 20.0, warmup_
     summary at ``fleet_summary_rate_hz`` if > 0), its state published at
     ``state_rate_hz`` (0: every tick). ``floor``: the transport floor
     (:mod:`.node_floor`, fleet_state only) in its place. Must run network-isolated."""
-    from ..core.errors import FleetError
-    from ..fleet.isolation import is_isolated
+    from lttconvoy_ros.core.errors import FleetError
+    from lttconvoy_ros.fleet.isolation import is_isolated
+
     from .node_timing import LatencyProbe, command_latencies_ms
 
     if not is_isolated():
-        raise FleetError('node_load starts DDS: run it network-isolated (scripts/isolated, or lttconvoy-bench)')
+        raise FleetError('node_load starts DDS: run it network-isolated (scripts/isolated, or scripts/bench)')
     names = robot_names(neighbours)
     binary = Path(sys.executable).parent / 'convoy_node'
     node_command = [str(binary), '--ros-args', '-r', '__ns:=/robot1', '-p', f'fleet:=[{",".join(names)}]',
@@ -78,9 +79,9 @@ def node_load(neighbours: int, duration_s: float, rate_hz: float = 20.0, warmup_
                     '-p', f'state_rate_hz:={state_rate_hz}', '-p', f'fleet_summary_rate_hz:={fleet_summary_rate_hz}',
                     '--log-level', 'warn']
     if floor:
-        node_command = [sys.executable, '-m', 'lttconvoy_ros.experiments.node_floor', str(neighbours), str(rate_hz),
+        node_command = [sys.executable, '-m', 'benchmarks.node_floor', str(neighbours), str(rate_hz),
                         str(fleet_state_rate_hz), str(fleet_summary_rate_hz), str(state_rate_hz)]
-    feeder_command = [sys.executable, '-m', 'lttconvoy_ros.experiments.node_load', str(neighbours), str(rate_hz),
+    feeder_command = [sys.executable, '-m', 'benchmarks.node_load', str(neighbours), str(rate_hz),
                       str(duration_s + warmup_s + 5.0), transport, str(fleet_state_rate_hz), str(fleet_summary_rate_hz)]
     quiet = dict(stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     with LatencyProbe('robot1', arrival=True) as probe:
@@ -132,7 +133,7 @@ def feed(neighbours: int, rate_hz: float, duration_s: float, transport: str, fle
     from nav_msgs.msg import Odometry
     from rclpy.qos import qos_profile_sensor_data
 
-    from ..nodes.convoy_io import COMMAND_QOS, STATE_QOS
+    from lttconvoy_ros.nodes.convoy_io import COMMAND_QOS, STATE_QOS
 
     rclpy.init()
     node = rclpy.create_node('lttconvoy_feeder')

@@ -1,4 +1,4 @@
-"""The control step against an honest floor, timed interleaved (``lttconvoy-bench``).
+"""The control step against an honest floor, timed interleaved (``scripts/bench``).
 
 The floor is what a careful minimal implementation of the same QP costs:
 the rows written with numpy into preallocated arrays and one direct
@@ -32,11 +32,11 @@ from typing import Any, Callable
 
 import numpy as np
 
-from ..core.estimator import TargetVelocityEstimator
-from ..core.nid import vehicle_command
-from ..core.params import PAPER_2D, PAPER_3D, ConvoyParams
-from ..core.qp import OSQP_SETTINGS, ConvoyController
-from ..core.vehicles import model_limits
+from lttconvoy_ros.core.estimator import TargetVelocityEstimator
+from lttconvoy_ros.core.nid import vehicle_command
+from lttconvoy_ros.core.params import PAPER_2D, PAPER_3D, ConvoyParams
+from lttconvoy_ros.core.qp import OSQP_SETTINGS, ConvoyController
+from lttconvoy_ros.core.vehicles import model_limits
 
 Instance = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]  # x, neighbours, target, v_hat
 Solver = Callable[[Instance], np.ndarray]
@@ -62,8 +62,8 @@ def random_instances(params: ConvoyParams, neighbours: int, count: int, seed: in
 def recorded_instances(scenario_name: str, steps: int,
                        robots: int | None = None) -> tuple[ConvoyParams, list[Instance]]:
     """Consecutive QP inputs of robot 1 in a simulated scenario (a realistic warm start)."""
-    from ..core.scenarios import load_builtin, scenario_from_dict
-    from ..core.simulator import simulate
+    from lttconvoy_ros.core.scenarios import load_builtin, scenario_from_dict
+    from lttconvoy_ros.core.simulator import simulate
 
     if robots is None:
         scenario = load_builtin(scenario_name)
@@ -338,9 +338,9 @@ def step_breakdown(quick: bool) -> list[dict[str, Any]]:
 
 
 def _breakdown(label: str, params: ConvoyParams, instances: list[Instance], quick: bool) -> dict[str, Any]:
-    from ..core.qp.one_robot import one_robot_rows
-    from ..core.qp.rows import build_rows
-    from ..core.vocabulary import NeighbourKind
+    from lttconvoy_ros.core.qp.one_robot import one_robot_rows
+    from lttconvoy_ros.core.qp.rows import build_rows
+    from lttconvoy_ros.core.vocabulary import NeighbourKind
 
     neighbours = len(instances[0][1])
     controller = ConvoyController(params, neighbour_capacity=neighbours)

@@ -1,4 +1,4 @@
-"""The transport floor of a convoy node (``lttconvoy-bench``'s node-load rows).
+"""The transport floor of a convoy node (``scripts/bench``'s node-load rows).
 
 What rclpy and DDS alone cost a convoy node of robot1 with the WiFi set-up
 (docs/scale.md): a node in robot1's namespace, on the same executor, with
@@ -36,9 +36,10 @@ def floor_node(neighbours: int, rate_hz: float, fleet_state_rate_hz: float, summ
     from sensor_msgs.msg import MultiDOFJointState
     from std_msgs.msg import Bool
 
-    from ..nodes.convoy_io import COMMAND_QOS, ENABLE_QOS, STATE_QOS
-    from ..nodes.wire import write_fleet_state, write_twist, write_vector
-    from ..recording import schema
+    from lttconvoy_ros.nodes.convoy_io import COMMAND_QOS, ENABLE_QOS, STATE_QOS
+    from lttconvoy_ros.nodes.wire import write_fleet_state, write_twist, write_vector
+    from lttconvoy_ros.recording import schema
+
     from .node_load import robot_names
 
     node = Node('convoy_node', namespace='/robot1', **node_options)
@@ -93,7 +94,7 @@ def _ignore(what: str, message: Any) -> None:
 
 
 if __name__ == '__main__':
-    from ..nodes.common import run_node
+    from lttconvoy_ros.nodes.common import run_node
 
     count, rate, fleet_rate, summary_rate, state_rate = sys.argv[1:6]
     sys.exit(run_node(partial(floor_node, int(count), float(rate), float(fleet_rate), float(summary_rate),

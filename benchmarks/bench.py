@@ -1,4 +1,4 @@
-"""``lttconvoy-bench``: the simulator's throughput and the report's tables.
+"""``scripts/bench``: the simulator's throughput and the report's tables.
 
 The control step is measured against its floor in :mod:`.bench_step`.
 The simulator's throughput is in robot-steps per CPU-second for the
@@ -17,7 +17,8 @@ import time
 from dataclasses import replace
 from typing import Any
 
-from ..fleet.runner import WIFI_SET_UP
+from lttconvoy_ros.fleet.runner import WIFI_SET_UP
+
 from .bench_step import (
     ESTIMATOR_PART,
     FLOOR,
@@ -36,9 +37,9 @@ IMPORT_GOAL_S = 0.3         # importing a node, s
 
 
 def simulator_throughput(quick: bool) -> list[dict[str, Any]]:
-    from ..core.scenarios import load_builtin
-    from ..core.simulator import simulate_many
-    from .batch import Case, build_scenario
+    from lttconvoy_ros.core.scenarios import load_builtin
+    from lttconvoy_ros.core.simulator import simulate_many
+    from lttconvoy_ros.experiments.batch import Case, build_scenario
 
     rows = []
     runs = 10 if quick else 50
@@ -80,7 +81,7 @@ def fleet_label(count: int) -> str:
 
 def fixed_density_fleet(count: int) -> Any:
     """A 2D fleet of ``count`` on a grid 2 m apart, a static target in the middle, 2 s."""
-    from ..core.scenarios import scenario_from_dict
+    from lttconvoy_ros.core.scenarios import scenario_from_dict
 
     side = math.ceil(math.sqrt(count))
     positions = [[2.0 * (k % side), 2.0 * (k // side)] for k in range(count)]
@@ -101,8 +102,8 @@ def trajectory_digests(duration_s: float = DIGEST_DURATION_S) -> dict[str, str]:
     CPU's BLAS may round differently)."""
     import hashlib
 
-    from ..core.scenarios import builtin_names, load_builtin
-    from ..core.simulator import simulate
+    from lttconvoy_ros.core.scenarios import builtin_names, load_builtin
+    from lttconvoy_ros.core.simulator import simulate
 
     digests = {}
     for name in builtin_names():
@@ -320,7 +321,7 @@ def _simulator_parts_lines(cases: list[dict[str, Any]]) -> list[str]:
     if not cases:
         return []
     lines = ['', "Where one simulator run's time goes (wall time per robot-step, a timer around each part; "
-                 'experiments/bench_sim_parts.py):', '',
+                 'benchmarks/bench_sim_parts.py):', '',
              '| part | ' + ' | '.join(f"{case['case']} (us)" for case in cases) + ' |', '|---|' + '---|' * len(cases)]
     lines += [f'| {part} | ' + ' | '.join(f"{case['us_per_robot_step'][part]:.1f}" for case in cases) + ' |'
               for part in cases[0]['us_per_robot_step']]
@@ -332,7 +333,7 @@ def _digest_lines(digests: dict[str, str]) -> list[str]:
         return []
     lines = ['', f'Simulator trajectories ({DIGEST_DURATION_S:.0f} s of each built-in scenario; SHA-256 of the '
                  'controlled points, the target and the estimates, first 16 hex digits; '
-                 '`lttconvoy-bench --digests` prints them alone):', '', '| scenario | digest |', '|---|---|']
+                 '`scripts/bench --digests` prints them alone):', '', '| scenario | digest |', '|---|---|']
     return lines + [f'| {name} | `{digest}` |' for name, digest in digests.items()]
 
 
@@ -340,11 +341,11 @@ def _node_load_lines(loads: list[dict[str, Any]]) -> list[str]:
     if not loads:
         return []
     lines = ['', 'One convoy node (the real executable) with simulated neighbours at 20 Hz '
-                 "(experiments/node_load.py): CPU from /proc over the window; latency from robot1's odometry "
+                 "(benchmarks/node_load.py): CPU from /proc over the window; latency from robot1's odometry "
                  "arriving at a probe node's subscription to the next cmd_vel arriving there. Transport: "
                  "odometry (each neighbour's Odometry and u*, the state every tick), or the WiFi set-up "
                  '(docs/scale.md: the fleet state at 10 Hz from the neighbours near, a 2 Hz summary from all, the '
-                 'state at 1 Hz). The transport floor (experiments/node_floor.py) runs in the convoy node\'s place '
+                 'state at 1 Hz). The transport floor (benchmarks/node_floor.py) runs in the convoy node\'s place '
                  'with its subscriptions and publishes, its callbacks doing nothing else.', '',
              '| neighbours | transport | commands per s | CPU (% of a core) | latency p50 / p99 / max (ms) |',
              '|---|---|---|---|---|']

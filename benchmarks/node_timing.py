@@ -15,9 +15,9 @@ from typing import Any
 
 import numpy as np
 
-from ..recording import schema
-from ..recording.reader import read_recording
-from ..recording.schema import DiagnosticKey, stamp_ns
+from lttconvoy_ros.recording import schema
+from lttconvoy_ros.recording.reader import read_recording
+from lttconvoy_ros.recording.schema import DiagnosticKey, stamp_ns
 
 
 def fleet_timing(duration_s: float) -> dict[str, Any]:
@@ -97,7 +97,7 @@ class LatencyProbe:
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.qos import qos_profile_sensor_data
 
-        from ..nodes.convoy_io import COMMAND_QOS
+        from lttconvoy_ros.nodes.convoy_io import COMMAND_QOS
 
         self._context = rclpy.Context()
         rclpy.init(context=self._context)

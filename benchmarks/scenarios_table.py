@@ -1,6 +1,6 @@
 """Both formulations on every built-in scenario, offline: the table of docs/formulation.md.
 
-    python -m lttconvoy_ros.experiments.scenarios_table docs/formulation.md
+    python -m benchmarks.scenarios_table docs/formulation.md
 
 rewrites the table in that file (the lines from its header row to the first
 line that is not a table row); without a path the table goes to stdout.
@@ -15,9 +15,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ..core.scenarios import builtin_names, load_builtin, with_overrides
-from ..core.simulator import simulate
-from ..core.vocabulary import Formulation
+from lttconvoy_ros.core.scenarios import builtin_names, load_builtin, with_overrides
+from lttconvoy_ros.core.simulator import simulate
+from lttconvoy_ros.core.vocabulary import Formulation
 
 
 def rows() -> list[dict[str, Any]]:

@@ -41,7 +41,7 @@ from typing import Any
 
 import numpy as np
 
-from ..fleet.runner import WIFI_SET_UP
+from lttconvoy_ros.fleet.runner import WIFI_SET_UP
 
 AP_THROUGHPUT_BPS = 200e6
 """One 802.11ac access point's effective throughput, bit/s (an assumption of the model)."""
@@ -86,9 +86,9 @@ def scale_scenario(count: int, duration_s: float) -> Any:
     """``count`` unicycles on their standoff circle around a target that
     drives along x at 0.05 m/s: the convoy's steady state from the start,
     so that who is near whom does not change over the measured window."""
-    from ..core.params import from_mapping
-    from ..core.qp.standoff import standoff_radii
-    from ..core.scenarios import scenario_from_dict
+    from lttconvoy_ros.core.params import from_mapping
+    from lttconvoy_ros.core.qp.standoff import standoff_radii
+    from lttconvoy_ros.core.scenarios import scenario_from_dict
 
     params = {'dimension': 2, 'formulation': 'standoff', 'collision_radius': 1.5, 'sensing_radius': 4.4,
               'eta1': 2.0, 'eta2': 2.5, 'input_limit': 0.2, 'control_rate_hz': 20.0}
@@ -114,8 +114,8 @@ def _counters(index: int) -> tuple[int, int]:
 
 def scale_run(count: int, configuration: Configuration, duration_s: float, out: Path) -> dict[str, Any]:
     """One run of ``count`` robots on the test bed (must run network-isolated, as root)."""
-    from ..fleet.runner import run_fleet
-    from ..fleet.testbed import TestBed
+    from lttconvoy_ros.fleet.runner import run_fleet
+    from lttconvoy_ros.fleet.testbed import TestBed
 
     scenario = scale_scenario(count, duration_s)
     names = list(scenario.robot_names)
@@ -178,8 +178,8 @@ def _command_rates(output: Path, names: list[str], recording: str, start_s: floa
 def _full_rate_mean(output: Path, names: list[str], recording: str, start_s: float, stop_s: float) -> float:
     """How many robots a node heard at the full rate, on average over the
     nodes' states between ``start_s`` and ``stop_s`` (wall time)."""
-    from ..recording.reader import read_recording
-    from ..recording.schema import DiagnosticKey, controller_state_topic
+    from lttconvoy_ros.recording.reader import read_recording
+    from lttconvoy_ros.recording.schema import DiagnosticKey, controller_state_topic
 
     counts = []
     for name, path in _parts(output, names, recording).items():
@@ -193,8 +193,8 @@ def _full_rate_mean(output: Path, names: list[str], recording: str, start_s: flo
 
 def ring_full_rate(scenario: Any) -> int:
     """How many others are within full-rate reach of a robot on the scenario's ring (the bases)."""
-    from ..core.full_rate import DEFAULT_MARGIN_M, FullRateRange
-    from ..core.vehicles import reference_offset
+    from lttconvoy_ros.core.full_rate import DEFAULT_MARGIN_M, FullRateRange
+    from lttconvoy_ros.core.vehicles import reference_offset
 
     params = scenario.params
     offset = reference_offset('unicycle', params.lookahead)
@@ -205,8 +205,8 @@ def ring_full_rate(scenario: Any) -> int:
 
 def _discovery_s(output: Path, names: list[str], recording: str, started_at_s: dict[str, float]) -> float:
     """From the last convoy node's start to the first moment every convoy node was running (s)."""
-    from ..recording.reader import read_recording
-    from ..recording.schema import DiagnosticKey, controller_state_topic
+    from lttconvoy_ros.recording.reader import read_recording
+    from lttconvoy_ros.recording.schema import DiagnosticKey, controller_state_topic
 
     running = []
     for name, path in _parts(output, names, recording).items():

@@ -1,14 +1,14 @@
-"""``lttconvoy-bench``: the control step and the simulator, measured against baselines in one run.
+"""``scripts/bench``: the control step and the simulator, measured against baselines in one run.
 
-    lttconvoy-bench                    # everything, ~12 min; JSON + Markdown in runs/bench/
-    lttconvoy-bench --quick            # fewer instances and shorter runs, ~4 min
-    lttconvoy-bench --digests          # only the simulator's trajectory digests (before/after a change)
+    scripts/bench                    # everything, ~12 min; JSON + Markdown in runs/bench/
+    scripts/bench --quick            # fewer instances and shorter runs, ~4 min
+    scripts/bench --digests          # only the simulator's trajectory digests (before/after a change)
 
-What is measured and against what: :mod:`lttconvoy_ros.experiments.bench_step` (the control
-step), :mod:`lttconvoy_ros.experiments.bench` (the simulator, and the goals' table with the
-measured cause of each shortfall), :mod:`lttconvoy_ros.experiments.bench_sim_parts` (where a
-simulator run's time goes), :mod:`lttconvoy_ros.experiments.node_load` and
-:mod:`lttconvoy_ros.experiments.node_floor` (one convoy node, and its transport floor).
+What is measured and against what: :mod:`benchmarks.bench_step` (the control
+step), :mod:`benchmarks.bench` (the simulator, and the goals' table with the
+measured cause of each shortfall), :mod:`benchmarks.bench_sim_parts` (where a
+simulator run's time goes), :mod:`benchmarks.node_load` and
+:mod:`benchmarks.node_floor` (one convoy node, and its transport floor).
 """
 
 from __future__ import annotations
@@ -17,16 +17,17 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..experiments.bench import LOAD_CASES, markdown, simulator_throughput, trajectory_digests
-from ..experiments.bench_sim_parts import simulator_parts
-from ..experiments.bench_step import control_step_groups, step_breakdown
-from ..experiments.node_load import node_load
-from ..experiments.node_timing import fleet_timing, import_times, machine_note
-from .common import command, doc_text, publish_results
+from lttconvoy_ros.cli.common import command, doc_text, publish_results
+
+from .bench import LOAD_CASES, markdown, simulator_throughput, trajectory_digests
+from .bench_sim_parts import simulator_parts
+from .bench_step import control_step_groups, step_breakdown
+from .node_load import node_load
+from .node_timing import fleet_timing, import_times, machine_note
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog='lttconvoy-bench', description=__doc__.split('\n')[0])
+    parser = argparse.ArgumentParser(prog='scripts/bench', description=__doc__.split('\n')[0])
     parser.add_argument('--quick', action='store_true', help='fewer instances and repeats')
     parser.add_argument('--out', default='runs/bench', metavar='DIR')
     parser.add_argument('--no-fleet', action='store_true', help='skip the ROS fleet measurement')
@@ -46,7 +47,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.doc:
         doc_text(Path(args.doc), 'lttconvoy-bench')
     if not args.no_fleet:
-        from ..fleet.isolation import ensure_isolated
+        from lttconvoy_ros.fleet.isolation import ensure_isolated
         ensure_isolated()  # the fleet part starts DDS
     report = {'machine': machine_note(), 'control_step': control_step_groups(args.quick),
               'step_breakdown': step_breakdown(args.quick), 'imports': import_times(),

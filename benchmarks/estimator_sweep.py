@@ -3,7 +3,7 @@ against the target's centripetal acceleration a = v^2 / R, for the paper's
 estimator and the acceleration-tracking settings, in 2D and 3D (standoff
 formulation, offline simulator).
 
-    python -m lttconvoy_ros.experiments.estimator_sweep docs/estimator.md
+    python -m benchmarks.estimator_sweep docs/estimator.md
 
 rewrites the table between the markers of that file (prints it without a file).
 """
@@ -17,8 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from ..core.scenarios import Scenario, load_builtin, scenario_from_dict, with_overrides
-from ..core.simulator import simulate
+from lttconvoy_ros.core.scenarios import Scenario, load_builtin, scenario_from_dict, with_overrides
+from lttconvoy_ros.core.simulator import simulate
 
 # Estimator settings compared: (label, ConvoyParams changes).
 SETTINGS = (('paper (chi 2, 1, 0)', {}),
