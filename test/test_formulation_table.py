@@ -3,12 +3,14 @@ emits, for each formulation, and docs/formulation.md carries it as generated."""
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
 
 from lttconvoy_ros.core.geometry import arena_from_flat
 from lttconvoy_ros.core.params import ConvoyParams
+from lttconvoy_ros.core.qp import liveness
 from lttconvoy_ros.core.qp.formulation import ROW_FAMILIES, markdown
 from lttconvoy_ros.core.qp.rows import build_rows
 from lttconvoy_ros.core.qp.steering import steering_rows
@@ -45,6 +47,18 @@ def test_the_steering_cone_keeps_standing_still_feasible():
     assert cone.shape[0] == 2 and np.all(cone[:, :2] @ np.zeros(2) <= 0.0)
 
 
-def test_the_formulation_doc_carries_the_generated_table():
+def test_the_formulation_doc_carries_the_generated_tables():
     text = (ROOT / 'docs' / 'formulation.md').read_text()
     assert markdown() in text, 'regenerate docs/formulation.md: python -m lttconvoy_ros.core.qp.formulation'
+    assert liveness.markdown() in text, 'regenerate docs/formulation.md: python -m lttconvoy_ros.core.qp.liveness'
+
+
+def test_every_liveness_setting_is_read_by_its_part():
+    """No setting in the table that the code does not use (the part's module reads each field)."""
+    modules = {'boundary_following': ('detour.py', 'wall.py'), 'way_round': ('way_round.py',),
+               'wavefront': ('wayfinding.py',), 'lift': ('lift.py',)}
+    package = ROOT / 'lttconvoy_ros' / 'core' / 'qp'
+    for part in dataclasses.fields(liveness.LivenessSettings):
+        source = ''.join((package / name).read_text() for name in modules[part.name])
+        for item in dataclasses.fields(getattr(liveness.DEFAULT, part.name)):
+            assert f'.{item.name}' in source, f'{part.name}.{item.name} is not read by {modules[part.name]}'

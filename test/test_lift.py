@@ -5,9 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lttconvoy_ros.core.qp.lift import FLAT_M, lift
+from lttconvoy_ros.core.qp.lift import lift
+from lttconvoy_ros.core.qp.liveness import DEFAULT
 from lttconvoy_ros.core.scenarios import scenario_from_dict
 from lttconvoy_ros.core.simulator import simulate
+
+FLAT_M = DEFAULT.lift.flat_m
 
 
 def ring(count: int, radius: float, normal: np.ndarray, centre: np.ndarray, stretch: float = 1.0) -> np.ndarray:

@@ -4,8 +4,9 @@ import numpy as np
 
 from lttconvoy_ros.core.params import ConvoyParams
 from lttconvoy_ros.core.qp.detour import detoured_nominal
+from lttconvoy_ros.core.qp.liveness import DEFAULT
 from lttconvoy_ros.core.qp.rows import BodyOffsets, build_rows
-from lttconvoy_ros.core.qp.way_round import PRIORITY_AXIS, STALL_S, DetourMemory
+from lttconvoy_ros.core.qp.way_round import DetourMemory, Followed
 from lttconvoy_ros.core.vocabulary import NeighbourKind
 
 LOOKAHEAD_M = 0.2
@@ -19,10 +20,12 @@ TARGET = np.array([1.7, 19.5])
 V_HAT = np.array([0.008, 0.097])
 NOMINAL = np.array([[0.04, 0.626], [0.101, 0.621]])
 RHO = 2.86
+STALL_S = DEFAULT.way_round.stall_s
+PRIORITY_AXIS = np.array([np.cos(DEFAULT.way_round.priority_axis_rad), np.sin(DEFAULT.way_round.priority_axis_rad)])
 
 
-def _detour(memory: DetourMemory, robots: np.ndarray = ROBOTS) -> np.ndarray:
-    """(2, 2) both robots' detoured nominal velocities, m/s."""
+def _detour(memory: DetourMemory, robots: np.ndarray = ROBOTS) -> tuple[np.ndarray, DetourMemory]:
+    """((2, 2) both robots' detoured nominal velocities, m/s; the memory for the next step)."""
     others = np.vstack([robots, WRECKS])
     absent, moving, standing = NeighbourKind.ABSENT, NeighbourKind.MOVING, NeighbourKind.STANDING
     kinds = np.array([[absent, moving, standing, standing], [moving, absent, standing, standing]], dtype=np.int8)
@@ -30,18 +33,19 @@ def _detour(memory: DetourMemory, robots: np.ndarray = ROBOTS) -> np.ndarray:
     v_hat = np.tile(V_HAT, (2, 1))
     rows = build_rows(PARAMS, robots, others, kinds, TARGET, v_hat, np.zeros((0, 2)), np.zeros(0),
                       (RHO, RHO / 2), body)
-    return detoured_nominal(rows, robots, TARGET, NOMINAL, v_hat, RHO, PARAMS.collision_radius,
-                            0.5 * PARAMS.input_limit, memory=memory, slots=[0, 2])[0]
+    out, _, memory = detoured_nominal(rows, robots, TARGET, NOMINAL, v_hat, RHO, PARAMS.collision_radius,
+                                      0.5 * PARAMS.input_limit, memory=memory, slots=[0, 2])
+    return out, memory
 
 
 def test_of_two_robots_stuck_head_on_at_a_wall_exactly_one_gives_way():
     memory = DetourMemory(PARAMS.control_period_s)
-    first = _detour(memory)
+    first, memory = _detour(memory)
     towards = (ROBOTS[1] - ROBOTS[0]) / np.linalg.norm(ROBOTS[1] - ROBOTS[0])
     # Each goes round its wreck towards the gap: into the other.
     assert first[0] @ towards > 0.1 and first[1] @ towards < -0.1
     for _ in range(round(STALL_S / PARAMS.control_period_s) + 2):  # standing still: neither can move
-        last = _detour(memory)
+        last, memory = _detour(memory)
     # The one behind along the priority axis turns away; the other keeps on.
     behind = 0 if towards @ PRIORITY_AXIS > 0 else 1
     ahead = 1 - behind
@@ -53,11 +57,11 @@ def test_of_two_robots_stuck_head_on_at_a_wall_exactly_one_gives_way():
 
 def test_robots_that_move_do_not_give_way():
     memory = DetourMemory(PARAMS.control_period_s)
-    first = _detour(memory)
+    first, memory = _detour(memory)
     steps = round(STALL_S / PARAMS.control_period_s) + 2
     for k in range(steps):
         # Slowly on along the wall, 0.1 m/s in all: not a deadlock.
-        last = _detour(memory, ROBOTS + 0.1 * PARAMS.control_period_s * k)
+        last, memory = _detour(memory, ROBOTS + 0.1 * PARAMS.control_period_s * k)
     assert not memory.giving_way and not memory.escaping
     for robot in range(2):  # each still goes round its wreck towards the gap
         towards = ROBOTS[1 - robot] - ROBOTS[robot]
@@ -87,8 +91,9 @@ def test_the_way_is_read_along_the_tangent_of_the_thing_followed():
     # it follows (B). Anticlockwise round A is clockwise round B. Read along
     # A's tangent and held along B's, the way flipped whenever the nearer
     # wreck was not the one followed.
-    from lttconvoy_ros.core.qp.detour import _tangents, _Wall
-    from lttconvoy_ros.core.qp.way_round import orient, pack, thing_key
+    from lttconvoy_ros.core.qp.detour import _tangents
+    from lttconvoy_ros.core.qp.wall import Wall
+    from lttconvoy_ros.core.qp.way_round import clockwise_round, orient, thing_key
     params = ConvoyParams(formulation='standoff', collision_radius=1.113, sensing_radius=4.013)
     wrecks = np.array([[0.0, 1.75], [0.0, -1.85]])  # A above, nearer; B below
     position = np.array([[0.0, 0.0]])
@@ -98,15 +103,15 @@ def test_the_way_is_read_along_the_tangent_of_the_thing_followed():
     rows = build_rows(params, position, wrecks, kinds, target, np.zeros((1, 2)), np.zeros((0, 2)), np.zeros(0),
                       (2.0, 1.0), body)
     standing = np.flatnonzero(rows.kind == 3)
-    wall = _Wall(rows, standing, position, target, 2.0, params.collision_radius, 2)
+    wall = Wall(rows, standing, position, target, 2.0, params.collision_radius, 2)
     assert wall.barrier[0] < wall.barrier[1]  # A is the nearer
     for shorter in (np.array([-1.0, 0.0]), np.array([1.0, 0.0])):
         tangent = _tangents(wall.away, wall.way[wall.owner], wall.into, 2)
         mine = np.arange(2)
         # Following B the shorter way at the last step.
         b_along = tangent[1] if tangent[1] @ shorter > 0 else -tangent[1]
-        followed = int(pack(thing_key(rows.kind[standing][1:], rows.index[standing][1:]), b_along[None, :],
-                            wall.away[1:])[0])
+        followed = Followed(int(thing_key(rows.kind[standing][1:], rows.index[standing][1:])[0]),
+                            bool(clockwise_round(wall.away[1:], b_along[None, :])[0]))
         orient(wall, mine, tangent, followed, rows.kind == 3, target, 2.0, _Field(shorter))
         assert tangent[1] @ shorter > 0.9
 
@@ -115,7 +120,7 @@ def test_robots_trembling_on_the_spot_stand_still():
     # Held at a wall, a robot trembles: centimetres to and fro at every step.
     memory = DetourMemory(PARAMS.control_period_s)
     for k in range(round(STALL_S / PARAMS.control_period_s) + 2):
-        _detour(memory, ROBOTS + 0.02 * (k % 2))
+        _, memory = _detour(memory, ROBOTS + 0.02 * (k % 2))
     assert len(memory.giving_way) == 1
     assert min(steps for _, steps in memory.still.values()) >= memory.stall_steps
 
@@ -157,18 +162,18 @@ def _stalled_alone(wrecks: np.ndarray) -> tuple[np.ndarray, np.ndarray, DetourMe
     nominal = np.array([[0.0, 0.6]])
     rows = build_rows(params, robot, wrecks, kinds, target, v_hat, np.zeros((0, 2)), np.zeros(0), (3.0, 1.5), body)
 
-    def step(memory: DetourMemory) -> np.ndarray:
-        return detoured_nominal(rows, robot, target, nominal, v_hat, 3.0, params.collision_radius, 0.3,
-                                memory=memory, slots=[0])[0][0]
+    def step(memory: DetourMemory) -> tuple[np.ndarray, DetourMemory]:
+        out, _, memory = detoured_nominal(rows, robot, target, nominal, v_hat, 3.0, params.collision_radius, 0.3,
+                                          memory=memory, slots=[0])
+        return out[0], memory
 
-    memory = DetourMemory(params.control_period_s)
-    first = step(memory)
+    first, memory = step(DetourMemory(params.control_period_s))
     ys, xs = np.mgrid[0:40, 0:40] * 0.5 - 10.0  # cell centres: the robot is at one
     memory.fields[0] = WayField(np.hypot(xs, ys + 15.0), np.array([-10.25, -10.25]), 0.5, np.zeros((0, 2)),
                                 np.zeros(0), target.copy())
     memory.fields[0].stale = lambda *args: False  # keep this field
     for _ in range(round(STALL_S / params.control_period_s) + 1):
-        last = step(memory)
+        last, memory = step(memory)
     return first, last, memory
 
 

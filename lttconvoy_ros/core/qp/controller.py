@@ -32,6 +32,8 @@ from ..vocabulary import KIND_MOVING, KIND_STEERED, ROW_NEIGHBOUR, ROW_STEERING,
 from .detour import detoured_nominal, standing_rows
 from .fallback import fallback_command, hard_violation
 from .lift import lift
+from .liveness import DEFAULT as DEFAULT_LIVENESS
+from .liveness import LivenessSettings
 from .one_robot import one_robot_rows
 from .relaxation import target_and_box_optimum
 from .rows import (
@@ -86,14 +88,18 @@ class FleetController:
     """
 
     def __init__(self, params: ConvoyParams, obstacles: Sequence[Obstacle] = (),
-                 fleet_size: int = 3, body_offset: float = 0.0, arena: Arena | None = None) -> None:
+                 fleet_size: int = 3, body_offset: float = 0.0, arena: Arena | None = None,
+                 liveness: LivenessSettings = DEFAULT_LIVENESS) -> None:
         """``fleet_size`` (N) sets the standoff radius when it is derived;
         ``body_offset`` (m) is the largest distance of a controlled point from
         its robot's body in the fleet (the NID look-ahead when there is a
         planar robot): the paper's Assumption 3 is checked with the inflated
         radius r + 2 offset. Raises ConvoyParamError if it does not hold.
-        ``arena``: walls every body stays inside (one hard row per wall)."""
+        ``arena``: walls every body stays inside (one hard row per wall).
+        ``liveness``: the settings of the standoff formulation's liveness
+        parts (:mod:`.liveness`)."""
         self.params = validate(params)
+        self.liveness = liveness
         problems = body_problems(self.params, body_offset)
         if problems:
             raise ConvoyParamError(problems)
@@ -116,21 +122,28 @@ class FleetController:
         self._daqp = params.qp_solver == QpSolver.DAQP
         self._linear = np.zeros(n + 1)  # the QP's linear term -2 nominal, 0 (for the slack)
         self._linear_u = self._linear[:-1]
-        self._detours = DetourMemory(params.control_period_s)  # by slot: what each robot's detour follows
+        # By slot: what each robot's detour follows, carried from one step to the next.
+        self._detours = DetourMemory(params.control_period_s, liveness.way_round, liveness.wavefront)
         self._radii: dict[int, tuple[float, float]] = {}  # working count -> (rho, rho_min), one robot
 
     def nominal_velocity(self, rows: RowBatch, positions: np.ndarray, others: np.ndarray,
                          kinds: np.ndarray, target: np.ndarray, velocity_estimates: np.ndarray,
                          centroid: np.ndarray | None, rho: np.ndarray | None = None,
-                         slots: Sequence[int] | np.ndarray | None = None) -> np.ndarray:
-        """The velocity each robot's QP stays closest to: v_hat (faithful), or
-        with the standoff formulation's centring, spreading and detour terms
-        (rho (B,) m: each robot's standoff radius, default the fleet's). A
-        robot held in a notch or gap gets its target row in ``rows`` loosened (.detour);
-        what each robot (``slots``, as :meth:`step`'s) follows is kept for the
-        next step."""
+                         slots: Sequence[int] | np.ndarray | None = None,
+                         memory: DetourMemory | None = None) -> tuple[np.ndarray, np.ndarray | None, DetourMemory]:
+        """(u_nom (B, n) m/s, the target rows' relaxation (B,) m/s or None,
+        the detour memory for the next step): the velocity each robot's QP
+        stays closest to, v_hat (faithful), or with the standoff
+        formulation's liveness terms (:mod:`.liveness`: centring, spreading,
+        boundary following, lift; rho (B,) m: each robot's standoff radius,
+        default the fleet's). The relaxation is to be added to the upper
+        bounds of the (slacked) target rows of a robot held in a notch or a
+        gap (.detour); ``memory``: what each robot (``slots``, as
+        :meth:`step`'s) followed at the last step (default none). Neither
+        ``rows`` nor ``memory`` is changed."""
+        memory = self._detours.empty() if memory is None else memory
         if not self.params.standoff:
-            return velocity_estimates
+            return velocity_estimates, None, memory
         if centroid is None:  # this robot and the moving robots it knows of
             moving = ((kinds == KIND_MOVING) | (kinds == KIND_STEERED)).astype(float)
             seen = moving @ others if others.ndim == 2 else np.einsum('bk,bkn->bn', moving, others)
@@ -138,6 +151,7 @@ class FleetController:
         # Centring: the tangential part of this pull spreads the robots
         # around the sphere until the centroid sits on the target.
         nominal = velocity_estimates - self.params.centring_gain * (centroid - target)
+        relaxation = None
         if self.params.spreading_gain:
             # Spreading: a push away from moving neighbours inside R, fading to
             # 0 at R. On the sphere it spreads the robots evenly (a good hull
@@ -153,20 +167,20 @@ class FleetController:
             # Around what stands in the way to the sphere (.detour), the target
             # row loosened for a robot held in a notch or a gap (rows in place).
             speed = self.params.detour_gain * self.params.input_limit
-            nominal, along = detoured_nominal(rows, positions, target, nominal, velocity_estimates,
-                                              self.standoff_radius if rho is None else rho,
-                                              self.params.collision_radius, speed, standing_rows(rows, kinds),
-                                              self._detours, None if slots is None else list(slots))
+            nominal, along, memory = detoured_nominal(rows, positions, target, nominal, velocity_estimates,
+                                                      self.standoff_radius if rho is None else rho,
+                                                      self.params.collision_radius, speed, standing_rows(rows, kinds),
+                                                      memory, None if slots is None else list(slots), self.liveness)
             if along.any():
                 count, n = rows.count, self.params.dimension
                 demanded = np.einsum('ij,ij->i', rows.matrix[:count, :n], velocity_estimates) - rows.upper[:count]
-                rows.upper[:count] += along * (np.maximum(demanded, 0.0) + speed)
+                relaxation = along * (np.maximum(demanded, 0.0) + speed)
         if self.params.dimension == 3 and self.params.spreading_gain:
             # A flat fleet stays flat: lift it out of its plane (.lift).
             counted = (kinds == KIND_MOVING) | (kinds == KIND_STEERED)
             nominal = nominal + lift(positions, others, np.broadcast_to(counted, (len(positions), counted.shape[-1])),
-                                     target, self.params.spreading_gain * self.params.input_limit)
-        return nominal
+                                     target, self.params.spreading_gain * self.params.input_limit, self.liveness.lift)
+        return nominal, relaxation, memory
 
     @timed(STEP)
     def step(self, positions: np.ndarray, others: np.ndarray, kinds: np.ndarray, target: np.ndarray,
@@ -197,9 +211,12 @@ class FleetController:
         standoff = self._working_radii(kinds)
         rho = None if standoff is None else standoff[0]
         rows = self._rows(positions, others, kinds, target, velocity_estimates, standoff, body, other_velocities)
-        nominal = self.nominal_velocity(rows, positions, others, kinds, target, velocity_estimates, centroid, rho,
-                                        slots)
+        nominal, relaxation, self._detours = self.nominal_velocity(rows, positions, others, kinds, target,
+                                                                   velocity_estimates, centroid, rho, slots,
+                                                                   self._detours)
         count = rows.count
+        if relaxation is not None:  # the liveness terms' one change to a row: the slacked target rows
+            rows.upper[:count] += relaxation
         started = time.perf_counter()
         if count == 1 and self._daqp:
             result, failed = self._solve_alone(rows, nominal[0])

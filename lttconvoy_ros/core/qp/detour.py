@@ -1,4 +1,5 @@
-"""The detour term of the standoff formulation's nominal velocity.
+"""The detour term of the standoff formulation's nominal velocity: boundary
+following (:mod:`.liveness`; its settings :class:`.liveness.BoundaryFollowing`).
 
 A robot whose way to its place on the standoff sphere runs into something
 that stands (a broken robot, an obstacle) is held by that barrier: the QP
@@ -9,7 +10,7 @@ for good. The detour makes it follow the boundary instead (a bug
 algorithm's wall following): when the way to its place on the sphere (g,
 a unit vector that fades to 0 within rho / 2 of the sphere) runs into a
 standing thing within ``reach`` (g . e < 0, e the unit vector from the
-thing to the robot; in 3D only head-on, -g . e > ``HEAD_ON_3D`` |g|: else
+thing to the robot; in 3D only head-on, -g . e > ``head_on_3d_cos`` |g|: else
 the QP's own answer slides the robot round a ball), its nominal velocity
 becomes
 
@@ -19,7 +20,7 @@ becomes
 with k the nearest standing thing whose tangent t_k runs into nothing
 that stands too close to k for the robot to pass between them (at such a
 concave corner the boundary turns onto the next one), nor well into
-(``GAP_HEADING_COS``) something else it touches; h_k the barrier's
+(``gap_heading_cos``) something else it touches; h_k the barrier's
 distance of the nearest thing. t_k is, in 2D, a tangent around k, the
 same way round every thing of the wall (so that a robot goes round a
 cluster of wrecks instead of stopping in a notch between two of them), the
@@ -48,80 +49,65 @@ re-spacing.) Every barrier still holds.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Sequence
 
 import numpy as np
 
 from ..params import ConvoyParams
 from ..vocabulary import KIND_STANDING, ROW_OBSTACLE, ROW_STATIC
+from .liveness import DEFAULT, LivenessSettings
 from .rows import RowBatch
-from .way_round import DetourMemory, cross, gives_way, orient, pack, still_steps, thing_key
+from .wall import Wall
+from .way_round import DetourMemory, Followed, clockwise_round, cross, gives_way, orient, still_steps, thing_key
 
 _STANDING = (ROW_STATIC, ROW_OBSTACLE)
-# Things nearer than this fraction of the reach count as touched: a tangent
-# that runs into one of them is blocked.
-CONTACT_RATIO = 0.25
-# In 3D the detour starts only when the way meets the thing this head-on
-# (cosine): a robot beside a ball slides round it on the QP's own answer.
-HEAD_ON_3D = 0.95
-# A tangent blocks on a touched thing (with room to pass between) only when
-# it heads into it by more than this cosine (30 degrees).
-GAP_HEADING_COS = 0.5
-# The wall's shape is read from the things within this many reaches: one
-# coming into reach would otherwise close a gap, and turn the way round,
-# from one step to the next.
-WALL_REACH = 2.0
-# 2D: the target's motion carries a robot "head-on" into a thing when its
-# velocity estimate heads into it within this cosine (about 37 degrees).
-CARRIED_COS = 0.8
-# The target row is loosened in full once the way round leads away from the
-# circle by this cosine (about 15 degrees past square to it).
-RECEDE_COS = 0.25
 
 
 def detoured_nominal(rows: RowBatch, positions: np.ndarray, target: np.ndarray, nominal: np.ndarray,
                      velocity_estimates: np.ndarray, rho: float | np.ndarray, reach_m: float,
                      speed_mps: float, stands: np.ndarray | None = None, memory: DetourMemory | None = None,
-                     slots: Sequence[int] | None = None) -> tuple[np.ndarray, np.ndarray]:
+                     slots: Sequence[int] | None = None,
+                     settings: LivenessSettings = DEFAULT) -> tuple[np.ndarray, np.ndarray, DetourMemory]:
     """(nominal (B, n) m/s with the detour (module docstring; ``speed_mps`` =
     detour_gain zeta), w (B,) the weight by which each robot's target row is
-    to be loosened (:func:`_loosening`)). ``memory``: what each robot
-    (``slots``, default 0..B-1) followed at the last step, updated; it keeps
-    following that while its tangent is free (as things come into and out of
-    sensing range, a choice made afresh each step turned a robot back and
-    forth). ``stands`` (rows,) bool: the rows of things that really stand
-    (default every static-robot and obstacle row; a car-like neighbour's
-    pair is a static-kind row too, but the car moves)."""
+    to be loosened (:func:`_loosening`), the memory for the next step).
+    ``memory``: what each robot (``slots``, default 0..B-1) followed at the
+    last step (not changed); it keeps following that while its tangent is
+    free, so that things coming into and out of sensing range do not turn
+    it back and forth. ``stands`` (rows,) bool: the rows of things that
+    really stand (default every static-robot and obstacle row; a car-like
+    neighbour's pair is a static-kind row too, but the car moves)."""
     count, n = positions.shape
     weights = np.zeros(count)
     # Without a memory, one step alone: nothing carried over from the last.
-    memory = DetourMemory(ConvoyParams().control_period_s) if memory is None else memory
+    if memory is None:
+        memory = DetourMemory(ConvoyParams().control_period_s, settings.way_round, settings.wavefront)
+    boundary = settings.boundary_following
     ids = list(range(count)) if slots is None else [int(slot) for slot in slots]
-    # Things within WALL_REACH reach: the shape of the wall (which ones close
+    # Things within wall_reach reaches: the shape of the wall (which ones close
     # a gap); only those within reach engage the detour or weigh in.
     if stands is None:  # (two comparisons: np.isin costs ten times as much on a few rows)
         stands = (rows.kind == _STANDING[0]) | (rows.kind == _STANDING[1])
-    standing = np.flatnonzero(stands & (rows.barrier < WALL_REACH * reach_m))
+    standing = np.flatnonzero(stands & (rows.barrier < boundary.wall_reach * reach_m))
     if not len(standing):
-        memory.forget()
-        return nominal, weights
-    wall = _Wall(rows, standing, positions, target, rho, reach_m, n)
+        return nominal, weights, memory.empty()
+    wall = Wall(rows, standing, positions, target, rho, reach_m, n, boundary)
     blocked, strength, carried = _engagement(wall, velocity_estimates, speed_mps, count, n)
     engaged = blocked[wall.owner] & (wall.fade > 0)
     if not engaged.any():
-        memory.forget()
-        return nominal, weights
+        return nominal, weights, memory.empty()
     tangent = _tangents(wall.away, wall.way[wall.owner], wall.into, n)
     if carried.any():
         _away_from_path(wall, tangent, carried, velocity_estimates)
     out = nominal.copy()
-    kept = DetourMemory(memory.period_s)
+    kept = memory.empty()
     for robot in np.unique(wall.owner[engaged]).tolist():
         mine = np.flatnonzero(wall.owner == robot)
         slot = ids[robot]
-        last = memory.followed.get(slot, -1)
+        last = memory.followed.get(slot)
         planned = n == 2 and not carried[robot]
-        k, key = (_planned_way(wall, mine, tangent, last, stands, target, rho, memory, kept, slot) if planned
+        k, followed = (_planned_way(wall, mine, tangent, last, stands, target, rho, memory, kept, slot) if planned
                   else _followed_thing(wall, mine, tangent, last))
         relative = nominal[robot] - velocity_estimates[robot]
         speed = max(speed_mps, float(np.linalg.norm(relative)))
@@ -134,15 +120,14 @@ def detoured_nominal(rows: RowBatch, positions: np.ndarray, target: np.ndarray, 
         loosen = _loosening(wall, mine, tangent[k], last, reach_m, planned)
         if loosen > 0:
             weights[robot] = weight * loosen
-            key |= 2
-        kept.followed[slot] = key
-    memory.take(kept)
-    return out, weights
+            followed = replace(followed, loosened=True)
+        kept.followed[slot] = followed
+    return out, weights, kept
 
 
-def _planned_way(wall: _Wall, mine: np.ndarray, tangent: np.ndarray, followed: int, stands: np.ndarray,
+def _planned_way(wall: Wall, mine: np.ndarray, tangent: np.ndarray, followed: Followed | None, stands: np.ndarray,
                  target: np.ndarray, rho: float | np.ndarray, memory: DetourMemory, kept: DetourMemory,
-                 slot: int) -> tuple[int, int]:
+                 slot: int) -> tuple[int, Followed]:
     """2D: :func:`_followed_thing` with the way round from the way field
     (.way_round.orient), held while the robot gives way, and whether it now
     starts to; a robot stalled at the wall that does not give way follows
@@ -150,14 +135,15 @@ def _planned_way(wall: _Wall, mine: np.ndarray, tangent: np.ndarray, followed: i
     (``memory``: the last step's, ``kept``: this step's)."""
     held, steps_left = memory.giving_way.get(slot, (None, 0))
     field = kept.fields[slot] = orient(wall, mine, tangent, followed, stands, target, rho, memory.fields.get(slot),
-                                       held)
-    k, key = _followed_thing(wall, mine, tangent, followed)
+                                       held, memory.settings, memory.wavefront)
+    k, now_followed = _followed_thing(wall, mine, tangent, followed)
     robot = int(wall.owner[mine[0]])
     steps = still_steps(memory, kept, slot, wall.positions[robot])
     if held is not None and steps_left > 1:
         kept.giving_way[slot] = (held, steps_left - 1)
     elif held is None:
-        way = gives_way(wall, robot, tangent[k], key, steps, memory.stall_steps, CONTACT_RATIO * wall.reach_m)
+        way = gives_way(wall, robot, tangent[k], now_followed, steps, memory.stall_steps,
+                        wall.settings.contact_ratio * wall.reach_m, memory.settings)
         if way is not None:
             kept.giving_way[slot] = (way, memory.give_way_steps)
     escape = memory.escaping.get(slot, 0)
@@ -170,42 +156,10 @@ def _planned_way(wall: _Wall, mine: np.ndarray, tangent: np.ndarray, followed: i
         if downhill is not None:
             tangent[k] = downhill
         kept.escaping[slot] = escape - 1
-    return k, key
+    return k, now_followed
 
 
-class _Wall:
-    """The standing things near each robot of a batch, one entry per row of
-    ``standing`` (indices into the batch's rows)."""
-
-    def __init__(self, rows: RowBatch, standing: np.ndarray, positions: np.ndarray, target: np.ndarray,
-                 rho: float | np.ndarray, reach_m: float, n: int) -> None:
-        self.rows, self.standing = rows, standing
-        self.owner = rows.owner[standing]
-        self.offset = positions - target
-        distance = np.linalg.norm(self.offset, axis=1)
-        # The way to the sphere: inward from outside, outward from inside; it
-        # fades as the robot reaches its place.
-        way = -np.sign(distance - rho)[:, None] * self.offset / np.maximum(distance, 1e-9)[:, None]
-        way *= np.minimum(1.0, np.abs(distance - rho) / np.maximum(np.divide(rho, 2), 1e-9))[:, None]
-        self.way = way
-        self.away = -rows.matrix[standing, :n]                  # unit, from the thing to the robot
-        self.into = -np.einsum('ij,ij->i', way[self.owner], self.away)
-        self.barrier = rows.barrier[standing]
-        self.fade = 1.0 - np.clip(self.barrier / reach_m, 0.0, 1.0)
-        self.touching = self.barrier < CONTACT_RATIO * reach_m
-        self.reach_m = reach_m
-        self.radius = self.radius_of(standing)
-        self.centres = positions[self.owner] + (self.barrier + self.radius)[:, None] * rows.matrix[standing, :n]
-        self.positions = positions
-        self.half_rho = np.broadcast_to(np.divide(rho, 2), (len(positions),))
-
-
-    def radius_of(self, entries: np.ndarray) -> np.ndarray:
-        """(E,) m, the barrier radius of rows ``entries`` (indices into the batch's rows)."""
-        return self.rows.radius[entries] if self.rows.radius is not None else np.full(len(entries), self.reach_m)
-
-
-def _engagement(wall: _Wall, velocity_estimates: np.ndarray, speed_mps: float, count: int,
+def _engagement(wall: Wall, velocity_estimates: np.ndarray, speed_mps: float, count: int,
                 n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(blocked (B,), strength (B,), carried (B,)): whose way runs into a thing
     within reach, how strongly each robot detours (|g|, or how head-on it is
@@ -214,13 +168,15 @@ def _engagement(wall: _Wall, velocity_estimates: np.ndarray, speed_mps: float, c
     # Blocked: the way runs into a thing (a robot at its place has no way).
     # In 3D only head-on: else the QP already slides the robot round it.
     blocked = np.zeros(count, dtype=bool)
-    blocked[wall.owner[(wall.into > (HEAD_ON_3D if n == 3 else 0.0) * strength[wall.owner]) & (wall.fade > 0)]] = True
+    head_on_cos = wall.settings.head_on_3d_cos if n == 3 else 0.0
+    blocked[wall.owner[(wall.into > head_on_cos * strength[wall.owner]) & (wall.fade > 0)]] = True
     carried = np.zeros(count, dtype=bool)
     if n == 2:
         # Carried into a thing: a robot near its place (its way faded) whose
         # way is not blocked; the weight ramps up with how head-on it is, so
         # that neither the start nor the side flips on a millimetre of motion.
-        head_on = _head_on(velocity_estimates[wall.owner], wall.away, speed_mps) * (1.0 - strength[wall.owner])
+        head_on = (_head_on(velocity_estimates[wall.owner], wall.away, speed_mps, wall.settings.carried_cos)
+                   * (1.0 - strength[wall.owner]))
         head_on[blocked[wall.owner] | (wall.fade <= 0) | ~_on_path(wall, velocity_estimates)] = 0.0
         carried_strength = np.zeros(count)
         np.maximum.at(carried_strength, wall.owner, head_on)
@@ -230,7 +186,7 @@ def _engagement(wall: _Wall, velocity_estimates: np.ndarray, speed_mps: float, c
     return blocked, strength, carried
 
 
-def _on_path(wall: _Wall, velocity_estimates: np.ndarray) -> np.ndarray:
+def _on_path(wall: Wall, velocity_estimates: np.ndarray) -> np.ndarray:
     """(entries,) bool: the thing lies ahead of the target on its line of
     motion, within half the standoff radius of it: the target carries it
     through the formation. (Things beside a turning target's way are left to
@@ -243,7 +199,7 @@ def _on_path(wall: _Wall, velocity_estimates: np.ndarray) -> np.ndarray:
     return ahead & (np.abs(cross(v_hat, from_target)) / speed < wall.half_rho[wall.owner])
 
 
-def _away_from_path(wall: _Wall, tangent: np.ndarray, carried: np.ndarray, velocity_estimates: np.ndarray) -> None:
+def _away_from_path(wall: Wall, tangent: np.ndarray, carried: np.ndarray, velocity_estimates: np.ndarray) -> None:
     """Turn the tangents of the robots ``carried`` (B,) into a thing round the
     side away from the target's path, in place (the thing is carried through
     the formation along it): across the path, not anticlockwise."""
@@ -253,7 +209,7 @@ def _away_from_path(wall: _Wall, tangent: np.ndarray, carried: np.ndarray, veloc
     tangent[mine[side * np.sign(cross(v_hat, tangent[mine])) < 0]] *= -1.0
 
 
-def _loosening(wall: _Wall, mine: np.ndarray, tangent: np.ndarray, followed: int, reach_m: float,
+def _loosening(wall: Wall, mine: np.ndarray, tangent: np.ndarray, followed: Followed | None, reach_m: float,
                planned: bool) -> float:
     """In [0, 1], how far one robot's target row is loosened (times its
     detour weight): in full when it is held between two things (a notch, a
@@ -262,37 +218,41 @@ def _loosening(wall: _Wall, mine: np.ndarray, tangent: np.ndarray, followed: int
     step); else, with its way round ``planned``, as far as ``tangent`` leads
     away from the circle (there the row holds it as the way into the wreck did)."""
     robot = int(wall.owner[mine[0]])
-    near = wall.barrier[mine] < CONTACT_RATIO * reach_m * (2.0 if followed >= 0 and followed & 2 else 1.0)
+    loosened = followed is not None and followed.loosened
+    near = wall.barrier[mine] < wall.settings.contact_ratio * reach_m * (2.0 if loosened else 1.0)
     if np.count_nonzero(near) >= 2:
         return 1.0
     way = wall.way[robot] / max(float(np.linalg.norm(wall.way[robot])), 1e-12)
-    return float(np.clip(-float(tangent @ way) / RECEDE_COS, 0.0, 1.0)) if planned else 0.0
+    return float(np.clip(-float(tangent @ way) / wall.settings.recede_cos, 0.0, 1.0)) if planned else 0.0
 
 
-def _followed_thing(wall: _Wall, mine: np.ndarray, tangent: np.ndarray, followed: int) -> tuple[int, int]:
-    """(entry, key) of the thing one robot follows (``mine``: its entries):
-    the one it followed last step while that tangent is free, else the
-    nearest free one (:func:`_free_tangent`)."""
+def _followed_thing(wall: Wall, mine: np.ndarray, tangent: np.ndarray,
+                    followed: Followed | None) -> tuple[int, Followed]:
+    """(entry, what it follows now) of the thing one robot follows (``mine``:
+    its entries): the one it followed last step while that tangent is free,
+    else the nearest free one (:func:`_free_tangent`)."""
     # Two things closer than the robot can pass between are one wall: its
     # boundary goes on along the next one (a concave corner).
     gaps = np.linalg.norm(wall.centres[mine, None] - wall.centres[None, mine], axis=-1)
     closed = gaps < wall.radius[mine, None] + wall.radius[None, mine]
-    keys = pack(thing_key(wall.rows.kind[wall.standing][mine], wall.rows.index[wall.standing][mine]),
-                 tangent[mine], wall.away[mine])
-    last = np.flatnonzero(keys == followed & ~2)
-    if len(last) and _is_free(mine[last[0]], mine, wall.touching[mine], closed, tangent, wall.away):
-        return int(mine[last[0]]), int(keys[last[0]])
+    things = thing_key(wall.rows.kind[wall.standing][mine], wall.rows.index[wall.standing][mine])
+    clockwise = clockwise_round(wall.away[mine], tangent[mine])
+    gap_cos = wall.settings.gap_heading_cos
+    if followed is not None:
+        last = np.flatnonzero((things == followed.thing) & (clockwise == followed.clockwise))
+        if len(last) and _is_free(mine[last[0]], mine, wall.touching[mine], closed, tangent, wall.away, gap_cos):
+            return int(mine[last[0]]), Followed(int(things[last[0]]), bool(clockwise[last[0]]))
     nearest_first = mine[np.argsort(wall.barrier[mine], kind='stable')]
-    k = _free_tangent(nearest_first, mine, wall.touching[mine], closed, tangent, wall.away)
+    k = _free_tangent(nearest_first, mine, wall.touching[mine], closed, tangent, wall.away, gap_cos)
     at = int(np.flatnonzero(mine == k)[0])
     # Handed on from a thing it could pass between (a gap, not a corner of
     # one wall): go on the same way. The same sense round two things on
     # either side of a gap points opposite ways, and the robot turned back.
-    before = np.flatnonzero(keys >> 2 == followed >> 2) if followed >= 0 else np.zeros(0, dtype=int)
+    before = np.flatnonzero(things == followed.thing) if followed is not None else np.zeros(0, dtype=int)
     if len(before) and not closed[at, before[0]] and float(tangent[k] @ tangent[mine[before[0]]]) < 0:
         tangent[k] *= -1.0
-        return k, int(keys[at] ^ 1)
-    return k, int(keys[at])
+        return k, Followed(int(things[at]), not bool(clockwise[at]))
+    return k, Followed(int(things[at]), bool(clockwise[at]))
 
 
 def standing_rows(rows: RowBatch, kinds: np.ndarray) -> np.ndarray:
@@ -308,17 +268,17 @@ def standing_rows(rows: RowBatch, kinds: np.ndarray) -> np.ndarray:
     return stands
 
 
-def _head_on(velocity_estimates: np.ndarray, away: np.ndarray, speed_mps: float) -> np.ndarray:
+def _head_on(velocity_estimates: np.ndarray, away: np.ndarray, speed_mps: float, carried_cos: float) -> np.ndarray:
     """(rows,) in [0, 1], 2D: how head-on the target's motion carries the
     robot into the thing: 0 unless its velocity estimate (faster than a tenth
-    of the detour's speed) heads into it within CARRIED_COS, 1 straight at
+    of the detour's speed) heads into it within ``carried_cos``, 1 straight at
     it. A robot at its place on the circle moves with the target; a post on
     the target's path then comes straight at it in the formation's frame, and
     the QP, holding the post's barrier, slows it without a sideways part
     until the target catches up."""
     speed = np.linalg.norm(velocity_estimates, axis=1)
     cosine = -np.einsum('ij,ij->i', velocity_estimates, away) / np.maximum(speed, 1e-12)
-    ramp = np.clip((cosine - CARRIED_COS) / (1.0 - CARRIED_COS), 0.0, 1.0)
+    ramp = np.clip((cosine - carried_cos) / (1.0 - carried_cos), 0.0, 1.0)
     return np.where(speed > 0.1 * speed_mps, ramp, 0.0)
 
 
@@ -339,20 +299,20 @@ def _tangents(away: np.ndarray, way: np.ndarray, into: np.ndarray, n: int) -> np
 
 
 def _free_tangent(candidates: np.ndarray, mine: np.ndarray, touching: np.ndarray, closed: np.ndarray,
-                  tangent: np.ndarray, away: np.ndarray) -> int:
+                  tangent: np.ndarray, away: np.ndarray, gap_heading_cos: float) -> int:
     """The nearest thing whose tangent runs into nothing else the robot
     touches or that closes the gap to it (``mine``: the robot's rows,
     ``touching`` (M,), ``closed`` (M, M) bool over them): at a concave
     corner between two things wall following turns onto the next one; the
     nearest one if every tangent is blocked."""
     for k in candidates:
-        if _is_free(k, mine, touching, closed, tangent, away):
+        if _is_free(k, mine, touching, closed, tangent, away, gap_heading_cos):
             return int(k)
     return int(candidates[0])
 
 
 def _is_free(k: int, mine: np.ndarray, touching: np.ndarray, closed: np.ndarray,
-             tangent: np.ndarray, away: np.ndarray) -> bool:
+             tangent: np.ndarray, away: np.ndarray, gap_heading_cos: float) -> bool:
     """Whether thing k's tangent runs into nothing that closes the gap to it
     (a concave corner: blocked at once), nor well into something else the
     robot touches with room to pass between the two (else the QP slides it
@@ -360,5 +320,5 @@ def _is_free(k: int, mine: np.ndarray, touching: np.ndarray, closed: np.ndarray,
     of motion in a narrow gap, and the robot chattered there)."""
     at = int(np.flatnonzero(mine == k)[0])
     into = away[mine] @ tangent[k]
-    blocked = (mine != k) & touching & ((closed[at] & (into < -1e-6)) | (into < -GAP_HEADING_COS))
+    blocked = (mine != k) & touching & ((closed[at] & (into < -1e-6)) | (into < -gap_heading_cos))
     return not blocked.any()

@@ -1,4 +1,5 @@
-"""Symmetry breaking for flat 3D fleets (standoff formulation).
+"""Symmetry breaking for flat 3D fleets (standoff formulation; :mod:`.liveness`,
+the settings :class:`.liveness.Lift`).
 
 A 3D fleet whose robots all lie in one plane through the target (ground
 robots lifting off, a formation that starts flat) stays in it: every term
@@ -17,9 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-# A fleet thinner than this (m; the smallest spread of the points about their
-# mean, as a standard deviation) is flat, and thins the push as it thickens.
-FLAT_M = 0.25
+from .liveness import DEFAULT, Lift
 
 
 def _signed(axis: np.ndarray) -> np.ndarray:
@@ -28,7 +27,7 @@ def _signed(axis: np.ndarray) -> np.ndarray:
 
 
 def lift(positions: np.ndarray, others: np.ndarray, moving: np.ndarray, target: np.ndarray,
-         speed: float) -> np.ndarray:
+         speed: float, settings: Lift = DEFAULT.lift) -> np.ndarray:
     """(B, 3) out-of-plane pushes (m/s, at most ``speed``) for robots at
     positions (B, 3) seeing others (K, 3) or (B, K, 3), those with ``moving``
     (B, K) counting, around ``target`` (3,) or (B, 3)."""
@@ -42,9 +41,9 @@ def lift(positions: np.ndarray, others: np.ndarray, moving: np.ndarray, target: 
         centred = points - points.mean(axis=0)
         _, spread, axes = np.linalg.svd(centred, full_matrices=False)
         thickness = spread[-1] / np.sqrt(len(points))
-        if thickness >= FLAT_M:
+        if thickness >= settings.flat_m:
             continue
         main, normal = _signed(axes[0]), _signed(axes[-1])
         side = 1.0 if float((positions[b] - centre) @ main) >= 0 else -1.0
-        push[b] = side * speed * (1.0 - thickness / FLAT_M) * normal
+        push[b] = side * speed * (1.0 - thickness / settings.flat_m) * normal
     return push

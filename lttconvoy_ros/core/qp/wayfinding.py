@@ -1,4 +1,6 @@
-"""Which way round a wall of standing things leads to the standoff circle (2D).
+"""Which way round a wall of standing things leads to the standoff circle (2D):
+a wavefront navigation function, NF1 (:mod:`.liveness`; the settings,
+:class:`.liveness.Wavefront`).
 
 The detour's wall following goes round each thing one way. A fixed way
 (always anticlockwise) leads into a dead end where standing things too
@@ -20,14 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-# Grid cell (m): this fraction of the smallest radius, coarser on a large
-# area so that the grid stays below MAX_CELLS.
-CELL_OF_RADIUS = 0.25
-MAX_CELLS = 10_000
-# The way each way round is read this many cells along it.
-PROBE_CELLS = 2.0
-# Two standing things' centres this close (m) are one thing seen twice.
-SAME_THING_M = 0.05
+from .liveness import DEFAULT, Wavefront
 
 
 @dataclass
@@ -47,6 +42,7 @@ class WayField:
     """(M,) m, ... and their radii."""
     target: np.ndarray
     """(2,) m, where the target was."""
+    settings: Wavefront = DEFAULT.wavefront
 
     def with_seen(self, centres: np.ndarray, radii: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The things seen now and those this field was computed with that are
@@ -56,7 +52,7 @@ class WayField:
         if not len(self.centres):
             return centres, radii
         gaps = np.linalg.norm(self.centres[:, None] - centres[None], axis=-1) if len(centres) else None
-        kept = np.ones(len(self.centres), dtype=bool) if gaps is None else gaps.min(axis=1) > SAME_THING_M
+        kept = np.ones(len(self.centres), dtype=bool) if gaps is None else gaps.min(axis=1) > self.settings.same_thing_m
         return np.vstack([centres, self.centres[kept]]), np.concatenate([radii, self.radii[kept]])
 
     def stale(self, position: np.ndarray, things: int, target: np.ndarray) -> bool:
@@ -64,7 +60,7 @@ class WayField:
         :meth:`with_seen`), the target has moved by a cell, or the robot's
         probes leave the grid."""
         rows, columns = self.distance.shape
-        room = (PROBE_CELLS + 1) * self.cell
+        room = (self.settings.probe_cells + 1) * self.cell
         low, high = self.origin + room, self.origin + self.cell * np.array([columns, rows]) - room
         return (things != len(self.centres) or float(np.linalg.norm(target - self.target)) > self.cell
                 or bool(np.any(position < low)) or bool(np.any(position >= high)))
@@ -90,9 +86,9 @@ class WayField:
         return offset / length if length > 1e-9 else None
 
     def ahead(self, position: np.ndarray, direction: np.ndarray) -> float:
-        """The distance (m) to the circle from PROBE_CELLS cells along the
+        """The distance (m) to the circle from probe_cells cells along the
         unit ``direction`` from ``position`` (inf off the grid or walled in)."""
-        row, column = self._cell(position + PROBE_CELLS * self.cell * direction)
+        row, column = self._cell(position + self.settings.probe_cells * self.cell * direction)
         rows, columns = self.distance.shape
         return float(self.distance[row, column]) if 0 <= row < rows and 0 <= column < columns else np.inf
 
@@ -103,11 +99,11 @@ class WayField:
 
 
 def way_field(position: np.ndarray, centres: np.ndarray, radii: np.ndarray, target: np.ndarray,
-              rho: float) -> WayField:
+              rho: float, settings: Wavefront = DEFAULT.wavefront) -> WayField:
     """The :class:`WayField` round ``position`` (m), with the things
     (``centres`` (M, 2) m, ``radii`` (M,) m: where the robot's point may not
     go) in the way to the circle of radius ``rho`` (m) round ``target``."""
-    cell, origin, shape = _grid(position, centres, radii, target, rho)
+    cell, origin, shape = _grid(position, centres, radii, target, rho, settings)
     free = _free_cells(cell, origin, shape, centres, radii)
     ys, xs = np.mgrid[0:shape[0], 0:shape[1]]
     from_target = np.hypot(origin[0] + (xs + 0.5) * cell - target[0], origin[1] + (ys + 0.5) * cell - target[1])
@@ -115,11 +111,11 @@ def way_field(position: np.ndarray, centres: np.ndarray, radii: np.ndarray, targ
     if not goal.any():
         goal = free & (from_target <= rho + cell)
     return WayField(_wavefront(free, goal) * cell, origin, cell, np.array(centres, dtype=float).reshape(-1, 2),
-                    np.array(radii, dtype=float), np.array(target, dtype=float))
+                    np.array(radii, dtype=float), np.array(target, dtype=float), settings)
 
 
 def _grid(position: np.ndarray, centres: np.ndarray, radii: np.ndarray, target: np.ndarray,
-          rho: float) -> tuple[float, np.ndarray, tuple[int, int]]:
+          rho: float, settings: Wavefront) -> tuple[float, np.ndarray, tuple[int, int]]:
     """(cell m, origin (2,) m, (rows, columns)): the area holding the robot,
     its things and the target's circle, with room round them."""
     room = float(np.max(radii, initial=0.0))
@@ -128,7 +124,8 @@ def _grid(position: np.ndarray, centres: np.ndarray, radii: np.ndarray, target: 
     high = np.maximum.reduce([position + room, target + rho + room,
                               np.max(centres + radii[:, None], axis=0, initial=-np.inf)]) + room
     extent = high - low
-    cell = max(CELL_OF_RADIUS * float(np.min(radii)), float(np.sqrt(extent[0] * extent[1] / MAX_CELLS)))
+    cell = max(settings.cell_of_radius * float(np.min(radii)),
+               float(np.sqrt(extent[0] * extent[1] / settings.max_cells)))
     shape = (int(np.ceil(extent[1] / cell)), int(np.ceil(extent[0] / cell)))
     return cell, low, shape
 
