@@ -240,9 +240,9 @@ def test_a_flood_of_bad_messages_is_logged_once_a_period_and_every_one_counted(r
     clock = {'s': 1000.0}
     monkeypatch.setattr(intake, 'monotonic', lambda: clock['s'])  # this module's clock only
     for k in range(500):
-        node._refuse(f'bad message {k}')
+        node.intake.refuse(f'bad message {k}')
     assert logged == ['dropped a message: bad message 0']
     assert node.dropped == 500 and 'bad message 499' in node.summary.last_fault
     clock['s'] += intake.DROP_LOG_PERIOD_S
-    node._refuse('a later one')
+    node.intake.refuse('a later one')
     assert logged[-1] == 'dropped a message: a later one' and len(logged) == 2

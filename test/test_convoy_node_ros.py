@@ -192,13 +192,13 @@ def test_after_the_start_up_wait_a_node_convoys_without_a_robot_never_heard(ros)
 
 def test_once_a_stop_is_requested_the_node_neither_ticks_nor_takes_messages(ros):
     """What arrives after SIGINT/SIGTERM is left alone (run_node answers
-    stop_requested), so that a backlog on a busy machine cannot hold the
+    through watch_stop), so that a backlog on a busy machine cannot hold the
     node in its spin past its stop deadline."""
     commands = collect(ros, Twist, '/a/cmd_vel')
     node = convoy_node(ros)
     Feeder(ros, FLEET)
     wait_for(lambda: any(moving(c) for c in commands), what='a moving command')
-    node.stop_requested = lambda: True
+    node.watch_stop(lambda: True)
     stamp = node.tracks['a'].stamp_ns
     count = len(commands)
     time.sleep(0.5)  # ten odometry periods

@@ -230,13 +230,14 @@ def _comes_near_and_goes_away(ros: Any) -> None:
     states = collect(ros, DiagnosticArray, '/a/convoy/state')
     node = convoy_node(ros, **SUMMARY)
     Feeder(ros, {'a': (0.0, 0.0)})
-    reach = FullRateRange.for_fleet(node.params.sensing_radius, node.full_rate_margin_m, max(node.offsets.values()))
+    reach = FullRateRange.for_fleet(node.params.sensing_radius, node.transport.full_rate_margin_m,
+                                    max(node.offsets.values()))
     feeder = StateFeeder(ros, {'b': (-3.0, 0.0), 'c': (0.0, reach.reach_m + 1.0)}, summary_every=5)
     if not ros.thread.is_alive():
         ros.start()  # the events executor: once everything is made
     wait_for(lambda: 'c' in node.tracks and set(node.full_rate) == {'b'}, what='c far')
     feeder.velocities['c'] = (0.0, -0.5)
-    wait_for(lambda: 'c' in node.full_rate and 'c' in node.full_rate_heard_s, what='c heard at the full rate')
+    wait_for(lambda: 'c' in node.full_rate and 'c' in node.link.full_rate_heard_s, what='c heard at the full rate')
     assert node.tracks['c'].position[1] > reach.reach_m - 1.0  # before it counts for a collision row
     assert 'c' not in node.view.summary_heard
     feeder.velocities['c'] = (0.0, 0.5)

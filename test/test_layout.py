@@ -40,3 +40,22 @@ def test_the_node_parameter_reference_is_generated_from_the_declarations():
     from lttconvoy_ros.nodes.convoy_parameters import node_reference
     text = (ROOT / 'docs' / 'parameters.md').read_text()
     assert node_reference() in text, 'regenerate docs/parameters.md: python -m lttconvoy_ros.nodes.convoy_parameters'
+
+
+def test_nothing_sets_a_nodes_attributes_from_outside_its_class():
+    """A node is built by its own constructor (collaborators take explicit
+    arguments): no function outside a class assigns ``node.<attribute>``."""
+    offenders = []
+    for path in sorted((PACKAGE / 'nodes').glob('*.py')):
+        tree = ast.parse(path.read_text())
+        methods = {id(inner) for cls in ast.walk(tree) if isinstance(cls, ast.ClassDef)
+                   for inner in ast.walk(cls)}
+        for node in ast.walk(tree):
+            if isinstance(node, (ast.Assign, ast.AugAssign, ast.AnnAssign)) and id(node) not in methods:
+                targets = node.targets if isinstance(node, ast.Assign) else [node.target]
+                for target in targets:
+                    for item in ast.walk(target):
+                        if isinstance(item, ast.Attribute) and isinstance(item.value, ast.Name) \
+                                and item.value.id == 'node':
+                            offenders.append(f'{path.relative_to(ROOT)}:{node.lineno}')
+    assert not offenders, offenders

@@ -71,7 +71,9 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
         try:
             node = factory()
             check_overrides(node)
-            node.stop_requested = lambda: stop['requested']  # type: ignore[attr-defined]
+            watch_stop = getattr(node, 'watch_stop', None)  # nodes that stop taking messages on a stop request
+            if watch_stop is not None:
+                watch_stop(lambda: stop['requested'])
         except (ConvoyError, ParameterException, RCLError, TypeError, ValueError) as exc:
             _refuse(exc)
         else:

@@ -30,29 +30,44 @@ is finite and inside the limits.
 
 from __future__ import annotations
 
-from functools import cached_property
+from functools import cached_property, partial
 from typing import Any, Callable, Sequence
 
 import numpy as np
+from geometry_msgs.msg import Vector3Stamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
+from rclpy.qos import qos_profile_sensor_data
+from std_msgs.msg import Bool
 
 from ..core.errors import ConvoyError, NodeStartError
 from ..core.estimator import TargetVelocityEstimator
 from ..core.fleet_view import FleetView, Track, ViewLimits
+from ..core.full_rate import FullRateRange
 from ..core.geometry import arena_from_flat
 from ..core.nid import lookahead_point, vehicle_command
 from ..core.params import check
 from ..core.qp import ConvoyController
 from ..core.vocabulary import RobotModel
-from ..core.watchdogs import FrozenOdometryDetector, StartupWait, StepSchedule
+from ..core.watchdogs import FrozenOdometryDetector, PublishSchedule, StartupWait, StepSchedule
 from ..recording import schema
 from ..recording.schema import DiagnosticKey as Key
 from ..recording.schema import DiagnosticLevel, NodeState
 from .common import run_node
 from .convoy_intake import TARGET, MessageIntake
-from .convoy_io import create_interfaces
+from .convoy_io import (
+    ENABLE_QOS,
+    MARKER_PERIOD_S,
+    POSE_MESSAGES,
+    STATE_QOS,
+    SUMMARY_PERIOD_S,
+    TARGET_MESSAGES,
+    ConvoyPublishers,
+    raw_callback,
+    read_u_star,
+)
 from .convoy_parameters import (
+    POSE_TYPES,
     SETTINGS_INPUTS,
     NodeSettings,
     declare_parameters,
@@ -63,10 +78,12 @@ from .convoy_parameters import (
     speed_bounds,
 )
 from .convoy_reports import Summary
-from .convoy_transport import FleetTransport
+from .convoy_transport import FleetLink, transport_config
 from .markers import view_markers
 from .rclpy_internals import parameter_overrides
 from .wire import (
+    WirePose,
+    read_pose,
     write_diagnostics,
     write_twist,
     write_twist_stamped,
@@ -74,7 +91,14 @@ from .wire import (
 )
 
 
-class ConvoyNode(FleetTransport, MessageIntake, Node):
+class ConvoyNode(Node):
+    """One robot's convoy controller, composed of its parameters' meaning
+    (:class:`~.convoy_parameters.NodeSettings`), its message gate
+    (:class:`~.convoy_intake.MessageIntake`), its fleet transport
+    (:class:`~.convoy_transport.FleetLink`), its publishers
+    (:class:`~.convoy_io.ConvoyPublishers`) and the ROS-free core: the
+    fleet view, the estimator and the controller."""
+
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('convoy_node', **kwargs)
         declare_parameters(self)
@@ -95,7 +119,8 @@ class ConvoyNode(FleetTransport, MessageIntake, Node):
             problems += setting_problems
             if settings is not None:
                 self.settings = settings
-                problems += self._transport()
+            self.transport = transport_config(g('neighbour_transport'), g('fleet_state_rate_hz'),
+                                              g('fleet_summary_rate_hz'), g('full_rate_margin_m'))
             self.arena = arena_from_flat(g('arena'), g('arena_margin'))
             if not problems:
                 self._reset_core()
@@ -115,14 +140,120 @@ class ConvoyNode(FleetTransport, MessageIntake, Node):
         self._warned_unheard = False
         self.summary = Summary(self.robot, self._now_s())
         self._last_u: np.ndarray | None = None
-        create_interfaces(self)
+        self._compose()
         self.add_on_set_parameters_callback(self._check_parameter_changes)
         self.add_post_set_parameters_callback(self._apply_parameter_changes)
         self.get_logger().info(
             f'convoy_node for {self.robot} in fleet {fleet} (fleet namespace {self.fleet_namespace or "/"}): '
             f'{self.params.control_rate_hz:g} Hz, r={self.params.collision_radius} m, '
-            f'R={self.params.sensing_radius} m, zeta={self.params.input_limit} m/s, cmd_vel on {self.cmd_topic}, '
+            f'R={self.params.sensing_radius} m, zeta={self.params.input_limit} m/s, '
+            f'cmd_vel on {self.out.cmd.topic_name}, '
             + ('enabled' if self.enabled else f'holding until true on {self.enable_topics}'))
+
+    def _compose(self) -> None:
+        """The collaborators (message gate, fleet transport, publishers), the
+        subscriptions and the timers, once the parameters are checked."""
+        g = self._value
+        self.intake = MessageIntake(self.view, self.summary, self.world_frame, self.params.dimension, self.target_type,
+                                    lambda: self.get_clock().now().nanoseconds, self.get_logger())
+        self.link = FleetLink(self, self.robot, self.fleet, self.world_frame, self.transport,
+                              self.params.control_period_s, self.view, self.intake, self.robot_topic, self._heard,
+                              lambda: self.stop_requested())
+        self.link.start_full_rate_review(lambda: FullRateRange.for_fleet(
+            self.params.sensing_radius, self.transport.full_rate_margin_m, max(self.offsets.values())))
+        self.out = ConvoyPublishers(self, bool(g('cmd_vel_stamped')))
+        # convoy/state and v_hat every state period (0: every tick; half a tick early is on time), and a change at once.
+        state_rate_hz = g('state_rate_hz')
+        self.state_schedule = PublishSchedule(1.0 / state_rate_hz if state_rate_hz > 0 else 0.0,
+                                              0.5 * self.params.control_period_s)
+        self._report_due, self._last_report = True, None
+        # Topics only the fleet may publish on, checked once a second for a second publisher.
+        self.guarded = self._subscribe() + self.link.guarded
+        self.duplicated: list[str] = []
+        self.create_timer(self.params.control_period_s, self._watchdog)
+        self.create_timer(1.0, self._check_publishers)
+        self.create_timer(SUMMARY_PERIOD_S, self._publish_summary)
+        self.create_timer(MARKER_PERIOD_S, self._publish_markers)
+
+    def _subscribe(self) -> list[str]:
+        """The subscriptions to the robots' poses (odometry transport; the
+        own one always), the target, the neighbours' u* and the enable
+        topics; the topics among them only the fleet may publish on."""
+        own_topic = POSE_TYPES[self.pose_type]
+        neighbour_topic = self._value('neighbour_pose_topic') or own_topic
+        guarded = []
+        for name in self.fleet:
+            if self.transport.compact and name != self.robot:
+                continue  # heard in its fleet state (FleetLink)
+            topic = own_topic if name == self.robot else self.robot_topic(name, neighbour_topic)
+            subscription = self.create_subscription(
+                POSE_MESSAGES[self.pose_type], topic,
+                self._raw(f'{name} pose', partial(read_pose, layout=self.pose_type), partial(self._on_pose, name)),
+                qos_profile_sensor_data, raw=True)
+            guarded.append(subscription.topic_name)
+            if name == self.robot:
+                self.own_pose_topic = subscription.topic_name
+        target_topic = self._value('target_topic') or f'{self.fleet_namespace}/target/pose'
+        guarded.append(self.create_subscription(
+            TARGET_MESSAGES[self.target_type], target_topic,
+            self._raw('target', partial(read_pose, layout=self.target_type), self._on_target),
+            qos_profile_sensor_data, raw=True).topic_name)
+        # The neighbours' u*: the evidence that their controllers are alive (in their fleet state if compact).
+        for name in [] if self.transport.compact else self.view.others:
+            self.create_subscription(Vector3Stamped, self.robot_topic(name, schema.DESIRED_VELOCITY),
+                                     self._raw(f'{name} u*', read_u_star, partial(self._on_neighbour_command, name)),
+                                     STATE_QOS, raw=True)
+        self.enable_topics = [self.create_subscription(Bool, topic, self._on_enable, ENABLE_QOS).topic_name
+                              for topic in (schema.ENABLE, f'{self.fleet_namespace}/{schema.ENABLE}')]
+        return guarded
+
+    def _raw(self, what: str, read: Callable[[bytes], Any], handle: Callable[[Any], None]) -> Callable[[bytes], None]:
+        return raw_callback(what, read, handle, self.intake.refuse, lambda: self.stop_requested())
+
+    # -- messages: the intake decides, the node acts ----------------------------------
+    def _on_pose(self, name: str, pose: WirePose) -> None:
+        if self.intake.accept_pose(name, pose) and name == self.robot:
+            self.summary.odometry += 1
+            if self.schedule.due_on_odometry(pose.stamp_ns):
+                self._tick()
+
+    def _on_target(self, pose: WirePose) -> None:
+        sample = self.intake.target(pose)
+        if sample is None:
+            return
+        if sample.restart:  # the target stream was re-anchored: start the estimate again
+            self.estimator.reset()
+        self.summary.target += 1
+        self.estimator.update(sample.stamp_ns, sample.position, known_velocity=sample.velocity)
+
+    def _on_neighbour_command(self, name: str, u_star: tuple[float, float, float]) -> None:
+        self._heard(name, u_star, self._now_s())
+
+    def _heard(self, name: str, u_star: tuple[float, float, float], now_s: float) -> None:
+        """Robot ``name``'s controller said u* (m/s) at ``now_s``."""
+        point = self._point(name) if name in self.tracks else None
+        self.view.heard_controller(name, np.array(u_star[:self.params.dimension]), now_s, point)
+
+    def _on_enable(self, msg: Bool) -> None:
+        enabled = bool(msg.data)
+        if enabled != self.enabled:
+            self.get_logger().info('enabled: convoying' if enabled else 'disabled: holding the robot')
+        self.enabled = enabled
+        if not enabled:
+            self.publish_stop()  # at once, not at the next tick
+
+    def _own_pose_untrusted(self, now_s: float) -> bool:
+        """Two sources on this robot's own pose (a second publisher, or
+        messages that conflict): its track may follow either."""
+        return self.own_pose_topic in self.duplicated or self.robot in self.view.conflicts(now_s)
+
+    def _send_fleet_state(self, now_s: float, u: tuple[float, float, float] | None) -> None:
+        self.link.send(now_s, u, self._own_pose_untrusted)
+
+    @property
+    def full_rate(self) -> dict[str, Any]:
+        """The robots heard at the full fleet-state rate (their subscriptions)."""
+        return self.link.full_rate
 
     def _now_s(self) -> float:
         """The node's clock (ROS time; simulated with use_sim_time), seconds."""
@@ -211,7 +342,7 @@ class ConvoyNode(FleetTransport, MessageIntake, Node):
 
     def _view_limits(self) -> ViewLimits:
         return ViewLimits(**self._timeouts, speed_bounds=self._speed_bounds(),
-                          heartbeat_period_s=self.fleet_state_schedule.period_s)
+                          heartbeat_period_s=self.transport.state_period_s)
 
     def _reset_core(self) -> None:
         car_like = self.model == RobotModel.CAR_LIKE
@@ -235,10 +366,16 @@ class ConvoyNode(FleetTransport, MessageIntake, Node):
             return track.position[:self.params.dimension].copy()
         return lookahead_point(track.position[:2], track.yaw, self.params.lookahead)
 
+    _stop_requested: Callable[[], bool] = staticmethod(lambda: False)
+
+    def watch_stop(self, requested: Callable[[], bool]) -> None:
+        """Ask ``requested`` whether the process is stopping (run_node: SIGINT,
+        SIGTERM); a node spun elsewhere is never asked to stop."""
+        self._stop_requested = requested
+
     def stop_requested(self) -> bool:
-        """Whether the process was asked to stop (SIGINT, SIGTERM): run_node
-        replaces this with its own answer; a node spun elsewhere never is."""
-        return False
+        """Whether the process was asked to stop: then no tick runs and no message is taken."""
+        return self._stop_requested()
 
     def _tick(self) -> None:
         if self.stop_requested():  # the last zero command follows from the shutdown
@@ -278,10 +415,10 @@ class ConvoyNode(FleetTransport, MessageIntake, Node):
         sent_s = self._now_s()
         self._last_u = result.u
         u_star = _padded(result.u)
-        self.u_pub.publish(write_vector(stamp, self.world_frame, u_star))
+        self.out.u_star.publish(write_vector(stamp, self.world_frame, u_star))
         self._send_fleet_state(now_s, u_star)
         if self._report_due:
-            self.v_pub.publish(write_vector(stamp, self.world_frame, _padded(v_hat)))
+            self.out.v_hat.publish(write_vector(stamp, self.world_frame, _padded(v_hat)))
 
         def values() -> dict[str, str]:  # built only when published
             return {**schema.diagnostic_values(result.slack, result.min_barrier, result.fallback, result.reason,
@@ -291,9 +428,9 @@ class ConvoyNode(FleetTransport, MessageIntake, Node):
                     # This tick's compute time, and how old the own odometry it used was when the command left.
                     Key.TICK_US: f'{(sent_s - now_s) * 1e6:.1f}',
                     Key.ODOM_TO_CMD_MS: f'{(sent_s - own.received_s) * 1e3:.3f}',
-                    **({Key.FULL_RATE: ','.join(self.full_rate),
-                        Key.FULL_RATE_SUBSCRIBERS: str(self.fleet_state_pub.get_subscription_count())}
-                       if self.summary_period_s else {})}
+                    **({Key.FULL_RATE: ','.join(self.link.full_rate),
+                        Key.FULL_RATE_SUBSCRIBERS: str(self.link.state_pub.get_subscription_count())}
+                       if self.link.state_pub is not None and self.transport.summary_period_s else {})}
         level = DiagnosticLevel.WARN if (result.fallback or stale) else DiagnosticLevel.OK
         message = result.reason if result.fallback else (f'stale neighbours: {stale}' if stale else 'ok')
         self._report(level, message, ages, result.fallback, values)
@@ -339,11 +476,11 @@ class ConvoyNode(FleetTransport, MessageIntake, Node):
 
     def _send(self, vx: float, vy: float, vz: float, yaw_rate: float) -> None:
         linear, angular = (float(vx), float(vy), float(vz)), (0.0, 0.0, float(yaw_rate))
-        if self.stamped:
-            self.cmd_pub.publish(write_twist_stamped(self.get_clock().now().nanoseconds,
+        if self.out.stamped:
+            self.out.cmd.publish(write_twist_stamped(self.get_clock().now().nanoseconds,
                                                      schema.child_frame(self.robot), linear, angular))
         else:
-            self.cmd_pub.publish(write_twist(linear, angular))
+            self.out.cmd.publish(write_twist(linear, angular))
 
     def publish_stop(self) -> None:
         """Send a zero command (watchdogs, shutdown)."""
@@ -368,16 +505,20 @@ class ConvoyNode(FleetTransport, MessageIntake, Node):
         status = {Key.STATE: self._state.value, Key.ODOM_AGE_S: f'{odom_age_s:.3f}',
                   Key.TARGET_AGE_S: f'{target_age_s:.3f}', Key.DROPPED_MESSAGES: str(dropped),
                   **(values() if values is not None else {})}
-        self.state_pub.publish(write_diagnostics(now_ns, [(int(level), schema.DIAGNOSTIC_PREFIX + self.robot, message,
+        self.out.state.publish(write_diagnostics(now_ns, [(int(level), schema.DIAGNOSTIC_PREFIX + self.robot, message,
                                                            self.robot, status)]))
 
     def _publish_summary(self) -> None:
-        self.summary_pub.publish(self.summary.report(self.get_clock().now().to_msg(), self._now_s(), self._state,
+        self.out.summary.publish(self.summary.report(self.get_clock().now().to_msg(), self._now_s(), self._state,
                                                      self.enabled, self.dropped))
 
     def _publish_markers(self) -> None:  # built only while someone (RViz) subscribes
-        if self.robot in self.tracks and self.marker_pub.get_subscription_count() > 0:
-            self.marker_pub.publish(view_markers(self, TARGET))
+        if self.robot in self.tracks and self.out.markers.get_subscription_count() > 0:
+            standoff = (self.controller.standoff_radius, self.controller.keepout_radius) if self.params.standoff \
+                else None
+            self.out.markers.publish(view_markers(self.get_clock().now().to_msg(), self.world_frame, self.robot,
+                                                  self.tracks, self.fleet, TARGET, self._point(self.robot),
+                                                  self._last_u, self.params, standoff))
 
 
 def _padded(values: np.ndarray) -> tuple[float, float, float]:

@@ -41,15 +41,17 @@ def _circle(center: Sequence[float], radius: float) -> list[Point]:
             for a in angles]
 
 
-def view_markers(node: Any, target_track: str) -> MarkerArray:
-    """The markers of a convoy node's view (its tracks, last u*, radii)."""
-    n, tracks = node.params.dimension, node.tracks
+def view_markers(stamp: object, frame: str, robot: str, tracks: dict[str, Any], fleet: Sequence[str],
+                 target_track: str, point: np.ndarray, u: np.ndarray | None, params: Any,
+                 standoff: tuple[float, float] | None) -> MarkerArray:
+    """The markers of a convoy node's view: its ``tracks`` (name: Track), its
+    controlled ``point`` and last u* (m/s, or None), its parameters and, for
+    the standoff formulation, (rho, rho_min) m."""
+    n = params.dimension
     target = tracks[target_track].position[:n] if target_track in tracks else None
-    bodies = np.array([tracks[name].position[:n] for name in node.fleet if name in tracks])
-    standoff = (node.controller.standoff_radius, node.controller.keepout_radius) if node.params.standoff else None
-    return convoy_markers(node.get_clock().now().to_msg(), node.world_frame, node.robot,
-                          tracks[node.robot].position[:n], node._point(node.robot), node._last_u, target, bodies,
-                          node.params.collision_radius, node.params.sensing_radius, standoff)
+    bodies = np.array([tracks[name].position[:n] for name in fleet if name in tracks])
+    return convoy_markers(stamp, frame, robot, tracks[robot].position[:n], point, u, target, bodies,
+                          params.collision_radius, params.sensing_radius, standoff)
 
 
 def convoy_markers(stamp: object, frame: str, robot: str, body: np.ndarray, point: np.ndarray,

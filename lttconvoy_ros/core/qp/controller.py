@@ -79,6 +79,13 @@ class FleetStep:
     solve_time_s: float
 
 
+def _check_finite(named: dict[str, np.ndarray | None]) -> None:
+    """Raise ConvoyInputError naming the first input with NaN or infinity."""
+    for what, values in named.items():
+        if values is not None and not np.isfinite(values).all():
+            raise ConvoyInputError(f'{what}: contains NaN or infinity')
+
+
 class FleetController:
     """The QP controller of any number of robots sharing parameters and obstacles.
 
@@ -203,11 +210,8 @@ class FleetController:
         """
         params = self.params
         if check_inputs:
-            named = {'positions': positions, 'other robots': others, 'target': target,
-                     'velocity estimates': velocity_estimates, 'fleet centroid': centroid}
-            for what, values in named.items():
-                if values is not None and not np.isfinite(values).all():
-                    raise ConvoyInputError(f'{what}: contains NaN or infinity')
+            _check_finite({'positions': positions, 'other robots': others, 'target': target,
+                           'velocity estimates': velocity_estimates, 'fleet centroid': centroid})
         standoff = self._working_radii(kinds)
         rho = None if standoff is None else standoff[0]
         rows = self._rows(positions, others, kinds, target, velocity_estimates, standoff, body, other_velocities)
