@@ -8,6 +8,7 @@ from lttconvoy_ros.core.errors import ConvoyInputError
 from lttconvoy_ros.core.geometry import Obstacle
 from lttconvoy_ros.core.params import PAPER_2D, PAPER_3D
 from lttconvoy_ros.core.qp import ConvoyController, barrier_rows
+from lttconvoy_ros.core.qp.fallback import FallbackRule
 
 
 def reference_solve(params, constraints, v_hat):
@@ -167,6 +168,7 @@ def test_infeasible_after_a_dip_below_r_falls_back_moving_away():
     controller = ConvoyController(PAPER_2D)
     result = controller.step([0, 0], [[1.2, 0], [-1.2, 0], [0, 1.2]], [5, 5], [0.0, 0.0])
     assert result.fallback and 'QP primal infeasible' in result.reason and 'least-violation' in result.reason
+    assert result.rule is FallbackRule.LEAST_VIOLATION and not result.rule.keeps_every_barrier
     assert np.max(np.abs(result.u)) <= 0.2 + 1e-12
     assert result.u[1] < 0  # away from the neighbour at +y
     assert abs(result.u[0]) < 1e-6  # the two x-neighbours cancel
@@ -177,6 +179,7 @@ def test_fallback_without_the_relaxed_solve_moves_away_from_violated_barriers(mo
     monkeypatch.setattr(fallback, 'least_violation_command', lambda *args: None)
     result = ConvoyController(PAPER_2D).step([0, 0], [[1.2, 0], [-1.2, 0], [0, 1.2]], [5, 5], [0.0, 0.0])
     assert result.fallback and 'moving away from violated barriers' in result.reason
+    assert result.rule is FallbackRule.AWAY_FROM_VIOLATED
     assert np.allclose(result.u, [0.0, -0.2])
 
 
@@ -185,7 +188,7 @@ def test_fallback_prefers_moving_with_the_target_when_that_is_safe():
     constraints = barrier_rows(PAPER_2D, np.zeros(2), np.array([[3.0, 0.0]]), np.array([0, 3.0]),
                                np.array([0.05, 0.0]), ())
     u, rule = fallback_command(constraints, PAPER_2D, np.array([0.05, 0.0]))
-    assert np.allclose(u, [0.05, 0.0]) and 'v_hat' in rule
+    assert np.allclose(u, [0.05, 0.0]) and rule is FallbackRule.MOVE_WITH_TARGET and rule.keeps_every_barrier
 
 
 def test_target_and_box_relaxation_matches_a_dense_exact_solve():

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Sequence
 
 import numpy as np
@@ -30,7 +30,7 @@ from ..params import ConvoyParams, body_problems, validate
 from ..profiling import STEP, timed
 from ..vocabulary import KIND_MOVING, KIND_STEERED, ROW_NEIGHBOUR, ROW_STEERING, ROW_TARGET, QpSolver
 from .detour import detoured_nominal, standing_rows
-from .fallback import fallback_command, hard_violation
+from .fallback import FallbackRule, fallback_command, hard_violation
 from .lift import lift
 from .liveness import DEFAULT as DEFAULT_LIVENESS
 from .liveness import LivenessSettings
@@ -44,7 +44,7 @@ from .rows import (
     constraint_set,
     obstacle_arrays,
 )
-from .solvers import FEASIBILITY_TOL, INFINITY, DenseSolver, OsqpWorkspace
+from .solvers import FEASIBILITY_TOL, INFINITY, SOLVED, DenseSolver, OsqpWorkspace
 from .standoff import standoff_radii, working_radii
 from .steering import Steering, TrackingInput, steering_rows, tracking_reference
 from .way_round import DetourMemory
@@ -62,7 +62,8 @@ class FleetStep:
 
     u (B, n) m/s, always finite and within the box; slack (B,); fallback (B,)
     bool; status: 'solved' or why the QP failed, per robot; reasons: the
-    fallback rule per robot (empty when none); min_barrier (B,) m;
+    fallback rule per robot, as said in the diagnostics (empty when none);
+    rules: the same as :class:`~.fallback.FallbackRule` (None when none); min_barrier (B,) m;
     max_violation (B,) m/s (0 when every constraint holds); iterations (B,)
     (0 when a closed-form relaxation was exact); rows: the QP rows.
     """
@@ -77,6 +78,11 @@ class FleetStep:
     iterations: np.ndarray
     rows: RowBatch
     solve_time_s: float
+    rules: list[FallbackRule | None] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        if not self.rules:
+            self.rules = [None] * len(self.status)
 
 
 def _check_finite(named: dict[str, np.ndarray | None]) -> None:
@@ -234,7 +240,7 @@ class FleetController:
             else:
                 u, slack = np.zeros_like(nominal), np.zeros(count)
                 pending = np.ones(count, dtype=bool)
-            result = FleetStep(u, slack, np.zeros(count, dtype=bool), ['solved'] * count, [''] * count,
+            result = FleetStep(u, slack, np.zeros(count, dtype=bool), [SOLVED] * count, [''] * count,
                                np.full(count, math.inf), np.zeros(count), np.zeros(count, dtype=int), rows, 0.0)
             failed = self._solve_pending(result, pending, nominal, slots).nonzero()[0].tolist()
         for robot in failed:
@@ -365,14 +371,15 @@ class FleetController:
         target = result.rows.select(robot)[0]
         result.slack[robot] = max(0.0, float(result.rows.matrix[target, :n] @ result.u[robot]
                                              - result.rows.upper[target]))
-        result.fallback[robot], result.reasons[robot], result.status[robot] = False, '', 'solved'
+        result.fallback[robot], result.reasons[robot], result.status[robot] = False, '', SOLVED
+        result.rules[robot] = None
         result.max_violation[robot] = 0.0
 
     def _fall_back(self, result: FleetStep, robot: int, velocity_estimate: np.ndarray,
                    nominal: np.ndarray, constraints: ConstraintSet | None = None) -> None:
         """Replace one robot's answer by the fallback command, in place."""
         params, rows, n = self.params, result.rows, self.params.dimension
-        if result.status[robot] == 'solved':  # solved, yet the final check on (u, slack) failed
+        if result.status[robot] == SOLVED:  # solved, yet the final check on (u, slack) failed
             result.status[robot] = 'constraint check failed'
         if constraints is None:
             constraints = constraint_set(rows, robot)
@@ -381,7 +388,8 @@ class FleetController:
         slack_fb = max(0.0, float(rows.matrix[robot, :n] @ u_fb - rows.upper[robot]))
         result.u[robot], result.slack[robot] = u_fb, slack_fb
         result.fallback[robot] = True
-        result.reasons[robot] = f'QP {result.status[robot]}; {rule}'
+        result.reasons[robot] = f'QP {result.status[robot]}; {rule.value}'
+        result.rules[robot] = rule
         result.max_violation[robot] = hard_violation(constraints, params, u_fb, slack_fb)
 
     def _feasible(self, rows: RowBatch, u: np.ndarray, slack: np.ndarray) -> np.ndarray:

@@ -29,6 +29,8 @@ The command is always finite and within the box.
 
 from __future__ import annotations
 
+from enum import Enum
+
 import numpy as np
 
 from ..params import ConvoyParams
@@ -40,11 +42,28 @@ from .solvers import FEASIBILITY_TOL, INFINITY, DenseSolver
 # would rather enter the target's keep-out than hit another robot or an obstacle.
 RELAXED_WEIGHTS = {RowKind.KEEPOUT: 10.0, RowKind.NEIGHBOUR: 1e3, RowKind.STATIC: 1e3, RowKind.OBSTACLE: 1e3,
                    RowKind.ARENA: 1e3}
-_STAGE_RULES = {1: 'keep-out softened, collision barriers kept',
-                2: "keep-out softened, collision barriers kept, moving neighbours' in full against their "
-                   'measured velocities',
-                3: 'keep-out and moving neighbours softened, barriers to standing things kept',
-                4: 'least-violation QP (every barrier softened, collisions weighted most)'}
+
+
+class FallbackRule(Enum):
+    """Which rule of the fallback chain (module docstring) gave the command; its value is said in the diagnostics."""
+
+    MOVE_WITH_TARGET = 'moving with the target estimate (u = v_hat)'
+    KEEPOUT_SOFTENED = 'keep-out softened, collision barriers kept'
+    PAIRS_IN_FULL = ("keep-out softened, collision barriers kept, moving neighbours' in full against their "
+                     'measured velocities')
+    MOVING_SOFTENED = 'keep-out and moving neighbours softened, barriers to standing things kept'
+    LEAST_VIOLATION = 'least-violation QP (every barrier softened, collisions weighted most)'
+    AWAY_FROM_VIOLATED = 'moving away from violated barriers'
+    STOPPED = 'stopped (violated barriers cancel out)'
+
+    @property
+    def keeps_every_barrier(self) -> bool:
+        """Whether the command satisfies every collision barrier (only the keep-out may yield)."""
+        return self in (FallbackRule.MOVE_WITH_TARGET, FallbackRule.KEEPOUT_SOFTENED, FallbackRule.PAIRS_IN_FULL)
+
+
+_STAGE_RULES = {1: FallbackRule.KEEPOUT_SOFTENED, 2: FallbackRule.PAIRS_IN_FULL, 3: FallbackRule.MOVING_SOFTENED,
+                4: FallbackRule.LEAST_VIOLATION}
 _WEIGHT_OF_KIND = np.array([RELAXED_WEIGHTS.get(kind, 0.0) for kind in RowKind])
 
 
@@ -60,7 +79,7 @@ def hard_violation(constraints: ConstraintSet, params: ConvoyParams,
 
 
 def least_violation_command(constraints: ConstraintSet, params: ConvoyParams,
-                            nominal: np.ndarray) -> tuple[np.ndarray, str] | None:
+                            nominal: np.ndarray) -> tuple[np.ndarray, FallbackRule] | None:
     """When no u satisfies every barrier, in order of preference:
 
     1. keep every collision barrier (robots, obstacles) hard and soften only
@@ -115,7 +134,7 @@ def least_violation_command(constraints: ConstraintSet, params: ConvoyParams,
 
 def fallback_command(constraints: ConstraintSet, params: ConvoyParams,
                      velocity_estimate: np.ndarray,
-                     nominal: np.ndarray | None = None) -> tuple[np.ndarray, str]:
+                     nominal: np.ndarray | None = None) -> tuple[np.ndarray, FallbackRule]:
     """The fallback of the module docstring: (u, which rule was used)."""
     n = params.dimension
     zeta = params.input_limit
@@ -125,7 +144,7 @@ def fallback_command(constraints: ConstraintSet, params: ConvoyParams,
     candidate = np.clip(velocity_estimate, -zeta, zeta)
     residual = matrix @ candidate - upper
     if np.all(residual <= FEASIBILITY_TOL * np.maximum(1.0, np.abs(upper))):
-        return candidate, 'moving with the target estimate (u = v_hat)'
+        return candidate, FallbackRule.MOVE_WITH_TARGET
     relaxed = least_violation_command(constraints, params, candidate if nominal is None else nominal)
     if relaxed is not None:
         return relaxed
@@ -133,5 +152,5 @@ def fallback_command(constraints: ConstraintSet, params: ConvoyParams,
     outward = -matrix[residual > 0].sum(axis=0)
     peak = float(np.max(np.abs(outward)))
     if peak > 1e-12 and not np.any(constraints.kind == ROW_STEERING):
-        return outward * (zeta / peak), 'moving away from violated barriers'
-    return np.zeros(n), 'stopped (violated barriers cancel out)'
+        return outward * (zeta / peak), FallbackRule.AWAY_FROM_VIOLATED
+    return np.zeros(n), FallbackRule.STOPPED

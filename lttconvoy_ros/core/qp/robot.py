@@ -13,6 +13,7 @@ from ..geometry import Arena, Obstacle, as_checked, as_points
 from ..params import ConvoyParams
 from ..vocabulary import ROW_NEIGHBOUR, NeighbourKind
 from .controller import FleetController
+from .fallback import FallbackRule
 from .rows import BodyOffsets, RowBatch, row_label
 from .solvers import ACTIVE_TOL
 from .steering import Steering
@@ -38,6 +39,8 @@ class StepResult:
     iterations: int = 0
     solve_time_s: float = 0.0
     max_violation: float = 0.0
+    rule: FallbackRule | None = None
+    """The fallback rule that gave u (None: the QP's own answer)."""
     _rows: RowBatch | None = field(default=None, repr=False)
     _moving_count: int = field(default=0, repr=False)
     _input_limit: float = field(default=math.inf, repr=False)
@@ -170,8 +173,8 @@ class ConvoyController:
         fallback = bool(out.fallback[0])
         return StepResult(out.u[0], out.slack.item(), fallback, out.status[0], out.reasons[0] if fallback else '',
                           out.min_barrier.item(), out.iterations.item(), out.solve_time_s,
-                          out.max_violation.item() if fallback else 0.0, out.rows, len(moving),
-                          self.params.input_limit)
+                          out.max_violation.item() if fallback else 0.0, out.rules[0] if fallback else None,
+                          out.rows, len(moving), self.params.input_limit)
 
     def _steering_at(self, heading: float | None) -> Steering | None:
         """This robot's steering state at ``heading`` (rad); None unless car-like."""

@@ -36,7 +36,9 @@ INFINITY = 1e30  # the solvers' infinity
 # Accuracy first: DAQP's default primal tolerance (1e-6) would let a
 # constraint be violated by more than FEASIBILITY_TOL.
 DAQP_SETTINGS = dict(primal_tol=1e-10, eps_prox=0.0, iter_limit=1000)
-_DAQP_EXIT = {1: 'solved', 2: 'solved', -1: 'primal infeasible', -2: 'cycling', -3: 'unbounded',
+SOLVED = 'solved'
+"""The status of a QP solved to the solvers' tolerance (any other status says why not)."""
+_DAQP_EXIT = {1: SOLVED, 2: SOLVED, -1: 'primal infeasible', -2: 'cycling', -3: 'unbounded',
               -4: 'iteration limit', -5: 'nonconvex', -6: 'overdetermined initial active set'}
 
 OSQP_SETTINGS = dict(
@@ -90,7 +92,7 @@ class DenseSolver:
                                           matrix if matrix.flags.c_contiguous else np.ascontiguousarray(matrix),
                                           bupper, blower, sense, **DAQP_SETTINGS)
         status = _DAQP_EXIT.get(exitflag) or f'daqp exit flag {exitflag}'
-        if status != 'solved' or z is None or not all(map(math.isfinite, z.tolist())):
+        if status != SOLVED or z is None or not all(map(math.isfinite, z.tolist())):
             return None, status, int(info['iterations'])
         return z, status, int(info['iterations'])
 
@@ -167,8 +169,8 @@ class OsqpWorkspace:
         # caller's constraint check.
         refined = self._refine(z, np.asarray(result.y, dtype=float), q)
         if refined is not None:
-            return refined, 'solved', iterations
-        return (z, status, iterations) if status == 'solved' else (None, status, iterations)
+            return refined, SOLVED, iterations
+        return (z, status, iterations) if status == SOLVED else (None, status, iterations)
 
     def _refine(self, z: np.ndarray, y: np.ndarray, q: np.ndarray) -> np.ndarray | None:
         """Exact solve on an active set taken from OSQP's duals.
