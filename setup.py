@@ -16,7 +16,7 @@ setup(
         ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
         ('share/' + package_name + '/rosdep', glob('rosdep/*.yaml')),
     ],
-    package_data={'lttconvoy_ros': ['scenarios/*.yaml']},
+    package_data={'lttconvoy_ros': ['scenarios/*.yaml', 'experiments/suites/*.yaml']},
     python_requires='>=3.10',
     # rclpy and the message packages come from ROS (apt) or, here, from the
     # pinned PyPI Jazzy wheels that scripts/setup installs.

@@ -76,10 +76,12 @@ def installed_env(workspace: Path) -> dict[str, str]:
 def test_installed_package_is_the_one_imported(workspace):
     env = installed_env(workspace)
     done = subprocess.run([sys.executable, '-c', 'import lttconvoy_ros, lttconvoy_ros.core.scenarios as s; '
-                           'print(lttconvoy_ros.__file__); print(len(s.builtin_names()))'],
+                           'from lttconvoy_ros.experiments.batch import all_cases; '
+                           'print(lttconvoy_ros.__file__); print(len(s.builtin_names())); print(len(all_cases()))'],
                           capture_output=True, text=True, env=env, timeout=60, cwd=workspace)
-    path, count = done.stdout.split()
-    assert str(workspace / 'install') in path and int(count) >= 10
+    path, count, cases = done.stdout.split()
+    # The scenarios and the batch's suite files are installed with the package.
+    assert str(workspace / 'install') in path and int(count) >= 10 and int(cases) > 100
 
 
 @requires_isolation

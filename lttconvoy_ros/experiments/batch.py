@@ -62,12 +62,14 @@ from ..core.simulator import SimResult, simulate_many
 from ..core.vehicles import MODEL_LIMITS, reference_offset
 from ..core.vocabulary import RobotModel
 from .generalization import GeneralCase, run_general
+from .suites import load_suite
 from .wide_fleets import WideCase, build_wide, wide_duration_s
 
-VARIANTS = ('plain', 'obstacles', 'breakdown')
+_SUITE = load_suite('benchmark')
+VARIANTS = tuple(_SUITE['variants'])
 # Opt-in (lttconvoy-batch --blocked): a robot breaks down in the target's way,
 # so the target itself drives within keep-out + r of it (docs/batch.md).
-BLOCKED = 'breakdown-in-the-way'
+BLOCKED = str(_SUITE['opt_in_variant'])
 MIN_SEPARATION_M = 1.6
 HALF_WIDTH_M = 6.0
 # The walls of the arena cases: the start box with 0.5 m to spare, and room
@@ -129,22 +131,21 @@ def all_cases(blocked: bool = False) -> list[Case]:
     without the arena."""
     cases = []
     variants = VARIANTS + ((BLOCKED,) if blocked else ())
-    holonomic, unicycle = RobotModel.HOLONOMIC.value, RobotModel.UNICYCLE.value
-    for dimension, sizes, models in ((2, range(3, 9), (holonomic, unicycle)),
-                                     (3, range(4, 9), (holonomic,))):
-        for robots in sizes:
-            for model in models:
-                for target in ('line', 'circle'):
+    for family in _SUITE['families']:  # experiments/suites/benchmark.yaml
+        for robots in family['robots']:
+            for model in family['models']:
+                for target in family['targets']:
                     for variant in variants:
-                        case = Case(dimension, robots, model, target, variant)
+                        case = Case(int(family['dimension']), int(robots), str(model), str(target), variant)
                         if variant in ('breakdown', BLOCKED) and case.broken_count == 0:
                             continue  # no robot can break and leave a hull
                         cases.append(case)
-    # The paper's mixed fleet: Scouts with one or two Hunters, at its 0.06 m/s, with and without walls.
-    for robots in range(3, 7):
-        for cars in (1, 2):
-            for arena in (False, True):
-                cases.append(Case(2, robots, unicycle, 'line', 'plain', cars, arena))
+    mixed = _SUITE['mixed']
+    for robots in mixed['robots']:
+        for cars in mixed['cars']:
+            for arena in mixed['arena']:
+                cases.append(Case(int(mixed['dimension']), int(robots), str(mixed['model']), str(mixed['target']),
+                                  str(mixed['variant']), int(cars), bool(arena)))
     return cases
 
 

@@ -56,18 +56,20 @@ from ..core.scenarios import Breakdown, RobotSpec, Scenario, TargetMotion
 from ..core.simulator import SimResult, simulate
 from ..core.vehicles import reference_offset
 from ..core.vocabulary import RobotModel
+from .suites import load_suite
 
-LAYOUTS_2D = ('cluster', 'line', 'lattice')
-LAYOUTS_3D = ('cluster', 'line', 'lattice', 'coplanar')
-VARIANTS = ('plain', 'post', 'breakdown')
+# The suite's tables and numbers: experiments/suites/generalization.yaml.
+_SUITE = load_suite('generalization')
+LAYOUTS_2D = tuple(_SUITE['layouts'][2])
+LAYOUTS_3D = tuple(_SUITE['layouts'][3])
+VARIANTS = tuple(_SUITE['variants'])
 # The 3D cases' estimator: follows a target on a circle up to 0.5 m/s^2.
-TURNING_GAINS = {'chi1': 8.0, 'chi2': 4.0, 'chi3': 2.0}
-# How long a run goes on after the last event (approach, breakdown, post), s:
-# the 2D fleets (zeta = 0.2 m/s) take minutes to settle their spacing.
-SETTLE_S = {2: 120.0, 3: 20.0}
+TURNING_GAINS = {name: float(value) for name, value in _SUITE['turning_gains'].items()}
+# How long a run goes on after the last event (approach, breakdown, post), s.
+SETTLE_S = {int(dimension): float(value) for dimension, value in _SUITE['settle_s'].items()}
 # With breakdowns, at most this much longer (s): the time the formation
 # needs to pass over a wreck left inside it, 2 (rho + R) / |v_d|.
-PASS_CAP_S = 300.0
+PASS_CAP_S = float(_SUITE['pass_cap_s'])
 
 
 @dataclass(frozen=True)

@@ -25,13 +25,15 @@ from ..core.qp.standoff import standoff_radii
 from ..core.scenarios import RobotSpec, Scenario, TargetMotion
 from ..core.vehicles import reference_offset
 from ..core.vocabulary import RobotModel
+from .suites import load_suite
 
-TARGET_SPEED = 0.06   # m/s, along x
-SETTLE_S = 90.0
-AREA_PER_ROBOT_M2 = 8.0
-WIFI = {'fast_rate_hz': 10.0, 'summary_rate_hz': 2.0, 'loss': 0.1, 'delay_s': 0.05}
-"""The network of the range-limited runs: the fleet state at 10 Hz within R, a
-2 Hz summary to all, 10 % of the messages lost, 50 ms late (at 1 Hz the centring,
+# The suite's numbers: experiments/suites/wide.yaml.
+_SUITE = load_suite('wide')
+TARGET_SPEED = float(_SUITE['target_speed_mps'])   # m/s, along x
+SETTLE_S = float(_SUITE['settle_s'])
+AREA_PER_ROBOT_M2 = float(_SUITE['area_per_robot_m2'])
+WIFI = {name: float(value) for name, value in _SUITE['network'].items()}
+"""The network of the range-limited runs (at a 1 Hz summary the centring,
 fed half a second late on average, oscillates)."""
 
 
@@ -50,7 +52,7 @@ class WideCase:
         return self.name
 
 
-def wide_cases(counts: tuple[int, ...] = (30, 100)) -> list[WideCase]:
+def wide_cases(counts: tuple[int, ...] = tuple(_SUITE['counts'])) -> list[WideCase]:
     return [WideCase(count, network) for count in counts for network in (True, False)]
 
 
