@@ -79,10 +79,9 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
         else:
             status.announce(node.get_name(), status.Event.STARTED)
             # rclpy's C++ events executor (``events_executor``, the convoy
-            # node): measured with 6 convoy nodes at 20 Hz, 7.3 % of a core
-            # per node instead of 13.8 % with the Python
-            # SingleThreadedExecutor, p99 latency 4.5 ms instead of 7.8 ms.
-            # The test stand-ins keep the SingleThreadedExecutor.
+            # node) costs about half the CPU of the Python
+            # SingleThreadedExecutor per message; the test stand-ins keep
+            # the SingleThreadedExecutor.
             executor = EventsExecutor() if events_executor else SingleThreadedExecutor()
             executor.add_node(node)
             _spin(executor, stop, drain_s, node)

@@ -25,8 +25,8 @@ distance of the nearest thing. t_k is, in 2D, a tangent around k, the
 same way round every thing of the wall (so that a robot goes round a
 cluster of wrecks instead of stopping in a notch between two of them), the
 way along which the free path to the standoff circle is shorter
-(.wayfinding: a fixed way round led robots into dead-end pockets of wrecks,
-and into each other there), or the other way for a robot that gives way to
+(.wayfinding: a fixed way round can lead into a dead-end pocket of
+wrecks), or the other way for a robot that gives way to
 another in a gap both need, or, for a robot that has stood still at the
 wall for a while, the way field's downhill direction (.way_round: in a
 pocket the nearest thing's boundary leads into a corner either way round
@@ -189,9 +189,8 @@ def _engagement(wall: Wall, velocity_estimates: np.ndarray, speed_mps: float, co
 def _on_path(wall: Wall, velocity_estimates: np.ndarray) -> np.ndarray:
     """(entries,) bool: the thing lies ahead of the target on its line of
     motion, within half the standoff radius of it: the target carries it
-    through the formation. (Things beside a turning target's way are left to
-    the QP, which slides a robot round them: detoured, a formation on a
-    circle with posts beside it kept re-spacing.)"""
+    through the formation. Things beside a turning target's way are left to
+    the QP, which slides a robot round them."""
     from_target = wall.centres - wall.positions[wall.owner] + wall.offset[wall.owner]
     v_hat = velocity_estimates[wall.owner]
     speed = np.maximum(np.linalg.norm(v_hat, axis=1), 1e-12)

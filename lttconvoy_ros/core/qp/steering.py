@@ -187,11 +187,9 @@ def car_like_pair_kinds(kinds: np.ndarray, observer_car: np.ndarray | bool, obse
     """``kinds`` (..., K) with the pairs that involve a car-like robot marked
     STEERED (standoff formulation): a car cannot always take its share of a
     pair, so each robot of such a pair keeps it in full, against the other's
-    measured velocity. Measured over 100 seeds of each mixed-fleet case: with
-    the car keeping no share, or only its share, a squeezed robot was run
-    into (bodies down to 1.157 m and 1.349 m for r = 1.5 m); with both
-    keeping the pair in full, never below r - 1 %. ``observer_car`` (...,)
-    or (..., 1), ``observed_car`` (..., K) bool."""
+    measured velocity: the pair holds whichever of the two cannot do its
+    part (docs/formulation.md, car-like robots, has what the shares gave).
+    ``observer_car`` (...,) or (..., 1), ``observed_car`` (..., K) bool."""
     moving = kinds == KIND_MOVING
     observer = np.asarray(observer_car, dtype=bool)
     if observer.ndim and observer.shape[-1] != 1:
