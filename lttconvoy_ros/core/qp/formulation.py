@@ -15,7 +15,8 @@ the controller's) and for one robot in Python floats
 tested equal row for row). :data:`ROW_FAMILIES` names each family's row,
 its assumption about the other side, who keeps it and what it guarantees;
 :data:`NOMINAL_TERMS` the standoff formulation's liveness terms, none of
-which touches a hard row. ``docs/formulation.md``'s table of the QP is
+which touches a hard row; :class:`~.fallback.FallbackRule` the chain tried
+when the QP has no usable answer. ``docs/formulation.md``'s table of the QP is
 generated from both (:func:`markdown`), and a test checks that the kinds
 the builder emits for each formulation are the ones listed here.
 """
@@ -25,6 +26,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ..vocabulary import Formulation, RowKind
+from .fallback import FallbackRule
 
 FAITHFUL, STANDOFF = Formulation.FAITHFUL, Formulation.STANDOFF
 BOTH = (FAITHFUL, STANDOFF)
@@ -157,6 +159,9 @@ def markdown() -> str:
         cells = [term.name, f'`{term.parameter}`' if term.parameter else '', f'`{term.term}`', term.method,
                  term.guarantees, f'`{term.built_by}`']
         lines.append('| ' + ' | '.join(cell.replace('|', '\\|') for cell in cells) + ' |')
+    lines += ['', '| when the QP has no usable answer, in order (.fallback) '
+              '| keeps every collision barrier by construction |', '|---|---|']
+    lines += [f'| {rule.value} | {"yes" if rule.keeps_every_barrier else "no"} |' for rule in FallbackRule]
     return '\n'.join(lines)
 
 
