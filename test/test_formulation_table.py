@@ -36,8 +36,9 @@ def test_every_row_kind_has_its_family_and_the_builder_emits_only_listed_ones():
     assert {family.kind for family in ROW_FAMILIES} == set(RowKind)
     for formulation in Formulation:
         listed = {family.kind for family in ROW_FAMILIES if formulation in family.formulations}
-        # The steering cone is added by the car-like robots' filter, not by build_rows.
-        assert _emitted(formulation) == listed - {RowKind.STEERING}, formulation
+        # The steering cone is added by the car-like robots' filter, the body rows by their own pass
+        # (where a pair's point row is violated: test_bodies.py), not by build_rows.
+        assert _emitted(formulation) == listed - {RowKind.STEERING, RowKind.BODY}, formulation
     assert {f.kind for f in ROW_FAMILIES if Formulation.FAITHFUL not in f.formulations} >= {RowKind.KEEPOUT,
                                                                                             RowKind.STEERING}
 

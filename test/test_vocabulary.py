@@ -17,4 +17,5 @@ def test_choice_names_the_field_and_the_values():
 
 def test_row_and_neighbour_kinds_are_small_integers():
     assert [int(k) for k in NeighbourKind] == [0, 1, 2, 3]
-    assert [k.label for k in RowKind] == ['target', 'keepout', 'neighbour', 'static', 'obstacle', 'arena', 'steering']
+    assert [k.label for k in RowKind] == ['target', 'keepout', 'neighbour', 'static', 'obstacle', 'arena', 'steering',
+                                          'body']

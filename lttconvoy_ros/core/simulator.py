@@ -33,6 +33,7 @@ from .network import FleetViews
 from .nid import integrate_unicycle, limit_command, lookahead_point, unicycle_command
 from .profiling import MOVE, RECORD, SEEN, timed
 from .qp import FleetController
+from .qp.bodies import BodyPoses
 from .qp.rows import BodyOffsets
 from .qp.steering import Steering, car_like_pair_kinds
 from .scenarios import Scenario
@@ -299,7 +300,7 @@ def _step(fleet: _Fleet, controller: FleetController, series: _Series, k: int, l
     steering = _steering(fleet, working)
     result = controller.step(points[working], others, kinds, x_d[run_w], v_hats,
                              centroid=centroid, slots=working, body=body, steering=steering,
-                             other_velocities=velocities)
+                             other_velocities=velocities, bodies=_body_poses(fleet, working, others, body))
     if steering is not None:
         fleet.directions[working[steering.robots]] = steering.directions
     _record(series, k, fleet, working, result, v_hats)
@@ -344,6 +345,24 @@ def _seen(fleet: _Fleet, k: int, working: np.ndarray, points: np.ndarray, broken
         centroid = cooperating_centroid(points.reshape(runs, count, n), (~broken_now).reshape(runs, count))[run_w]
     body = BodyOffsets(fleet.offsets[working], body_others) if offsets or fleet.views is not None else None
     return others, kinds, centroid, body
+
+
+def _body_poses(fleet: _Fleet, working: np.ndarray, others: np.ndarray,
+                body: BodyOffsets | None) -> BodyPoses | None:
+    """Where the bodies are, for the planar robots' body rows (2D): the
+    working robots' own, and the others' as each one knows them: where they
+    are, or, heard over a network model, their heard controlled points with
+    r grown by their offset and their travel since (a body is within its
+    offset of its point)."""
+    if body is None or fleet.params.dimension != 2 or not fleet.planar.any():
+        return None
+    own, headings = fleet.centres[working], fleet.headings[working]
+    if fleet.views is not None:
+        return BodyPoses(own, headings, others, body.others)
+    if others.ndim == 2:  # one run, one array of the others for all
+        return BodyPoses(own, headings, fleet.centres)
+    runs, count, n = fleet.runs, fleet.count, fleet.params.dimension
+    return BodyPoses(own, headings, fleet.centres.reshape(runs, count, n)[fleet.run_of[working]])
 
 
 @timed(RECORD)

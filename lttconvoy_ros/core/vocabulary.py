@@ -77,6 +77,8 @@ class RowKind(IntEnum):
     """A wall of the arena: n_e . u <= gamma h_e (something that stands)."""
     STEERING = 6
     """A car-like robot's turning limit: u inside the cone it can execute."""
+    BODY = 7
+    """The distance between two robots' bodies (base_link): -(n . e) (e . u) <= gamma h (.qp.bodies)."""
 
     @property
     def label(self) -> str:
@@ -87,7 +89,7 @@ class RowKind(IntEnum):
 # member (or filled with one) takes numpy's slow path, about 8.6 us against
 # 1.6 us for a few elements, several times in every control step.
 KIND_ABSENT, KIND_MOVING, KIND_STANDING, KIND_STEERED = (int(kind) for kind in NeighbourKind)
-ROW_TARGET, ROW_KEEPOUT, ROW_NEIGHBOUR, ROW_STATIC, ROW_OBSTACLE, ROW_ARENA, ROW_STEERING = (
+ROW_TARGET, ROW_KEEPOUT, ROW_NEIGHBOUR, ROW_STATIC, ROW_OBSTACLE, ROW_ARENA, ROW_STEERING, ROW_BODY = (
     int(kind) for kind in RowKind)
 
 

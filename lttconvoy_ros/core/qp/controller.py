@@ -29,6 +29,7 @@ from ..geometry import Arena, Obstacle
 from ..params import ConvoyParams, body_problems, validate
 from ..profiling import STEP, timed
 from ..vocabulary import KIND_MOVING, KIND_STEERED, ROW_NEIGHBOUR, ROW_STEERING, ROW_TARGET, QpSolver
+from .bodies import BodyPoses, bodies_let_closer, with_body_rows
 from .detour import detoured_nominal, standing_rows
 from .fallback import FallbackRule, fallback_command, hard_violation
 from .lift import lift
@@ -200,7 +201,7 @@ class FleetController:
              velocity_estimates: np.ndarray, centroid: np.ndarray | None = None,
              slots: Sequence[int] | np.ndarray | None = None, check_inputs: bool = True,
              body: BodyOffsets | None = None, other_velocities: np.ndarray | None = None,
-             steering: Steering | None = None) -> FleetStep:
+             steering: Steering | None = None, bodies: BodyPoses | None = None) -> FleetStep:
         """Solve B robots' QPs.
 
         positions (B, n) controlled points, m; others (K, n) m and kinds (B, K)
@@ -211,16 +212,18 @@ class FleetController:
         for the 'osqp' solver's warm start (default 0..B-1); body: the
         controlled points' offsets from the bodies (default 0: the points
         are the bodies); steering: the car-like robots of the batch (their
-        ``directions`` are updated in place; standoff formulation only). Raises ConvoyInputError on NaN
-        or infinity (``check_inputs=False``: the caller has checked).
+        ``directions`` are updated in place; standoff formulation only);
+        bodies: where the bodies are, for the planar robots' body rows
+        (.bodies). Raises ConvoyInputError on NaN or infinity
+        (``check_inputs=False``: the caller has checked).
         """
-        params = self.params
         if check_inputs:
             _check_finite({'positions': positions, 'other robots': others, 'target': target,
                            'velocity estimates': velocity_estimates, 'fleet centroid': centroid})
         standoff = self._working_radii(kinds)
         rho = None if standoff is None else standoff[0]
-        rows = self._rows(positions, others, kinds, target, velocity_estimates, standoff, body, other_velocities)
+        rows = self._rows(positions, others, kinds, target, velocity_estimates, standoff, body, other_velocities,
+                          bodies)
         nominal, relaxation, self._detours = self.nominal_velocity(rows, positions, others, kinds, target,
                                                                    velocity_estimates, centroid, rho, slots,
                                                                    self._detours)
@@ -231,18 +234,7 @@ class FleetController:
         if count == 1 and self._daqp:
             result, failed = self._solve_alone(rows, nominal[0])
         else:
-            if count >= RELAXATION_MIN_BATCH or params.qp_solver == QpSolver.OSQP:
-                # The relaxation with only the target row and the box, in closed
-                # form (exact): if it satisfies every other row it is the optimum.
-                u, slack = target_and_box_optimum(rows.matrix[:count, :params.dimension], rows.upper[:count],
-                                                  nominal, params.input_limit, params.slack_weight)
-                pending = ~self._feasible(rows, u, slack)
-            else:
-                u, slack = np.zeros_like(nominal), np.zeros(count)
-                pending = np.ones(count, dtype=bool)
-            result = FleetStep(u, slack, np.zeros(count, dtype=bool), [SOLVED] * count, [''] * count,
-                               np.full(count, math.inf), np.zeros(count), np.zeros(count, dtype=int), rows, 0.0)
-            failed = self._solve_pending(result, pending, nominal, slots).nonzero()[0].tolist()
+            result, failed = self._solve_batch(rows, nominal, slots)
         for robot in failed:
             self._fall_back(result, robot, velocity_estimates[robot], nominal[robot])
         if steering is not None and len(steering.robots) and rho is not None:
@@ -254,6 +246,24 @@ class FleetController:
         if count > 1:
             np.minimum.at(result.min_barrier, rows.owner, rows.barrier)  # head rows have inf
         return result
+
+    def _solve_batch(self, rows: RowBatch, nominal: np.ndarray,
+                     slots: Sequence[int] | np.ndarray | None) -> tuple[FleetStep, list[int]]:
+        """A batch's QPs: the closed-form relaxation first where it pays, the
+        solver for the rest. (result, the robots whose QP failed)."""
+        params, count = self.params, rows.count
+        if count >= RELAXATION_MIN_BATCH or params.qp_solver == QpSolver.OSQP:
+            # The relaxation with only the target row and the box, in closed
+            # form (exact): if it satisfies every other row it is the optimum.
+            u, slack = target_and_box_optimum(rows.matrix[:count, :params.dimension], rows.upper[:count],
+                                              nominal, params.input_limit, params.slack_weight)
+            pending = ~self._feasible(rows, u, slack)
+        else:
+            u, slack = np.zeros_like(nominal), np.zeros(count)
+            pending = np.ones(count, dtype=bool)
+        result = FleetStep(u, slack, np.zeros(count, dtype=bool), [SOLVED] * count, [''] * count,
+                           np.full(count, math.inf), np.zeros(count), np.zeros(count, dtype=int), rows, 0.0)
+        return result, self._solve_pending(result, pending, nominal, slots).nonzero()[0].tolist()
 
     def _solve_alone(self, rows: RowBatch, nominal: np.ndarray) -> tuple[FleetStep, list[int]]:
         """A batch of one (a node's QP) straight to DAQP: the batch's
@@ -270,19 +280,24 @@ class FleetController:
 
     def _rows(self, positions: np.ndarray, others: np.ndarray, kinds: np.ndarray, target: np.ndarray,
               velocity_estimates: np.ndarray, standoff: tuple[np.ndarray, np.ndarray] | None,
-              body: BodyOffsets | None, other_velocities: np.ndarray | None) -> RowBatch:
-        """The batch's rows; one robot's (a node's) by the one-robot builder."""
+              body: BodyOffsets | None, other_velocities: np.ndarray | None,
+              bodies: BodyPoses | None = None) -> RowBatch:
+        """The batch's rows; one robot's (a node's) by the one-robot builder;
+        with ``bodies``, the planar robots' body rows (.bodies)."""
         if len(positions) > 1 or others.ndim == 3:
-            return build_rows(self.params, positions, others, kinds, target, velocity_estimates,
+            rows = build_rows(self.params, positions, others, kinds, target, velocity_estimates,
                               self._obstacle_centers, self._obstacle_radii, standoff, body, other_velocities,
                               self.arena)
-        if body is not None and body.others.ndim == 2:
-            body = BodyOffsets(body.own, body.others[0])
-        return one_robot_rows(self.params, positions[0], others, kinds[0], target.reshape(-1),
-                              velocity_estimates[0], self._obstacle_centers, self._obstacle_radii,
-                              None if standoff is None else (float(standoff[0][0]), float(standoff[1][0])), body,
-                              None if other_velocities is None else other_velocities.reshape(others.shape),
-                              self.arena)
+        else:
+            if body is not None and body.others.ndim == 2:
+                body = BodyOffsets(body.own, body.others[0])
+            if other_velocities is not None:
+                other_velocities = other_velocities.reshape(others.shape)
+            rows = one_robot_rows(self.params, positions[0], others, kinds[0], target.reshape(-1),
+                                  velocity_estimates[0], self._obstacle_centers, self._obstacle_radii,
+                                  None if standoff is None else (float(standoff[0][0]), float(standoff[1][0])), body,
+                                  other_velocities, self.arena)
+        return with_body_rows(self.params, rows, body, bodies, other_velocities)
 
     def _working_radii(self, kinds: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         """(rho, rho_min) (B,) m of the standoff formulation for the robots each
@@ -389,6 +404,10 @@ class FleetController:
         result.u[robot], result.slack[robot] = u_fb, slack_fb
         result.fallback[robot] = True
         result.reasons[robot] = f'QP {result.status[robot]}; {rule.value}'
+        if not rule.keeps_bodies:
+            closer = bodies_let_closer(constraints, u_fb)
+            if closer:
+                result.reasons[robot] += f' (body rows let closer: neighbours {closer})'
         result.rules[robot] = rule
         result.max_violation[robot] = hard_violation(constraints, params, u_fb, slack_fb)
 

@@ -13,9 +13,10 @@ In order of preference (each documented in the result's reason):
    by a wreck does not move at v_hat, and the shared row then asks this
    robot to flee from a robot that stands); if that is infeasible too, the
    keep-out and the moving neighbours softened, every barrier to a standing
-   thing kept (a moving neighbour keeps the pair from its side too); and
-   only then the least-violation command: every barrier softened, a
-   collision weighted 100 times more than the keep-out;
+   thing and every body row (.bodies) kept (a moving neighbour keeps the
+   pair from its side too); then every barrier softened but the body rows;
+   and only then the least-violation command: every barrier softened, a
+   body row weighted most, a collision 100 times more than the keep-out;
 3. if that solve fails, move away from the violated barriers: the sum of their
    outward unit normals, scaled so that |u|_inf = zeta (not for a car-like
    robot: it cannot move sideways);
@@ -34,14 +35,14 @@ from enum import Enum
 import numpy as np
 
 from ..params import ConvoyParams
-from ..vocabulary import ROW_KEEPOUT, ROW_NEIGHBOUR, ROW_STEERING, RowKind
+from ..vocabulary import ROW_BODY, ROW_KEEPOUT, ROW_NEIGHBOUR, ROW_STEERING, RowKind
 from .rows import ConstraintSet
 from .solvers import FEASIBILITY_TOL, INFINITY, DenseSolver
 
 # Weights of the softened barriers in the least-violation fallback: a robot
 # would rather enter the target's keep-out than hit another robot or an obstacle.
 RELAXED_WEIGHTS = {RowKind.KEEPOUT: 10.0, RowKind.NEIGHBOUR: 1e3, RowKind.STATIC: 1e3, RowKind.OBSTACLE: 1e3,
-                   RowKind.ARENA: 1e3}
+                   RowKind.ARENA: 1e3, RowKind.BODY: 1e5}
 
 
 class FallbackRule(Enum):
@@ -51,7 +52,8 @@ class FallbackRule(Enum):
     KEEPOUT_SOFTENED = 'keep-out softened, collision barriers kept'
     PAIRS_IN_FULL = ("keep-out softened, collision barriers kept, moving neighbours' in full against their "
                      'measured velocities')
-    MOVING_SOFTENED = 'keep-out and moving neighbours softened, barriers to standing things kept'
+    MOVING_SOFTENED = 'keep-out and moving neighbours softened, barriers to standing things kept, body rows kept'
+    BODIES_KEPT = 'every barrier softened but the body rows'
     LEAST_VIOLATION = 'least-violation QP (every barrier softened, collisions weighted most)'
     AWAY_FROM_VIOLATED = 'moving away from violated barriers'
     STOPPED = 'stopped (violated barriers cancel out)'
@@ -61,9 +63,14 @@ class FallbackRule(Enum):
         """Whether the command satisfies every collision barrier (only the keep-out may yield)."""
         return self in (FallbackRule.MOVE_WITH_TARGET, FallbackRule.KEEPOUT_SOFTENED, FallbackRule.PAIRS_IN_FULL)
 
+    @property
+    def keeps_bodies(self) -> bool:
+        """Whether the command satisfies every body row (bodies r apart), by construction."""
+        return self.keeps_every_barrier or self in (FallbackRule.MOVING_SOFTENED, FallbackRule.BODIES_KEPT)
+
 
 _STAGE_RULES = {1: FallbackRule.KEEPOUT_SOFTENED, 2: FallbackRule.PAIRS_IN_FULL, 3: FallbackRule.MOVING_SOFTENED,
-                4: FallbackRule.LEAST_VIOLATION}
+                4: FallbackRule.BODIES_KEPT, 5: FallbackRule.LEAST_VIOLATION}
 _WEIGHT_OF_KIND = np.array([RELAXED_WEIGHTS.get(kind, 0.0) for kind in RowKind])
 
 
@@ -89,13 +96,16 @@ def least_violation_command(constraints: ConstraintSet, params: ConvoyParams,
        barrier still hard;
     3. soften the keep-out and the moving neighbours' rows (in full, when
        measured), keep the barriers to standing things (obstacles, broken
-       robots, walls) hard: a moving neighbour keeps the pair from its side
-       too, a standing thing does not; u = 0 satisfies every standing
-       barrier that holds;
-    4. soften every barrier: min |u - nominal|^2 + sum_k w_k s_k^2 subject to
-       G_k u <= h_k + s_k, a collision weighted 100 times the keep-out.
+       robots, walls) and every body row (.bodies) hard: a moving neighbour
+       keeps the pair from its side too, a standing thing does not; u = 0
+       satisfies every standing barrier that holds;
+    4. soften every barrier but the body rows (u = 0 satisfies them while
+       the bodies are r apart and the others stand or cooperate);
+    5. soften every barrier: min |u - nominal|^2 + sum_k w_k s_k^2 subject to
+       G_k u <= h_k + s_k, a body row weighted most, a collision 100 times
+       the keep-out.
 
-    Both keep |u|_inf <= zeta. (u, which one) or None if the solver fails
+    All keep |u|_inf <= zeta. (u, which one) or None if the solver fails
     (then the simpler rules apply).
     """
     n = params.dimension
@@ -103,33 +113,52 @@ def least_violation_command(constraints: ConstraintSet, params: ConvoyParams,
     hard = np.flatnonzero(constraints.hard)
     if not len(hard):
         return None
-    kinds = constraints.kind[hard]
-    upper = constraints.upper
-    measured = constraints.measured_upper
-    in_full = None
-    if measured is not None and np.isfinite(measured).any():
-        in_full = np.where(np.isfinite(measured), measured, upper)
+    own = len(hard)  # the set's own rows; the body rows kept aside follow (from stage 3 on)
+    matrix, upper, kinds, in_full = _with_bodies_aside(constraints, hard)
     moving = (kinds == ROW_KEEPOUT) | (kinds == ROW_NEIGHBOUR)
-    stages = ((1, kinds == ROW_KEEPOUT, upper), (2, kinds == ROW_KEEPOUT, in_full),
-              (3, moving, upper if in_full is None else in_full), (4, kinds != ROW_STEERING, upper))
-    for stage, softened, bounds in stages:
-        if bounds is None or (not softened.any() and stage != 2) or (stage == 3 and softened.all()):
-            continue  # no measured velocities to take in full, nothing to soften, or stage 4 anyway
-        soft, kept = hard[softened], hard[~softened]
+    everything = np.arange(len(kinds))
+    stages = ((1, kinds == ROW_KEEPOUT, upper, everything[:own]), (2, kinds == ROW_KEEPOUT, in_full, everything[:own]),
+              (3, moving, upper if in_full is None else in_full, everything),
+              (4, (kinds != ROW_STEERING) & (kinds != ROW_BODY), upper, everything),
+              (5, kinds != ROW_STEERING, upper, everything))
+    for stage, softened_all, bounds, used in stages:
+        softened = softened_all[used]
+        if bounds is None or (not softened.any() and stage != 2) or (stage == 3 and softened.all()) \
+                or (stage == 4 and not (kinds == ROW_BODY).any()):
+            continue  # no measured velocities to take in full, nothing to soften, or a later stage anyway
+        soft, kept = used[softened], used[~softened]
         m = len(soft)
-        weights = _WEIGHT_OF_KIND[constraints.kind[soft]]
-        matrix = np.zeros((len(soft) + len(kept), n + m))
-        matrix[:m, :n] = constraints.matrix[soft, :n]
-        matrix[:m, n:] = -np.eye(m)
-        matrix[m:, :n] = constraints.matrix[kept, :n]
+        weights = _WEIGHT_OF_KIND[kinds[soft]]
+        rows = np.zeros((len(soft) + len(kept), n + m))
+        rows[:m, :n] = matrix[soft, :n]
+        rows[:m, n:] = -np.eye(m)
+        rows[m:, :n] = matrix[kept, :n]
         z, _, _ = DenseSolver.once(np.concatenate([np.full(n, 2.0), 2.0 * weights]),
-                                   np.concatenate([-2.0 * nominal, np.zeros(m)]), matrix,
+                                   np.concatenate([-2.0 * nominal, np.zeros(m)]), rows,
                                    np.concatenate([bounds[soft], bounds[kept]]),
                                    np.concatenate([np.full(n, -zeta), np.zeros(m)]),
                                    np.concatenate([np.full(n, zeta), np.full(m, INFINITY)]))
         if z is not None:
             return np.clip(z[:n], -zeta, zeta), _STAGE_RULES[stage]
     return None
+
+
+def _with_bodies_aside(constraints: ConstraintSet, hard: np.ndarray
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
+    """(matrix, upper, kinds, upper in full or None) of the hard rows, the
+    body rows kept aside appended (kind BODY)."""
+    matrix, upper, kinds = constraints.matrix[hard], constraints.upper[hard], constraints.kind[hard]
+    measured = constraints.measured_upper
+    in_full = None
+    if measured is not None and np.isfinite(measured[hard]).any():
+        in_full = np.where(np.isfinite(measured[hard]), measured[hard], upper)
+    if constraints.body_matrix is not None and constraints.body_upper is not None and len(constraints.body_matrix):
+        extra = len(constraints.body_matrix)
+        matrix = np.vstack([matrix, constraints.body_matrix])
+        upper = np.concatenate([upper, constraints.body_upper])
+        kinds = np.concatenate([kinds, np.full(extra, ROW_BODY, dtype=kinds.dtype)])
+        in_full = None if in_full is None else np.concatenate([in_full, constraints.body_upper])
+    return matrix, upper, kinds, in_full
 
 
 def fallback_command(constraints: ConstraintSet, params: ConvoyParams,

@@ -12,6 +12,7 @@ from ..errors import ConvoyInputError
 from ..geometry import Arena, Obstacle, as_checked, as_points
 from ..params import ConvoyParams
 from ..vocabulary import ROW_NEIGHBOUR, NeighbourKind
+from .bodies import BodyPoses
 from .controller import FleetController
 from .fallback import FallbackRule
 from .rows import BodyOffsets, RowBatch, row_label
@@ -116,7 +117,8 @@ class ConvoyController:
              velocity_estimate: object, static_neighbours: object = (),
              centroid: object | None = None, offsets: object | None = None,
              static_velocities: object | None = None, heading: float | None = None,
-             neighbour_velocities: object | None = None) -> StepResult:
+             neighbour_velocities: object | None = None, own_body: object | None = None,
+             neighbour_bodies: object | None = None, neighbour_reach: object | None = None) -> StepResult:
         """Solve the QP for one robot.
 
         position: (n,) own position, metres; neighbours: (K, n) other working
@@ -132,8 +134,11 @@ class ConvoyController:
         the static neighbours (default 0: they stand); neighbour_velocities:
         (K, n) m/s, the moving ones' measured velocities (for the squeezed
         fallback; default: not known); heading: rad, the
-        robot's (needed by a car-like robot). Raises ConvoyInputError on
-        NaN/inf or wrong shapes.
+        robot's (needed by a car-like robot); own_body (2,), neighbour_bodies
+        (K + S, 2) m, moving then static, and neighbour_reach (K + S,) m:
+        where the bodies (base_link) are and how far each other may have
+        moved since it was heard, for a planar robot's body rows (.bodies;
+        default: none). Raises ConvoyInputError on NaN/inf or wrong shapes.
 
         Long because every argument is checked and shaped here, at the edge,
         before the batched step that trusts them.
@@ -168,13 +173,27 @@ class ConvoyController:
             if static_velocities is not None and len(static):
                 velocities[len(moving):] = as_points(static_velocities, n, 'static neighbour velocities')
         steering = self._steering_at(heading)
+        bodies = self._body_poses(own_body, heading, neighbour_bodies, neighbour_reach, len(others))
         out = self.fleet.step(x[None, :], others, kinds, x_d, v_hat[None, :], c_bar, check_inputs=False, body=body,
-                              other_velocities=velocities, steering=steering)
+                              other_velocities=velocities, steering=steering, bodies=bodies)
         fallback = bool(out.fallback[0])
         return StepResult(out.u[0], out.slack.item(), fallback, out.status[0], out.reasons[0] if fallback else '',
                           out.min_barrier.item(), out.iterations.item(), out.solve_time_s,
                           out.max_violation.item() if fallback else 0.0, out.rules[0] if fallback else None,
                           out.rows, len(moving), self.params.input_limit)
+
+    def _body_poses(self, own_body: object | None, heading: float | None, neighbour_bodies: object | None,
+                    neighbour_reach: object | None, count: int) -> BodyPoses | None:
+        """The body poses of a planar robot's body rows (.bodies), or None
+        when this robot is not planar or they were not given."""
+        if own_body is None or neighbour_bodies is None or heading is None or self.own_offset <= 0:
+            return None
+        others = np.asarray(neighbour_bodies, dtype=float).reshape(count, -1)[:, :2]
+        reach = None if neighbour_reach is None else np.asarray(neighbour_reach, dtype=float).reshape(count)
+        if not (np.isfinite(others).all() and math.isfinite(heading) and (reach is None or np.isfinite(reach).all())):
+            raise ConvoyInputError('neighbour bodies, their reach and the heading must be finite')
+        own = np.asarray(own_body, dtype=float).reshape(-1)[:2]
+        return BodyPoses(own[None, :], np.array([heading]), others, reach)
 
     def _steering_at(self, heading: float | None) -> Steering | None:
         """This robot's steering state at ``heading`` (rad); None unless car-like."""

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Sequence
+from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
@@ -38,6 +38,9 @@ from ..vocabulary import (
     ROW_TARGET,
     RowKind,
 )
+
+if TYPE_CHECKING:
+    from .bodies import BodyRows
 
 
 def reaction_margin(params: ConvoyParams, trusted_speed: np.ndarray | float) -> np.ndarray | float:
@@ -75,6 +78,9 @@ class RowBatch:
     same barrier taken in full against the neighbour's measured velocity v_j,
     -e . u <= 2 gamma h_ij - e . v_j (NaN on the other rows). The
     fallback's squeezed stage uses it (.fallback)."""
+    bodies: BodyRows | None = None
+    """The body rows of every planar robot's pairs (:class:`.bodies.BodyRows`),
+    kept aside for the fallback chain; None without body poses."""
 
     def select(self, robot: int) -> np.ndarray:
         """Indices of one robot's rows, target row first."""
@@ -347,6 +353,12 @@ class ConstraintSet:
     """How many of the neighbours handed in were moving (static indices follow them)."""
     measured_upper: np.ndarray | None = None
     """:attr:`RowBatch.measured_upper` of these rows, or None."""
+    body_matrix: np.ndarray | None = None
+    """The body rows of this robot's pairs (:attr:`RowBatch.bodies`), kept
+    aside for the fallback chain: (P, n + 1), or None."""
+    body_upper: np.ndarray | None = None
+    body_index: np.ndarray | None = None
+    """(P,) the neighbour of each body row (an index into the others)."""
 
     @property
     def hard(self) -> np.ndarray:
@@ -373,8 +385,13 @@ def row_label(kind: int, index: int, moving_count: int) -> str:
 def constraint_set(rows: RowBatch, robot: int, moving_count: int = 0) -> ConstraintSet:
     """One robot's rows out of a batch."""
     chosen = rows.select(robot)
-    return ConstraintSet(rows.matrix[chosen], rows.upper[chosen], rows.kind[chosen], rows.index[chosen],
-                         moving_count, None if rows.measured_upper is None else rows.measured_upper[chosen])
+    result = ConstraintSet(rows.matrix[chosen], rows.upper[chosen], rows.kind[chosen], rows.index[chosen],
+                           moving_count, None if rows.measured_upper is None else rows.measured_upper[chosen])
+    if rows.bodies is not None:
+        mine = rows.owner[rows.bodies.pair] == robot
+        result.body_matrix, result.body_upper = rows.bodies.matrix[mine], rows.bodies.upper[mine]
+        result.body_index = rows.index[rows.bodies.pair[mine]]
+    return result
 
 
 def obstacle_arrays(obstacles: Sequence[Obstacle], dimension: int) -> tuple[np.ndarray, np.ndarray]:

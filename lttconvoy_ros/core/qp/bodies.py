@@ -1,0 +1,159 @@
+"""Body rows: barriers on the distance between robots' bodies (base_link).
+
+A planar robot is steered through a point l ahead of its base, and its
+pair rows keep those points r + l_i + l_j apart: then the bodies are r
+apart (|p_i - p_j| >= |q_i - q_j| - l_i - l_j). That holds from starts
+where the points are that far apart, and the pair rows keep it (their
+barrier is forward invariant). Robots parked close together (a depot, a
+charging row) stand with their bodies r apart and their points closer
+than r + l_i + l_j: there the point rows start violated, and demand a
+recovery the box may not allow.
+
+Under the near-identity diffeomorphism the base moves with v e = e e^T u
+(e the heading): linear in u. So a barrier on the bodies' distance,
+h = |p_i - p_j| - r, is one linear row per pair (a CBF row, Ames et al.
+2017):
+
+    -(n . e_i) (e_i . u) <= gamma h                cooperating neighbour (it keeps the same row)
+    -(n . e_i) (e_i . u) <= gamma h - |v_j|         a neighbour that does not cooperate, moving at
+                                                    most |v_j| (0: it stands)
+
+with n = (p_i - p_j) / |p_i - p_j|. ``u = 0`` satisfies both whenever the
+bodies are r apart and the other stands or cooperates: standing still
+never brings two bodies closer. For a car-like robot the same rows filter
+the command it executes (its steering QP keeps every hard row). |v_j|
+bounds the other's base velocity, whatever its heading: a base moves with
+the projection of its point's velocity onto its heading.
+
+Where a pair's point row is violated by more than two robots can close in
+one control period at the box limit (:func:`closing_allowance_m`: beyond
+what the discretization explains), the body row takes its place in the
+QP; the point row recovers as the fleet spreads, and comes back once it
+holds again. Elsewhere the point row is kept and implies the body
+distance. Every pair's body row is also kept aside (:class:`BodyRows`)
+for the fallback chain, which keeps them hard until its last resort.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..geometry import unit_vectors
+from ..params import ConvoyParams
+from ..vocabulary import ROW_BODY, ROW_NEIGHBOUR, ROW_STATIC
+from .rows import BodyOffsets, ConstraintSet, RowBatch
+from .solvers import FEASIBILITY_TOL, INFINITY
+
+
+@dataclass(frozen=True)
+class BodyPoses:
+    """Where the robots' bodies (base_link) are, for the body rows (2D)."""
+
+    own: np.ndarray
+    """(B, 2) m, each robot of the batch."""
+    headings: np.ndarray
+    """(B,) rad, their headings."""
+    others: np.ndarray
+    """(K, 2) m shared by the batch, or (B, K, 2): the other robots' bodies,
+    in the order of the controller's ``others``."""
+    reach: np.ndarray | None = None
+    """(K,) or (B, K) m: how far each other may have moved since it was
+    heard (added to r); None: 0."""
+
+
+@dataclass(frozen=True)
+class BodyRows:
+    """The body row of every pair row of a batch (planar owners only)."""
+
+    pair: np.ndarray
+    """(P,) the index of the pair's row in the batch's rows."""
+    matrix: np.ndarray
+    """(P, n + 1) rows over [u, delta]."""
+    upper: np.ndarray
+    barrier: np.ndarray
+    """(P,) m: |p_i - p_j| - r - reach."""
+    radius: np.ndarray
+
+
+def closing_allowance_m(params: ConvoyParams) -> float:
+    """How much closer two controlled points can come in one control
+    period at the box limit, m: 2 zeta sqrt(n) T."""
+    return 2.0 * params.input_limit * math.sqrt(params.dimension) * params.control_period_s
+
+
+def body_rows(params: ConvoyParams, rows: RowBatch, body: BodyOffsets, poses: BodyPoses,
+              other_velocities: np.ndarray | None = None) -> BodyRows:
+    """The body rows of ``rows``' pair rows whose owner is planar (its offset > 0).
+
+    ``other_velocities`` ((K, n) or (B, K, n) m/s, the others' measured
+    point velocities): bound the speed of a neighbour that does not
+    cooperate (static-kind rows); without them it is taken to stand."""
+    n = rows.matrix.shape[1] - 1
+    pairs = np.flatnonzero(((rows.kind == ROW_NEIGHBOUR) | (rows.kind == ROW_STATIC)) & (body.own[rows.owner] > 0))
+    owner, index = rows.owner[pairs], rows.index[pairs]
+    others = poses.others[index] if poses.others.ndim == 2 else poses.others[owner, index]
+    distance, normal = unit_vectors(poses.own[owner] - others)
+    reach = np.zeros(len(pairs)) if poses.reach is None else (
+        poses.reach[index] if poses.reach.ndim == 1 else poses.reach[owner, index])
+    radius = params.collision_radius + reach
+    barrier = distance - radius
+    heading = np.stack([np.cos(poses.headings[owner]), np.sin(poses.headings[owner])], axis=1)
+    along = np.einsum('ij,ij->i', normal, heading)
+    matrix = np.zeros((len(pairs), n + 1))
+    matrix[:, :2] = -along[:, None] * heading
+    upper = params.barrier_gain * barrier
+    static = rows.kind[pairs] == ROW_STATIC
+    if other_velocities is not None and static.any():
+        velocity = other_velocities[index] if other_velocities.ndim == 2 else other_velocities[owner, index]
+        upper = np.where(static, upper - np.linalg.norm(velocity, axis=1), upper)
+    return BodyRows(pairs, matrix, upper, barrier, radius)
+
+
+def with_body_rows(params: ConvoyParams, rows: RowBatch, body: BodyOffsets | None, poses: BodyPoses | None,
+                   other_velocities: np.ndarray | None = None) -> RowBatch:
+    """``rows`` with every planar pair's body row kept aside (``rows.bodies``)
+    and, for each pair whose point row is violated by more than
+    :func:`closing_allowance_m`, the body row appended in its place: the
+    point row stays for what reads its geometry (the spreading, the
+    detour) but asks nothing of the QP (its bound is the solvers'
+    infinity). Unchanged without ``poses`` or planar robots."""
+    if poses is None or body is None or not np.any(body.own > 0):
+        return rows
+    bodies = body_rows(params, rows, body, poses, other_velocities)
+    rows.bodies = bodies
+    replaced = rows.barrier[bodies.pair] < -closing_allowance_m(params)
+    if not replaced.any():
+        return rows
+    at = bodies.pair[replaced]
+    rows.upper[at] = INFINITY
+    if rows.measured_upper is not None:
+        rows.measured_upper[at] = math.nan
+    added = int(np.count_nonzero(replaced))
+    return RowBatch(np.concatenate([rows.owner, rows.owner[at]]), np.vstack([rows.matrix, bodies.matrix[replaced]]),
+                    np.concatenate([rows.upper, bodies.upper[replaced]]),
+                    np.concatenate([rows.kind, np.full(added, ROW_BODY, dtype=rows.kind.dtype)]),
+                    np.concatenate([rows.index, rows.index[at]]),
+                    np.concatenate([rows.barrier, bodies.barrier[replaced]]), rows.count,
+                    None if rows.radius is None else np.concatenate([rows.radius, bodies.radius[replaced]]),
+                    None if rows.measured_upper is None else np.concatenate([rows.measured_upper,
+                                                                              np.full(added, math.nan)]),
+                    bodies)
+
+
+def bodies_let_closer(constraints: ConstraintSet, u: np.ndarray) -> list[int]:
+    """The neighbours (indices into the others) whose body row ``u``
+    violates: the pairs a fallback that softened them lets closer."""
+    n = len(u)
+    closer: set[int] = set()
+    chosen = constraints.kind == ROW_BODY
+    if chosen.any():
+        residual = constraints.matrix[chosen, :n] @ u - constraints.upper[chosen]
+        closer.update(constraints.index[chosen][residual > FEASIBILITY_TOL].tolist())
+    if constraints.body_matrix is not None and constraints.body_upper is not None \
+            and constraints.body_index is not None and len(constraints.body_matrix):
+        residual = constraints.body_matrix[:, :n] @ u - constraints.body_upper
+        closer.update(constraints.body_index[residual > FEASIBILITY_TOL].tolist())
+    return sorted(int(j) for j in closer)

@@ -1,0 +1,150 @@
+"""Body rows: bodies (base_link) stay r apart from any start where they are
+r apart, points inside each other's barrier included (depot starts)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from lttconvoy_ros.core.nid import integrate_unicycle, lookahead_point, unicycle_command
+from lttconvoy_ros.core.params import ConvoyParams
+from lttconvoy_ros.core.qp import FleetController
+from lttconvoy_ros.core.qp.bodies import BodyPoses, closing_allowance_m
+from lttconvoy_ros.core.qp.rows import BodyOffsets
+from lttconvoy_ros.core.qp.solvers import INFINITY
+from lttconvoy_ros.core.scenarios import RobotSpec, Scenario, TargetMotion
+from lttconvoy_ros.core.simulator import simulate
+from lttconvoy_ros.core.vocabulary import KIND_ABSENT, KIND_MOVING, KIND_STANDING, RowKind
+
+PARAMS = ConvoyParams(formulation='standoff', sensing_radius=4.4)
+L = PARAMS.lookahead
+R = PARAMS.collision_radius
+
+
+def _step(centres: np.ndarray, headings: np.ndarray, target: np.ndarray, v_hat: np.ndarray,
+          kinds: np.ndarray | None = None, velocities: np.ndarray | None = None):
+    """One step of every robot's QP, each seeing the others where they are."""
+    count = len(centres)
+    points = lookahead_point(centres, headings, L)
+    if kinds is None:
+        kinds = np.full((count, count), KIND_MOVING, dtype=np.int8)
+        kinds[np.arange(count), np.arange(count)] = KIND_ABSENT
+    controller = FleetController(PARAMS, fleet_size=count, body_offset=L)
+    body = BodyOffsets(np.full(count, L), np.full(count, L))
+    return controller.step(points, points, kinds, target, np.tile(v_hat, (count, 1)), body=body,
+                           other_velocities=velocities, bodies=BodyPoses(centres, headings, centres))
+
+
+def test_a_depot_pair_gets_a_body_row_in_place_of_its_violated_point_row():
+    # Nose to nose, bodies r + 5 cm apart: the points are 2 l closer.
+    centres = np.array([[0.0, 0.0], [R + 0.05, 0.0]])
+    headings = np.array([0.0, math.pi])
+    result = _step(centres, headings, np.array([0.0, 10.0]), np.zeros(2))
+    rows = result.rows
+    assert rows.barrier[(rows.kind == RowKind.NEIGHBOUR)].max() < -closing_allowance_m(PARAMS)
+    assert np.all(rows.upper[rows.kind == RowKind.NEIGHBOUR] == INFINITY)  # asks nothing of the QP
+    body = rows.kind == RowKind.BODY
+    assert np.count_nonzero(body) == 2 and np.allclose(rows.barrier[body], 0.05)
+    assert np.all(rows.upper[body] >= 0.0)  # standing still keeps them
+    assert not result.fallback.any()
+
+
+def test_pairs_inside_their_point_barrier_keep_the_point_row():
+    centres = np.array([[0.0, 0.0], [R + 2 * L + 0.5, 0.0]])
+    result = _step(centres, np.array([0.0, math.pi]), np.array([0.0, 10.0]), np.zeros(2))
+    assert not np.any(result.rows.kind == RowKind.BODY)
+    assert result.rows.bodies is not None and len(result.rows.bodies.pair) == 2  # kept aside for the fallback
+
+
+def _depot(rng: np.random.Generator, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """``count`` bodies, each r + 0..0.3 m from the one before it, none closer than r to any."""
+    while True:
+        centres = [np.zeros(2)]
+        for _ in range(count - 1):
+            angle = rng.uniform(0, 2 * math.pi)
+            centres.append(centres[-1] + (R + rng.uniform(0.0, 0.3)) * np.array([math.cos(angle), math.sin(angle)]))
+        centres = np.array(centres)
+        gaps = np.linalg.norm(centres[:, None] - centres[None], axis=-1) + np.eye(count) * 1e9
+        if gaps.min() >= R:
+            return centres, rng.uniform(-math.pi, math.pi, count)
+
+
+def _bodies_min(centres: np.ndarray) -> float:
+    gaps = np.linalg.norm(centres[:, None] - centres[None], axis=-1) + np.eye(len(centres)) * 1e9
+    return float(gaps.min())
+
+
+@pytest.mark.parametrize('count', [2, 3])
+def test_after_one_step_from_a_depot_start_the_bodies_are_still_r_apart(count):
+    """Random pairs and triples of unicycles, bodies r + 0..0.3 m apart at
+    random headings, random targets and target velocities: each robot's QP
+    (the others cooperating), then one control period of exact unicycle
+    motion. The bodies lose at most what the discretization allows."""
+    rng = np.random.default_rng(count)
+    worst = math.inf
+    for _ in range(300):
+        centres, headings = _depot(rng, count)
+        target = rng.uniform(-12, 12, 2)
+        v_hat = rng.uniform(-0.9, 0.9, 2) * PARAMS.input_limit
+        result = _step(centres, headings, target, v_hat)
+        v, omega = unicycle_command(result.u, headings, L)
+        moved, _ = integrate_unicycle(centres, headings, v, omega, PARAMS.control_period_s)
+        worst = min(worst, _bodies_min(moved) - R)
+    assert worst >= -1e-3, worst
+
+
+def test_a_standing_neighbour_is_never_approached_from_a_depot_start():
+    rng = np.random.default_rng(7)
+    for _ in range(300):
+        centres, headings = _depot(rng, 2)
+        kinds = np.array([[KIND_ABSENT, KIND_STANDING], [KIND_STANDING, KIND_ABSENT]], dtype=np.int8)
+        result = _step(centres, headings, rng.uniform(-12, 12, 2), rng.uniform(-0.18, 0.18, 2), kinds,
+                       np.zeros((2, 2)))
+        v, omega = unicycle_command(result.u[:1], headings[:1], L)
+        moved, _ = integrate_unicycle(centres[:1], headings[:1], v, omega, PARAMS.control_period_s)
+        # Robot 0 moves, robot 1 stands (broken): their bodies never get closer than r.
+        assert np.linalg.norm(moved[0] - centres[1]) >= R - 1e-3
+
+
+def _depot_scenario(seed: int, count: int, cars: int) -> Scenario:
+    """``count`` robots parked on a square lattice, bodies r + 1..6 cm apart,
+    headings random, the first ``cars`` car-like; the target 8-14 m away on
+    a line at up to 0.06 m/s."""
+    rng = np.random.default_rng(seed)
+    columns, gap = math.ceil(math.sqrt(count)), R + rng.uniform(0.01, 0.06)
+    centres = np.array([[k % columns, k // columns] for k in range(count)], dtype=float) * gap
+    headings = rng.uniform(-math.pi, math.pi, count)
+    bearing = rng.uniform(0, 2 * math.pi)
+    start = centres.mean(axis=0) + rng.uniform(8, 14) * np.array([math.cos(bearing), math.sin(bearing)])
+    robots = tuple(RobotSpec(f'r{k}', tuple(centres[k]), float(headings[k]), 'car_like' if k < cars else 'unicycle')
+                   for k in range(count))
+    return Scenario('depot', PARAMS, robots,
+                    TargetMotion(motion='line', start=tuple(start), velocity=tuple(rng.uniform(-0.06, 0.06, 2))), 60.0)
+
+
+# Without body rows these fleets' bodies came to 1.444, 1.412 and 1.381 m (r = 1.5 m), through the
+# least-violation fallback.
+@pytest.mark.parametrize('seed,count,cars', [(3, 5, 0), (2, 8, 0), (4, 8, 0), (1, 5, 1)])
+def test_a_fleet_leaving_its_depot_keeps_its_bodies_r_apart(seed, count, cars):
+    """Judged on base_link over the whole run."""
+    result = simulate(_depot_scenario(seed, count, cars))
+    bodies = result.poses[..., :2]
+    gaps = np.linalg.norm(bodies[:, :, None] - bodies[:, None], axis=-1) + np.eye(count) * 1e9
+    assert gaps[0].min() >= R
+    assert gaps.min() >= R * (1 - 0.005), gaps.min()
+
+
+def test_a_nodes_controller_takes_body_rows_grown_by_how_far_the_neighbour_may_have_moved():
+    from lttconvoy_ros.core.qp import ConvoyController
+    controller = ConvoyController(PARAMS, neighbour_capacity=2, fleet_size=3, own_offset=L, body_offset=L)
+    neighbour_body = np.array([[R + 0.05, 0.0]])
+    neighbour_point = neighbour_body - [[L, 0.0]]  # facing this robot
+    for reach, expected in ((0.0, 0.05), (0.02, 0.03)):
+        result = controller.step([L, 0.0], neighbour_point, [0.0, 10.0], [0.0, 0.0], heading=0.0,
+                                 offsets=[L + reach], own_body=[0.0, 0.0], neighbour_bodies=neighbour_body,
+                                 neighbour_reach=[reach])
+        rows = result._rows
+        assert rows is not None and np.allclose(rows.barrier[rows.kind == RowKind.BODY], expected)
+        assert not result.fallback and result.u[0] <= 1e-9  # it does not drive its nose into the other
