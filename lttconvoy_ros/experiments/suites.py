@@ -17,6 +17,8 @@ SUITE_KEYS = {
     'benchmark': {'variants', 'opt_in_variant', 'families', 'mixed'},
     'generalization': {'layouts', 'variants', 'turning_gains', 'settle_s', 'pass_cap_s'},
     'wide': {'counts', 'target_speed_mps', 'settle_s', 'area_per_robot_m2', 'network'},
+    'depot': {'robots', 'cars', 'layouts', 'headings', 'targets', 'gap_m', 'target_distance_m', 'target_speed_mps',
+              'settle_s'},
 }
 """Each suite's keys."""
 
