@@ -300,8 +300,8 @@ class FleetView:
         stale, top = self.stale_neighbours(now_s), top_speed(params.input_limit, n)
         # One pass in Python floats (a numpy call costs a microsecond or two
         # whatever its size): per group, moving or not, points, offsets, velocities.
-        seen: dict[bool, tuple[list, list, list, list, list]] = {True: ([], [], [], [], []),
-                                                                  False: ([], [], [], [], [])}
+        seen: dict[bool, tuple[list, list, list, list, list, list]] = {True: ([], [], [], [], [], []),
+                                                                        False: ([], [], [], [], [], [])}
         together = []
         for name, kind, cooperates in zip(known, kinds.tolist(), cooperating, strict=True):
             track, bound = self.tracks[name], self.limits.speed_bound(name)
@@ -311,18 +311,21 @@ class FleetView:
             point = points[name].tolist()
             if cooperates:
                 together.append(point)
-            points_of, offsets_of, velocities_of, bodies_of, reach_of = seen[kind == KIND_MOVING]
+            points_of, offsets_of, velocities_of, bodies_of, reach_of, headings_of = seen[kind == KIND_MOVING]
             points_of.append(point)
             offsets_of.append(offsets[name] + speed * age_s)
             velocities_of.append([0.0] * n if name in stale else velocity)
             bodies_of.append(track.position[:n].tolist())
             reach_of.append(speed * age_s)
-        moving, moving_offsets, moving_velocities, moving_bodies, moving_reach = seen[True]
-        standing, standing_offsets, standing_velocities, standing_bodies, standing_reach = seen[False]
+            headings_of.append(track.yaw)
+        moving, moving_offsets, moving_velocities, moving_bodies, moving_reach, moving_headings = seen[True]
+        standing, standing_offsets, standing_velocities, standing_bodies, standing_reach, standing_headings = \
+            seen[False]
         return NeighbourSet(_rows(moving, n), _rows(standing, n), np.array(moving_offsets + standing_offsets, float),
                             _rows(standing_velocities, n), stale, passive, _rows(together, n),
                             _rows(moving_velocities, n), _rows(moving_bodies + standing_bodies, n),
-                            np.array(moving_reach + standing_reach, float))
+                            np.array(moving_reach + standing_reach, float),
+                            np.array(moving_headings + standing_headings, float))
 
     def conflicts(self, now_s: float) -> list[str]:
         """Streams with CONFLICT_REFUSALS or more refused messages in the last
@@ -382,6 +385,8 @@ class NeighbourSet:
     """(M + S, n) where their bodies (base_link) were heard, m, moving then standing."""
     reach: np.ndarray | None = None
     """(M + S,) how far each may have moved since, m (the body rows' allowance)."""
+    headings: np.ndarray | None = None
+    """(M + S,) their headings as heard, rad."""
 
     def centroid(self, own_point: np.ndarray) -> np.ndarray:
         """The centroid the standoff formulation centres: this robot and the

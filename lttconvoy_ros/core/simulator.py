@@ -360,9 +360,11 @@ def _body_poses(fleet: _Fleet, working: np.ndarray, others: np.ndarray,
     if fleet.views is not None:
         return BodyPoses(own, headings, others, body.others)
     if others.ndim == 2:  # one run, one array of the others for all
-        return BodyPoses(own, headings, fleet.centres)
+        return BodyPoses(own, headings, fleet.centres, other_headings=fleet.headings)
     runs, count, n = fleet.runs, fleet.count, fleet.params.dimension
-    return BodyPoses(own, headings, fleet.centres.reshape(runs, count, n)[fleet.run_of[working]])
+    run_w = fleet.run_of[working]
+    return BodyPoses(own, headings, fleet.centres.reshape(runs, count, n)[run_w],
+                     other_headings=fleet.headings.reshape(runs, count)[run_w])
 
 
 @timed(RECORD)

@@ -401,7 +401,8 @@ class ConvoyNode(Node):
                                           centroid=seen.centroid(position) if self.params.standoff else None,
                                           static_velocities=seen.static_velocities, heading=own.yaw,
                                           neighbour_velocities=seen.moving_velocities, own_body=own.position,
-                                          neighbour_bodies=seen.bodies, neighbour_reach=seen.reach)
+                                          neighbour_bodies=seen.bodies, neighbour_reach=seen.reach,
+                                          neighbour_headings=seen.headings)
         except ConvoyError as exc:  # validated inputs: should not happen, never crash
             self.estimator.reset()  # whatever went wrong, the estimate starts again from the next pose
             return self._stop(NodeState.CONTROL_ERROR, DiagnosticLevel.ERROR, f'control step failed: {exc}', ages)

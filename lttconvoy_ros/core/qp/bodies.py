@@ -14,16 +14,18 @@ Under the near-identity diffeomorphism the base moves with v e = e e^T u
 h = |p_i - p_j| - r, is one linear row per pair (a CBF row, Ames et al.
 2017):
 
-    -(n . e_i) (e_i . u) <= gamma h                cooperating neighbour (it keeps the same row)
-    -(n . e_i) (e_i . u) <= gamma h - |v_j|         a neighbour that does not cooperate, moving at
-                                                    most |v_j| (0: it stands)
+    -(n . e_i) (e_i . u) <= gamma h                     cooperating neighbour (it keeps the same row)
+    -(n . e_i) (e_i . u) <= gamma h - n . e_j (e_j . v_j)  a neighbour that does not cooperate (or a
+                                                         pair with a car, kept in full), its point
+                                                         measured moving at v_j (0: it stands)
 
-with n = (p_i - p_j) / |p_i - p_j|. ``u = 0`` satisfies both whenever the
+with n = (p_i - p_j) / |p_i - p_j|: a base moves with the projection of
+its point's velocity onto its heading, e_j (e_j . v_j). Where the other's
+heading is not known (a robot heard over a network model), |v_j| bounds
+that, whatever the heading. ``u = 0`` satisfies the rows whenever the
 bodies are r apart and the other stands or cooperates: standing still
 never brings two bodies closer. For a car-like robot the same rows filter
-the command it executes (its steering QP keeps every hard row). |v_j|
-bounds the other's base velocity, whatever its heading: a base moves with
-the projection of its point's velocity onto its heading.
+the command it executes (its steering QP keeps every hard row).
 
 Where a pair's point row is violated by more than two robots can close in
 one control period at the box limit (:func:`closing_allowance_m`: beyond
@@ -62,6 +64,9 @@ class BodyPoses:
     reach: np.ndarray | None = None
     """(K,) or (B, K) m: how far each other may have moved since it was
     heard (added to r); None: 0."""
+    other_headings: np.ndarray | None = None
+    """(K,) or (B, K) rad, the others' headings (their bases move along
+    them); None: not known."""
 
 
 @dataclass(frozen=True)
@@ -108,7 +113,14 @@ def body_rows(params: ConvoyParams, rows: RowBatch, body: BodyOffsets, poses: Bo
     static = rows.kind[pairs] == ROW_STATIC
     if other_velocities is not None and static.any():
         velocity = other_velocities[index] if other_velocities.ndim == 2 else other_velocities[owner, index]
-        upper = np.where(static, upper - np.linalg.norm(velocity, axis=1), upper)
+        if poses.other_headings is None:  # the base's speed is at most its point's
+            closing = np.linalg.norm(velocity, axis=1)
+        else:
+            theirs = (poses.other_headings[index] if poses.other_headings.ndim == 1
+                      else poses.other_headings[owner, index])
+            axis = np.stack([np.cos(theirs), np.sin(theirs)], axis=1)
+            closing = np.einsum('ij,ij->i', normal, axis) * np.einsum('ij,ij->i', axis, velocity[:, :2])
+        upper = np.where(static, upper - closing, upper)
     return BodyRows(pairs, matrix, upper, barrier, radius)
 
 

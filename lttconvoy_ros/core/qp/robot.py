@@ -118,7 +118,8 @@ class ConvoyController:
              centroid: object | None = None, offsets: object | None = None,
              static_velocities: object | None = None, heading: float | None = None,
              neighbour_velocities: object | None = None, own_body: object | None = None,
-             neighbour_bodies: object | None = None, neighbour_reach: object | None = None) -> StepResult:
+             neighbour_bodies: object | None = None, neighbour_reach: object | None = None,
+             neighbour_headings: object | None = None) -> StepResult:
         """Solve the QP for one robot.
 
         position: (n,) own position, metres; neighbours: (K, n) other working
@@ -137,8 +138,8 @@ class ConvoyController:
         robot's (needed by a car-like robot); own_body (2,), neighbour_bodies
         (K + S, 2) m, moving then static, and neighbour_reach (K + S,) m:
         where the bodies (base_link) are and how far each other may have
-        moved since it was heard, for a planar robot's body rows (.bodies;
-        default: none). Raises ConvoyInputError on NaN/inf or wrong shapes.
+        moved since it was heard, and neighbour_headings (K + S,) rad, for
+        a planar robot's body rows (.bodies; default: none). Raises ConvoyInputError on NaN/inf or wrong shapes.
 
         Long because every argument is checked and shaped here, at the edge,
         before the batched step that trusts them.
@@ -173,7 +174,8 @@ class ConvoyController:
             if static_velocities is not None and len(static):
                 velocities[len(moving):] = as_points(static_velocities, n, 'static neighbour velocities')
         steering = self._steering_at(heading)
-        bodies = self._body_poses(own_body, heading, neighbour_bodies, neighbour_reach, len(others))
+        bodies = self._body_poses(own_body, heading, neighbour_bodies, neighbour_reach, neighbour_headings,
+                                  len(others))
         out = self.fleet.step(x[None, :], others, kinds, x_d, v_hat[None, :], c_bar, check_inputs=False, body=body,
                               other_velocities=velocities, steering=steering, bodies=bodies)
         fallback = bool(out.fallback[0])
@@ -183,17 +185,20 @@ class ConvoyController:
                           out.rows, len(moving), self.params.input_limit)
 
     def _body_poses(self, own_body: object | None, heading: float | None, neighbour_bodies: object | None,
-                    neighbour_reach: object | None, count: int) -> BodyPoses | None:
+                    neighbour_reach: object | None, neighbour_headings: object | None,
+                    count: int) -> BodyPoses | None:
         """The body poses of a planar robot's body rows (.bodies), or None
         when this robot is not planar or they were not given."""
         if own_body is None or neighbour_bodies is None or heading is None or self.own_offset <= 0:
             return None
         others = np.asarray(neighbour_bodies, dtype=float).reshape(count, -1)[:, :2]
         reach = None if neighbour_reach is None else np.asarray(neighbour_reach, dtype=float).reshape(count)
-        if not (np.isfinite(others).all() and math.isfinite(heading) and (reach is None or np.isfinite(reach).all())):
-            raise ConvoyInputError('neighbour bodies, their reach and the heading must be finite')
+        theirs = None if neighbour_headings is None else np.asarray(neighbour_headings, dtype=float).reshape(count)
+        if not (np.isfinite(others).all() and math.isfinite(heading)
+                and all(x is None or np.isfinite(x).all() for x in (reach, theirs))):
+            raise ConvoyInputError('neighbour bodies, their reach and headings and the heading must be finite')
         own = np.asarray(own_body, dtype=float).reshape(-1)[:2]
-        return BodyPoses(own[None, :], np.array([heading]), others, reach)
+        return BodyPoses(own[None, :], np.array([heading]), others, reach, theirs)
 
     def _steering_at(self, heading: float | None) -> Steering | None:
         """This robot's steering state at ``heading`` (rad); None unless car-like."""
