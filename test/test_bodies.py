@@ -124,8 +124,7 @@ def _depot_scenario(seed: int, count: int, cars: int) -> Scenario:
                     TargetMotion(motion='line', start=tuple(start), velocity=tuple(rng.uniform(-0.06, 0.06, 2))), 60.0)
 
 
-# Without body rows these fleets' bodies came to 1.444, 1.412 and 1.381 m (r = 1.5 m), through the
-# least-violation fallback.
+# Seeds whose bodies come closer than r without the body rows (through the least-violation fallback).
 @pytest.mark.parametrize('seed,count,cars', [(3, 5, 0), (2, 8, 0), (4, 8, 0), (1, 5, 1)])
 def test_a_fleet_leaving_its_depot_keeps_its_bodies_r_apart(seed, count, cars):
     """Judged on base_link over the whole run."""
