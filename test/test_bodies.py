@@ -8,15 +8,17 @@ import math
 import numpy as np
 import pytest
 
-from lttconvoy_ros.core.nid import integrate_unicycle, lookahead_point, unicycle_command
+from lttconvoy_ros.core.nid import integrate_unicycle, limit_command, lookahead_point, unicycle_command
 from lttconvoy_ros.core.params import ConvoyParams
 from lttconvoy_ros.core.qp import FleetController
 from lttconvoy_ros.core.qp.bodies import BodyPoses, closing_allowance_m
 from lttconvoy_ros.core.qp.rows import BodyOffsets
 from lttconvoy_ros.core.qp.solvers import INFINITY
+from lttconvoy_ros.core.qp.steering import Steering, car_like_pair_kinds
 from lttconvoy_ros.core.scenarios import RobotSpec, Scenario, TargetMotion
 from lttconvoy_ros.core.simulator import simulate
-from lttconvoy_ros.core.vocabulary import KIND_ABSENT, KIND_MOVING, KIND_STANDING, RowKind
+from lttconvoy_ros.core.vehicles import MODEL_LIMITS
+from lttconvoy_ros.core.vocabulary import KIND_ABSENT, KIND_MOVING, KIND_STANDING, RobotModel, RowKind
 
 PARAMS = ConvoyParams(formulation='standoff', sensing_radius=4.4)
 L = PARAMS.lookahead
@@ -147,3 +149,71 @@ def test_a_nodes_controller_takes_body_rows_grown_by_how_far_the_neighbour_may_h
         rows = result._rows
         assert rows is not None and np.allclose(rows.barrier[rows.kind == RowKind.BODY], expected)
         assert not result.fallback and result.u[0] <= 1e-9  # it does not drive its nose into the other
+
+
+def _mixed_step(rng: np.random.Generator, centres: np.ndarray, headings: np.ndarray, cars: np.ndarray):
+    """One control step of a mixed fleet of unicycles and cars (``cars``
+    (N,) bool), every robot running its own QP (the cars their steering
+    filter), the neighbours' measured point velocities random within the
+    box: the bodies after one period of each base executing its command
+    exactly, and the commands (v m/s, omega rad/s)."""
+    count = len(centres)
+    zeta = PARAMS.input_limit
+    points = lookahead_point(centres, headings, L)
+    kinds = np.full((count, count), KIND_MOVING, dtype=np.int8)
+    kinds[np.arange(count), np.arange(count)] = KIND_ABSENT
+    kinds = car_like_pair_kinds(kinds, cars, np.tile(cars, (count, 1)))
+    measured = rng.uniform(-zeta, zeta, (count, 2))
+    car_limits = MODEL_LIMITS[RobotModel.CAR_LIKE]
+    car_count = int(cars.sum())
+    steering = Steering(np.flatnonzero(cars), headings[cars], np.full(car_count, L / car_limits.min_turning_radius),
+                        np.full(car_count, car_limits.can_reverse), rng.choice([-1.0, 1.0], car_count))
+    controller = FleetController(PARAMS, fleet_size=count, body_offset=L)
+    target = rng.uniform(-12, 12, 2)
+    v_hat = np.tile(rng.uniform(-0.9, 0.9, 2) * zeta, (count, 1))
+    offsets = BodyOffsets(np.full(count, L), np.full(count, L))
+    result = controller.step(points, points, kinds, target, v_hat, body=offsets, other_velocities=measured,
+                             steering=steering if cars.any() else None,
+                             bodies=BodyPoses(centres, headings, centres, other_headings=headings))
+    v, omega = unicycle_command(result.u, headings, L)
+    for model, group in ((RobotModel.CAR_LIKE, cars), (RobotModel.UNICYCLE, ~cars)):
+        v[group], omega[group] = limit_command(v[group], omega[group], MODEL_LIMITS[model])
+    moved, _ = integrate_unicycle(centres, headings, v, omega, PARAMS.control_period_s)
+    return moved, v, omega, result
+
+
+@pytest.mark.parametrize('count', [2, 3])
+def test_cars_and_unicycles_keep_their_bodies_r_apart_after_one_step_from_a_depot_start(count):
+    """Random pairs and triples, each robot a unicycle or a car-like robot
+    (Hunter 1.0), bodies r + 0..0.3 m apart at random headings, random
+    targets, measured neighbour velocities anywhere in the box: after one
+    control period the bodies lose at most what the discretization allows
+    (1 mm at these speeds), and a car is only given what it can execute."""
+    rng = np.random.default_rng(100 + count)
+    worst, cars_seen = math.inf, 0
+    radius = MODEL_LIMITS[RobotModel.CAR_LIKE].min_turning_radius
+    for _ in range(300):
+        centres, headings = _depot(rng, count)
+        cars = rng.uniform(size=count) < 0.5
+        cars_seen += int(cars.sum())
+        moved, v, omega, result = _mixed_step(rng, centres, headings, cars)
+        assert np.all(np.isfinite(result.u)) and np.all(np.abs(result.u) <= PARAMS.input_limit + 1e-9)
+        assert np.all(np.abs(omega[cars]) <= np.abs(v[cars]) / radius + 1e-9)
+        worst = min(worst, _bodies_min(moved) - R)
+    assert cars_seen > 200  # the draw exercised the cars
+    assert worst >= -1e-3, worst
+
+
+def test_a_car_driving_at_a_unicycle_never_squeezes_it_against_its_other_neighbour():
+    """A unicycle parked between a car and another unicycle, bodies r + 1 cm
+    apart, its heading along the row: the car's body row is shared like any
+    cooperating pair's, so standing still keeps every body row and the QP
+    is feasible (no fallback lets a body closer)."""
+    rng = np.random.default_rng(5)
+    centres = np.array([[0.0, 0.0], [R + 0.01, 0.0], [2 * (R + 0.01), 0.0]])
+    headings = np.array([0.0, 0.3, math.pi])
+    cars = np.array([True, False, False])
+    for _ in range(50):
+        moved, _, _, result = _mixed_step(rng, centres, headings, cars)
+        assert not any('body rows let closer' in reason for reason in result.reasons), result.reasons
+        assert _bodies_min(moved) >= R - 1e-3

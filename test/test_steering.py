@@ -86,6 +86,32 @@ def test_the_tracking_law_aligns_with_the_target_and_reverses_only_when_far_behi
     assert v > 0 and omega < 0   # heading north, the target going east: turns right while moving
 
 
+def test_at_a_standing_target_a_car_drives_to_the_sphere_from_any_heading_and_parks_on_it():
+    """Kanayama's law alone gives omega = 0 at v_r = 0: a car whose heading
+    points past the sphere would never turn. It heads for the nearest point
+    of the sphere instead, turning as it goes, and stands once there."""
+    rho = 1.3
+    for heading in np.linspace(-math.pi, math.pi, 9):
+        point, steps = np.array([6.0, 0.0]), 0
+        heading_now = float(heading)
+        steering = Steering(np.arange(1), np.array([heading_now]), np.full(1, L / R_MIN), np.ones(1, dtype=bool),
+                            np.ones(1))
+        while abs(np.linalg.norm(point) - rho) > 0.02 and steps < 3000:
+            steering.headings[:] = heading_now
+            given = TrackingInput(point[None], np.zeros((1, 2)), np.zeros((1, 2)), np.full((1, 2), 0.3), rho)
+            u = tracking_reference(steering, given, L, 0.2)[0]
+            assert executable(u, heading_now)
+            v, omega = unicycle_command(u, heading_now, L)
+            base = point - L * np.array([math.cos(heading_now), math.sin(heading_now)])
+            base = base + 0.1 * v * np.array([math.cos(heading_now), math.sin(heading_now)])
+            heading_now += 0.1 * omega
+            point = base + L * np.array([math.cos(heading_now), math.sin(heading_now)])
+            steps += 1
+        assert steps < 3000, heading  # reached the sphere
+    parked = TrackingInput(np.array([[rho, 0.0]]), np.zeros((1, 2)), np.zeros((1, 2)), np.full((1, 2), 0.3), rho)
+    assert np.allclose(tracking_reference(steering, parked, L, 0.2), 0.0)  # on the sphere: stands
+
+
 def test_actuator_follows_commands_with_limited_rates():
     actuator = SteeringActuator(0.65, 0.444, max_acceleration=1.0, max_steering_rate=1.0)
     v, omega = actuator.step(1.0, 1.0, 0.1)

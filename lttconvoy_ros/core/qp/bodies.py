@@ -14,26 +14,34 @@ Under the near-identity diffeomorphism the base moves with v e = e e^T u
 h = |p_i - p_j| - r, is one linear row per pair (a CBF row, Ames et al.
 2017):
 
-    -(n . e_i) (e_i . u) <= gamma h                     cooperating neighbour (it keeps the same row)
-    -(n . e_i) (e_i . u) <= gamma h - n . e_j (e_j . v_j)  a neighbour that does not cooperate (or a
-                                                         pair with a car, kept in full), its point
-                                                         measured moving at v_j (0: it stands)
+    -(n . e_i) (e_i . u) <= gamma h                        a cooperating neighbour (it keeps the same
+                                                            row: between them, dh/dt >= -2 gamma h)
+    -(n . e_i) (e_i . u) <= gamma h - n . e_j (e_j . v_j)   a neighbour that does not cooperate (broken,
+                                                            silent), its point measured moving at v_j
 
 with n = (p_i - p_j) / |p_i - p_j|: a base moves with the projection of
 its point's velocity onto its heading, e_j (e_j . v_j). Where the other's
 heading is not known (a robot heard over a network model), |v_j| bounds
-that, whatever the heading. ``u = 0`` satisfies the rows whenever the
-bodies are r apart and the other stands or cooperates: standing still
-never brings two bodies closer. For a car-like robot the same rows filter
-the command it executes (its steering QP keeps every hard row).
+that, whatever the heading.
 
-Where a pair's point row is violated by more than two robots can close in
-one control period at the box limit (:func:`closing_allowance_m`: beyond
-what the discretization explains), the body row takes its place in the
-QP; the point row recovers as the fleet spreads, and comes back once it
-holds again. Elsewhere the point row is kept and implies the body
-distance. Every pair's body row is also kept aside (:class:`BodyRows`)
-for the fallback chain, which keeps them hard until its last resort.
+Every cooperating pair shares its body row, cars included: the row asks
+only for a base speed along the heading, and ``v = 0`` is one every base
+can execute (it lies in a car's cone, .steering). So ``u = 0`` satisfies
+every body row while the bodies are r apart and the others stand or
+cooperate: standing still never brings two bodies closer, and no robot is
+squeezed between two body rows. (A pair's point rows are kept in full when
+one is a car, because a car cannot always take its share of a point's
+velocity; taking the body rows in full too would let a car that drives at
+a unicycle squeeze it against its other neighbours.)
+
+Where a pair's point row is violated, its body row joins the QP; where it
+is violated by more than two robots can close in one control period at
+the box limit (:func:`closing_allowance_m`: beyond what the discretization
+explains), the body row takes the point row's place. The point row then
+recovers as the fleet spreads, and comes back once it holds again. Where
+the point row holds it implies the body distance. Every pair's body row is
+also kept aside (:class:`BodyRows`) for the fallback chain, which keeps
+them hard until its last resort.
 """
 
 from __future__ import annotations
@@ -45,7 +53,7 @@ import numpy as np
 
 from ..geometry import unit_vectors
 from ..params import ConvoyParams
-from ..vocabulary import ROW_BODY, ROW_NEIGHBOUR, ROW_STATIC
+from ..vocabulary import KIND_STANDING, ROW_BODY, ROW_NEIGHBOUR, ROW_STATIC
 from .rows import BodyOffsets, ConstraintSet, RowBatch
 from .solvers import FEASIBILITY_TOL, INFINITY
 
@@ -90,12 +98,15 @@ def closing_allowance_m(params: ConvoyParams) -> float:
 
 
 def body_rows(params: ConvoyParams, rows: RowBatch, body: BodyOffsets, poses: BodyPoses,
-              other_velocities: np.ndarray | None = None) -> BodyRows:
+              kinds: np.ndarray | None = None, other_velocities: np.ndarray | None = None) -> BodyRows:
     """The body rows of ``rows``' pair rows whose owner is planar (its offset > 0).
 
-    ``other_velocities`` ((K, n) or (B, K, n) m/s, the others' measured
-    point velocities): bound the speed of a neighbour that does not
-    cooperate (static-kind rows); without them it is taken to stand."""
+    ``kinds`` ((K,) or (B, K) :class:`~..vocabulary.NeighbourKind`): a
+    STANDING neighbour does not cooperate, the rest share their rows (None:
+    a static-kind row's neighbour does not cooperate). ``other_velocities``
+    ((K, n) or (B, K, n) m/s, the others' measured point velocities): bound
+    the speed of a neighbour that does not cooperate; without them it is
+    taken to stand."""
     n = rows.matrix.shape[1] - 1
     pairs = np.flatnonzero(((rows.kind == ROW_NEIGHBOUR) | (rows.kind == ROW_STATIC)) & (body.own[rows.owner] > 0))
     owner, index = rows.owner[pairs], rows.index[pairs]
@@ -110,8 +121,11 @@ def body_rows(params: ConvoyParams, rows: RowBatch, body: BodyOffsets, poses: Bo
     matrix = np.zeros((len(pairs), n + 1))
     matrix[:, :2] = -along[:, None] * heading
     upper = params.barrier_gain * barrier
-    static = rows.kind[pairs] == ROW_STATIC
-    if other_velocities is not None and static.any():
+    if kinds is None:
+        alone = rows.kind[pairs] == ROW_STATIC
+    else:
+        alone = (kinds[index] if kinds.ndim == 1 else kinds[owner, index]) == KIND_STANDING
+    if other_velocities is not None and alone.any():
         velocity = other_velocities[index] if other_velocities.ndim == 2 else other_velocities[owner, index]
         if poses.other_headings is None:  # the base's speed is at most its point's
             closing = np.linalg.norm(velocity, axis=1)
@@ -120,36 +134,37 @@ def body_rows(params: ConvoyParams, rows: RowBatch, body: BodyOffsets, poses: Bo
                       else poses.other_headings[owner, index])
             axis = np.stack([np.cos(theirs), np.sin(theirs)], axis=1)
             closing = np.einsum('ij,ij->i', normal, axis) * np.einsum('ij,ij->i', axis, velocity[:, :2])
-        upper = np.where(static, upper - closing, upper)
+        upper = np.where(alone, upper - closing, upper)
     return BodyRows(pairs, matrix, upper, barrier, radius)
 
 
 def with_body_rows(params: ConvoyParams, rows: RowBatch, body: BodyOffsets | None, poses: BodyPoses | None,
-                   other_velocities: np.ndarray | None = None) -> RowBatch:
+                   kinds: np.ndarray | None = None, other_velocities: np.ndarray | None = None) -> RowBatch:
     """``rows`` with every planar pair's body row kept aside (``rows.bodies``)
-    and, for each pair whose point row is violated by more than
-    :func:`closing_allowance_m`, the body row appended in its place: the
-    point row stays for what reads its geometry (the spreading, the
-    detour) but asks nothing of the QP (its bound is the solvers'
-    infinity). Unchanged without ``poses`` or planar robots."""
+    and appended for each pair whose point row is violated; where that is
+    by more than :func:`closing_allowance_m`, the point row stays for what
+    reads its geometry (the spreading, the detour) but asks nothing of the
+    QP (its bound is the solvers' infinity). Unchanged without ``poses``
+    or planar robots."""
     if poses is None or body is None or not np.any(body.own > 0):
         return rows
-    bodies = body_rows(params, rows, body, poses, other_velocities)
+    bodies = body_rows(params, rows, body, poses, kinds, other_velocities)
     rows.bodies = bodies
-    replaced = rows.barrier[bodies.pair] < -closing_allowance_m(params)
-    if not replaced.any():
+    joined = rows.barrier[bodies.pair] < 0.0
+    if not joined.any():
         return rows
-    at = bodies.pair[replaced]
-    rows.upper[at] = INFINITY
+    replaced = bodies.pair[rows.barrier[bodies.pair] < -closing_allowance_m(params)]
+    rows.upper[replaced] = INFINITY
     if rows.measured_upper is not None:
-        rows.measured_upper[at] = math.nan
-    added = int(np.count_nonzero(replaced))
-    return RowBatch(np.concatenate([rows.owner, rows.owner[at]]), np.vstack([rows.matrix, bodies.matrix[replaced]]),
-                    np.concatenate([rows.upper, bodies.upper[replaced]]),
+        rows.measured_upper[replaced] = math.nan
+    at = bodies.pair[joined]
+    added = len(at)
+    return RowBatch(np.concatenate([rows.owner, rows.owner[at]]), np.vstack([rows.matrix, bodies.matrix[joined]]),
+                    np.concatenate([rows.upper, bodies.upper[joined]]),
                     np.concatenate([rows.kind, np.full(added, ROW_BODY, dtype=rows.kind.dtype)]),
                     np.concatenate([rows.index, rows.index[at]]),
-                    np.concatenate([rows.barrier, bodies.barrier[replaced]]), rows.count,
-                    None if rows.radius is None else np.concatenate([rows.radius, bodies.radius[replaced]]),
+                    np.concatenate([rows.barrier, bodies.barrier[joined]]), rows.count,
+                    None if rows.radius is None else np.concatenate([rows.radius, bodies.radius[joined]]),
                     None if rows.measured_upper is None else np.concatenate([rows.measured_upper,
                                                                               np.full(added, math.nan)]),
                     bodies)

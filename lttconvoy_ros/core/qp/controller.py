@@ -28,7 +28,7 @@ from ..errors import ConvoyInputError, ConvoyParamError
 from ..geometry import Arena, Obstacle
 from ..params import ConvoyParams, body_problems, validate
 from ..profiling import STEP, timed
-from ..vocabulary import KIND_MOVING, KIND_STEERED, ROW_NEIGHBOUR, ROW_STEERING, ROW_TARGET, QpSolver
+from ..vocabulary import KIND_MOVING, KIND_STEERED, ROW_NEIGHBOUR, ROW_STATIC, ROW_STEERING, ROW_TARGET, QpSolver
 from .bodies import BodyPoses, bodies_let_closer, with_body_rows
 from .detour import detoured_nominal, standing_rows
 from .fallback import FallbackRule, fallback_command, hard_violation
@@ -144,7 +144,8 @@ class FleetController:
                          kinds: np.ndarray, target: np.ndarray, velocity_estimates: np.ndarray,
                          centroid: np.ndarray | None, rho: np.ndarray | None = None,
                          slots: Sequence[int] | np.ndarray | None = None,
-                         memory: DetourMemory | None = None) -> tuple[np.ndarray, np.ndarray | None, DetourMemory]:
+                         memory: DetourMemory | None = None, other_velocities: np.ndarray | None = None
+                         ) -> tuple[np.ndarray, np.ndarray | None, DetourMemory]:
         """(u_nom (B, n) m/s, the target rows' relaxation (B,) m/s or None,
         the detour memory for the next step): the velocity each robot's QP
         stays closest to, v_hat (faithful), or with the standoff
@@ -153,7 +154,9 @@ class FleetController:
         default the fleet's). The relaxation is to be added to the upper
         bounds of the (slacked) target rows of a robot held in a notch or a
         gap (.detour); ``memory``: what each robot (``slots``, as
-        :meth:`step`'s) followed at the last step (default none). Neither
+        :meth:`step`'s) followed at the last step (default none);
+        ``other_velocities`` as :meth:`step`'s (a car pair's other robot
+        measured standing still is gone round as something that stands). Neither
         ``rows`` nor ``memory`` is changed."""
         memory = self._detours.empty() if memory is None else memory
         if not self.params.standoff:
@@ -167,23 +170,16 @@ class FleetController:
         nominal = velocity_estimates - self.params.centring_gain * (centroid - target)
         relaxation = None
         if self.params.spreading_gain:
-            # Spreading: a push away from moving neighbours inside R, fading to
-            # 0 at R. On the sphere it spreads the robots evenly (a good hull
-            # in 3D, where a ring also centres but has no interior).
-            big_r = self.params.sensing_radius
-            pairs = np.flatnonzero(rows.kind == ROW_NEIGHBOUR)
-            radius = self.params.collision_radius if rows.radius is None else rows.radius[pairs]
-            weights = (big_r - (rows.barrier[pairs] + radius)) / big_r
-            push = np.zeros_like(nominal)
-            np.add.at(push, rows.owner[pairs], -weights[:, None] * rows.matrix[pairs, :-1])
-            nominal = nominal + self.params.spreading_gain * self.params.input_limit * push
+            nominal = nominal + self._spreading(rows, kinds, len(nominal))
         if self.params.detour_gain:
             # Around what stands in the way to the sphere (.detour), the target
             # row loosened for a robot held in a notch or a gap (rows in place).
             speed = self.params.detour_gain * self.params.input_limit
             nominal, along, memory = detoured_nominal(rows, positions, target, nominal, velocity_estimates,
                                                       self.standoff_radius if rho is None else rho,
-                                                      self.params.collision_radius, speed, standing_rows(rows, kinds),
+                                                      self.params.collision_radius, speed,
+                                                      standing_rows(rows, kinds, other_velocities,
+                                                                    self.liveness.way_round.still_mps),
                                                       memory, None if slots is None else list(slots), self.liveness)
             if along.any():
                 count, n = rows.count, self.params.dimension
@@ -195,6 +191,23 @@ class FleetController:
             nominal = nominal + lift(positions, others, np.broadcast_to(counted, (len(positions), counted.shape[-1])),
                                      target, self.params.spreading_gain * self.params.input_limit, self.liveness.lift)
         return nominal, relaxation, memory
+
+    def _spreading(self, rows: RowBatch, kinds: np.ndarray, count: int) -> np.ndarray:
+        """(B, n) m/s: a push away from cooperating neighbours inside R (cars
+        included: their pairs are static-kind rows), fading to 0 at R. On the
+        sphere it spreads the robots evenly (a good hull in 3D, where a ring
+        also centres but has no interior)."""
+        big_r = self.params.sensing_radius
+        pairs = np.flatnonzero(rows.kind == ROW_NEIGHBOUR)
+        steered = np.flatnonzero(rows.kind == ROW_STATIC)
+        if len(steered):
+            steered = steered[kinds[rows.owner[steered], rows.index[steered]] == KIND_STEERED]
+            pairs = np.concatenate([pairs, steered])
+        radius = self.params.collision_radius if rows.radius is None else rows.radius[pairs]
+        weights = (big_r - (rows.barrier[pairs] + radius)) / big_r
+        push = np.zeros((count, self.params.dimension))
+        np.add.at(push, rows.owner[pairs], -weights[:, None] * rows.matrix[pairs, :-1])
+        return self.params.spreading_gain * self.params.input_limit * push
 
     @timed(STEP)
     def step(self, positions: np.ndarray, others: np.ndarray, kinds: np.ndarray, target: np.ndarray,
@@ -226,7 +239,7 @@ class FleetController:
                           bodies)
         nominal, relaxation, self._detours = self.nominal_velocity(rows, positions, others, kinds, target,
                                                                    velocity_estimates, centroid, rho, slots,
-                                                                   self._detours)
+                                                                   self._detours, other_velocities)
         count = rows.count
         if relaxation is not None:  # the liveness terms' one change to a row: the slacked target rows
             rows.upper[:count] += relaxation
@@ -297,7 +310,7 @@ class FleetController:
                                   velocity_estimates[0], self._obstacle_centers, self._obstacle_radii,
                                   None if standoff is None else (float(standoff[0][0]), float(standoff[1][0])), body,
                                   other_velocities, self.arena)
-        return with_body_rows(self.params, rows, body, bodies, other_velocities)
+        return with_body_rows(self.params, rows, body, bodies, kinds, other_velocities)
 
     def _working_radii(self, kinds: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         """(rho, rho_min) (B,) m of the standoff formulation for the robots each

@@ -254,16 +254,25 @@ def _followed_thing(wall: Wall, mine: np.ndarray, tangent: np.ndarray,
     return k, Followed(int(things[at]), bool(clockwise[at]))
 
 
-def standing_rows(rows: RowBatch, kinds: np.ndarray) -> np.ndarray:
+def standing_rows(rows: RowBatch, kinds: np.ndarray, other_velocities: np.ndarray | None = None,
+                  still_mps: float = 0.0) -> np.ndarray:
     """(rows,) bool: the rows of things that stand, obstacles and robots seen
     as standing (``kinds`` (B, K) :class:`NeighbourKind`). A car-like
     neighbour's pair is a static-kind row as well (kept in full), but the car
-    moves: no wall to follow."""
+    moves: no wall to follow, unless its other robot is measured standing
+    still (``other_velocities`` (K, n) or (B, K, n) m/s, slower than
+    ``still_mps``): a car parked on its place, or a robot a car is held by,
+    is gone round like anything else that stands, instead of queued behind."""
     static = rows.kind == _STANDING[0]
     stands = (rows.kind == _STANDING[1]) | static
     if static.any():
-        seen = kinds[rows.owner[static], rows.index[static]]
-        stands[np.flatnonzero(static)[seen != KIND_STANDING]] = False
+        at = np.flatnonzero(static)
+        owner, index = rows.owner[at], rows.index[at]
+        moves = kinds[owner, index] != KIND_STANDING
+        if other_velocities is not None:
+            velocity = other_velocities[index] if other_velocities.ndim == 2 else other_velocities[owner, index]
+            moves &= np.linalg.norm(velocity, axis=1) >= still_mps
+        stands[at[moves]] = False
     return stands
 
 

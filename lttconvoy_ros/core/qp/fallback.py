@@ -14,7 +14,8 @@ In order of preference (each documented in the result's reason):
    robot to flee from a robot that stands); if that is infeasible too, the
    keep-out and the moving neighbours softened, every barrier to a standing
    thing and every body row (.bodies) kept (a moving neighbour keeps the
-   pair from its side too); then every barrier softened but the body rows;
+   pair from its side too); then every barrier softened but the body rows,
+   each held at no closer (u = 0 satisfies them);
    and only then the least-violation command: every barrier softened, a
    body row weighted most, a collision 100 times more than the keep-out;
 3. if that solve fails, move away from the violated barriers: the sum of their
@@ -53,7 +54,7 @@ class FallbackRule(Enum):
     PAIRS_IN_FULL = ("keep-out softened, collision barriers kept, moving neighbours' in full against their "
                      'measured velocities')
     MOVING_SOFTENED = 'keep-out and moving neighbours softened, barriers to standing things kept, body rows kept'
-    BODIES_KEPT = 'every barrier softened but the body rows'
+    BODIES_KEPT = 'every barrier softened but the body rows (no pair closer)'
     LEAST_VIOLATION = 'least-violation QP (every barrier softened, collisions weighted most)'
     AWAY_FROM_VIOLATED = 'moving away from violated barriers'
     STOPPED = 'stopped (violated barriers cancel out)'
@@ -99,8 +100,11 @@ def least_violation_command(constraints: ConstraintSet, params: ConvoyParams,
        robots, walls) and every body row (.bodies) hard: a moving neighbour
        keeps the pair from its side too, a standing thing does not; u = 0
        satisfies every standing barrier that holds;
-    4. soften every barrier but the body rows (u = 0 satisfies them while
-       the bodies are r apart and the others stand or cooperate);
+    4. soften every barrier but the body rows, each asking at most that
+       the pair come no closer (its bound raised to 0 where it asked for a
+       recovery): u = 0 satisfies them whenever the others stand or
+       cooperate, even for bodies that a lag or the discretization brought
+       inside r;
     5. soften every barrier: min |u - nominal|^2 + sum_k w_k s_k^2 subject to
        G_k u <= h_k + s_k, a body row weighted most, a collision 100 times
        the keep-out.
@@ -119,7 +123,8 @@ def least_violation_command(constraints: ConstraintSet, params: ConvoyParams,
     everything = np.arange(len(kinds))
     stages = ((1, kinds == ROW_KEEPOUT, upper, everything[:own]), (2, kinds == ROW_KEEPOUT, in_full, everything[:own]),
               (3, moving, upper if in_full is None else in_full, everything),
-              (4, (kinds != ROW_STEERING) & (kinds != ROW_BODY), upper, everything),
+              (4, (kinds != ROW_STEERING) & (kinds != ROW_BODY), np.where(kinds == ROW_BODY, np.maximum(upper, 0.0),
+                                                                          upper), everything),
               (5, kinds != ROW_STEERING, upper, everything))
     for stage, softened_all, bounds, used in stages:
         softened = softened_all[used]

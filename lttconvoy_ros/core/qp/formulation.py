@@ -105,10 +105,12 @@ ROW_FAMILIES: tuple[RowFamily, ...] = (
               'rows.build_rows / one_robot.one_robot_rows'),
     RowFamily(RowKind.BODY, 'body distance (planar robots)', BOTH,
               '-(n_ij . e_i) (e_i . u) <= gamma (|p_i - p_j| - r - reach_j), less n_ij . e_j (e_j . v_j) for a '
-              'neighbour that does not cooperate; in place of a pair row violated by more than 2 zeta sqrt(n) T',
-              "a cooperating neighbour keeps the same row; one that does not moves its base at its point's "
-              'measured velocity projected on its heading (|v_j| where the heading is not known)',
-              'no slack; kept hard by the fallback chain until its last stage',
+              'neighbour that does not cooperate; with a pair row that is violated, in its place where by more '
+              'than 2 zeta sqrt(n) T',
+              "a cooperating neighbour (a car-like one too) keeps the same row; one that does not moves its base "
+              "at its point's measured velocity projected on its heading (|v_j| where the heading is not known)",
+              'no slack; kept hard by the fallback chain until its last stage (its next to last holds each pair '
+              'at no closer)',
               'a CBF row on the bodies (base_link, p = q - l e): the base moves with e e^T u, so u = 0 keeps it '
               'while the bodies are r apart; bodies stay r apart from any start where they are',
               'bodies.with_body_rows'),

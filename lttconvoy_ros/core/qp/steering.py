@@ -22,7 +22,10 @@ that moves with the target:
   (no assigned slot: where the car is, is its place; the robots that can
   move sideways arrange the rest of the hull around it);
 - the reference heading is the target's direction of travel (or the opposite
-  one, driven backwards, when reversing is allowed and that is nearer);
+  one, driven backwards, when reversing is allowed and that is nearer); at
+  a standing target, the bearing of the reference point, with v_r falling
+  with the distance to it (k_x times it, at most zeta), and the reference is
+  the nearest point of the standoff sphere, where the car parks;
 - (v, omega) = (v_r cos e_theta + k_x e_x, v_r (k_y e_y + k_theta sin e_theta)),
   the errors in the car's frame, v_r the target's speed; then |v| <= zeta and
   |omega| <= |v| / R_min, and u_ref = v e_theta + l omega e_perp.
@@ -109,13 +112,17 @@ def axes(headings: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.stack([c, s], axis=-1), np.stack([-s, c], axis=-1)
 
 
-def reference_points(given: TrackingInput, lookahead: float) -> np.ndarray:
+def reference_points(given: TrackingInput, lookahead: float, shifted: np.ndarray | bool = True) -> np.ndarray:
     """(S, n) where each car should be: its own point shifted by the centroid
-    error, clipped radially into the band around the standoff sphere."""
-    relative = given.points - given.centroid_errors - given.targets
+    error and clipped radially into the band around the standoff sphere
+    (where ``shifted``, (S,) bool), else moved radially onto the sphere."""
+    shifted = np.broadcast_to(np.asarray(shifted, dtype=bool), given.points.shape[:1])
+    relative = given.points - given.centroid_errors * shifted[:, None] - given.targets
     distance = np.linalg.norm(relative, axis=1)
     rho = given.standoff_radius
-    clipped = np.clip(distance, (1 - BAND_INNER_RATIO) * rho, (1 + BAND_OUTER_RATIO) * rho)
+    # The band where the reference is shifted; the sphere itself where it is not.
+    clipped = np.clip(distance, np.where(shifted, 1 - BAND_INNER_RATIO, 1.0) * rho,
+                      np.where(shifted, 1 + BAND_OUTER_RATIO, 1.0) * rho)
     scale = np.where(distance > 1e-9, clipped / np.maximum(distance, 1e-9), 0.0)
     points = given.targets + relative * scale[:, None]
     if given.arena is not None:
@@ -142,26 +149,39 @@ def tracking_reference(steering: Steering, given: TrackingInput, lookahead: floa
     velocity = given.target_velocities[:, :2]
     speed = np.linalg.norm(velocity, axis=1)
     moving = speed > STANDSTILL_MPS
-    reference_heading = np.where(moving, np.arctan2(velocity[:, 1], velocity[:, 0]), headings)
+    # A standing target has no direction of travel: the car drives to the
+    # sphere (the nearest point on it, not shifted by the centroid error: the
+    # robots that can move sideways balance the hull around a parked car),
+    # heading for it at a speed that falls with the distance, and parks there.
+    # (A car reaches a circle from any heading: the nearest point slides as
+    # it turns; a fixed point inside its turning circle it could only orbit.)
+    error = (reference_points(given, lookahead, moving) - given.points)[:, :2]
+    to_goal = np.linalg.norm(error, axis=1)
+    has_goal = moving | (to_goal > 1e-9)
+    reference_heading = np.where(moving, np.arctan2(velocity[:, 1], velocity[:, 0]),
+                                 np.where(has_goal, np.arctan2(error[:, 1], error[:, 0]), headings))
+    reference_speed = np.where(moving, speed, np.minimum(speed_limit, ALONG_GAIN_PER_S * to_goal))
     # Driving backwards is a car heading the other way: mirror, track, mirror back.
     mirrored = steering.directions < 0
     travel = headings + np.where(mirrored, np.pi, 0.0)
-    behind = moving & (np.cos(reference_heading - travel) < REVERSE_COS) & steering.can_reverse
+    behind = has_goal & (np.cos(reference_heading - travel) < REVERSE_COS) & steering.can_reverse
     mirrored = np.where(behind, ~mirrored, mirrored) & steering.can_reverse
     travel = headings + np.where(mirrored, np.pi, 0.0)
     forward, side = axes(travel)
-    error = (reference_points(given, lookahead) - given.points)[:, :2]
     along = np.einsum('ij,ij->i', error, forward)
     across = np.einsum('ij,ij->i', error, side)
-    heading_error = np.where(moving, reference_heading - travel, 0.0)
+    heading_error = np.where(has_goal, reference_heading - travel, 0.0)
     radius = lookahead / steering.slope
-    v = speed * np.cos(heading_error) + ALONG_GAIN_PER_S * along
+    v = reference_speed * np.cos(heading_error) + ALONG_GAIN_PER_S * along
     # A car turns only while it moves: across the direction of travel, keep
-    # at least the target's speed so that the heading error can close.
-    turning = np.maximum(speed, TURN_SPEED_RATIO * speed_limit) * np.abs(np.sin(heading_error))
+    # at least the target's speed so that the heading error can close (at
+    # a standing target, no more than the speed towards the band).
+    floor = np.where(moving, np.maximum(speed, TURN_SPEED_RATIO * speed_limit),
+                     np.minimum(TURN_SPEED_RATIO * speed_limit, reference_speed))
+    turning = floor * np.abs(np.sin(heading_error))
     v = np.where(v < 0, np.minimum(v, -turning), np.maximum(v, turning))
-    omega = speed * (ACROSS_GAIN_TIMES_RMIN_SQ * across / radius ** 2
-                     + HEADING_GAIN_TIMES_RMIN * np.sin(heading_error) / radius)
+    omega = reference_speed * (ACROSS_GAIN_TIMES_RMIN_SQ * across / radius ** 2
+                               + HEADING_GAIN_TIMES_RMIN * np.sin(heading_error) / radius)
     v = np.clip(v, np.where(steering.can_reverse, -speed_limit, 0.0), speed_limit)
     omega = np.clip(omega, -np.abs(v) / radius, np.abs(v) / radius)
     direction = np.where(mirrored, -1.0, 1.0)

@@ -3,7 +3,7 @@
 # square lattice, headings random or all alike, the target away from the
 # depot, standing or on a line. Every case is the product of these lists.
 robots: [4, 6]
-cars: [0, 1]                  # of them car-like (Hunter 1.0), the first ones
+cars: [0, 1, 2]                # of them car-like (Hunter 1.0), the first ones
 layouts: [row, lattice]
 headings: [random, alike]
 targets: [standing, line]
