@@ -217,3 +217,55 @@ def test_a_car_driving_at_a_unicycle_never_squeezes_it_against_its_other_neighbo
         moved, _, _, result = _mixed_step(rng, centres, headings, cars)
         assert not any('body rows let closer' in reason for reason in result.reasons), result.reasons
         assert _bodies_min(moved) >= R - 1e-3
+
+
+@pytest.mark.parametrize('car', [False, True])
+def test_a_robot_parked_facing_a_post_or_a_wall_keeps_its_body_off_it(car):
+    """A unicycle or a car parked nose in towards a post or a wall, its body
+    0..0.3 m outside the post's radius or the wall's margin and its
+    look-ahead point inside (the point row violated: it asks to back off),
+    a neighbour parked r + 0..0.1 m behind it (backing off would bring the
+    bodies closer: no command keeps every point row), the target beyond the post
+    or the wall: after one control period its body is still outside, to
+    the discretization (1 mm), and its QP was feasible."""
+    from lttconvoy_ros.core.geometry import Arena, Obstacle
+    rng = np.random.default_rng(11 + car)
+    arena = Arena(((-20.0, -20.0), (0.0, -20.0), (0.0, 20.0), (-20.0, 20.0)), margin=0.3)
+    post = Obstacle((-10.0, 0.0), 0.8)
+    worst = {'post': math.inf, 'wall': math.inf}
+    for _ in range(100):
+        for thing in worst:
+            if thing == 'post':
+                bearing = rng.uniform(-math.pi, math.pi)
+                outward = np.array([math.cos(bearing), math.sin(bearing)])
+                centre = np.array(post.center) + (post.radius + rng.uniform(0.0, 0.3)) * outward
+                controller = FleetController(PARAMS, [post], fleet_size=2, body_offset=L)
+            else:
+                outward = np.array([-1.0, 0.0])
+                centre = np.array([-arena.margin - rng.uniform(0.0, 0.3), rng.uniform(-5, 5)])
+                controller = FleetController(PARAMS, fleet_size=2, body_offset=L, arena=arena)
+            heading = math.atan2(-outward[1], -outward[0]) + rng.uniform(-0.5, 0.5)  # nose in
+            other = centre + (R + rng.uniform(0.0, 0.1)) * outward
+            centres, headings = np.array([centre, other]), np.array([heading, heading])
+            points = lookahead_point(centres, headings, L)
+            kinds = np.array([[KIND_ABSENT, KIND_MOVING], [KIND_MOVING, KIND_ABSENT]], dtype=np.int8)
+            steering = None
+            if car:
+                kinds = car_like_pair_kinds(kinds, np.array([True, False]), np.tile([True, False], (2, 1)))
+                slope = L / MODEL_LIMITS[RobotModel.CAR_LIKE].min_turning_radius
+                steering = Steering(np.array([0]), headings[:1], np.full(1, slope), np.ones(1, dtype=bool), np.ones(1))
+            target = centre - 6.0 * outward
+            result = controller.step(points, points, kinds, target, np.zeros((2, 2)),
+                                     body=BodyOffsets(np.full(2, L), np.full(2, L)), other_velocities=np.zeros((2, 2)),
+                                     steering=steering, bodies=BodyPoses(centres, headings, centres,
+                                                                         other_headings=headings))
+            # The violated point row gives way to the body row, which u = 0 keeps: no squeeze, no fallback.
+            assert not result.fallback[0], result.reasons[0]
+            v, omega = unicycle_command(result.u, headings, L)
+            v[:1], omega[:1] = limit_command(v[:1], omega[:1],
+                                             MODEL_LIMITS[RobotModel.CAR_LIKE if car else RobotModel.UNICYCLE])
+            moved, _ = integrate_unicycle(centres, headings, v, omega, PARAMS.control_period_s)
+            clearance = (float(np.linalg.norm(moved[0] - post.center)) - post.radius if thing == 'post'
+                         else float(-arena.margin - moved[0, 0]))
+            worst[thing] = min(worst[thing], clearance, _bodies_min(moved) - R + 0.0)
+    assert min(worst.values()) >= -1e-3, worst

@@ -51,9 +51,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..geometry import unit_vectors
+from ..geometry import Arena, unit_vectors
 from ..params import ConvoyParams
-from ..vocabulary import KIND_STANDING, ROW_BODY, ROW_NEIGHBOUR, ROW_STATIC
+from ..vocabulary import KIND_STANDING, ROW_ARENA, ROW_BODY, ROW_NEIGHBOUR, ROW_OBSTACLE, ROW_STATIC
 from .rows import BodyOffsets, ConstraintSet, RowBatch
 from .solvers import FEASIBILITY_TOL, INFINITY
 
@@ -138,33 +138,75 @@ def body_rows(params: ConvoyParams, rows: RowBatch, body: BodyOffsets, poses: Bo
     return BodyRows(pairs, matrix, upper, barrier, radius)
 
 
+def standing_body_rows(params: ConvoyParams, rows: RowBatch, body: BodyOffsets, poses: BodyPoses,
+                       obstacles: tuple[np.ndarray, np.ndarray] | None = None, arena: Arena | None = None
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(row (S,) the index of the obstacle or wall row in the batch, matrix
+    (S, n + 1), upper (S,), barrier (S,) m) of the body rows of the obstacle
+    and wall rows of planar owners whose point row is violated: a post or a
+    wall stands, so the body row is -(n . e) (e . u) <= gamma (|p - c_k| - r_k)
+    for an obstacle (centres (O, n), radii (O,) m) and
+    (n_w . e) (e . u) <= gamma (o_w - margin - n_w . p) for a wall."""
+    n = rows.matrix.shape[1] - 1
+    planar = body.own[rows.owner] > 0
+    wanted = planar & (rows.barrier < 0.0)
+    on_posts = np.flatnonzero(wanted & (rows.kind == ROW_OBSTACLE)) if obstacles is not None else np.zeros(0, int)
+    on_walls = np.flatnonzero(wanted & (rows.kind == ROW_ARENA)) if arena is not None else np.zeros(0, int)
+    at = np.concatenate([on_posts, on_walls]).astype(int)
+    owner = rows.owner[at]
+    heading = np.stack([np.cos(poses.headings[owner]), np.sin(poses.headings[owner])], axis=1)
+    outward = np.zeros((len(at), 2))
+    barrier = np.zeros(len(at))
+    if len(on_posts) and obstacles is not None:
+        centres, radii = obstacles
+        k = rows.index[on_posts]
+        distance, normal = unit_vectors(poses.own[rows.owner[on_posts]] - centres[k, :2])
+        outward[:len(on_posts)], barrier[:len(on_posts)] = normal, distance - radii[k]
+    if len(on_walls) and arena is not None:
+        w = rows.index[on_walls]
+        inward = -arena.normals[w]
+        outward[len(on_posts):] = inward
+        barrier[len(on_posts):] = arena.offsets[w] - arena.margin + np.einsum(
+            'ij,ij->i', inward, poses.own[rows.owner[on_walls], :2])
+    along = np.einsum('ij,ij->i', outward, heading)
+    matrix = np.zeros((len(at), n + 1))
+    matrix[:, :2] = -along[:, None] * heading
+    return at, matrix, params.barrier_gain * barrier, barrier
+
+
 def with_body_rows(params: ConvoyParams, rows: RowBatch, body: BodyOffsets | None, poses: BodyPoses | None,
-                   kinds: np.ndarray | None = None, other_velocities: np.ndarray | None = None) -> RowBatch:
+                   kinds: np.ndarray | None = None, other_velocities: np.ndarray | None = None,
+                   obstacles: tuple[np.ndarray, np.ndarray] | None = None, arena: Arena | None = None) -> RowBatch:
     """``rows`` with every planar pair's body row kept aside (``rows.bodies``)
-    and appended for each pair whose point row is violated; where that is
-    by more than :func:`closing_allowance_m`, the point row stays for what
-    reads its geometry (the spreading, the detour) but asks nothing of the
-    QP (its bound is the solvers' infinity). Unchanged without ``poses``
-    or planar robots."""
+    and, for each pair, obstacle or wall whose point row is violated, the
+    body row appended (kind BODY for a pair, the obstacle's or the wall's
+    own kind for those); where that is by more than
+    :func:`closing_allowance_m`, the point row stays for what reads its
+    geometry (the spreading, the detour) but asks nothing of the QP (its
+    bound is the solvers' infinity). Unchanged without ``poses`` or planar
+    robots."""
     if poses is None or body is None or not np.any(body.own > 0):
         return rows
     bodies = body_rows(params, rows, body, poses, kinds, other_velocities)
     rows.bodies = bodies
     joined = rows.barrier[bodies.pair] < 0.0
-    if not joined.any():
+    posts, post_matrix, post_upper, post_barrier = standing_body_rows(params, rows, body, poses, obstacles, arena)
+    if not joined.any() and not len(posts):
         return rows
-    replaced = bodies.pair[rows.barrier[bodies.pair] < -closing_allowance_m(params)]
+    at = np.concatenate([bodies.pair[joined], posts]).astype(int)
+    replaced = at[rows.barrier[at] < -closing_allowance_m(params)]
     rows.upper[replaced] = INFINITY
     if rows.measured_upper is not None:
         rows.measured_upper[replaced] = math.nan
-    at = bodies.pair[joined]
     added = len(at)
-    return RowBatch(np.concatenate([rows.owner, rows.owner[at]]), np.vstack([rows.matrix, bodies.matrix[joined]]),
-                    np.concatenate([rows.upper, bodies.upper[joined]]),
-                    np.concatenate([rows.kind, np.full(added, ROW_BODY, dtype=rows.kind.dtype)]),
-                    np.concatenate([rows.index, rows.index[at]]),
-                    np.concatenate([rows.barrier, bodies.barrier[joined]]), rows.count,
-                    None if rows.radius is None else np.concatenate([rows.radius, bodies.radius[joined]]),
+    kind = np.concatenate([np.full(int(joined.sum()), ROW_BODY, dtype=rows.kind.dtype), rows.kind[posts]])
+    radius = None if rows.radius is None else np.concatenate(
+        [rows.radius, bodies.radius[joined], rows.radius[posts] - body.own[rows.owner[posts]]])
+    return RowBatch(np.concatenate([rows.owner, rows.owner[at]]),
+                    np.vstack([rows.matrix, bodies.matrix[joined], post_matrix]),
+                    np.concatenate([rows.upper, bodies.upper[joined], post_upper]),
+                    np.concatenate([rows.kind, kind]), np.concatenate([rows.index, rows.index[at]]),
+                    np.concatenate([rows.barrier, bodies.barrier[joined], post_barrier]), rows.count, radius,
                     None if rows.measured_upper is None else np.concatenate([rows.measured_upper,
                                                                               np.full(added, math.nan)]),
                     bodies)

@@ -310,7 +310,9 @@ class FleetController:
                                   velocity_estimates[0], self._obstacle_centers, self._obstacle_radii,
                                   None if standoff is None else (float(standoff[0][0]), float(standoff[1][0])), body,
                                   other_velocities, self.arena)
-        return with_body_rows(self.params, rows, body, bodies, kinds, other_velocities)
+        return with_body_rows(self.params, rows, body, bodies, kinds, other_velocities,
+                              (self._obstacle_centers, self._obstacle_radii) if len(self._obstacle_radii) else None,
+                              self.arena)
 
     def _working_radii(self, kinds: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         """(rho, rho_min) (B,) m of the standoff formulation for the robots each
@@ -389,7 +391,10 @@ class FleetController:
         cone = steering_rows(heading, slope, direction, base.matrix.shape[1] - 1)
         return ConstraintSet(np.vstack([base.matrix[hard], cone]), np.concatenate([base.upper[hard], np.zeros(2)]),
                              np.concatenate([base.kind[hard], np.full(2, ROW_STEERING, dtype=np.int8)]),
-                             np.concatenate([base.index[hard], np.full(2, -1)]))
+                             np.concatenate([base.index[hard], np.full(2, -1)]),
+                             measured_upper=None if base.measured_upper is None
+                             else np.concatenate([base.measured_upper[hard], np.full(2, math.nan)]),
+                             body_matrix=base.body_matrix, body_upper=base.body_upper, body_index=base.body_index)
 
     def _steered(self, result: FleetStep, robot: int, u: np.ndarray) -> None:
         """A car's filtered command in place of its QP answer (the slack is

@@ -14,8 +14,9 @@ In order of preference (each documented in the result's reason):
    robot to flee from a robot that stands); if that is infeasible too, the
    keep-out and the moving neighbours softened, every barrier to a standing
    thing and every body row (.bodies) kept (a moving neighbour keeps the
-   pair from its side too); then every barrier softened but the body rows,
-   each held at no closer (u = 0 satisfies them);
+   pair from its side too); then, for a planar robot, every barrier
+   softened but those on its body (the body rows, obstacles, walls), each
+   held at no closer (u = 0 satisfies them: this stage always answers);
    and only then the least-violation command: every barrier softened, a
    body row weighted most, a collision 100 times more than the keep-out;
 3. if that solve fails, move away from the violated barriers: the sum of their
@@ -36,7 +37,7 @@ from enum import Enum
 import numpy as np
 
 from ..params import ConvoyParams
-from ..vocabulary import ROW_BODY, ROW_KEEPOUT, ROW_NEIGHBOUR, ROW_STEERING, RowKind
+from ..vocabulary import ROW_ARENA, ROW_BODY, ROW_KEEPOUT, ROW_NEIGHBOUR, ROW_OBSTACLE, ROW_STEERING, RowKind
 from .rows import ConstraintSet
 from .solvers import FEASIBILITY_TOL, INFINITY, DenseSolver
 
@@ -54,7 +55,7 @@ class FallbackRule(Enum):
     PAIRS_IN_FULL = ("keep-out softened, collision barriers kept, moving neighbours' in full against their "
                      'measured velocities')
     MOVING_SOFTENED = 'keep-out and moving neighbours softened, barriers to standing things kept, body rows kept'
-    BODIES_KEPT = 'every barrier softened but the body rows (no pair closer)'
+    BODIES_KEPT = 'every barrier softened but those on the body (bodies, obstacles, walls), held at no closer'
     LEAST_VIOLATION = 'least-violation QP (every barrier softened, collisions weighted most)'
     AWAY_FROM_VIOLATED = 'moving away from violated barriers'
     STOPPED = 'stopped (violated barriers cancel out)'
@@ -100,11 +101,12 @@ def least_violation_command(constraints: ConstraintSet, params: ConvoyParams,
        robots, walls) and every body row (.bodies) hard: a moving neighbour
        keeps the pair from its side too, a standing thing does not; u = 0
        satisfies every standing barrier that holds;
-    4. soften every barrier but the body rows, each asking at most that
-       the pair come no closer (its bound raised to 0 where it asked for a
+    4. (a planar robot) soften every barrier but those on its body: the
+       body rows, the obstacles' and the walls', each asking at most that
+       the body come no closer (its bound raised to 0 where it asked for a
        recovery): u = 0 satisfies them whenever the others stand or
        cooperate, even for bodies that a lag or the discretization brought
-       inside r;
+       inside r, so this stage always has a command;
     5. soften every barrier: min |u - nominal|^2 + sum_k w_k s_k^2 subject to
        G_k u <= h_k + s_k, a body row weighted most, a collision 100 times
        the keep-out.
@@ -120,32 +122,42 @@ def least_violation_command(constraints: ConstraintSet, params: ConvoyParams,
     own = len(hard)  # the set's own rows; the body rows kept aside follow (from stage 3 on)
     matrix, upper, kinds, in_full = _with_bodies_aside(constraints, hard)
     moving = (kinds == ROW_KEEPOUT) | (kinds == ROW_NEIGHBOUR)
+    # What keeps a planar robot's body off the others and off what stands (its point rows aside).
+    bodily = (kinds == ROW_BODY) | (kinds == ROW_OBSTACLE) | (kinds == ROW_ARENA)
+    planar = constraints.body_matrix is not None
     everything = np.arange(len(kinds))
     stages = ((1, kinds == ROW_KEEPOUT, upper, everything[:own]), (2, kinds == ROW_KEEPOUT, in_full, everything[:own]),
               (3, moving, upper if in_full is None else in_full, everything),
-              (4, (kinds != ROW_STEERING) & (kinds != ROW_BODY), np.where(kinds == ROW_BODY, np.maximum(upper, 0.0),
-                                                                          upper), everything),
+              (4, ~bodily & (kinds != ROW_STEERING), np.where(bodily, np.maximum(upper, 0.0), upper), everything),
               (5, kinds != ROW_STEERING, upper, everything))
     for stage, softened_all, bounds, used in stages:
         softened = softened_all[used]
-        if bounds is None or (not softened.any() and stage != 2) or (stage == 3 and softened.all()) \
-                or (stage == 4 and not (kinds == ROW_BODY).any()):
+        if bounds is None or (not softened.any() and stage not in (2, 4)) or (stage == 3 and softened.all()) \
+                or (stage == 4 and not planar):
             continue  # no measured velocities to take in full, nothing to soften, or a later stage anyway
-        soft, kept = used[softened], used[~softened]
-        m = len(soft)
-        weights = _WEIGHT_OF_KIND[kinds[soft]]
-        rows = np.zeros((len(soft) + len(kept), n + m))
-        rows[:m, :n] = matrix[soft, :n]
-        rows[:m, n:] = -np.eye(m)
-        rows[m:, :n] = matrix[kept, :n]
-        z, _, _ = DenseSolver.once(np.concatenate([np.full(n, 2.0), 2.0 * weights]),
-                                   np.concatenate([-2.0 * nominal, np.zeros(m)]), rows,
-                                   np.concatenate([bounds[soft], bounds[kept]]),
-                                   np.concatenate([np.full(n, -zeta), np.zeros(m)]),
-                                   np.concatenate([np.full(n, zeta), np.full(m, INFINITY)]))
+        soft = used[softened]
+        z = _softened_solve(matrix[:, :n], bounds, soft, used[~softened], _WEIGHT_OF_KIND[kinds[soft]], nominal, zeta)
         if z is not None:
             return np.clip(z[:n], -zeta, zeta), _STAGE_RULES[stage]
     return None
+
+
+def _softened_solve(matrix: np.ndarray, bounds: np.ndarray, soft: np.ndarray, kept: np.ndarray,
+                    weights: np.ndarray, nominal: np.ndarray, zeta: float) -> np.ndarray | None:
+    """min |u - nominal|^2 + sum_k w_k s_k^2 over (u, s): the ``soft`` rows
+    G_k u <= h_k + s_k (s >= 0), the ``kept`` rows hard, |u|_inf <= zeta.
+    z = [u, s], or None if the solver fails."""
+    n, m = matrix.shape[1], len(soft)
+    rows = np.zeros((m + len(kept), n + m))
+    rows[:m, :n] = matrix[soft]
+    rows[:m, n:] = -np.eye(m)
+    rows[m:, :n] = matrix[kept]
+    z, _, _ = DenseSolver.once(np.concatenate([np.full(n, 2.0), 2.0 * weights]),
+                               np.concatenate([-2.0 * nominal, np.zeros(m)]), rows,
+                               np.concatenate([bounds[soft], bounds[kept]]),
+                               np.concatenate([np.full(n, -zeta), np.zeros(m)]),
+                               np.concatenate([np.full(n, zeta), np.full(m, INFINITY)]))
+    return z
 
 
 def _with_bodies_aside(constraints: ConstraintSet, hard: np.ndarray

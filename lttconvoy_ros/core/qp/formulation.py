@@ -101,24 +101,28 @@ ROW_FAMILIES: tuple[RowFamily, ...] = (
               'faithful: the obstacle moves with the target (a robot following the target can enter a '
               'standing one); standoff: it stands',
               'no slack; all of it',
-              'a CBF row (standoff: exact for something that stands)',
-              'rows.build_rows / one_robot.one_robot_rows'),
+              'a CBF row (standoff: exact for something that stands); where a planar robot\'s point row is '
+              'violated, the body\'s row -(n . e) (e . u) <= gamma (|p - c_k| - r_k) joins it (in its place '
+              'beyond 2 zeta sqrt(n) T), which u = 0 keeps',
+              'rows.build_rows / one_robot.one_robot_rows / bodies.standing_body_rows'),
     RowFamily(RowKind.BODY, 'body distance (planar robots)', BOTH,
               '-(n_ij . e_i) (e_i . u) <= gamma (|p_i - p_j| - r - reach_j), less n_ij . e_j (e_j . v_j) for a '
               'neighbour that does not cooperate; with a pair row that is violated, in its place where by more '
               'than 2 zeta sqrt(n) T',
               "a cooperating neighbour (a car-like one too) keeps the same row; one that does not moves its base "
               "at its point's measured velocity projected on its heading (|v_j| where the heading is not known)",
-              'no slack; kept hard by the fallback chain until its last stage (its next to last holds each pair '
-              'at no closer)',
+              'no slack; kept hard by the fallback chain until its last stage (its next to last, which always '
+              'answers, holds each pair at no closer)',
               'a CBF row on the bodies (base_link, p = q - l e): the base moves with e e^T u, so u = 0 keeps it '
               'while the bodies are r apart; bodies stay r apart from any start where they are',
               'bodies.with_body_rows'),
     RowFamily(RowKind.ARENA, 'wall', BOTH,
               'n_e . u <= gamma (o_e - margin - l_i - n_e . q_i)', 'the wall stands',
               'no slack; one row per wall of the convex arena',
-              'a CBF row: the body stays margin inside every wall; u = 0 satisfies it',
-              'rows.arena_rows'),
+              'a CBF row: the body stays margin inside every wall; u = 0 satisfies it; where a planar robot\'s '
+              'point row is violated, the body\'s row (n_e . e) (e . u) <= gamma (o_e - margin - n_e . p) joins '
+              'it (in its place beyond 2 zeta sqrt(n) T)',
+              'rows.arena_rows / bodies.standing_body_rows'),
     RowFamily(RowKind.STEERING, 'steering cone (car-like)', (STANDOFF,),
               '|u . e_perp| <= (l / R_min) u . e_theta (forward; the mirrored pair when reversing)',
               'the base turns at most |omega| <= |v| / R_min',
