@@ -246,3 +246,21 @@ def test_a_flood_of_bad_messages_is_logged_once_a_period_and_every_one_counted(r
     clock['s'] += intake.DROP_LOG_PERIOD_S
     node.intake.refuse('a later one')
     assert logged[-1] == 'dropped a message: a later one' and len(logged) == 2
+
+
+def test_a_neighbour_parked_closer_than_r_is_reported_and_the_commands_stay_safe(ros):
+    """A start the scenario checks would refuse, on a real fleet: b's body
+    1.3 m from a's (r = 1.5 m). The node says so, with the distance, and its
+    commands stay finite and never drive a's base towards b."""
+    commands = collect(ros, Twist, '/a/cmd_vel')
+    diagnostics = collect(ros, DiagnosticArray, '/a/convoy/state')
+    convoy_node(ros)
+    Feeder(ros, {'a': (0.0, 0.0), 'b': (1.3, 0.0), 'c': (0.0, 3.0)})
+    report = wait_for(lambda: next((d for d in reversed(diagnostics)
+                                    if 'bodies closer than r' in d.status[0].message), None), what='a report')
+    assert report.status[0].level == DiagnosticStatus.WARN
+    assert float(status_of(report)['closest_body_m']) <= 1.3 + 1e-6
+    wait_for_more(commands, 10)
+    for c in list(commands):
+        assert math.isfinite(c.linear.x) and math.isfinite(c.angular.z)
+        assert c.linear.x <= 1e-9  # a faces +x (yaw 0), b is ahead: its base never moves towards b

@@ -142,3 +142,43 @@ def test_shipped_parameter_files_start_a_convoy_node(config, robot, tmp_path):
             time.sleep(0.05)
         process.send_signal(signal.SIGINT)
         assert process.wait(timeout=15) == 0, log.read_text()
+
+
+DEPOT_ROW = """name: depot_row
+description: "a Hunter and three Scouts parked nose to nose in a row, bodies r + 2 cm apart, the target 7 m away"
+duration_s: 25
+params: {dimension: 2, collision_radius: 1.5, sensing_radius: 4.4, input_limit: 0.2, formulation: standoff}
+robot_model: unicycle
+robots:
+  - {name: robot1, position: [0.0, 0.0], heading: 0.0, model: car_like}
+  - {name: robot2, position: [1.52, 0.0], heading: 3.14159}
+  - {name: robot3, position: [3.04, 0.0], heading: 0.0}
+  - {name: robot4, position: [4.56, 0.0], heading: 3.14159}
+target: {motion: line, start: [2.3, 7.0], velocity: [0.04, 0.0]}
+"""
+
+
+def test_a_mixed_fleet_parked_nose_to_nose_leaves_its_depot_with_its_bodies_r_apart(tmp_path):
+    """Parked bodies r + 2 cm apart, every look-ahead point inside its
+    neighbour's point barrier: the body rows, on the real nodes with the
+    neighbours' poses as they hear them, keep the bodies r apart (judged
+    from the ground truth, to the discretization and the Hunter's lag)."""
+    scenario = tmp_path / 'depot_row.yaml'
+    scenario.write_text(DEPOT_ROW)
+    out = tmp_path / 'run'
+    done = subprocess.run([str(BIN / 'lttconvoy-fleet'), '--scenario-file', str(scenario), '--out', str(out),
+                           '--no-progress', '--no-report', '--json'], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-3000:]
+    result = json.loads(done.stdout.strip().splitlines()[-1])
+    assert all(clean_exit(code) for code in result['exit_codes'].values()), result['exit_codes']
+    run = load_run(out, odom_pattern='/{robot}/ground_truth')
+    assert run.times[-1] > 20.0
+    bodies = run.centres
+    gaps = np.linalg.norm(bodies[:, :, None] - bodies[:, None], axis=-1) + np.eye(bodies.shape[1]) * 1e9
+    assert gaps[0].min() < 1.5 + 0.03  # it did start parked
+    assert safety_events(run, 0.015) == [], safety_events(run, 0.015)[:3]
+    # The fleet left the depot: every robot moved.
+    assert np.all(np.linalg.norm(bodies[-1] - bodies[0], axis=1) > 0.3)
+    hunter = commands(out, 'robot1')
+    assert np.all(np.isfinite(hunter))
+    assert np.all(np.abs(hunter[:, 1]) <= np.abs(hunter[:, 0]) / HUNTER_1.min_turning_radius + 1e-6)

@@ -388,6 +388,16 @@ class NeighbourSet:
     headings: np.ndarray | None = None
     """(M + S,) their headings as heard, rad."""
 
+    def closest_body_m(self, own_body: np.ndarray) -> float:
+        """How near the nearest neighbour's body may be to ``own_body`` (m):
+        its distance as heard, less how far the neighbour may have moved
+        since; inf without neighbours' bodies."""
+        if self.bodies is None or not len(self.bodies):
+            return math.inf
+        n = min(len(own_body), self.bodies.shape[1])
+        gaps = np.linalg.norm(self.bodies[:, :n] - np.asarray(own_body)[:n], axis=1)
+        return float(np.min(gaps - (0.0 if self.reach is None else self.reach)))
+
     def centroid(self, own_point: np.ndarray) -> np.ndarray:
         """The centroid the standoff formulation centres: this robot and the
         cooperating neighbours (summed in order, as :func:`cooperating_centroid`)."""

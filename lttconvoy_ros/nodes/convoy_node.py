@@ -422,9 +422,12 @@ class ConvoyNode(Node):
         if self._report_due:
             self.out.v_hat.publish(write_vector(stamp, self.world_frame, _padded(v_hat)))
 
+        closest_body_m = seen.closest_body_m(own.position)
+
         def values() -> dict[str, str]:  # built only when published
             return {**schema.diagnostic_values(result.slack, result.min_barrier, result.fallback, result.reason,
                                                result.status),
+                    Key.CLOSEST_BODY_M: f'{closest_body_m:.4f}',
                     Key.STALE_NEIGHBOURS: ','.join(stale), Key.NOT_COOPERATING: ','.join(passive),
                     Key.ACTIVE: ','.join(result.active), Key.SOLVE_TIME_US: f'{result.solve_time_s * 1e6:.1f}',
                     # This tick's compute time, and how old the own odometry it used was when the command left.
@@ -433,8 +436,12 @@ class ConvoyNode(Node):
                     **({Key.FULL_RATE: ','.join(self.link.full_rate),
                         Key.FULL_RATE_SUBSCRIBERS: str(self.link.state_pub.get_subscription_count())}
                        if self.link.state_pub is not None and self.transport.summary_period_s else {})}
-        level = DiagnosticLevel.WARN if (result.fallback or stale) else DiagnosticLevel.OK
-        message = result.reason if result.fallback else (f'stale neighbours: {stale}' if stale else 'ok')
+        # Bodies closer than r (parked too close, or a lag): the body rows ask to part; say so.
+        too_close = closest_body_m < self.params.collision_radius
+        level = DiagnosticLevel.WARN if (result.fallback or stale or too_close) else DiagnosticLevel.OK
+        message = (result.reason if result.fallback else
+                   f'bodies closer than r = {self.params.collision_radius} m: {closest_body_m:.3f} m, moving apart'
+                   if too_close else f'stale neighbours: {stale}' if stale else 'ok')
         self._report(level, message, ages, result.fallback, values)
 
     def _hold(self, now_s: float) -> tuple[NodeState, DiagnosticLevel, str] | None:

@@ -174,6 +174,8 @@ class DiagnosticKey:
     """With a fleet summary: the robots heard at the full fleet-state rate (the near ones)."""
     FULL_RATE_SUBSCRIBERS = 'full_rate_subscribers'
     """With a fleet summary: the subscriptions to this robot's full-rate fleet state (a recorder's too)."""
+    CLOSEST_BODY_M = 'closest_body_m'
+    """The nearest neighbour's body as heard, less how far it may have moved since (m); below r it is reported."""
     ACTIVE = 'active'
     SOLVE_TIME_US = 'solve_time_us'
     TICK_US = 'tick_us'
