@@ -269,3 +269,47 @@ def test_a_robot_parked_facing_a_post_or_a_wall_keeps_its_body_off_it(car):
                          else float(-arena.margin - moved[0, 0]))
             worst[thing] = min(worst[thing], clearance, _bodies_min(moved) - R + 0.0)
     assert min(worst.values()) >= -1e-3, worst
+
+
+def _leave(centres: np.ndarray, headings: np.ndarray, cars: np.ndarray, target: np.ndarray,
+           seconds: float) -> np.ndarray:
+    """Every robot's QP (the cars' steering filter) and exact motion of its
+    base for ``seconds``, the bodies checked r apart throughout: the bodies at the end."""
+    count = len(centres)
+    controller = FleetController(PARAMS, fleet_size=count, body_offset=L)
+    kinds = np.full((count, count), KIND_MOVING, dtype=np.int8)
+    kinds[np.arange(count), np.arange(count)] = KIND_ABSENT
+    kinds = car_like_pair_kinds(kinds, cars, np.tile(cars, (count, 1)))
+    body = BodyOffsets(np.full(count, L), np.full(count, L))
+    car_limits = MODEL_LIMITS[RobotModel.CAR_LIKE]
+    directions = np.ones(int(cars.sum()))
+    slope = np.full(len(directions), L / car_limits.min_turning_radius)
+    for _ in range(int(seconds / PARAMS.control_period_s)):
+        points = lookahead_point(centres, headings, L)
+        steering = Steering(np.flatnonzero(cars), headings[cars], slope, np.ones(len(directions), dtype=bool),
+                            directions)
+        result = controller.step(points, points, kinds, target, np.zeros((count, 2)), body=body,
+                                 other_velocities=np.zeros((count, 2)), steering=steering,
+                                 bodies=BodyPoses(centres, headings, centres, other_headings=headings))
+        v, omega = unicycle_command(result.u, headings, L)
+        v[cars], omega[cars] = limit_command(v[cars], omega[cars], car_limits)
+        centres, headings = integrate_unicycle(centres, headings, v, omega, PARAMS.control_period_s)
+        assert _bodies_min(centres) >= R - 1e-3
+    return centres
+
+
+def test_two_bodies_in_contact_slide_along_it_instead_of_locking(monkeypatch):
+    """A unicycle and a car parked r apart, the target beyond the car: a
+    body row bounds only the speed along the heading, so a unicycle whose
+    nominal points into the other body turns until it heads there and then
+    stands at h = 0, and the car it blocks stands too. Sliding its nominal
+    along the contact, it leaves."""
+    import lttconvoy_ros.core.qp.controller as controller_module
+    centres = np.array([[3.129, -0.016], [1.632, -0.12]])
+    headings = np.array([-1.83, 1.98])
+    cars = np.array([False, True])
+    target = np.array([0.377, -7.87])
+    moved = np.linalg.norm(_leave(centres, headings, cars, target, 40.0) - centres, axis=1)
+    monkeypatch.setattr(controller_module, 'slid_along_contacts', lambda params, rows, nominal: nominal)
+    locked = np.linalg.norm(_leave(centres, headings, cars, target, 40.0) - centres, axis=1)
+    assert moved.min() > 3.0 and locked.max() < 0.5, (moved, locked)

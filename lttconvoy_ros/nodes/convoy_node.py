@@ -421,13 +421,10 @@ class ConvoyNode(Node):
         self._send_fleet_state(now_s, u_star)
         if self._report_due:
             self.out.v_hat.publish(write_vector(stamp, self.world_frame, _padded(v_hat)))
-
-        closest_body_m = seen.closest_body_m(own.position)
-
         def values() -> dict[str, str]:  # built only when published
             return {**schema.diagnostic_values(result.slack, result.min_barrier, result.fallback, result.reason,
                                                result.status),
-                    Key.CLOSEST_BODY_M: f'{closest_body_m:.4f}',
+                    Key.CLOSEST_BODY_M: f'{closest:.4f}',
                     Key.STALE_NEIGHBOURS: ','.join(stale), Key.NOT_COOPERATING: ','.join(passive),
                     Key.ACTIVE: ','.join(result.active), Key.SOLVE_TIME_US: f'{result.solve_time_s * 1e6:.1f}',
                     # This tick's compute time, and how old the own odometry it used was when the command left.
@@ -436,13 +433,22 @@ class ConvoyNode(Node):
                     **({Key.FULL_RATE: ','.join(self.link.full_rate),
                         Key.FULL_RATE_SUBSCRIBERS: str(self.link.state_pub.get_subscription_count())}
                        if self.link.state_pub is not None and self.transport.summary_period_s else {})}
-        # Bodies closer than r (parked too close, or a lag): the body rows ask to part; say so.
-        too_close = closest_body_m < self.params.collision_radius
-        level = DiagnosticLevel.WARN if (result.fallback or stale or too_close) else DiagnosticLevel.OK
-        message = (result.reason if result.fallback else
-                   f'bodies closer than r = {self.params.collision_radius} m: {closest_body_m:.3f} m, moving apart'
-                   if too_close else f'stale neighbours: {stale}' if stale else 'ok')
-        self._report(level, message, ages, result.fallback, values)
+        verdict = self._verdict(result.fallback, result.reason, closest := seen.closest_body_m(own.position), stale)
+        self._report(*verdict, ages, result.fallback, values)
+
+    def _verdict(self, fallback: bool, reason: str, closest_body_m: float,
+                 stale: list[str]) -> tuple[DiagnosticLevel, str]:
+        """A running tick's level and message: a fallback's reason first, then
+        bodies closer than r (parked too close, or after a lag: the body rows
+        ask the bases to part), then stale neighbours."""
+        r = self.params.collision_radius
+        if fallback:
+            return DiagnosticLevel.WARN, reason
+        if closest_body_m < r:
+            return DiagnosticLevel.WARN, f'bodies closer than r = {r} m: {closest_body_m:.3f} m, moving apart'
+        if stale:
+            return DiagnosticLevel.WARN, f'stale neighbours: {stale}'
+        return DiagnosticLevel.OK, 'ok'
 
     def _hold(self, now_s: float) -> tuple[NodeState, DiagnosticLevel, str] | None:
         """Why this tick must send a zero command (state, level, message), or None."""

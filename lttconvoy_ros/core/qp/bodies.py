@@ -89,6 +89,8 @@ class BodyRows:
     barrier: np.ndarray
     """(P,) m: |p_i - p_j| - r - reach."""
     radius: np.ndarray
+    normal: np.ndarray | None = None
+    """(P, 2) the unit vectors from the other's body to the owner's."""
 
 
 def closing_allowance_m(params: ConvoyParams) -> float:
@@ -135,7 +137,7 @@ def body_rows(params: ConvoyParams, rows: RowBatch, body: BodyOffsets, poses: Bo
             axis = np.stack([np.cos(theirs), np.sin(theirs)], axis=1)
             closing = np.einsum('ij,ij->i', normal, axis) * np.einsum('ij,ij->i', axis, velocity[:, :2])
         upper = np.where(alone, upper - closing, upper)
-    return BodyRows(pairs, matrix, upper, barrier, radius)
+    return BodyRows(pairs, matrix, upper, barrier, radius, normal)
 
 
 def standing_body_rows(params: ConvoyParams, rows: RowBatch, body: BodyOffsets, poses: BodyPoses,
@@ -210,6 +212,35 @@ def with_body_rows(params: ConvoyParams, rows: RowBatch, body: BodyOffsets | Non
                     None if rows.measured_upper is None else np.concatenate([rows.measured_upper,
                                                                               np.full(added, math.nan)]),
                     bodies)
+
+
+def slid_along_contacts(params: ConvoyParams, rows: RowBatch, nominal: np.ndarray) -> np.ndarray:
+    """(B, n) ``nominal`` less, for each body in contact with another (its
+    point row violated, the bodies within :func:`closing_allowance_m` of
+    r), its part towards that body: it slides along the contact.
+
+    For a point row the QP itself slides a robot along the barrier: the row
+    bounds u's component along the normal and leaves the rest. A body row
+    bounds only the base's speed along its heading, and leaves the turning
+    free: a unicycle whose nominal points into the other body turns until
+    it heads there and then stands, at h = 0, for good (two robots leaving
+    a depot lock each other that way). Taking the part into the contact out
+    of the nominal makes it turn along the contact instead, as a point
+    would slide."""
+    bodies = rows.bodies
+    if bodies is None or bodies.normal is None or not len(bodies.pair):
+        return nominal
+    contact = (rows.barrier[bodies.pair] < 0.0) & (bodies.barrier < closing_allowance_m(params))
+    if not contact.any():
+        return nominal
+    slid = nominal.copy()
+    for at in np.flatnonzero(contact).tolist():
+        robot = int(rows.owner[bodies.pair[at]])
+        normal = bodies.normal[at]
+        into = float(slid[robot, :2] @ normal)
+        if into < 0.0:
+            slid[robot, :2] -= into * normal
+    return slid
 
 
 def bodies_let_closer(constraints: ConstraintSet, u: np.ndarray) -> list[int]:

@@ -29,7 +29,7 @@ from ..geometry import Arena, Obstacle
 from ..params import ConvoyParams, body_problems, validate
 from ..profiling import STEP, timed
 from ..vocabulary import KIND_MOVING, KIND_STEERED, ROW_NEIGHBOUR, ROW_STATIC, ROW_STEERING, ROW_TARGET, QpSolver
-from .bodies import BodyPoses, bodies_let_closer, with_body_rows
+from .bodies import BodyPoses, bodies_let_closer, slid_along_contacts, with_body_rows
 from .detour import detoured_nominal, standing_rows
 from .fallback import FallbackRule, fallback_command, hard_violation
 from .lift import lift
@@ -190,7 +190,8 @@ class FleetController:
             counted = (kinds == KIND_MOVING) | (kinds == KIND_STEERED)
             nominal = nominal + lift(positions, others, np.broadcast_to(counted, (len(positions), counted.shape[-1])),
                                      target, self.params.spreading_gain * self.params.input_limit, self.liveness.lift)
-        return nominal, relaxation, memory
+        # Bodies in contact slide along it, as points do along a point row (.bodies).
+        return slid_along_contacts(self.params, rows, nominal), relaxation, memory
 
     def _spreading(self, rows: RowBatch, kinds: np.ndarray, count: int) -> np.ndarray:
         """(B, n) m/s: a push away from cooperating neighbours inside R (cars

@@ -156,6 +156,11 @@ NOMINAL_TERMS: tuple[NominalTerm, ...] = (
                 'wayfinding.way_field'),
     NominalTerm('give way', '', 'the other way round for the robot of lower priority when two need the same gap',
                 'priority-based give-way', 'no two robots stall nose to nose in one gap', 'way_round.gives_way'),
+    NominalTerm('slide along body contacts', '', 'u_nom less min(0, n_ij . u_nom) n_ij for each body within '
+                '2 zeta sqrt(n) T of r whose point row is violated',
+                "the projection a point row's QP makes, done for the body row, which bounds only the speed along "
+                'the heading', 'a planar robot in body contact turns along it instead of into it, and does not '
+                'stand at h = 0 for good (measured on depot starts)', 'bodies.slid_along_contacts'),
 )
 """The standoff formulation's liveness terms (the faithful one's u_nom is v_hat alone)."""
 
