@@ -38,7 +38,7 @@ def test_a_depot_start_parks_the_bodies_just_over_r_apart_with_their_points_insi
     from lttconvoy_ros.experiments.depot import build_depot, depot_cases
 
     cases = depot_cases()
-    assert len(cases) == 32 and len({case.name for case in cases}) == 32
+    assert len(cases) == 48 and len({case.name for case in cases}) == 48
     inside = 0
     for case in cases:
         scenario = build_depot(case, seed=3)
