@@ -55,6 +55,7 @@ setup(
             'virtual_target = lttconvoy_ros.nodes.virtual_target:main',
             'recorder = lttconvoy_ros.nodes.recorder:main',
             'link_relay = lttconvoy_ros.nodes.link_relay:main',
+            'discovery_server = lttconvoy_ros.cli.discovery_server:main',
         ],
     },
 )

@@ -14,6 +14,7 @@ from launch.actions import DeclareLaunchArgument, ExecuteProcess, SetEnvironment
 from launch.conditions import IfCondition
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
+from launch_ros.substitutions import ExecutableInPackage
 
 from launch import LaunchDescription
 
@@ -28,8 +29,11 @@ ARGUMENTS = [
 def generate_launch_description():
     declared = [DeclareLaunchArgument(name, default_value=default, description=text)
                 for name, default, text in ARGUMENTS]
-    server = ExecuteProcess(cmd=['fastdds', 'discovery', '-i', '0', '-l', LaunchConfiguration('address'),
-                                 '-p', LaunchConfiguration('port')], output='screen')
+    # The package's discovery_server execs the Fast DDS binary, so launch's
+    # SIGINT on Ctrl-C reaches the server (through `fastdds discovery` it does not).
+    server = ExecuteProcess(cmd=[ExecutableInPackage('discovery_server', 'lttconvoy_ros'), '-i', '0',
+                                 '-l', LaunchConfiguration('address'), '-p', LaunchConfiguration('port')],
+                            name='discovery_server', output='screen')
     recorder = Node(package='lttconvoy_ros', executable='recorder', name='base_recorder',
                     parameters=[{'output': [LaunchConfiguration('record_dir'), '/base'], 'fleet': [''],
                                  'shared_topics': True}],

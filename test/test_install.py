@@ -16,8 +16,8 @@ from conftest import requires_isolation
 
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
-EXECUTABLES = ['convoy_node', 'fake_robot', 'virtual_target', 'recorder', 'link_relay', 'lttconvoy-sim',
-               'lttconvoy-fleet', 'lttconvoy-faults']
+EXECUTABLES = ['convoy_node', 'fake_robot', 'virtual_target', 'recorder', 'link_relay', 'discovery_server',
+               'lttconvoy-sim', 'lttconvoy-fleet', 'lttconvoy-faults']
 
 
 def source_tree(destination: Path) -> None:
@@ -92,14 +92,19 @@ def test_installed_package_is_the_one_imported(workspace):
     ('link_relay', ['-p', 'topics:=[/a/odom]', '-p', 'types:=[nav_msgs/msg/Odometry]'], 'link_relay: 1 topics'),
     ('fake_robot', ['-p', 'robot_name:=a'], 'fake_robot a'),
     ('virtual_target', [], 'virtual_target:'),
+    # The Fast DDS server's own arguments; launch would add --ros-args after them.
+    ('discovery_server', ['-i', '0', '-l', '127.0.0.1', '-p', '11851'], 'Server is running'),
 ])
 def test_installed_executables_run_and_stop_on_sigint(workspace, tmp_path, program, args, banner):
     lib = workspace / 'install' / 'lttconvoy_ros' / 'lib' / 'lttconvoy_ros'
     if program == 'recorder':
         args = args + ['-p', f'output:={tmp_path / "bag"}']
+    command = [str(lib / program), '--ros-args', *args]
+    if program == 'discovery_server':
+        command = [str(lib / program), *args, '--ros-args', '-r', '__node:=discovery_server']
     log = tmp_path / 'log.txt'
     with open(log, 'wb') as handle:
-        process = subprocess.Popen([str(lib / program), '--ros-args', *args], stdout=handle,
+        process = subprocess.Popen(command, stdout=handle,
                                    stderr=subprocess.STDOUT, env=installed_env(workspace))
         wait_for_text(log, banner, process)
         process.send_signal(signal.SIGINT)

@@ -117,11 +117,17 @@ def test_launch_files_name_existing_executables_files_and_declared_arguments():
         assert any(isinstance(n, ast.FunctionDef) and n.name == 'generate_launch_description' for n in tree.body)
         assert set(keyword_strings(tree, 'package')) == {'lttconvoy_ros'}
         assert set(keyword_strings(tree, 'executable')) <= scripts
+        in_package = [n.args for n in ast.walk(tree) if isinstance(n, ast.Call)
+                      and getattr(n.func, 'id', '') == 'ExecutableInPackage']
+        assert all(args[0].value in scripts and args[1].value == 'lttconvoy_ros' for args in in_package), name
         declared = argument_names(tree)
         used = {n.args[0].value for n in ast.walk(tree) if isinstance(n, ast.Call) and n.args
                 and getattr(n.func, 'id', '') in ('LaunchConfiguration', 'value')
                 and isinstance(n.args[0], ast.Constant)}
         assert used and used <= declared, (name, used - declared)
+    # The discovery server through the package's exec wrapper (Ctrl-C reaches the server), never `fastdds`.
+    base = (ROOT / 'launch' / 'base_station.launch.py').read_text()
+    assert "ExecutableInPackage('discovery_server', 'lttconvoy_ros')" in base and "'fastdds'" not in base
     robot = (ROOT / 'launch' / 'robot.launch.py').read_text()
     assert "'convoy_node'" in robot and (ROOT / 'config' / 'real_fleet_example.yaml').exists()
     # The robot launch's switches are parameters the convoy node declares.

@@ -21,39 +21,16 @@ from __future__ import annotations
 import os
 import shutil
 import subprocess
-import sys
 import time
-from pathlib import Path
 from typing import Sequence
 
+from ..cli.discovery_server import server_command, server_environment
 from ..core.errors import TestBedError
 
 SUBNET = '10.77.0.'
 DISCOVERY_PORT = 11811
 BRIDGE = 'ltt0'
 
-
-
-def discovery_server_command(address: str, port: int) -> list[str]:
-    """A Fast DDS discovery server (server id 0) listening on ``address``:``port``:
-    the PyPI wheels' ``fast-discovery-server`` beside this Python, else the
-    system's ``fastdds discovery``."""
-    wheel = Path(sys.executable).parent / 'fast-discovery-server'
-    if wheel.exists():
-        return [str(wheel), '-i', '0', '-l', address, '-p', str(port)]
-    fastdds = shutil.which('fastdds')
-    if fastdds is None:
-        raise TestBedError('test bed: no Fast DDS discovery server (fast-discovery-server or fastdds) found')
-    return [fastdds, 'discovery', '-i', '0', '-l', address, '-p', str(port)]
-
-
-def discovery_server_environment() -> dict[str, str]:
-    """The wheels' server binary finds Fast DDS's libraries in the wheels' folders."""
-    prefix = Path(sys.executable).parent.parent
-    folders = [prefix / 'lib', *sorted((prefix / 'lib').glob('python3*/site-packages/ros_fastrtps.libs'))]
-    found = ':'.join(str(f) for f in folders if f.is_dir())
-    previous = os.environ.get('LD_LIBRARY_PATH', '')
-    return dict(os.environ, LD_LIBRARY_PATH=':'.join(p for p in (found, previous) if p))
 
 
 def _run(*command: str) -> None:
@@ -91,8 +68,11 @@ class TestBed:
                 _run(*inside, 'ip', 'link', 'set', 'eth0', 'up')
                 self.addresses[host] = address
             if discovery_server:
-                self._server = subprocess.Popen(self.command(self.hosts[0], discovery_server_command(
-                    self.addresses[self.hosts[0]], DISCOVERY_PORT)), env=discovery_server_environment(),
+                try:
+                    server = server_command(self.addresses[self.hosts[0]], DISCOVERY_PORT)
+                except FileNotFoundError as exc:
+                    raise TestBedError(f'test bed: no Fast DDS discovery server: {exc}') from exc
+                self._server = subprocess.Popen(self.command(self.hosts[0], server), env=server_environment(),
                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         except BaseException:
             self.close()
