@@ -5,9 +5,11 @@ one robot's (the target, /diagnostics).
     ros2 launch lttconvoy_ros base_station.launch.py address:=192.168.1.10
     # on every robot: robot.launch.py ... discovery_server:=192.168.1.10:11811
 
-The robots record their own topics (robot.launch.py record:=true); the
-analysis reads the base station's and the robots' recordings, copied into
-one directory, as one (docs/scale.md).
+The robots record their own topics (robot.launch.py record:=true). Every
+launch records to a new time-stamped directory; copied into one directory,
+the recordings of one run (the base station's and the robots', their times
+overlapping) read as one: ``lttconvoy-analyze DIR`` (the latest run, or
+``--run N``).
 """
 
 from launch.actions import DeclareLaunchArgument, ExecuteProcess, SetEnvironmentVariable
@@ -22,7 +24,7 @@ ARGUMENTS = [
     ('address', '0.0.0.0', "the address the discovery server listens on (the base station's on the fleet's LAN)"),
     ('port', '11811', "the discovery server's UDP port (the robots' discovery_server is <address>:<port>)"),
     ('record', 'true', 'record the target and /diagnostics here'),
-    ('record_dir', 'lttconvoy_recordings', 'the recording goes to <record_dir>/base (an existing one is refused)'),
+    ('record_dir', 'lttconvoy_recordings', 'each launch records to a new <record_dir>/base_<YYYY_MM_DD-HH_MM_SS>'),
 ]
 
 
@@ -35,7 +37,7 @@ def generate_launch_description():
                                  '-l', LaunchConfiguration('address'), '-p', LaunchConfiguration('port')],
                             name='discovery_server', output='screen')
     recorder = Node(package='lttconvoy_ros', executable='recorder', name='base_recorder',
-                    parameters=[{'output': [LaunchConfiguration('record_dir'), '/base'], 'fleet': [''],
+                    parameters=[{'record_dir': LaunchConfiguration('record_dir'), 'label': 'base', 'fleet': [''],
                                  'shared_topics': True}],
                     condition=IfCondition(LaunchConfiguration('record')), output='screen')
     # The base station's own nodes find the fleet through the server too.

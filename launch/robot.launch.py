@@ -36,7 +36,7 @@ ARGUMENTS = [
     ('discovery_server', '', "the base station's Fast DDS discovery server, host:port (e.g. 192.168.1.10:11811); "
      "'' for DDS's own discovery"),
     ('record', 'false', "record this robot's own topics on the robot (rosbag2 MCAP)"),
-    ('record_dir', 'lttconvoy_recordings', 'the recording goes to <record_dir>/<robot> (an existing one is refused)'),
+    ('record_dir', 'lttconvoy_recordings', 'each launch records to a new <record_dir>/<robot>_<YYYY_MM_DD-HH_MM_SS>'),
 ]
 
 
@@ -61,7 +61,7 @@ def generate_launch_description():
     recorder = Node(
         package='lttconvoy_ros', executable='recorder', name='recorder',
         namespace=[LaunchConfiguration('fleet_namespace'), '/', LaunchConfiguration('robot')],
-        parameters=[{'output': [LaunchConfiguration('record_dir'), '/', LaunchConfiguration('robot')],
+        parameters=[{'record_dir': LaunchConfiguration('record_dir'), 'label': LaunchConfiguration('robot'),
                      # A list of lists: a string array of one robot (launch_ros's rule for substitutions).
                      'fleet': [[LaunchConfiguration('robot')]], 'shared_topics': False,
                      'use_sim_time': ParameterValue(LaunchConfiguration('use_sim_time'), value_type=bool)}],

@@ -245,3 +245,53 @@ def test_a_directory_of_per_robot_recordings_reads_as_the_one_recording_they_spl
     assert split.max_input_inf_norm == whole.max_input_inf_norm
     assert {name: o.passed for name, o in split.objectives.items()} == \
         {name: o.passed for name, o in whole.objectives.items()}
+
+
+def split_by_robot(source: Path, folder: Path, shift_ns: int, started_s: float) -> list[Path]:
+    """``source`` as a fleet records it: one recording per robot and the
+    base station's, named as the recorders name them (label and start
+    time), its log times shifted by ``shift_ns``."""
+    from rosbags.rosbag2 import Reader
+
+    writers: dict[str, bag.BagWriter] = {}
+    with Reader(source) as reader:
+        for connection, log_ns, raw in reader.messages():
+            robot = connection.topic.split('/')[1]
+            label = robot if robot.startswith('robot') else 'base'
+            if label not in writers:
+                writers[label] = bag.BagWriter(bag.stamped_output(folder, label, started_s))
+                if label == 'base':
+                    writers[label].set_scenario(load_run(source).scenario)
+            writers[label].write_cdr(connection.topic, connection.msgtype, log_ns + shift_ns, raw)
+    for writer in writers.values():
+        writer.close()
+    return [writer.path for writer in writers.values()]
+
+
+def test_a_directory_of_several_runs_reads_the_latest_or_the_one_asked_for(known, tmp_path):
+    """Each launch records to a new time-stamped directory: two runs side by
+    side (an hour apart; in the same clock second, so the names get _2), one
+    of the later run's recordings never finalized. The runs are told apart
+    by their times; the latest is read unless another is asked for."""
+    from lttconvoy_ros.recording.reader import read_recording, recording_runs
+
+    fleet = tmp_path / 'fleet'
+    earlier = split_by_robot(known, fleet, 0, 1_700_000_000.0)
+    later = split_by_robot(known, fleet, 3600 * NS, 1_700_000_000.0)
+    assert all(p.name.endswith('_2') for p in later) and not any(p.name.endswith('_2') for p in earlier)
+    (later[-1] / 'metadata.yaml').unlink()  # a recorder killed: its span comes from its messages
+    assert [sorted(run) for run in recording_runs(sorted(fleet.iterdir()))] == [sorted(earlier), sorted(later)]
+    latest = read_recording(fleet)
+    assert {entry.topic_source for entry in latest.topics.values()} == {p.name for p in later}
+    assert any('2 runs in this directory' in note for note in latest.notes)
+    first = read_recording(fleet, run=1)
+    assert {entry.topic_source for entry in first.topics.values()} == {p.name for p in earlier}
+    whole, split = evaluate_run(load_run(known)), evaluate_run(load_run(fleet))
+    assert split.final_error_norm == whole.final_error_norm
+    assert {name: o.passed for name, o in split.objectives.items()} == \
+        {name: o.passed for name, o in whole.objectives.items()}
+    done = subprocess.run([str(BIN / 'lttconvoy-analyze'), str(fleet), '--run', '3'], capture_output=True, text=True)
+    assert done.returncode != 0 and '--run must be 1..2' in done.stderr and 'Traceback' not in done.stderr
+    done = subprocess.run([str(BIN / 'lttconvoy-analyze'), str(fleet), '--run', '1'], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert (tmp_path / 'fleet_analysis_run1' / 'report.md').exists()

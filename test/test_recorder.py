@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -55,6 +56,27 @@ def test_recorder_refuses_to_overwrite(tmp_path):
     done = subprocess.run([str(Path(sys.executable).parent / 'recorder'), '--ros-args', '-p', f'output:={out}'],
                           capture_output=True, text=True, timeout=60)
     assert done.returncode == 2 and 'overwrite:=true' in done.stderr and 'Traceback' not in done.stderr
+
+
+def test_recorder_without_output_records_each_start_to_a_new_time_stamped_directory(tmp_path):
+    """What a relaunch does: the same record_dir and label twice, each start
+    its own <label>_<YYYY_MM_DD-HH_MM_SS> recording, both finalized."""
+    recorder = str(Path(sys.executable).parent / 'recorder')
+    for attempt in range(2):
+        log = tmp_path / f'log{attempt}.txt'
+        with open(log, 'wb') as handle:
+            process = subprocess.Popen([recorder, '--ros-args', '-p', f'record_dir:={tmp_path / "runs"}',
+                                        '-p', 'label:=hunter1', '-p', 'fleet:=[hunter1]'], stdout=handle,
+                                       stderr=subprocess.STDOUT, env=dict(os.environ, PYTHONUNBUFFERED='1'))
+            wait_for(lambda: 'recording' in log.read_text(), timeout_s=30, what='the recorder to start')
+            process.send_signal(signal.SIGINT)
+            assert process.wait(timeout=15) == 0, log.read_text()
+    made = sorted(p.name for p in (tmp_path / 'runs').iterdir())
+    assert len(made) == 2, made
+    assert all(re.fullmatch(r'hunter1_\d{4}_\d\d_\d\d-\d\d_\d\d_\d\d(_\d+)?', name) for name in made), made
+    assert all((tmp_path / 'runs' / name / 'metadata.yaml').exists() for name in made)
+    bad = subprocess.run([recorder, '--ros-args', '-p', 'label:=a/b'], capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and "a label has no '/'" in bad.stderr and 'Traceback' not in bad.stderr
 
 
 def test_recorder_on_a_full_disk_fails_in_one_line_and_leaves_a_recoverable_file(ros, tmp_path):

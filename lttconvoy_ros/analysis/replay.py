@@ -166,9 +166,10 @@ def _on_grid(recording: Recording, scenario: Scenario, names: list[str],
 
 def load_run(path: str | Path, scenario: Scenario | None = None, robots: Sequence[str] | None = None,
              odom_pattern: str = '/{robot}/odom', target_topic: str = topics.TARGET_POSE_TOPIC,
-             dimension: int | None = None) -> Run:
-    """Read a recording and rebuild its time series."""
-    recording = read_recording(path)
+             dimension: int | None = None, run: int | None = None) -> Run:
+    """Read a recording and rebuild its time series (``run``: of a directory
+    holding several runs' recordings, which one, 1 the first; default the latest)."""
+    recording = read_recording(path, run)
     names = list(robots) if robots else discover_robots(recording, odom_pattern)
     if not names:
         raise RecordingError(f'{recording.path}: no nav_msgs/Odometry on topics like {odom_pattern} '

@@ -19,7 +19,10 @@ def build_parser() -> argparse.ArgumentParser:
         description='Replay a recording (rosbag2 MCAP directory or .mcap file) and judge the convoy.')
     parser.add_argument('path', nargs='?', help='the recording')
     parser.add_argument('--compare', nargs=2, metavar=('A', 'B'), help='two recordings side by side')
-    parser.add_argument('--out', metavar='DIR', help='output directory (default: <recording>_analysis)')
+    parser.add_argument('--out', metavar='DIR', help='output directory (default: <recording>_analysis, '
+                        'or <recording>_analysis_run<N> for one of several runs)')
+    parser.add_argument('--run', type=int, metavar='N', help='a directory of recordings of several runs (each '
+                        'launch records anew): analyse run N, 1 the first by time (default: the latest)')
     source = parser.add_mutually_exclusive_group()
     source.add_argument('--scenario', metavar='NAME', help='parameters from a built-in scenario '
                         '(when the recording does not carry its own)')
@@ -63,8 +66,8 @@ def _run(args: argparse.Namespace) -> int:
         reports = result['reports']
         text = (out / 'compare.md').read_text()
     else:
-        run = load_run(args.path, **options)
-        out = Path(args.out or f'{Path(args.path).as_posix().rstrip("/")}_analysis')
+        run = load_run(args.path, **options, run=args.run)
+        out = Path(args.out or _default_out(Path(args.path), args.run))
         result = analyze(run, out)
         reports = [result]
         text = (out / 'report.md').read_text().split('## Figures')[0]
@@ -75,6 +78,16 @@ def _run(args: argparse.Namespace) -> int:
         print(f'\nreport and figures in {out}/')
     failed = any(not o['passed'] for r in reports for o in r['metrics']['objectives'].values())
     return 1 if args.strict and failed else 0
+
+
+def _default_out(path: Path, run: int | None) -> Path:
+    """<path>_analysis; of a directory of several runs' recordings, <path>_analysis_run<N>."""
+    from ..recording.reader import recording_parts, recording_runs
+
+    stem = path.as_posix().rstrip('/')
+    parts = recording_parts(path)
+    runs = len(recording_runs(parts)) if parts else 1
+    return Path(f'{stem}_analysis' if runs <= 1 else f'{stem}_analysis_run{run or runs}')
 
 
 if __name__ == '__main__':

@@ -17,13 +17,17 @@ recordings as one. Messages are stored as received
 On SIGINT/SIGTERM the file is finalized, so nothing received is lost. Every
 ``flush_period_s`` what was received is written to disk as a complete MCAP
 chunk, so a SIGKILL (or a power cut) loses at most that much: the analysis
-reads a file without its summary up to its last complete chunk. An existing
-output is refused unless ``overwrite`` is true.
+reads a file without its summary up to its last complete chunk. Without an
+``output``, every start records to a new directory
+``<record_dir>/<label>_<YYYY_MM_DD-HH_MM_SS>`` (rosbag2's naming), so a
+relaunch never finds its recording taken; an ``output`` that exists is refused
+unless ``overwrite`` is true.
 """
 
 from __future__ import annotations
 
 import time
+from pathlib import Path
 from typing import Any, Sequence
 
 from rclpy.node import Node
@@ -32,10 +36,12 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from ..core.errors import ConvoyError, NodeStartError
 from ..fleet import status
 from ..recording import schema as topics
-from ..recording.bag import BagWriter
+from ..recording.bag import BagWriter, stamped_output
 from .common import descriptor, message_class, run_node
 
 RECORD_DEPTH = 1000
+DEFAULT_RECORD_DIR = 'lttconvoy_recordings'
+DEFAULT_LABEL = 'rosbag2'  # rosbag2's own name for a recording nobody named
 
 
 def fleet_topics(fleet: Sequence[str], cmd_vel_type: str = topics.TWIST,
@@ -60,8 +66,14 @@ class Recorder(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('recorder', **kwargs)
         d = self.declare_parameter
-        d('output', '', descriptor('output directory of the rosbag2 MCAP recording', read_only=True))
-        d('overwrite', False, descriptor('replace an existing output', read_only=True))
+        d('output', '', descriptor("output directory of the rosbag2 MCAP recording; '' for a new one, "
+                                   '<record_dir>/<label>_<YYYY_MM_DD-HH_MM_SS>', read_only=True))
+        d('record_dir', DEFAULT_RECORD_DIR, descriptor("where recordings without an output go, one new directory per "
+                                                       'start', read_only=True))
+        d('label', DEFAULT_LABEL, descriptor('the first part of a new recording\'s name: the robot, or base for '
+                                             'the base station', read_only=True))
+        d('overwrite', False, descriptor('replace an existing output (a given one: a new one never exists)',
+                                         read_only=True))
         d('fleet', [''], descriptor('robot names whose topics are recorded', read_only=True))
         d('cmd_vel_stamped', False, descriptor('cmd_vel is TwistStamped', read_only=True))
         d('extra_topics', [''], descriptor('more topics as "topic:package/msg/Type"', read_only=True))
@@ -74,9 +86,7 @@ class Recorder(Node):
                                             'loses at most this much (0: only when 1 MiB is buffered)',
                                             unit='s', low=0.0, read_only=True))
         g = lambda name: self.get_parameter(name).value  # noqa: E731
-        output = g('output')
-        if not output:
-            raise NodeStartError('recorder: cannot start: output is empty; e.g. -p output:=runs/today')
+        output = g('output') or str(self._new_output(g('record_dir'), g('label')))
         fleet = [name for name in g('fleet') if name]
         known = fleet_topics(fleet, topics.TWIST_STAMPED if g('cmd_vel_stamped') else topics.TWIST,
                              bool(g('shared_topics')))
@@ -111,6 +121,14 @@ class Recorder(Node):
             self.create_timer(g('flush_period_s'), self._flush)
         self.get_logger().info(f'recording {len(wanted)} topics to {output}')
         status.announce(self.get_name(), status.Event.RECORDING, output=str(output))
+
+    @staticmethod
+    def _new_output(record_dir: str, label: str) -> Path:
+        if not record_dir or not label or '/' in label:
+            raise NodeStartError(f'recorder: cannot start: with no output, record_dir and label name the new '
+                                 f"recording (got record_dir={record_dir!r}, label={label!r}; a label has no '/'): "
+                                 'e.g. -p record_dir:=runs -p label:=hunter1')
+        return stamped_output(record_dir, label)
 
     def _subscribe_to_publishers(self) -> None:
         for topic, msgtype in self.wanted.items():

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import shutil
+import time
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -18,6 +19,25 @@ from rosbags.rosbag2.enums import StoragePlugin
 
 from ..core.errors import RecordingError, RecordingExistsError
 from .schema import SCENARIO_FILE, SCENARIO_KEY, TYPESTORE
+
+STAMP_FORMAT = '%Y_%m_%d-%H_%M_%S'
+"""rosbag2's: a recording without a name goes to rosbag2_<YYYY_MM_DD-HH_MM_SS>."""
+
+
+def stamped_output(record_dir: str | Path, label: str, started_s: float | None = None) -> Path:
+    """A new directory name ``<record_dir>/<label>_<YYYY_MM_DD-HH_MM_SS>``
+    (local time of ``started_s``, default now), as ``ros2 bag record``
+    names its recordings: every launch records afresh, and the recordings of
+    one run (a robot's, the base station's) read together by their times
+    (:func:`.reader.recording_runs`). A name taken in the same second gets
+    ``_2``, ``_3``, ..."""
+    stamp = time.strftime(STAMP_FORMAT, time.localtime(time.time() if started_s is None else started_s))
+    base = Path(record_dir) / f'{label}_{stamp}'
+    path, count = base, 1
+    while path.exists():
+        count += 1
+        path = base.with_name(f'{base.name}_{count}')
+    return path
 
 
 def prepare_output(path: str | Path, overwrite: bool) -> Path:

@@ -82,16 +82,30 @@ def mcap_files(path: Path) -> tuple[list[Path], dict[str, Any]]:
     return files, metadata
 
 
-def read_recording(path: str | Path) -> Recording:
+def read_recording(path: str | Path, run: int | None = None) -> Recording:
     """Read every message of the types the analysis uses: of one recording,
     or of a directory of recordings made side by side (one per robot and
-    one of the target: :func:`recording_parts`) as one."""
+    one of the target: :func:`recording_parts`) as one. A directory that
+    holds the recordings of several runs (:func:`recording_runs`) is read
+    for one of them: ``run`` (1 for the first by time), default the latest."""
     path = Path(path)
     parts = recording_parts(path)
     if not parts:
+        if run not in (None, 1):
+            raise RecordingError(f'{path}: one recording, so one run; --run {run} does not exist')
         return _read_one(path)
+    runs = recording_runs(parts)
+    if not runs:
+        raise RecordingError(f'{path}: none of its recordings ({", ".join(p.name for p in parts)}) holds a message')
+    if run is not None and not 1 <= run <= len(runs):
+        raise RecordingError(f'{path}: holds {len(runs)} run(s) (recordings whose times overlap); '
+                             f'--run must be 1..{len(runs)}, got {run}')
+    chosen = runs[(run or len(runs)) - 1]
     merged = Recording(path, {}, {}, [])
-    for part in parts:
+    if len(runs) > 1:
+        merged.notes.append(f'{len(runs)} runs in this directory (recordings whose times overlap); read run '
+                            f'{runs.index(chosen) + 1}: {", ".join(p.name for p in chosen)} (choose with --run N)')
+    for part in chosen:
         recording = _read_one(part)
         for topic, entry in recording.topics.items():
             if topic in merged.topics:
@@ -105,6 +119,44 @@ def read_recording(path: str | Path) -> Recording:
         merged.truncated |= recording.truncated
         merged.skipped_topics.update(recording.skipped_topics)
     return merged
+
+
+def recording_span_ns(path: Path) -> tuple[int, int] | None:
+    """(first, last) log time of a recording, ns since the epoch: from its
+    metadata.yaml, else from its messages (a recording never finalized);
+    None when it holds none."""
+    files, metadata = mcap_files(path)
+    start = (metadata.get('starting_time') or {}).get('nanoseconds_since_epoch')
+    duration = (metadata.get('duration') or {}).get('nanoseconds')
+    if metadata.get('message_count') and start is not None and duration is not None:
+        return int(start), int(start) + int(duration)
+    first, last = None, None
+    for file in files:
+        try:
+            with open(file, 'rb') as stream:
+                for _, _, message in NonSeekingReader(stream).iter_messages(log_time_order=False):
+                    first = message.log_time if first is None else min(first, message.log_time)
+                    last = message.log_time if last is None else max(last, message.log_time)
+        except TRUNCATION_ERRORS:
+            pass  # what was read before the cut counts
+    return None if first is None or last is None else (first, last)
+
+
+def recording_runs(parts: list[Path]) -> list[list[Path]]:
+    """The recordings of a directory grouped by run, earliest first: a run is
+    a set of recordings whose time spans overlap, one after another
+    (recorders started for one run record side by side; a relaunch starts
+    after the last run's recorders stopped). Empty recordings are left out."""
+    spans = sorted((span, part) for part in parts if (span := recording_span_ns(part)) is not None)
+    runs: list[list[Path]] = []
+    end = None
+    for (first, last), part in spans:
+        if end is None or first > end:
+            runs.append([])
+            end = last
+        runs[-1].append(part)
+        end = max(end, last)
+    return runs
 
 
 def recording_parts(path: Path) -> list[Path]:
