@@ -38,6 +38,8 @@
   <test_depend>python3-pytest</test_depend>
   <test_depend>rosgraph_msgs</test_depend>
   <test_depend>quadprog-pip</test_depend>
+  <!-- Optional at run time: Dask distributed, for batch studies on a cluster. -->
+  <test_depend>python3-distributed-pip</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -33,7 +33,9 @@ setup(
     ],
     extras_require={
         'test': ['pytest>=8', 'quadprog>=0.1.13', 'rosdep>=0.25', 'ruff>=0.6', 'mypy>=1.10', 'colcon-core>=0.15',
-                 'colcon-ros>=0.4', 'colcon-python-setup-py>=0.2'],
+                 'colcon-ros>=0.4', 'colcon-python-setup-py>=0.2', 'distributed>=2024.1'],
+        # lttconvoy-batch --scheduler: batch studies on a Dask cluster (this machine and every worker).
+        'cluster': ['distributed>=2024.1'],
         # Baselines of the timing benchmarks (scripts/bench) only; never needed at run time.
         'bench': ['cvxpy>=1.5', 'quadprog>=0.1.13'],
     },

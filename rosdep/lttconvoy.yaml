@@ -1,5 +1,5 @@
 # rosdep keys this package needs that rosdistro's rosdep/python.yaml does not
-# have (checked against it: no osqp, daqp or mcap key; rosbags, quadprog,
+# have (checked against it: no osqp, daqp, mcap or dask distributed key; rosbags, quadprog,
 # numpy, scipy, yaml, matplotlib, tqdm and pytest are there). Register once:
 #   echo "yaml file://$(pwd)/rosdep/lttconvoy.yaml" | sudo tee /etc/ros/rosdep/sources.list.d/50-lttconvoy.list
 #   rosdep update
@@ -25,3 +25,10 @@ python3-mcap-pip:
   ubuntu:
     pip:
       packages: [mcap]
+python3-distributed-pip:
+  debian:
+    pip:
+      packages: [distributed]
+  ubuntu:
+    pip:
+      packages: [distributed]

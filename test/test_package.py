@@ -37,9 +37,11 @@ IMPORT_KEYS = {'rclpy': 'rclpy', 'builtin_interfaces': 'builtin_interfaces', 'rc
                'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python3-yaml',
                'matplotlib': 'python3-matplotlib', 'tqdm': 'python3-tqdm', 'rosbags': 'python3-rosbags-pip',
                'osqp': 'python3-osqp-pip', 'daqp': 'python3-daqp-pip', 'mcap': 'python3-mcap-pip',
-               'quadprog': 'quadprog-pip', 'pytest': 'python3-pytest'}
+               'quadprog': 'quadprog-pip', 'pytest': 'python3-pytest', 'distributed': 'python3-distributed-pip'}
 # The timing benchmarks' optional baselines (setup.py extra 'bench'), imported only when asked for.
 OPTIONAL_IMPORTS = {'cvxpy', 'quadprog'}
+# Batch studies on a Dask cluster (setup.py extra 'cluster'), imported only with lttconvoy-batch --scheduler.
+OPTIONAL_RUN_IMPORTS = {'distributed'}
 
 
 def declared_keys() -> dict[str, set[str]]:
@@ -85,7 +87,7 @@ def test_every_import_is_declared_in_package_xml():
     kinds = declared_keys()
     run = kinds.get('exec_depend', set()) | kinds.get('depend', set())
     test = run | kinds.get('test_depend', set())
-    for folder, allowed, optional in ((ROOT / 'lttconvoy_ros', run, set()), (ROOT / 'launch', run, set()),
+    for folder, allowed, optional in ((ROOT / 'lttconvoy_ros', run, OPTIONAL_RUN_IMPORTS), (ROOT / 'launch', run, set()),
                                       (ROOT / 'test', test, set()), (ROOT / 'benchmarks', test, OPTIONAL_IMPORTS)):
         for module in imported_modules(folder) - optional:
             assert module in IMPORT_KEYS, f'{folder.name}: no rosdep key known for import {module!r}'

@@ -6,6 +6,7 @@
         --doc docs/generalization.md                       # the generalization suite, into its doc
     lttconvoy-batch --suite wide --seeds 100 --formulations standoff --cases N=30 \
         --doc docs/scale.md                                # 30 robots over a lossy, range-limited network
+    lttconvoy-batch --seeds 1000 --scheduler tcp://10.0.0.5:8786   # on a Dask cluster
 
 Writes ``results.json`` (every run, and the summary) and ``table.md`` in
 ``--out`` and prints the table. Success criteria: :mod:`lttconvoy_ros.experiments.batch`.
@@ -40,7 +41,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--cases', metavar='WORDS', help='only cases whose name contains these words, '
                         'e.g. "3D", "2D N=5 uni", "breakdown"')
     parser.add_argument('--formulations', default=','.join(FORMULATIONS), help='comma-separated')
-    parser.add_argument('--workers', type=int, default=os.cpu_count() or 1)
+    parser.add_argument('--workers', type=int, default=os.cpu_count() or 1, help='local worker processes '
+                        '(default: one per core)')
+    parser.add_argument('--scheduler', metavar='ADDRESS', help='run on the Dask cluster whose scheduler is at '
+                        'ADDRESS (e.g. tcp://10.0.0.5:8786; every worker with this lttconvoy_ros) instead of '
+                        'local processes: the same records as a local run of the same seeds')
     parser.add_argument('--chunk', type=int, default=25, metavar='K',
                         help='seeds of one case simulated side by side in one job (default 25)')
     parser.add_argument('--out', default='runs/batch', metavar='DIR')
@@ -86,7 +91,8 @@ def _run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
-    records = run_batch(cases, seeds, formulations, args.workers, max(1, args.chunk), not args.no_progress)
+    records = run_batch(cases, seeds, formulations, args.workers, max(1, args.chunk), not args.no_progress,
+                        args.scheduler)
     if len(records) < total_runs:
         print(f'lttconvoy-batch: interrupted after {len(records)} of {total_runs} runs; '
               'writing what finished', file=sys.stderr)
@@ -95,7 +101,8 @@ def _run(args: argparse.Namespace) -> int:
              f'{markdown_table(rows)}\n\n</details>')
     elapsed = time.perf_counter() - started
     header = (f'{len(records)} runs ({len(cases)} cases x {args.seeds} seeds x {len(formulations)} '
-              f'formulations) in {elapsed:.0f} s with {args.workers} workers')
+              f'formulations) in {elapsed:.0f} s ' + (f'on the Dask cluster at {args.scheduler}' if args.scheduler
+                                                       else f'with {args.workers} workers'))
     (out / 'results.json').write_text(json.dumps({'summary': rows, 'runs': records, 'note': header}, indent=1))
     (out / 'table.md').write_text(header + '\n\n' + table + '\n')
     if args.doc and len(records) == total_runs:

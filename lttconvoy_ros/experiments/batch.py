@@ -345,10 +345,12 @@ def judge(case_name: str, seed: int, formulation: str, result: SimResult,
 
 
 def run_batch(cases: Sequence[Case | GeneralCase], seeds: Sequence[int], formulations: Sequence[str], workers: int,
-              chunk: int, progress: bool) -> list[dict[str, Any]]:
-    """Every (case, seed, formulation) run on ``workers`` processes, ``chunk``
-    seeds of one case side by side per job; the records of the runs that
-    finished (fewer than all after Ctrl-C, which stops the batch)."""
+              chunk: int, progress: bool, scheduler: str | None = None) -> list[dict[str, Any]]:
+    """Every (case, seed, formulation) run on ``workers`` local processes, or
+    on the Dask cluster whose scheduler is at ``scheduler`` (:mod:`.cluster`),
+    ``chunk`` seeds of one case side by side per job; the records of the runs
+    that finished (fewer than all after Ctrl-C, which stops the batch), in
+    the order of the jobs, whichever finished first."""
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     from tqdm import tqdm
@@ -357,18 +359,23 @@ def run_batch(cases: Sequence[Case | GeneralCase], seeds: Sequence[int], formula
     # Longest jobs first (more robots, more steps) so the workers finish together.
     jobs = sorted(((case, seeds[k:k + chunk], formulation) for case in cases for formulation in formulations
                    for k in range(0, len(seeds), chunk)), key=lambda job: -_cost(job[0], job[2]))
-    records: list[dict[str, Any]] = []
+    finished: dict[int, list[dict[str, Any]]] = {}
+    if scheduler:
+        from .cluster import cluster_executor
+        pool = cluster_executor(scheduler)
+    else:
+        pool = ProcessPoolExecutor(max_workers=max(1, workers))
     try:
-        with ProcessPoolExecutor(max_workers=max(1, workers)) as pool:
-            futures = {pool.submit(run_many, *job): len(job[1]) for job in jobs}
+        with pool as executor:
+            futures = {executor.submit(run_many, *job): index for index, job in enumerate(jobs)}
             with tqdm(total=len(cases) * len(seeds) * len(formulations), unit='run', file=sys.stderr,
                       disable=not progress, desc='batch') as bar:
                 for future in as_completed(futures):
-                    records.extend(future.result())
-                    bar.update(futures[future])
+                    finished[futures[future]] = future.result()
+                    bar.update(len(jobs[futures[future]][1]))
     except KeyboardInterrupt:
         pass
-    return records
+    return [record for index in sorted(finished) for record in finished[index]]
 
 
 def _cost(case: Case | GeneralCase | WideCase | DepotCase, formulation: str) -> float:
