@@ -87,8 +87,9 @@ def test_every_import_is_declared_in_package_xml():
     kinds = declared_keys()
     run = kinds.get('exec_depend', set()) | kinds.get('depend', set())
     test = run | kinds.get('test_depend', set())
-    for folder, allowed, optional in ((ROOT / 'lttconvoy_ros', run, OPTIONAL_RUN_IMPORTS), (ROOT / 'launch', run, set()),
-                                      (ROOT / 'test', test, set()), (ROOT / 'benchmarks', test, OPTIONAL_IMPORTS)):
+    for folder, allowed, optional in ((ROOT / 'lttconvoy_ros', run, OPTIONAL_RUN_IMPORTS),
+                                      (ROOT / 'launch', run, set()), (ROOT / 'test', test, set()),
+                                      (ROOT / 'benchmarks', test, OPTIONAL_IMPORTS)):
         for module in imported_modules(folder) - optional:
             assert module in IMPORT_KEYS, f'{folder.name}: no rosdep key known for import {module!r}'
             assert IMPORT_KEYS[module] in allowed, f'{folder.name} imports {module}: declare {IMPORT_KEYS[module]}'

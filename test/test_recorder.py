@@ -68,7 +68,7 @@ def test_recorder_without_output_records_each_start_to_a_new_time_stamped_direct
             process = subprocess.Popen([recorder, '--ros-args', '-p', f'record_dir:={tmp_path / "runs"}',
                                         '-p', 'label:=hunter1', '-p', 'fleet:=[hunter1]'], stdout=handle,
                                        stderr=subprocess.STDOUT, env=dict(os.environ, PYTHONUNBUFFERED='1'))
-            wait_for(lambda: 'recording' in log.read_text(), timeout_s=30, what='the recorder to start')
+            wait_for(lambda log=log: 'recording' in log.read_text(), timeout_s=30, what='the recorder to start')
             process.send_signal(signal.SIGINT)
             assert process.wait(timeout=15) == 0, log.read_text()
     made = sorted(p.name for p in (tmp_path / 'runs').iterdir())

@@ -54,7 +54,8 @@ def cluster_executor(address: str) -> Iterator[Executor]:
         client = Client(address, timeout=CONNECT_TIMEOUT_S)
     except (OSError, TimeoutError) as exc:
         raise ConvoyError(f'cannot reach the Dask scheduler at {address} within {CONNECT_TIMEOUT_S:.0f} s '
-                          f'({exc}); start one with `dask scheduler` and workers with `dask worker {address}`') from None
+                          f'({exc}); start one with `dask scheduler`, and workers with `dask worker {address}`'
+                          ) from None
     try:
         _check_workers(client, address)
         executor = client.get_executor()
