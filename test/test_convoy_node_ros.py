@@ -155,10 +155,16 @@ def test_a_summary_about_once_a_second_and_the_per_tick_state_apart(ros):
 
 
 def test_rviz_markers_show_circles_the_hull_and_the_target(ros):
+    """On the robot's own topic, and on the fleet's (/convoy/markers: the
+    one topic the shipped RViz and Foxglove views show), the same view."""
     markers = collect(ros, MarkerArray, '/a/convoy/markers')
+    fleet_markers = collect(ros, MarkerArray, '/convoy/markers')
     convoy_node(ros, formulation='standoff')
     Feeder(ros, FLEET)
     array = wait_for(lambda: next((m for m in markers if len(m.markers) >= 6), None), what='a full marker array')
+    shared = wait_for(lambda: next((m for m in fleet_markers if len(m.markers) >= 6), None),
+                      what='a full marker array on the fleet topic')
+    assert {(m.ns, m.type) for m in shared.markers} == {(m.ns, m.type) for m in array.markers}
     kinds = [m.type for m in array.markers]
     assert all(m.ns == 'lttconvoy/a' and m.header.frame_id == 'map' for m in array.markers)
     assert Marker.SPHERE in kinds and Marker.ARROW in kinds and kinds.count(Marker.LINE_STRIP) >= 5

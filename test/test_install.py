@@ -51,6 +51,8 @@ def test_colcon_build_lays_out_what_ros2_run_finds(workspace):
     assert (share / 'ament_index' / 'resource_index' / 'packages' / 'lttconvoy_ros').exists()
     assert (share / 'lttconvoy_ros' / 'config' / 'real_fleet_example.yaml').exists()
     assert (share / 'lttconvoy_ros' / 'config' / 'sros2_policy_robot1.xml').exists()
+    for view in ('lttconvoy.rviz', 'lttconvoy_foxglove_layout.json'):
+        assert (share / 'lttconvoy_ros' / 'config' / view).exists(), view
     for launch_file in ('robot.launch.py', 'sim_fleet.launch.py', 'base_station.launch.py'):
         assert (share / 'lttconvoy_ros' / 'launch' / launch_file).exists(), launch_file
     assert (share / 'lttconvoy_ros' / 'rosdep' / 'lttconvoy.yaml').exists()

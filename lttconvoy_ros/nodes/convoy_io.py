@@ -60,8 +60,10 @@ def read_u_star(data: bytes) -> tuple[float, float, float]:
 class ConvoyPublishers:
     """What the convoy node publishes besides its fleet state (:mod:`.convoy_transport`)."""
 
-    def __init__(self, node: Node, stamped: bool) -> None:
-        """``stamped``: cmd_vel as TwistStamped instead of Twist."""
+    def __init__(self, node: Node, stamped: bool, fleet_namespace: str = '') -> None:
+        """``stamped``: cmd_vel as TwistStamped instead of Twist; the markers
+        also go to ``<fleet_namespace>/convoy/markers``, where every robot's
+        meet (one topic for the shipped RViz and Foxglove views)."""
         self.stamped = stamped
         self.cmd = node.create_publisher(TwistStamped if stamped else Twist, schema.CMD_VEL, COMMAND_QOS)
         self.u_star = node.create_publisher(Vector3Stamped, schema.DESIRED_VELOCITY, STATE_QOS)
@@ -69,3 +71,4 @@ class ConvoyPublishers:
         self.state = node.create_publisher(DiagnosticArray, schema.CONTROLLER_STATE, STATE_QOS)
         self.summary = node.create_publisher(DiagnosticArray, schema.DIAGNOSTICS_TOPIC, STATE_QOS)
         self.markers = node.create_publisher(MarkerArray, schema.MARKERS, STATE_QOS)
+        self.fleet_markers = node.create_publisher(MarkerArray, f'{fleet_namespace}/{schema.MARKERS}', STATE_QOS)

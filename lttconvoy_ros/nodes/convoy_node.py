@@ -161,7 +161,7 @@ class ConvoyNode(Node):
                               lambda: self.stop_requested())
         self.link.start_full_rate_review(lambda: FullRateRange.for_fleet(
             self.params.sensing_radius, self.transport.full_rate_margin_m, max(self.offsets.values())))
-        self.out = ConvoyPublishers(self, bool(g('cmd_vel_stamped')))
+        self.out = ConvoyPublishers(self, bool(g('cmd_vel_stamped')), self.fleet_namespace)
         # convoy/state and v_hat every state period (0: every tick; half a tick early is on time), and a change at once.
         state_rate_hz = g('state_rate_hz')
         self.state_schedule = PublishSchedule(1.0 / state_rate_hz if state_rate_hz > 0 else 0.0,
@@ -527,13 +527,15 @@ class ConvoyNode(Node):
         self.out.summary.publish(self.summary.report(self.get_clock().now().to_msg(), self._now_s(), self._state,
                                                      self.enabled, self.dropped))
 
-    def _publish_markers(self) -> None:  # built only while someone (RViz) subscribes
-        if self.robot in self.tracks and self.out.markers.get_subscription_count() > 0:
+    def _publish_markers(self) -> None:  # built only while someone (RViz, Foxglove) subscribes
+        viewers = [p for p in (self.out.markers, self.out.fleet_markers) if p.get_subscription_count() > 0]
+        if self.robot in self.tracks and viewers:
             standoff = (self.controller.standoff_radius, self.controller.keepout_radius) if self.params.standoff \
                 else None
-            self.out.markers.publish(view_markers(self.get_clock().now().to_msg(), self.world_frame, self.robot,
-                                                  self.tracks, self.fleet, TARGET, self._point(self.robot),
-                                                  self._last_u, self.params, standoff))
+            markers = view_markers(self.get_clock().now().to_msg(), self.world_frame, self.robot, self.tracks,
+                                   self.fleet, TARGET, self._point(self.robot), self._last_u, self.params, standoff)
+            for publisher in viewers:
+                publisher.publish(markers)
 
 
 def _padded(values: np.ndarray) -> tuple[float, float, float]:
