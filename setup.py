@@ -53,6 +53,7 @@ setup(
             'lttconvoy-batch = lttconvoy_ros.cli.batch:main',
             'lttconvoy-faults = lttconvoy_ros.cli.faults:main',
             'lttconvoy-recover = lttconvoy_ros.cli.recover:main',
+            'lttconvoy-preflight = lttconvoy_ros.nodes.preflight:main',
             'convoy_node = lttconvoy_ros.nodes.convoy_node:main',
             'fake_robot = lttconvoy_ros.nodes.fake_robot:main',
             'virtual_target = lttconvoy_ros.nodes.virtual_target:main',

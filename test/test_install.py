@@ -17,7 +17,7 @@ from conftest import requires_isolation
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
 EXECUTABLES = ['convoy_node', 'fake_robot', 'virtual_target', 'recorder', 'link_relay', 'discovery_server',
-               'lttconvoy-sim', 'lttconvoy-fleet', 'lttconvoy-faults']
+               'lttconvoy-sim', 'lttconvoy-fleet', 'lttconvoy-faults', 'lttconvoy-preflight']
 
 
 def source_tree(destination: Path) -> None:

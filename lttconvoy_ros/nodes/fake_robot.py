@@ -12,7 +12,8 @@ and publishes nav_msgs/Odometry in the world frame, like a real base:
 * breaks down at ``breakdown_time_s`` (stops moving for good; with
   ``breakdown_silent`` it also stops publishing);
 * ``position_noise_std_m``, ``publish_delay_s`` and ``drop_fraction`` degrade
-  its odometry like a lossy link;
+  its odometry like a lossy link; ``clock_offset_s`` stamps it as a robot
+  computer whose clock runs that far ahead (negative: behind) would;
 * fault injection for tests (docs/faults.md): from ``odom_freeze_time_s``
   the published pose stays where it was (localization lost; stamps go on,
   the base keeps obeying commands); from ``corrupt_time_s``, for
@@ -140,6 +141,9 @@ class FakeRobot(Node):
         d('breakdown_silent', False, descriptor('after breaking down, stop publishing odometry too'))
         d('position_noise_std_m', 0.0, descriptor('Gaussian noise added to the published position', unit='m', low=0.0))
         d('publish_delay_s', 0.0, descriptor('odometry published this much later', unit='s', low=0.0))
+        d('clock_offset_s', 0.0, descriptor("the odometry's stamps this far ahead of this node's clock (negative: "
+                                            'behind): a robot computer whose clock is off', unit='s',
+                                            read_only=True))
         d('drop_fraction', 0.0, descriptor('fraction of odometry messages never sent', low=0.0, high=1.0))
         d('seed', 0, descriptor('seed of the noise and drop generator', integer=True))
         d('odom_freeze_time_s', -1.0, descriptor('from this long after start the published pose freezes; '
@@ -241,6 +245,10 @@ class FakeRobot(Node):
         noise = self.get_parameter('position_noise_std_m').value
         if noise > 0:
             position = position + self.rng.normal(0.0, noise, 3)
+        offset_ns = round(self.get_parameter('clock_offset_s').value * 1e9)
+        if offset_ns:
+            shifted = stamp.sec * 1_000_000_000 + stamp.nanosec + offset_ns
+            stamp = Time(sec=shifted // 1_000_000_000, nanosec=shifted % 1_000_000_000)
         msg = self._odometry(stamp, position, yaw)
         outgoing = [msg]
         corrupt = self.get_parameter('corrupt_time_s').value
