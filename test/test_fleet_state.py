@@ -284,8 +284,8 @@ def test_a_node_with_a_second_source_on_its_own_odometry_sends_no_pose_until_it_
 def test_the_benchmarks_transport_floor_has_the_convoy_nodes_subscriptions_and_publishers(ros):
     """The bench's floor (rclpy and DDS alone) stands in for a convoy node with
     the WiFi set-up: the same topics in, of the same types, once its
-    neighbours are near; the same out but the markers (sent only to a
-    subscriber)."""
+    neighbours are near; the same out but the markers (the robot's and the
+    fleet's, sent only to a subscriber)."""
     from benchmarks.node_floor import floor_node
 
     node = convoy_node(ros, namespace='/robot1', fleet=['robot1', 'robot2', 'robot3'], **SUMMARY)
@@ -298,4 +298,5 @@ def test_the_benchmarks_transport_floor_has_the_convoy_nodes_subscriptions_and_p
         return {(entity.topic_name, entity.msg_type) for entity in entities}
     assert interfaces(floor.subscriptions) == interfaces(node.subscriptions)
     markers = {(topic, kind) for topic, kind in interfaces(node.publishers) if topic.endswith('/convoy/markers')}
-    assert len(markers) == 1 and interfaces(floor.publishers) == interfaces(node.publishers) - markers
+    assert {topic for topic, _ in markers} == {'/robot1/convoy/markers', '/convoy/markers'}
+    assert interfaces(floor.publishers) == interfaces(node.publishers) - markers
