@@ -248,6 +248,21 @@ def test_a_flood_of_bad_messages_is_logged_once_a_period_and_every_one_counted(r
     assert logged[-1] == 'dropped a message: a later one' and len(logged) == 2
 
 
+def test_a_target_too_near_the_walls_for_the_ring_is_reported_with_the_room_it_needs(ros):
+    """Walls 4 m apart, 0.3 m margin, the target 1.5 m from two of them: the
+    ring (rho 1.32 m for three unicycles, plus the 0.2 m look-ahead) needs
+    1.52 m beyond the margin, the target leaves 1.2 m. The node says so."""
+    diagnostics = collect(ros, DiagnosticArray, '/a/convoy/state')
+    convoy_node(ros, formulation='standoff', arena=[-0.5, -0.5, 3.5, -0.5, 3.5, 3.5, -0.5, 3.5], arena_margin=0.3)
+    Feeder(ros, FLEET)
+    report = wait_for(lambda: next((d for d in reversed(diagnostics)
+                                    if 'too little room' in d.status[0].message), None), what='a report')
+    assert report.status[0].level == DiagnosticStatus.WARN
+    assert 'the target is 1.20 m from a wall' in report.status[0].message
+    assert 'the formation needs 1.52 m' in report.status[0].message
+    assert float(status_of(report)['target_room_m']) == pytest.approx(1.2, abs=1e-3)
+
+
 def test_a_neighbour_parked_closer_than_r_is_reported_and_the_commands_stay_safe(ros):
     """A start the scenario checks would refuse, on a real fleet: b's body
     1.3 m from a's (r = 1.5 m). The node says so, with the distance, and its

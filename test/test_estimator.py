@@ -197,3 +197,32 @@ def test_the_unguarded_update_is_the_guarded_one_bit_for_bit(monkeypatch):
                                          estimator.velocity()]))
         states.append(np.array(trace))
     assert states[0].tobytes() == states[1].tobytes()
+
+
+@pytest.mark.parametrize('noise_m', [0.0, 0.01])
+def test_the_turn_rate_is_the_targets_on_a_circle_and_nought_on_a_line(noise_m):
+    """2D at the paper's gains, 20 Hz: a target on a circle (radius 3 m,
+    0.05 m/s) gives its turn rate, a line target none; with 1 cm of position
+    noise the rate's spread stays below what a Hunter can turn at that speed
+    (|v| / R_min = 0.036 rad/s), so the feed-forward is not mostly noise."""
+    from lttconvoy_ros.core.vehicles import HUNTER_1
+    rng = np.random.default_rng(0)
+    radius, speed = 3.0, 0.05
+    omega = speed / radius
+    for turning, expected in ((True, omega), (False, 0.0)):
+        estimator = TargetVelocityEstimator(PAPER_2D)
+        rates = []
+        for k in range(0, 60 * 20 + 1):
+            t = k / 20
+            position = (radius * np.array([math.cos(omega * t), math.sin(omega * t)]) if turning
+                        else np.array([speed * t, 0.0]))
+            estimator.update(int(round(t * NS)), position + rng.normal(0.0, noise_m, 2))
+            if t > 20:
+                rates.append(estimator.turn_rate())
+        assert abs(np.mean(rates) - expected) < 0.1 * omega, (turning, np.mean(rates))
+        spread = 0.6 * speed / HUNTER_1.min_turning_radius if noise_m else 0.01 * omega
+        assert np.std(rates) < spread, (turning, np.std(rates))
+    assert TargetVelocityEstimator(PAPER_3D).turn_rate() == 0.0
+    standing = TargetVelocityEstimator(PAPER_2D)
+    feed(standing, [k / 20 for k in range(100)], lambda t: np.array([1.0, 2.0]))
+    assert standing.turn_rate() == 0.0

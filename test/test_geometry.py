@@ -86,3 +86,25 @@ def test_all_finite_finds_every_nan_and_infinity(size):
             broken[where] = bad
             assert not all_finite(broken)
     assert all_finite(np.zeros((0, 3)))
+
+
+def test_the_largest_clearance_is_the_inscribed_circles_radius_less_the_margin():
+    from lttconvoy_ros.core.geometry import Arena
+    assert Arena(((0, 0), (5, 0), (5, 5), (0, 5)), 0.3).largest_clearance() == pytest.approx(2.2)
+    assert Arena(((0, 0), (10, 0), (10, 3), (0, 3)), 0.0).largest_clearance() == pytest.approx(1.5)
+    assert Arena(((0, 0), (4, 0), (0, 3)), 0.0).largest_clearance() == pytest.approx(1.0)  # 3-4-5: r = 1
+    # Sampled: no point inside has more clearance.
+    arena = Arena(((0, 0), (6, 1), (5, 4), (1, 5)), 0.2)
+    grid = np.stack(np.meshgrid(np.linspace(0, 6, 121), np.linspace(0, 5, 101)), axis=-1).reshape(-1, 2)
+    assert arena.largest_clearance() >= float(arena.clearance(grid).max()) - 1e-9
+    assert arena.largest_clearance() <= float(arena.clearance(grid).max()) + 0.05
+
+
+def test_walls_that_leave_the_ring_no_room_anywhere_are_said_with_the_room_it_needs():
+    from lttconvoy_ros.core.geometry import Arena
+    from lttconvoy_ros.core.qp.standoff import ring_room, room_problem
+    rho, offset = 1.316, 0.2
+    assert ring_room(rho, offset) == pytest.approx(1.516)
+    assert room_problem(Arena(((0, 0), (5, 0), (5, 5), (0, 5)), 0.3), rho, offset) is None
+    said = room_problem(Arena(((0, 0), (3.6, 0), (3.6, 3.6), (0, 3.6)), 0.3), rho, offset)
+    assert said is not None and 'at most 1.50 m' in said and 'needs 1.52 m' in said

@@ -160,3 +160,17 @@ def test_a_car_that_cannot_stay_safe_forwards_backs_away_if_it_may():
     # Without reversing it can only do its least-bad forward command, and says so.
     stuck = car(can_reverse=False).step([0.0, 0.0], np.zeros((0, 2)), target, [-0.1, 0.0], heading=0.0)
     assert stuck.fallback and 'steering QP' in stuck.reason and executable(stuck.u, 0.0, can_reverse=False)
+
+
+def test_a_car_in_its_place_on_a_turning_target_turns_with_it():
+    """Kanayama's feed-forward omega_r: a car on its reference, aligned with
+    the target's travel, turns at the target's rate (no heading error needed
+    to turn); the rate given as none, it would not turn at all."""
+    rho, speed, rate = 1.3, 0.05, 0.015
+    for turn_rates, expected in ((np.array([rate]), rate), (None, 0.0)):
+        steering = Steering(np.arange(1), np.zeros(1), np.full(1, L / R_MIN), np.ones(1, dtype=bool), np.ones(1),
+                            turn_rates)
+        given = TrackingInput(np.array([[0.0, -rho]]), np.zeros((1, 2)), np.array([[speed, 0.0]]), np.zeros((1, 2)),
+                              rho)
+        v, omega = unicycle_command(tracking_reference(steering, given, L, 0.2)[0], 0.0, L)
+        assert v == pytest.approx(speed) and omega == pytest.approx(expected, abs=1e-12)

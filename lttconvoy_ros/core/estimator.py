@@ -30,6 +30,7 @@ dynamics (and their convergence) are untouched.
 
 from __future__ import annotations
 
+from collections import deque
 from functools import lru_cache
 
 import numpy as np
@@ -44,6 +45,12 @@ from .profiling import ESTIMATOR, timed
 # a node's estimator step); beyond it the guarded update, whose overflow
 # restarts the estimate.
 UNGUARDED_MAGNITUDE = 1e100
+# turn_rate(): the window v_hat's turn is fitted over (s: long against the
+# measurement noise, short against a car's heading dynamics, tens of seconds;
+# its lag on a changing turn is half of it), and the speed (m/s) below which
+# a direction of travel is noise.
+TURN_WINDOW_S = 4.0
+TURN_MIN_SPEED_MPS = 0.01
 
 
 def small_expm(matrix: np.ndarray) -> np.ndarray:
@@ -158,6 +165,7 @@ class TargetVelocityEstimator:
         self._last_stamp_ns = None
         self._known_velocity = None
         self._clamped: np.ndarray | None = None  # velocity(), until the next measurement
+        self._recent: deque[tuple[int, np.ndarray]] = deque()  # (stamp ns, v_hat) over TURN_WINDOW_S
 
     @timed(ESTIMATOR)
     def update(self, stamp_ns: int, position: object, known_velocity: object | None = None) -> bool:
@@ -193,6 +201,10 @@ class TargetVelocityEstimator:
         self._last_stamp_ns = stamp_ns
         self._known_velocity = velocity
         self._clamped = None
+        if n == 2:
+            self._recent.append((stamp_ns, self._state[1].copy()))
+            while len(self._recent) > 2 and stamp_ns - self._recent[1][0] >= TURN_WINDOW_S * 1e9:
+                self._recent.popleft()
         return True
 
     def _transition(self, step_ns: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -232,6 +244,25 @@ class TargetVelocityEstimator:
         if self._state is None or self._known_velocity is not None:
             return np.zeros(self.params.dimension)
         return self._state[2].copy()
+
+    def turn_rate(self) -> float:
+        """The target's estimated turn rate (rad/s, 2D, counter-clockwise
+        positive): the least-squares slope of v_hat's direction over the last
+        ``TURN_WINDOW_S`` of measurements (a fit over a window, not a
+        per-step difference: the direction's change per step is mostly the
+        measurement noise, amplified by 1 / |v_hat|). 0 in 3D, with a known
+        velocity, below ``TURN_MIN_SPEED_MPS`` or before half a window of
+        measurements."""
+        if self.params.dimension != 2 or self._known_velocity is not None or len(self._recent) < 3:
+            return 0.0
+        stamps = np.array([stamp for stamp, _ in self._recent], dtype=float) * 1e-9
+        velocities = np.array([velocity for _, velocity in self._recent])
+        if stamps[-1] - stamps[0] < 0.5 * TURN_WINDOW_S or \
+                float(np.min(np.einsum('ij,ij->i', velocities, velocities))) < TURN_MIN_SPEED_MPS ** 2:
+            return 0.0
+        directions = np.unwrap(np.arctan2(velocities[:, 1], velocities[:, 0]))
+        t = stamps - stamps.mean()
+        return float(t @ (directions - directions.mean()) / (t @ t))
 
     def position(self) -> np.ndarray:
         """The observer's x_hat, metres."""

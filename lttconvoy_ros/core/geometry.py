@@ -208,6 +208,27 @@ class Arena:
         xy = np.asarray(points, dtype=float)[..., :2]
         return np.min(self.offsets - xy @ self.normals.T, axis=-1) - self.margin
 
+    def largest_clearance(self) -> float:
+        """The most :meth:`clearance` any point has (m): the radius of the
+        largest circle inside the walls, less the margin. Its centre is as far
+        from three walls (two, parallel, and a third for a strip), so every
+        triple of walls is solved for the point equally far from them, and the
+        best one inside taken (a linear programme, exact, without a solver)."""
+        normals, offsets = self.normals, self.offsets
+        best = -math.inf
+        count = len(offsets)
+        for a in range(count):
+            for b in range(a + 1, count):
+                for c in range(b + 1, count):
+                    walls = [a, b, c]
+                    system = np.hstack([normals[walls], np.ones((3, 1))])
+                    if abs(np.linalg.det(system)) < 1e-12:
+                        continue
+                    x, y, radius = np.linalg.solve(system, offsets[walls])
+                    if np.all(offsets - normals @ np.array([x, y]) >= radius - 1e-9):
+                        best = max(best, float(radius))
+        return best - self.margin
+
     def to_flat(self) -> list[float]:
         return [c for vertex in self.vertices for c in vertex]
 

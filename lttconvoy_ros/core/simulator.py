@@ -298,6 +298,9 @@ def _step(fleet: _Fleet, controller: FleetController, series: _Series, k: int, l
         if others.ndim == 3:
             velocities = velocities.reshape(runs, count, n)[run_w]
     steering = _steering(fleet, working)
+    if steering is not None:
+        turn_rates = np.array([estimator.turn_rate() for estimator in fleet.estimators])[fleet.path_of_run[run_w]]
+        steering.turn_rates = turn_rates[steering.robots]
     result = controller.step(points[working], others, kinds, x_d[run_w], v_hats,
                              centroid=centroid, slots=working, body=body, steering=steering,
                              other_velocities=velocities, bodies=_body_poses(fleet, working, others, body))

@@ -48,6 +48,7 @@ from ..core.geometry import arena_from_flat
 from ..core.nid import lookahead_point, vehicle_command
 from ..core.params import check
 from ..core.qp import ConvoyController
+from ..core.qp.standoff import ring_room, room_problem
 from ..core.vocabulary import RobotModel
 from ..core.watchdogs import FrozenOdometryDetector, PublishSchedule, StartupWait, StepSchedule
 from ..recording import schema
@@ -128,7 +129,7 @@ class ConvoyNode(Node):
             problems.append(str(exc))
         if problems:
             raise NodeStartError('convoy_node: cannot start: ' + '; '.join(problems))
-        for warning in check(self.params, len(self.obstacles)).warnings:
+        for warning in self._warnings():
             self.get_logger().warning(warning)
         self.car_like = frozenset(name for name, m in models.items() if m == RobotModel.CAR_LIKE)
         self.view = FleetView(self.robot, fleet, self._view_limits(), input_limit=self.params.input_limit)
@@ -336,9 +337,19 @@ class ConvoyNode(Node):
         self._reset_core()
         if not restart_estimator:
             self.estimator = estimator
-        for warning in check(self.params, len(self.obstacles)).warnings:
+        for warning in self._warnings():
             self.get_logger().warning(warning)
         self.get_logger().info(f'parameters changed: { {p.name: p.value for p in changes} }')
+
+    def _warnings(self) -> list[str]:
+        """What the parameters allow but a user should hear of: the checks'
+        warnings, and walls that give the standoff ring no room anywhere."""
+        warnings = list(check(self.params, len(self.obstacles)).warnings)
+        if self.ring_room is not None and self.arena is not None:
+            problem = room_problem(self.arena, self.controller.standoff_radius, max(self.offsets.values()))
+            if problem:
+                warnings.append(problem)
+        return warnings
 
     def _view_limits(self) -> ViewLimits:
         return ViewLimits(**self._timeouts, speed_bounds=self._speed_bounds(),
@@ -353,6 +364,9 @@ class ConvoyNode(Node):
                                            can_reverse=self.limits.can_reverse)
         # A new estimator starts again from the next target message.
         self.estimator = TargetVelocityEstimator(self.params)
+        # Inside walls: the room (m, beyond the margin) the standoff ring needs around the target.
+        self.ring_room = (ring_room(self.controller.standoff_radius, max(self.offsets.values()))
+                          if self.arena is not None and self.params.standoff else None)
 
     def _watchdog(self) -> None:
         if self.schedule.due_on_timer(self._now_s()):
@@ -395,14 +409,16 @@ class ConvoyNode(Node):
         stale, passive = seen.stale, seen.passive
         stamp = self.get_clock().now().nanoseconds
         v_hat = self.estimator.velocity()
+        target = self.estimator.predicted_target(stamp)
         try:
-            result = self.controller.step(position, seen.moving, self.estimator.predicted_target(stamp), v_hat,
+            result = self.controller.step(position, seen.moving, target, v_hat,
                                           static_neighbours=seen.static, offsets=seen.offsets,
                                           centroid=seen.centroid(position) if self.params.standoff else None,
                                           static_velocities=seen.static_velocities, heading=own.yaw,
                                           neighbour_velocities=seen.moving_velocities, own_body=own.position,
                                           neighbour_bodies=seen.bodies, neighbour_reach=seen.reach,
-                                          neighbour_headings=seen.headings)
+                                          neighbour_headings=seen.headings,
+                                          target_turn_rate=self.estimator.turn_rate())
         except ConvoyError as exc:  # validated inputs: should not happen, never crash
             self.estimator.reset()  # whatever went wrong, the estimate starts again from the next pose
             return self._stop(NodeState.CONTROL_ERROR, DiagnosticLevel.ERROR, f'control step failed: {exc}', ages)
@@ -421,10 +437,14 @@ class ConvoyNode(Node):
         self._send_fleet_state(now_s, u_star)
         if self._report_due:
             self.out.v_hat.publish(write_vector(stamp, self.world_frame, _padded(v_hat)))
+        closest = seen.closest_body_m(own.position)
+        room = None if self.ring_room is None or self.arena is None else float(self.arena.clearance(target))
+
         def values() -> dict[str, str]:  # built only when published
             return {**schema.diagnostic_values(result.slack, result.min_barrier, result.fallback, result.reason,
                                                result.status),
                     Key.CLOSEST_BODY_M: f'{closest:.4f}',
+                    **({Key.TARGET_ROOM_M: f'{room:.3f}'} if room is not None else {}),
                     Key.STALE_NEIGHBOURS: ','.join(stale), Key.NOT_COOPERATING: ','.join(passive),
                     Key.ACTIVE: ','.join(result.active), Key.SOLVE_TIME_US: f'{result.solve_time_s * 1e6:.1f}',
                     # This tick's compute time, and how old the own odometry it used was when the command left.
@@ -433,19 +453,23 @@ class ConvoyNode(Node):
                     **({Key.FULL_RATE: ','.join(self.link.full_rate),
                         Key.FULL_RATE_SUBSCRIBERS: str(self.link.state_pub.get_subscription_count())}
                        if self.link.state_pub is not None and self.transport.summary_period_s else {})}
-        verdict = self._verdict(result.fallback, result.reason, closest := seen.closest_body_m(own.position), stale)
+        verdict = self._verdict(result.fallback, result.reason, closest, stale, room)
         self._report(*verdict, ages, result.fallback, values)
 
     def _verdict(self, fallback: bool, reason: str, closest_body_m: float,
-                 stale: list[str]) -> tuple[DiagnosticLevel, str]:
+                 stale: list[str], room_m: float | None) -> tuple[DiagnosticLevel, str]:
         """A running tick's level and message: a fallback's reason first, then
         bodies closer than r (parked too close, or after a lag: the body rows
-        ask the bases to part), then stale neighbours."""
+        ask the bases to part), then a target too near the walls for the
+        standoff ring, then stale neighbours."""
         r = self.params.collision_radius
         if fallback:
             return DiagnosticLevel.WARN, reason
         if closest_body_m < r:
             return DiagnosticLevel.WARN, f'bodies closer than r = {r} m: {closest_body_m:.3f} m, moving apart'
+        if room_m is not None and self.ring_room is not None and room_m < self.ring_room:
+            return DiagnosticLevel.WARN, (f'too little room: the target is {room_m:.2f} m from a wall (beyond '
+                                          f'arena_margin), the formation needs {self.ring_room:.2f} m')
         if stale:
             return DiagnosticLevel.WARN, f'stale neighbours: {stale}'
         return DiagnosticLevel.OK, 'ok'

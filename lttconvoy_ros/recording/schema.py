@@ -176,6 +176,9 @@ class DiagnosticKey:
     """With a fleet summary: the subscriptions to this robot's full-rate fleet state (a recorder's too)."""
     CLOSEST_BODY_M = 'closest_body_m'
     """The nearest neighbour's body as heard, less how far it may have moved since (m); below r it is reported."""
+    TARGET_ROOM_M = 'target_room_m'
+    """Inside walls: how far the target is from the nearest wall beyond arena_margin (m); below what the
+    standoff ring needs (rho + the look-ahead) it is reported."""
     ACTIVE = 'active'
     SOLVE_TIME_US = 'solve_time_us'
     TICK_US = 'tick_us'

@@ -119,7 +119,7 @@ class ConvoyController:
              static_velocities: object | None = None, heading: float | None = None,
              neighbour_velocities: object | None = None, own_body: object | None = None,
              neighbour_bodies: object | None = None, neighbour_reach: object | None = None,
-             neighbour_headings: object | None = None) -> StepResult:
+             neighbour_headings: object | None = None, target_turn_rate: float = 0.0) -> StepResult:
         """Solve the QP for one robot.
 
         position: (n,) own position, metres; neighbours: (K, n) other working
@@ -139,7 +139,10 @@ class ConvoyController:
         (K + S, 2) m, moving then static, and neighbour_reach (K + S,) m:
         where the bodies (base_link) are and how far each other may have
         moved since it was heard, and neighbour_headings (K + S,) rad, for
-        a planar robot's body rows (.bodies; default: none). Raises ConvoyInputError on NaN/inf or wrong shapes.
+        a planar robot's body rows (.bodies; default: none);
+        target_turn_rate: rad/s, the target's estimated turn rate
+        (TargetVelocityEstimator.turn_rate), a car-like robot's tracking
+        feed-forward. Raises ConvoyInputError on NaN/inf or wrong shapes.
 
         Long because every argument is checked and shaped here, at the edge,
         before the batched step that trusts them.
@@ -173,7 +176,7 @@ class ConvoyController:
                 velocities[:len(moving)] = as_points(neighbour_velocities, n, 'neighbour velocities')
             if static_velocities is not None and len(static):
                 velocities[len(moving):] = as_points(static_velocities, n, 'static neighbour velocities')
-        steering = self._steering_at(heading)
+        steering = self._steering_at(heading, target_turn_rate)
         bodies = self._body_poses(own_body, heading, neighbour_bodies, neighbour_reach, neighbour_headings,
                                   len(others))
         out = self.fleet.step(x[None, :], others, kinds, x_d, v_hat[None, :], c_bar, check_inputs=False, body=body,
@@ -200,11 +203,15 @@ class ConvoyController:
         own = np.asarray(own_body, dtype=float).reshape(-1)[:2]
         return BodyPoses(own[None, :], np.array([heading]), others, reach, theirs)
 
-    def _steering_at(self, heading: float | None) -> Steering | None:
-        """This robot's steering state at ``heading`` (rad); None unless car-like."""
+    def _steering_at(self, heading: float | None, turn_rate: float) -> Steering | None:
+        """This robot's steering state at ``heading`` (rad), the target
+        turning at ``turn_rate`` (rad/s); None unless car-like."""
         steering = self._steering
         if steering is not None:
             if heading is None or not math.isfinite(heading):
                 raise ConvoyInputError(f'a car-like robot needs a finite heading (rad), got {heading!r}')
+            if not math.isfinite(turn_rate):
+                raise ConvoyInputError(f'the target turn rate must be finite (rad/s), got {turn_rate!r}')
             steering.headings[0] = heading
+            steering.turn_rates = np.array([float(turn_rate)])
         return steering

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..geometry import Arena
 from ..params import ConvoyParams
 
 # Derived standoff radius: neighbours on the circle 1.2 r apart (room to spread).
@@ -68,3 +69,22 @@ def working_radii(params: ConvoyParams, working_counts: np.ndarray,
            else _standoff_radius(params, count, spacing))
     rho_min = np.full(count.shape, params.keepout_radius) if params.keepout_radius else rho / 2
     return rho, rho_min
+
+
+def ring_room(rho: float, body_offset: float) -> float:
+    """How far (m, beyond the arena margin) the walls must be from the target
+    for the standoff ring to fit around it: rho, plus how far a body sits
+    from its controlled point on the ring."""
+    return float(rho) + float(body_offset)
+
+
+def room_problem(arena: Arena, rho: float, body_offset: float) -> str | None:
+    """Why the walls leave the standoff ring no place at all (a sentence
+    with the room it needs and the most they give), or None."""
+    needed, most = ring_room(rho, body_offset), arena.largest_clearance()
+    if most >= needed:
+        return None
+    return (f'the walls leave at most {most:.2f} m around any point (beyond arena_margin {arena.margin:g} m), '
+            f'the standoff ring needs {needed:.2f} m around the target (rho {rho:.2f} m + {body_offset:g} m from a '
+            'controlled point to its body): no target path inside them gives the formation room; enlarge the '
+            'arena, or lower collision_radius or standoff_radius')

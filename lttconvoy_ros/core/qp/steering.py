@@ -86,6 +86,9 @@ class Steering:
     """(S,) bool."""
     directions: np.ndarray
     """(S,) +1 forward, -1 backward: the last step's on the way in, this step's on the way out."""
+    turn_rates: np.ndarray | None = None
+    """(S,) rad/s: the target's estimated turn rate (.estimator), the
+    tracking law's feed-forward omega_r; None for 0."""
 
 
 @dataclass(frozen=True)
@@ -180,8 +183,11 @@ def tracking_reference(steering: Steering, given: TrackingInput, lookahead: floa
                      np.minimum(TURN_SPEED_RATIO * speed_limit, reference_speed))
     turning = floor * np.abs(np.sin(heading_error))
     v = np.where(v < 0, np.minimum(v, -turning), np.maximum(v, turning))
-    omega = reference_speed * (ACROSS_GAIN_TIMES_RMIN_SQ * across / radius ** 2
-                               + HEADING_GAIN_TIMES_RMIN * np.sin(heading_error) / radius)
+    # Kanayama's omega_r: the reference turns with the target, so a car on a
+    # turning target holds its place without a standing heading error.
+    feed_forward = 0.0 if steering.turn_rates is None else np.where(moving, steering.turn_rates, 0.0)
+    omega = feed_forward + reference_speed * (ACROSS_GAIN_TIMES_RMIN_SQ * across / radius ** 2
+                                              + HEADING_GAIN_TIMES_RMIN * np.sin(heading_error) / radius)
     v = np.clip(v, np.where(steering.can_reverse, -speed_limit, 0.0), speed_limit)
     omega = np.clip(omega, -np.abs(v) / radius, np.abs(v) / radius)
     direction = np.where(mirrored, -1.0, 1.0)
