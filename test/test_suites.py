@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from lttconvoy_ros.core.errors import ScenarioError
@@ -53,3 +54,41 @@ def test_a_depot_start_parks_the_bodies_just_over_r_apart_with_their_points_insi
         inside += point_gaps.min() < r + 2 * lookahead
         assert sum(robot.model == 'car_like' for robot in scenario.robots) == case.cars
     assert inside >= len(cases) // 2  # most depots start inside the points' barrier: the class the body rows are for
+
+
+def test_the_paper_fleet_suite_draws_every_fleet_target_and_variant_the_way_it_says():
+    """Hunters (the first robots) and Scouts, all-car fleets; line, standing
+    and circle targets; breakdowns, posts and walls: every case builds,
+    deterministic in its seed, on the node's defaults, with its starts
+    outside the points' barrier, a circle a car can follow, walls with the
+    ring's room around the whole path."""
+    from lttconvoy_ros.core.geometry import Arena
+    from lttconvoy_ros.core.qp.standoff import ring_room, standoff_radii
+    from lttconvoy_ros.core.vehicles import HUNTER_1
+    from lttconvoy_ros.experiments.paper_fleet import build_paper_fleet, paper_fleet_cases, paper_fleet_params
+
+    cases = paper_fleet_cases()
+    assert len(cases) == 63 and len({case.name for case in cases}) == 63
+    assert {case.cars for case in cases if case.cars == case.robots} == {3, 4}
+    params = paper_fleet_params()
+    assert params.sensing_radius == pytest.approx(4.4) and params.standoff
+    for case in cases:
+        scenario = build_paper_fleet(case, seed=2)
+        assert scenario == build_paper_fleet(case, seed=2)
+        models = [robot.model for robot in scenario.robots]
+        assert models == ['car_like'] * case.cars + ['unicycle'] * (case.robots - case.cars)
+        bodies = np.array([robot.position for robot in scenario.robots])
+        headings = np.array([robot.heading for robot in scenario.robots])
+        points = bodies + params.lookahead * np.stack([np.cos(headings), np.sin(headings)], axis=1)
+        gaps = np.linalg.norm(points[:, None] - points[None], axis=-1)[np.triu_indices(case.robots, 1)]
+        assert gaps.min() >= params.collision_radius + 2 * params.lookahead
+        rho, _ = standoff_radii(params, case.robots, params.lookahead)
+        target = scenario.target
+        if case.target == 'circle':
+            assert target.radius >= HUNTER_1.min_turning_radius + rho
+        assert (len(scenario.breakdowns) == 1) == (case.variant == 'breakdown')
+        assert (len(scenario.obstacles) == 1) == (case.variant == 'post')
+        if case.variant == 'walls':
+            assert isinstance(scenario.arena, Arena)
+            path = np.array([target.position(t)[:2] for t in np.linspace(0, scenario.duration_s, 50)])
+            assert scenario.arena.clearance(path).min() >= ring_room(rho, params.lookahead)

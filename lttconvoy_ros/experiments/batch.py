@@ -63,6 +63,7 @@ from ..core.vehicles import MODEL_LIMITS, reference_offset
 from ..core.vocabulary import RobotModel
 from .depot import DepotCase, build_depot, depot_duration_s
 from .generalization import GeneralCase, run_general
+from .paper_fleet import PaperFleetCase, build_paper_fleet, paper_fleet_duration_s
 from .suites import load_suite
 from .wide_fleets import WideCase, build_wide, wide_duration_s
 
@@ -249,7 +250,7 @@ def run_one(case: Case, seed: int, formulation: str,
     return run_many(case, [seed], formulation, criteria)[0]
 
 
-def run_many(case: Case | GeneralCase | WideCase | DepotCase, seeds: Sequence[int], formulation: str,
+def run_many(case: Case | GeneralCase | WideCase | DepotCase | PaperFleetCase, seeds: Sequence[int], formulation: str,
              criteria: SuccessCriteria = SuccessCriteria()) -> list[dict[str, Any]]:
     """Simulate the runs of one case side by side (:func:`simulate_many`; each
     run is independent) and judge each; JSON-ready records in seed order.
@@ -261,6 +262,8 @@ def run_many(case: Case | GeneralCase | WideCase | DepotCase, seeds: Sequence[in
         scenarios = [build_wide(case, seed) for seed in seeds]
     elif isinstance(case, DepotCase):
         scenarios = [build_depot(case, seed) for seed in seeds]
+    elif isinstance(case, PaperFleetCase):
+        scenarios = [build_paper_fleet(case, seed) for seed in seeds]
     else:
         scenarios = [build_scenario(case, seed, formulation) for seed in seeds]
     results = simulate_many(scenarios)
@@ -378,12 +381,14 @@ def run_batch(cases: Sequence[Case | GeneralCase], seeds: Sequence[int], formula
     return [record for index in sorted(finished) for record in finished[index]]
 
 
-def _cost(case: Case | GeneralCase | WideCase | DepotCase, formulation: str) -> float:
+def _cost(case: Case | GeneralCase | WideCase | DepotCase | PaperFleetCase, formulation: str) -> float:
     """Robot-steps of one run, roughly (the generalization cases draw theirs)."""
     if isinstance(case, WideCase):
         return case.robots * wide_duration_s(case) * 20.0
     if isinstance(case, DepotCase):
         return case.robots * depot_duration_s(case) * 20.0
+    if isinstance(case, PaperFleetCase):
+        return case.robots * paper_fleet_duration_s(case) * 20.0
     if isinstance(case, GeneralCase):
         return 6 * (200 * 20 if case.dimension == 2 else 30 * 50)
     return case.robots * case_duration_s(case) * case_params(case, formulation).control_rate_hz

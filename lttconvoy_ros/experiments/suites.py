@@ -19,6 +19,9 @@ SUITE_KEYS = {
     'wide': {'counts', 'target_speed_mps', 'settle_s', 'area_per_robot_m2', 'network'},
     'depot': {'robots', 'cars', 'layouts', 'headings', 'targets', 'gap_m', 'target_distance_m', 'target_speed_mps',
               'settle_s'},
+    'paper_fleet': {'fleets', 'targets', 'speed_mps', 'circle_room_m', 'start_distance_m', 'start_box_m',
+                    'spacing_extra_m', 'breakdown_s', 'post_s', 'post_radius_m', 'wall_room_m', 'wall_margin_m',
+                    'settle_s'},
 }
 """Each suite's keys."""
 
