@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from pathlib import Path
@@ -32,6 +33,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--target-topic', default=schema.TARGET_POSE_TOPIC,
                         help='target topic (PoseStamped or Odometry)')
     parser.add_argument('--dimension', type=int, choices=(2, 3), help='default: from the data')
+    parser.add_argument('--actuation', metavar='ROBOT', help="instead of the convoy: a car-like base's "
+                        'acceleration and steering limits read off its odometry in the recording (drive it with '
+                        'speed and full-lock steps first: lttconvoy_ros.analysis.actuation)')
+    parser.add_argument('--wheelbase', type=float, default=0.65, help='--actuation: the base\'s wheelbase, m '
+                        '(default 0.65, the Hunter 1.0)')
     parser.add_argument('--json', action='store_true', help='print report.json on stdout')
     parser.add_argument('--strict', action='store_true', help='exit 1 if any objective fails')
     return parser
@@ -45,7 +51,33 @@ def main(argv: Sequence[str] | None = None) -> int:
     return run_cli('lttconvoy-analyze', lambda: _run(args))
 
 
+def _actuation(args: argparse.Namespace) -> int:
+    from ..analysis.actuation import estimate_actuation
+    from ..core.errors import RecordingError
+    from ..recording.reader import read_recording
+
+    topic = args.odom_pattern.format(robot=args.actuation)
+    entry = read_recording(args.path, args.run).topics.get(topic)
+    if entry is None or not entry.messages:
+        raise RecordingError(f'{args.path}: no odometry on {topic}')
+    times = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in entry.messages]
+    order = sorted(range(len(times)), key=times.__getitem__)
+    limits = estimate_actuation([times[k] for k in order], [entry.messages[k].twist.twist.linear.x for k in order],
+                                [entry.messages[k].twist.twist.angular.z for k in order], args.wheelbase)
+    if args.json:
+        print(json.dumps(dataclasses.asdict(limits)))
+    else:
+        print(f'{args.actuation}: max_acceleration {limits.max_acceleration:.3f} m/s^2, max_steering_rate '
+              f'{limits.max_steering_rate:.3f} rad/s, max_steering_angle {limits.max_steering_angle:.3f} rad\n'
+              f'simulated base: fake_robot -p max_acceleration:={limits.max_acceleration:.3f} '
+              f'-p max_steering_rate:={limits.max_steering_rate:.3f} '
+              f'-p max_steering_angle:={limits.max_steering_angle:.3f}')
+    return 0
+
+
 def _run(args: argparse.Namespace) -> int:
+    if args.actuation:
+        return _actuation(args)
     from ..analysis.replay import load_run
     from ..analysis.report import analyze, compare
 
