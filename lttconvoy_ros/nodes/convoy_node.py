@@ -411,14 +411,7 @@ class ConvoyNode(Node):
         v_hat = self.estimator.velocity()
         target = self.estimator.predicted_target(stamp)
         try:
-            result = self.controller.step(position, seen.moving, target, v_hat,
-                                          static_neighbours=seen.static, offsets=seen.offsets,
-                                          centroid=seen.centroid(position) if self.params.standoff else None,
-                                          static_velocities=seen.static_velocities, heading=own.yaw,
-                                          neighbour_velocities=seen.moving_velocities, own_body=own.position,
-                                          neighbour_bodies=seen.bodies, neighbour_reach=seen.reach,
-                                          neighbour_headings=seen.headings,
-                                          target_turn_rate=self.estimator.turn_rate())
+            result = self._control_step(own, position, seen, target, v_hat)
         except ConvoyError as exc:  # validated inputs: should not happen, never crash
             self.estimator.reset()  # whatever went wrong, the estimate starts again from the next pose
             return self._stop(NodeState.CONTROL_ERROR, DiagnosticLevel.ERROR, f'control step failed: {exc}', ages)
@@ -455,6 +448,17 @@ class ConvoyNode(Node):
                        if self.link.state_pub is not None and self.transport.summary_period_s else {})}
         verdict = self._verdict(result.fallback, result.reason, closest, stale, room)
         self._report(*verdict, ages, result.fallback, values)
+
+    def _control_step(self, own: Track, position: np.ndarray, seen: Any, target: np.ndarray,
+                      v_hat: np.ndarray) -> Any:
+        """The controller's step on this tick's view of the fleet (``seen``: the fleet view's neighbours)."""
+        return self.controller.step(position, seen.moving, target, v_hat, static_neighbours=seen.static,
+                                    offsets=seen.offsets,
+                                    centroid=seen.centroid(position) if self.params.standoff else None,
+                                    static_velocities=seen.static_velocities, heading=own.yaw,
+                                    neighbour_velocities=seen.moving_velocities, own_body=own.position,
+                                    neighbour_bodies=seen.bodies, neighbour_reach=seen.reach,
+                                    neighbour_headings=seen.headings, target_turn_rate=self.estimator.turn_rate())
 
     def _verdict(self, fallback: bool, reason: str, closest_body_m: float,
                  stale: list[str], room_m: float | None) -> tuple[DiagnosticLevel, str]:
