@@ -92,3 +92,16 @@ def test_the_paper_fleet_suite_draws_every_fleet_target_and_variant_the_way_it_s
             assert isinstance(scenario.arena, Arena)
             path = np.array([target.position(t)[:2] for t in np.linspace(0, scenario.duration_s, 50)])
             assert scenario.arena.clearance(path).min() >= ring_room(rho, params.lookahead)
+
+
+def test_a_paper_fleet_case_with_a_post_of_each_seeds_own_runs_and_is_judged():
+    """Posts and walls are drawn per seed, so those seeds run one by one (the
+    others side by side): two seeds of the smallest such case, judged."""
+    from lttconvoy_ros.experiments.batch import run_many
+    from lttconvoy_ros.experiments.paper_fleet import paper_fleet_cases
+
+    case = next(c for c in paper_fleet_cases() if c.variant == 'walls' and c.robots == 3 and c.target == 'line')
+    records = run_many(case, [0, 1], 'standoff')
+    assert [r['seed'] for r in records] == [0, 1]
+    assert all({'ordering', 'collision', 'arena', 'steering'} <= set(r['checks']) for r in records)
+    assert all(r['checks']['collision'] and r['checks']['arena'] for r in records)

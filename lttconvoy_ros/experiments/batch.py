@@ -58,7 +58,7 @@ from ..core.params import PAPER_3D, ConvoyParams
 from ..core.qp import standoff_radii
 from ..core.qp.standoff import working_radii
 from ..core.scenarios import Breakdown, RobotSpec, Scenario, TargetMotion
-from ..core.simulator import SimResult, simulate_many
+from ..core.simulator import SimResult, simulate, simulate_many
 from ..core.vehicles import MODEL_LIMITS, reference_offset
 from ..core.vocabulary import RobotModel
 from .depot import DepotCase, build_depot, depot_duration_s
@@ -266,7 +266,10 @@ def run_many(case: Case | GeneralCase | WideCase | DepotCase | PaperFleetCase, s
         scenarios = [build_paper_fleet(case, seed) for seed in seeds]
     else:
         scenarios = [build_scenario(case, seed, formulation) for seed in seeds]
-    results = simulate_many(scenarios)
+    if isinstance(case, PaperFleetCase) and case.variant in ('post', 'walls'):
+        results = [simulate(scenario) for scenario in scenarios]  # a post and walls of each seed's own
+    else:
+        results = simulate_many(scenarios)
     return [judge(case.name, seed, formulation, result, criteria) for seed, result in zip(seeds, results, strict=True)]
 
 
