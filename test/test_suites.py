@@ -68,7 +68,8 @@ def test_the_paper_fleet_suite_draws_every_fleet_target_and_variant_the_way_it_s
     from lttconvoy_ros.experiments.paper_fleet import build_paper_fleet, paper_fleet_cases, paper_fleet_params
 
     cases = paper_fleet_cases()
-    assert len(cases) == 63 and len({case.name for case in cases}) == 63
+    assert len(cases) == 61 and len({case.name for case in cases}) == 61
+    assert all(case.robots >= 4 for case in cases if case.variant == 'breakdown')
     assert {case.cars for case in cases if case.cars == case.robots} == {3, 4}
     params = paper_fleet_params()
     assert params.sensing_radius == pytest.approx(4.4) and params.standoff

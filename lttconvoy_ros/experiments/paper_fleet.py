@@ -14,7 +14,8 @@ target and a variant; everything else is drawn per seed:
   'circle' (the same speeds, a radius from ``circle_room_m`` beyond R_min +
   rho, so that a car in its place on the ring can follow it);
 * variants: 'plain'; 'breakdown' (one robot, any, stops for good at a time
-  drawn in ``breakdown_s``); 'post' (an obstacle of radius ``post_radius_m``
+  drawn in ``breakdown_s``; fleets of 4 or more, so that the survivors can
+  still hold the target inside their hull); 'post' (an obstacle of radius ``post_radius_m``
   on the target's path, met ``post_s`` after the start, or up to twice as
   late where the path runs among the starts); 'walls' (a
   rectangle around the starts and the target's whole path, with the room the
@@ -65,10 +66,15 @@ class PaperFleetCase:
         return f'paper fleet, {fleet}, {self.target}'
 
 
+# A breakdown leaves N - 1 robots: Objective 1 (the target strictly inside
+# their hull) needs N - 1 >= n + 1 = 3 of them.
+MIN_ROBOTS_FOR_BREAKDOWN = 4
+
+
 def paper_fleet_cases() -> list[PaperFleetCase]:
     return [PaperFleetCase(int(robots), int(cars), str(target), str(variant))
             for robots, cars in _SUITE['fleets'] for target, variants in _SUITE['targets'].items()
-            for variant in variants]
+            for variant in variants if variant != 'breakdown' or robots >= MIN_ROBOTS_FOR_BREAKDOWN]
 
 
 def paper_fleet_params() -> ConvoyParams:
