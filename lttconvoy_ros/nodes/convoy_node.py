@@ -132,6 +132,7 @@ class ConvoyNode(Node):
         for warning in self._warnings():
             self.get_logger().warning(warning)
         self.car_like = frozenset(name for name, m in models.items() if m == RobotModel.CAR_LIKE)
+        self._car = self.model == RobotModel.CAR_LIKE
         self.view = FleetView(self.robot, fleet, self._view_limits(), input_limit=self.params.input_limit)
         self.schedule = StepSchedule(self.params.control_period_s)
         self.frozen = FrozenOdometryDetector(g('frozen_odom_timeout_s'), self.params.input_limit)
@@ -458,7 +459,9 @@ class ConvoyNode(Node):
                                     static_velocities=seen.static_velocities, heading=own.yaw,
                                     neighbour_velocities=seen.moving_velocities, own_body=own.position,
                                     neighbour_bodies=seen.bodies, neighbour_reach=seen.reach,
-                                    neighbour_headings=seen.headings, target_turn_rate=self.estimator.turn_rate())
+                                    neighbour_headings=seen.headings,
+                                    # Only a car's tracking law uses it (a fit over 4 s of estimates).
+                                    target_turn_rate=self.estimator.turn_rate() if self._car else 0.0)
 
     def _verdict(self, fallback: bool, reason: str, closest_body_m: float,
                  stale: list[str], room_m: float | None) -> tuple[DiagnosticLevel, str]:
