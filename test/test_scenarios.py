@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from lttconvoy_ros.core.errors import ScenarioError
+from lttconvoy_ros.core.params import derived_sensing_radius
 from lttconvoy_ros.core.scenarios import (
     builtin_names,
     load_builtin,
@@ -54,10 +55,27 @@ target: {motion: static, start: [1, 1]}
         scenario_from_dict({'robot': []})
     with pytest.raises(ScenarioError, match='Assumption 3'):
         scenario_from_dict({'params': {'sensing_radius': 3.0}, 'robots': [{'position': [0, 0]}]})
+
     with pytest.raises(ScenarioError, match='not valid YAML'):
         bad = tmp_path / 'bad.yaml'
         bad.write_text('robots: [')
         load_scenario_file(bad)
+
+
+def test_a_scenario_without_sensing_radius_gets_the_radius_the_node_derives():
+    """Planar robots' bodies sit a look-ahead behind their controlled points:
+    R left out is derived as the node derives it (4.4 m with the paper's
+    numbers), not the points' 4 m, which the bodies' check would refuse."""
+    fleet = {'robot_model': 'unicycle', 'params': {'formulation': 'standoff'},
+             'robots': [{'name': 'a', 'position': [0, 0]}, {'name': 'b', 'position': [3, 0]},
+                        {'name': 'c', 'position': [0, 3]}]}
+    scenario = scenario_from_dict(fleet)
+    assert scenario.params.sensing_radius == pytest.approx(4.4)
+    assert scenario.params.sensing_radius == derived_sensing_radius(scenario.params, scenario.params.lookahead)
+    with pytest.raises(ScenarioError, match='raise R to 4.4'):            # one given is checked, not changed
+        scenario_from_dict({**fleet, 'params': {'formulation': 'standoff', 'sensing_radius': 4.0}})
+    points = scenario_from_dict({**fleet, 'robot_model': 'holonomic'})
+    assert points.params.sensing_radius == 4.0
 
 
 ARENA_SCENARIO = {

@@ -11,7 +11,7 @@ from lttconvoy_ros.core.geometry import Arena
 from lttconvoy_ros.core.nid import unicycle_command
 from lttconvoy_ros.core.params import PAPER_2D
 from lttconvoy_ros.core.qp import ConvoyController
-from lttconvoy_ros.core.qp.steering import Steering, TrackingInput, tracking_reference
+from lttconvoy_ros.core.qp.steering import Steering, TrackingInput, reference_points, tracking_reference
 from lttconvoy_ros.core.scenarios import load_builtin, with_overrides
 from lttconvoy_ros.core.simulator import simulate
 from lttconvoy_ros.core.vehicles import HUNTER_1, SteeringActuator
@@ -88,8 +88,9 @@ def test_the_tracking_law_aligns_with_the_target_and_reverses_only_when_far_behi
 
 def test_at_a_standing_target_a_car_drives_to_the_sphere_from_any_heading_and_parks_on_it():
     """Kanayama's law alone gives omega = 0 at v_r = 0: a car whose heading
-    points past the sphere would never turn. It heads for the nearest point
-    of the sphere instead, turning as it goes, and stands once there."""
+    points past the sphere would never turn. It heads for the sphere instead
+    (its own bearing shifted by the centroid error), turning as it goes, and
+    stands once there with the centroid on the target."""
     rho = 1.3
     for heading in np.linspace(-math.pi, math.pi, 9):
         point, steps = np.array([6.0, 0.0]), 0
@@ -108,8 +109,37 @@ def test_at_a_standing_target_a_car_drives_to_the_sphere_from_any_heading_and_pa
             point = base + L * np.array([math.cos(heading_now), math.sin(heading_now)])
             steps += 1
         assert steps < 3000, heading  # reached the sphere
-    parked = TrackingInput(np.array([[rho, 0.0]]), np.zeros((1, 2)), np.zeros((1, 2)), np.full((1, 2), 0.3), rho)
-    assert np.allclose(tracking_reference(steering, parked, L, 0.2), 0.0)  # on the sphere: stands
+    parked = TrackingInput(np.array([[rho, 0.0]]), np.zeros((1, 2)), np.zeros((1, 2)), np.zeros((1, 2)), rho)
+    assert np.allclose(tracking_reference(steering, parked, L, 0.2), 0.0)  # on the sphere, centred: stands
+    off_centre = TrackingInput(np.array([[rho, 0.0]]), np.zeros((1, 2)), np.zeros((1, 2)),
+                               np.array([[0.0, 0.3]]), rho)
+    assert np.linalg.norm(tracking_reference(steering, off_centre, L, 0.2)) > 0.01  # the centroid off: moves
+
+
+@pytest.mark.parametrize('moving', [False, True])
+def test_a_car_reference_turns_at_most_60_degrees_round_the_target_so_its_way_clears_the_keepout(moving):
+    """A centroid error larger than the ring would put the shifted point on
+    the far side of the target; the reference is turned at most 60 degrees
+    from the car's own bearing, so the straight way to it from outside the
+    ring passes the target no closer than cos 30 degrees times the nearer
+    end (the band's inner edge 0.7 rho for a moving target, rho for a
+    standing one): outside the keep-out, rho / 2."""
+    rho, rng = 1.3, np.random.default_rng(4)
+    points = rng.uniform(-6.0, 6.0, (200, 2))
+    points = points[np.linalg.norm(points, axis=1) > 0.7 * rho]
+    errors = rng.uniform(-8.0, 8.0, points.shape)
+    velocities = np.tile([0.05, 0.0] if moving else [0.0, 0.0], (len(points), 1))
+    given = TrackingInput(points, np.zeros_like(points), velocities, errors, rho)
+    references = reference_points(given, L, np.full(len(points), moving))
+    turns = np.abs(np.angle(np.exp(1j * (np.arctan2(references[:, 1], references[:, 0])
+                                         - np.arctan2(points[:, 1], points[:, 0])))))
+    assert turns.max() <= math.pi / 3 + 1e-9 and turns.max() > math.pi / 3 - 1e-3   # the bound is reached
+    step = references - points
+    along = np.clip(np.einsum('ij,ij->i', -points, step) / np.einsum('ij,ij->i', step, step), 0.0, 1.0)
+    closest = np.linalg.norm(points + along[:, None] * step, axis=1)
+    outside = np.linalg.norm(points, axis=1) >= rho    # from inside the band the way starts inside the ring
+    inner = (0.7 if moving else 1.0) * rho
+    assert closest[outside].min() >= inner * math.cos(math.pi / 6) - 1e-9 > rho / 2
 
 
 def test_actuator_follows_commands_with_limited_rates():

@@ -18,7 +18,7 @@ from ..core.vocabulary import Formulation
 from ..fleet.isolation import ensure_isolated
 from ..fleet.runner import RECORDINGS, run_fleet
 from .common import command
-from .sim import load_scenario
+from .sim import add_target_arguments, load_scenario
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -47,6 +47,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--no-progress', action='store_true')
     parser.add_argument('--no-report', action='store_true', help='skip the replay summary and plot')
     parser.add_argument('--json', action='store_true', help='print the run summary as JSON')
+    add_target_arguments(parser)
     return parser
 
 

@@ -7,10 +7,20 @@ import json
 import sys
 from typing import Any
 
+from ..core.errors import ConvoyError
 from ..core.params import check
-from ..core.scenarios import Scenario, builtin_names, describe, load_builtin, load_scenario_file, with_overrides
+from ..core.scenarios import (
+    Scenario,
+    builtin_names,
+    describe,
+    load_builtin,
+    load_scenario_file,
+    with_overrides,
+    with_target,
+)
 from ..core.simulator import simulate
 from ..core.vocabulary import Formulation
+from ..recording.target_path import POSITION_OF, recorded_target
 from .common import command
 
 
@@ -32,6 +42,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--overwrite', action='store_true', help='replace an existing --out')
     parser.add_argument('--json', action='store_true', help='print one JSON summary object on stdout')
     parser.add_argument('--no-progress', action='store_true', help='no progress bar on stderr')
+    add_target_arguments(parser)
     return parser
 
 
@@ -70,13 +81,36 @@ def format_summary(summary: dict[str, Any]) -> str:
     return '\n'.join(lines)
 
 
+def add_target_arguments(parser: argparse.ArgumentParser) -> None:
+    """--target-recording and its companions: the scenario's target replaced
+    by a real target's path from a recording (lttconvoy-sim, lttconvoy-fleet)."""
+    group = parser.add_argument_group('a target replayed from a recording')
+    group.add_argument('--target-recording', metavar='BAG',
+                       help="any rosbag2 recording (a directory or an .mcap file) holding the target's poses")
+    group.add_argument('--target-topic', metavar='TOPIC', help='the pose topic in it (with --target-recording)')
+    group.add_argument('--target-type', metavar='TYPE', choices=sorted(POSITION_OF),
+                       help="the topic's message type, checked against the recording's (default: the recorded one)")
+    group.add_argument('--target-start', type=float, default=0.0, metavar='S',
+                       help='replay from this many seconds into the pose stream (default 0)')
+    group.add_argument('--target-as-recorded', action='store_true',
+                       help="keep the recorded coordinates (default: the path moved to start where the scenario's "
+                            'target starts)')
+
+
 def load_scenario(args: argparse.Namespace, default: str = 'paper_2d_case1') -> Scenario:
     """The scenario named by --scenario / --scenario-file, with --seed,
-    --duration, --formulation (and --rate, where the tool has it) applied."""
+    --duration, --formulation (and --rate, where the tool has it) applied,
+    and its target replaced by --target-recording's where given."""
     if args.scenario_file:
         scenario = load_scenario_file(args.scenario_file, seed=args.seed)
     else:
         scenario = load_builtin(args.scenario or default, seed=args.seed)
+    if getattr(args, 'target_recording', None):
+        if not args.target_topic:
+            raise ConvoyError('--target-recording needs --target-topic (the pose topic to replay)')
+        target = recorded_target(args.target_recording, args.target_topic, args.target_type,
+                                 scenario.params.dimension, args.target_start)
+        scenario = with_target(scenario, target, at_start=not args.target_as_recorded)
     return with_overrides(scenario, duration_s=args.duration, control_rate_hz=getattr(args, 'rate', None),
                           formulation=args.formulation)
 

@@ -19,7 +19,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
-from .errors import ConvoyParamError
+from .errors import ConvoyParamError, at_least, at_most
 from .vocabulary import Formulation, QpSolver, choice
 
 
@@ -45,6 +45,11 @@ def spec(name: str) -> FieldSpec | None:
     raise KeyError(name)
 
 
+# R where nothing asks for more (the paper's experiments); a fleet whose
+# bodies need more gets :func:`derived_sensing_radius`.
+DEFAULT_SENSING_RADIUS_M = 4.0
+
+
 @dataclass(frozen=True)
 class ConvoyParams:
     """Controller parameters; each numeric field's unit and meaning is in its :class:`FieldSpec`."""
@@ -52,7 +57,8 @@ class ConvoyParams:
     collision_radius: float = _number(
         1.5, 'm', 'r: the distance the collision barrier keeps between robots; too small and bodies touch')
     sensing_radius: float = _number(
-        4.0, 'm', 'R: neighbours farther than this are ignored; must be >= r + eta2 (Assumption 3)')
+        DEFAULT_SENSING_RADIUS_M, 'm', 'R: neighbours farther than this are ignored; must be >= r + eta2 '
+        '(Assumption 3); not given: the larger of 4 and r + 2 lookahead + eta2 for planar robots')
     eta1: float = _number(
         2.0, '1/s', 'eta_1: how fast the target-approach constraint pulls a robot in')
     eta2: float = _number(
@@ -215,9 +221,9 @@ def _assumption_problems(params: ConvoyParams) -> list[str]:
             '(the paper requires 0 < r < R): lower r or raise R')
     if big_r < r + eta2 - 1e-12:
         problems.append(
-            f'sensing_radius R={big_r} must be >= collision_radius + eta2 = {r + eta2} '
+            f'sensing_radius R={big_r} must be >= collision_radius + eta2 = {r + eta2:g} '
             '(Assumption 3, needed for Lemma 1: robots beyond R cannot collide): '
-            f'raise R to at least {r + eta2} or lower eta2 to at most {big_r - r}')
+            f'raise R to at least {at_least(r + eta2)} or lower eta2 to at most {at_most(big_r - r)}')
     if not params.estimate_limit_ratio < 1.0:
         problems.append(
             f'estimate_limit_ratio={params.estimate_limit_ratio} must be < 1 '
@@ -237,7 +243,7 @@ def body_problems(params: ConvoyParams, body_offset: float) -> list[str]:
         return [f'sensing_radius R={params.sensing_radius} must be >= collision_radius + 2 lookahead + eta2 = '
                 f'{least:.4g} for planar robots (Assumption 3 between bodies: the controlled '
                 f'points, {body_offset:g} m ahead of the bodies, are kept {inflated:.4g} m apart): raise R to '
-                f'{least:.4g} or lower eta2 to {params.sensing_radius - inflated:.4g}']
+                f'{at_least(least)} or lower eta2 to {at_most(params.sensing_radius - inflated)}']
     return []
 
 
@@ -258,11 +264,39 @@ def check_target_speed(params: ConvoyParams, target_speed_inf_mps: float) -> lis
     return []
 
 
-def from_mapping(values: Mapping[str, Any], base: ConvoyParams | None = None) -> ConvoyParams:
-    """Build validated parameters from a mapping (YAML, ROS parameters).
+def derived_sensing_radius(params: ConvoyParams, body_offset: float) -> float:
+    """The sensing radius R (m) a fleet gets when it does not set one: the
+    default, or the least R that Assumption 3 allows between the bodies of
+    robots whose controlled points sit ``body_offset`` m from their bodies
+    (r + 2 offset + eta2), whichever is larger. The one derivation the
+    node, scenario files, the simulator and the launch files share."""
+    return max(DEFAULT_SENSING_RADIUS_M, params.sensing_radius_between_bodies(body_offset))
+
+
+def _derived_or_default(params: ConvoyParams, body_offset: float) -> float:
+    """:func:`derived_sensing_radius`, or the default while r or eta2 are
+    not numbers (validation then says what is wrong with them)."""
+    try:
+        derived = derived_sensing_radius(params, body_offset)
+    except TypeError:
+        return DEFAULT_SENSING_RADIUS_M
+    return derived if math.isfinite(derived) else DEFAULT_SENSING_RADIUS_M
+
+
+def from_mapping(values: Mapping[str, Any], base: ConvoyParams | None = None,
+                 body_offset: float = 0.0) -> ConvoyParams:
+    """Build validated parameters from a mapping (YAML, ROS parameters); a
+    sensing_radius it leaves out is derived (:func:`derived_sensing_radius`,
+    ``body_offset`` m from the controlled points to the bodies) unless
+    ``base`` sets one.
 
     Unknown keys are an error (a typo must not silently fall back to a default).
     """
+    if 'sensing_radius' not in values and (base is None or base.sensing_radius == DEFAULT_SENSING_RADIUS_M):
+        unchecked = dataclasses.replace(base or ConvoyParams(), **{key: values[key] for key in
+                                                                  ('collision_radius', 'eta2', 'lookahead')
+                                                                  if key in values})
+        values = {**values, 'sensing_radius': _derived_or_default(unchecked, body_offset)}
     base = base or ConvoyParams()
     known = {f.name for f in dataclasses.fields(ConvoyParams)}
     unknown = sorted(set(values) - known)

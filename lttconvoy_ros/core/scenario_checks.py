@@ -12,7 +12,9 @@ import numpy as np
 from .errors import ScenarioError
 
 TARGET_KEYS = {'static': {'motion', 'start'}, 'line': {'motion', 'start', 'velocity'},
-               'circle': {'motion', 'center', 'radius', 'angular_rate', 'start_angle'}}
+               'circle': {'motion', 'center', 'radius', 'angular_rate', 'start_angle'},
+               'waypoints': {'motion', 'waypoints', 'speeds', 'dwell_s'},
+               'recorded': {'motion', 'times_s', 'positions'}}
 ROBOT_KEYS = {'name', 'position', 'heading', 'model'}
 RANDOM_START_KEYS = {'count', 'seed', 'half_width', 'min_separation', 'target_keepout'}
 OBSTACLE_KEYS = {'center', 'radius'}

@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from importlib import resources
 from pathlib import Path
 from typing import Any, Mapping, Sequence
@@ -49,11 +50,14 @@ from . import scenario_checks as checks
 from .errors import ConvoyError, ScenarioError
 from .geometry import Arena, Obstacle, random_positions
 from .network import NetworkModel, network_from_dict
-from .params import ConvoyParams, body_problems, check_target_speed, from_mapping
+from .params import ConvoyParams, body_problems, check_target_speed, derived_sensing_radius, from_mapping
+from .target_paths import SUSTAINED_SPEED_WINDOW_S, Track, per_item, recorded_track, waypoint_track
 from .vehicles import reference_offset
 from .vocabulary import RobotModel, choice
 
-TARGET_MOTIONS = ('static', 'line', 'circle')
+TARGET_MOTIONS = ('static', 'line', 'circle', 'waypoints', 'recorded')
+# A waypoint path's leg speed (m/s) when a file gives none: the paper's slow 2D targets.
+DEFAULT_WAYPOINT_SPEED_MPS = 0.05
 # The paper's name of the holonomic model, accepted in scenario files.
 MODEL_ALIASES = {'single_integrator': RobotModel.HOLONOMIC.value}
 
@@ -70,7 +74,9 @@ class RobotSpec:
 
 @dataclass(frozen=True)
 class TargetMotion:
-    """The escorted target's path."""
+    """The escorted target's path: 'static', 'line', 'circle', 'waypoints'
+    (driven at ``speeds``, standing ``dwell_s`` at each) or 'recorded'
+    (samples ``times_s``, ``positions`` of a real target's path)."""
 
     motion: str = 'static'
     start: tuple[float, ...] = (0.0, 0.0)
@@ -79,9 +85,27 @@ class TargetMotion:
     radius: float = 1.0
     angular_rate: float = 0.0
     start_angle: float = 0.0
+    waypoints: tuple[tuple[float, ...], ...] = ()
+    speeds: tuple[float, ...] = ()
+    """m/s, one per leg."""
+    dwell_s: tuple[float, ...] = ()
+    """s, one per waypoint."""
+    times_s: tuple[float, ...] = ()
+    positions: tuple[tuple[float, ...], ...] = ()
+
+    @cached_property
+    def track(self) -> Track | None:
+        """The knots of a waypoint or recorded path (.target_paths); None for the others."""
+        if self.motion == 'waypoints':
+            return waypoint_track(self.waypoints, self.speeds, self.dwell_s)
+        if self.motion == 'recorded':
+            return recorded_track(self.times_s, self.positions)
+        return None
 
     def position(self, t: float) -> np.ndarray:
         """Target position at time t (s), metres."""
+        if self.track is not None:
+            return self.track.position(t)
         if self.motion == 'circle':
             angle = self.start_angle + self.angular_rate * t
             offset = np.zeros(len(self.center))
@@ -95,6 +119,8 @@ class TargetMotion:
     def velocity_at(self, t: float) -> np.ndarray:
         """Target velocity at time t (s), m/s: for the circle the paper's
         v_d = radius * omega [cos(theta + pi/2), sin(theta + pi/2), 0]."""
+        if self.track is not None:
+            return self.track.velocity(t)
         if self.motion == 'circle':
             angle = self.start_angle + self.angular_rate * t
             out = np.zeros(len(self.center))
@@ -106,7 +132,10 @@ class TargetMotion:
         return np.zeros(len(self.start))
 
     def speed_bound_inf(self) -> float:
-        """Upper bound of |v_d|_inf over the whole path, m/s."""
+        """Upper bound of |v_d|_inf over the whole path, m/s (a recorded
+        path's sustained speed: .target_paths.SUSTAINED_SPEED_WINDOW_S)."""
+        if self.track is not None:
+            return self.track.speed_bound_inf(SUSTAINED_SPEED_WINDOW_S if self.motion == 'recorded' else 0.0)
         if self.motion == 'circle':
             return abs(self.radius * self.angular_rate)
         if self.motion == 'line':
@@ -190,6 +219,8 @@ def scenario_from_dict(data: Mapping[str, Any], seed: int | None = None, feasibl
     arena = _arena(data.get('arena'))
     robots, random_start = _robots(data, target, n, seed, arena)
     offset = max(reference_offset(robot.model, params.lookahead) for robot in robots)
+    if 'sensing_radius' not in (data.get('params') or {}):  # derived for the fleet's bodies, as the node does
+        params = params.replace(sensing_radius=derived_sensing_radius(params, offset))
     body = body_problems(params, offset)
     if body:
         raise ScenarioError(f'scenario {name}: {body[0]}')
@@ -265,6 +296,27 @@ def target_motion(given: Any, n: int) -> TargetMotion:
             radius=_number(target_data.get('radius', 2.0), 'target.radius', positive=True),
             angular_rate=_number(target_data.get('angular_rate', 0.1), 'target.angular_rate'),
             start_angle=_number(target_data.get('start_angle', 0.0), 'target.start_angle'))
+    if motion == 'waypoints':
+        raw = target_data.get('waypoints')
+        points = tuple(_vector(point, n, f'target.waypoints[{index}]')
+                       for index, point in enumerate(raw if isinstance(raw, (list, tuple)) else [raw]))
+        if len(points) < 2:
+            raise ScenarioError(f'target.waypoints: expected two or more points, got {raw!r}')
+        speeds = per_item(target_data.get('speeds', DEFAULT_WAYPOINT_SPEED_MPS), len(points) - 1, 'target.speeds',
+                          positive=True)
+        dwell = per_item(target_data.get('dwell_s', 0.0), len(points), 'target.dwell_s', positive=False)
+        waypoint_track(points, speeds, dwell)  # validated here (a waypoint repeated)
+        return TargetMotion(motion='waypoints', start=points[0], waypoints=points, speeds=tuple(speeds),
+                            dwell_s=tuple(dwell))
+    if motion == 'recorded':
+        raw_positions = target_data.get('positions')
+        positions = tuple(_vector(point, n, f'target.positions[{index}]')
+                          for index, point in enumerate(raw_positions if isinstance(raw_positions, (list, tuple))
+                                                        else [raw_positions]))
+        times = tuple(_number(t, f'target.times_s[{index}]')
+                      for index, t in enumerate(target_data.get('times_s') or []))
+        recorded_track(times, positions)  # validated here, with the file's names
+        return TargetMotion(motion='recorded', start=positions[0], times_s=times, positions=positions)
     velocity = target_data.get('velocity', [0.0] * n) if motion == 'line' else [0.0] * n
     return TargetMotion(motion=motion,
                         start=_vector(target_data.get('start', [0.0] * n), n, 'target.start'),
@@ -362,6 +414,26 @@ def with_overrides(scenario: Scenario, duration_s: float | None = None,
     return replace(scenario_from_dict(scenario_to_dict(changed)), random_start=scenario.random_start)
 
 
+def with_target(scenario: Scenario, target: TargetMotion, at_start: bool = True) -> Scenario:
+    """The scenario with another target path (a waypoint or recorded path),
+    moved so that it starts where the scenario's own target starts
+    (``at_start``; else as given), meeting every check a file does."""
+    if at_start:
+        shift = np.asarray(scenario.target.position(0.0)) - target.position(0.0)
+        target = moved(target, shift)
+    changed = replace(scenario, target=target)
+    return replace(scenario_from_dict(scenario_to_dict(changed)), random_start=scenario.random_start)
+
+
+def moved(target: TargetMotion, shift: np.ndarray) -> TargetMotion:
+    """The same path translated by ``shift`` (n,) m."""
+    def add(point: Sequence[float]) -> tuple[float, ...]:
+        return tuple(float(x) for x in np.asarray(point, dtype=float) + shift)
+    return replace(target, start=add(target.start), center=add(target.center),
+                   waypoints=tuple(add(p) for p in target.waypoints),
+                   positions=tuple(add(p) for p in target.positions))
+
+
 def describe(scenarios: Sequence[str]) -> str:
     return '\n'.join(f'{name:28s} {load_builtin(name).description}' for name in scenarios)
 
@@ -374,6 +446,12 @@ def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
         target_data: dict[str, Any] = {'motion': 'circle', 'center': list(target.center),
                                        'radius': target.radius, 'angular_rate': target.angular_rate,
                                        'start_angle': target.start_angle}
+    elif target.motion == 'waypoints':
+        target_data = {'motion': 'waypoints', 'waypoints': [list(p) for p in target.waypoints],
+                       'speeds': list(target.speeds), 'dwell_s': list(target.dwell_s)}
+    elif target.motion == 'recorded':
+        target_data = {'motion': 'recorded', 'times_s': list(target.times_s),
+                       'positions': [list(p) for p in target.positions]}
     else:
         target_data = {'motion': target.motion, 'start': list(target.start),
                        **({'velocity': list(target.velocity)} if target.motion == 'line' else {})}

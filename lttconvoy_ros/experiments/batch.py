@@ -54,7 +54,7 @@ from ..core.metrics import (
     target_distances,
 )
 from ..core.nid import lookahead_point
-from ..core.params import PAPER_3D, ConvoyParams
+from ..core.params import PAPER_3D, ConvoyParams, derived_sensing_radius
 from ..core.qp import standoff_radii
 from ..core.qp.standoff import working_radii
 from ..core.scenarios import Breakdown, RobotSpec, Scenario, TargetMotion
@@ -156,7 +156,7 @@ def case_params(case: Case, formulation: str) -> ConvoyParams:
         params = ConvoyParams(formulation=formulation)          # the paper's 2D experiment
         if RobotModel(case.model).planar:
             # Assumption 3 between bodies: R >= r + 2 lookahead + eta2.
-            params = params.replace(sensing_radius=params.sensing_radius_between_bodies())
+            params = params.replace(sensing_radius=derived_sensing_radius(params, params.lookahead))
         return params
     return PAPER_3D.replace(control_rate_hz=50.0, formulation=formulation)
 

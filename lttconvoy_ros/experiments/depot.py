@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.params import ConvoyParams
+from ..core.params import ConvoyParams, derived_sensing_radius
 from ..core.qp.standoff import standoff_radii
 from ..core.scenarios import RobotSpec, Scenario, TargetMotion
 from ..core.vehicles import reference_offset
@@ -57,7 +57,7 @@ def depot_cases() -> list[DepotCase]:
 
 def depot_params() -> ConvoyParams:
     params = ConvoyParams(formulation='standoff')
-    return params.replace(sensing_radius=params.sensing_radius_between_bodies())
+    return params.replace(sensing_radius=derived_sensing_radius(params, params.lookahead))
 
 
 def _layout(case: DepotCase, rng: np.random.Generator, r: float) -> np.ndarray:

@@ -50,7 +50,7 @@ import numpy as np
 from ..core.errors import ScenarioError
 from ..core.geometry import Obstacle
 from ..core.metrics import hull_margin
-from ..core.params import PAPER_3D, ConvoyParams
+from ..core.params import PAPER_3D, ConvoyParams, derived_sensing_radius
 from ..core.qp import standoff_radii
 from ..core.scenarios import Breakdown, RobotSpec, Scenario, TargetMotion
 from ..core.simulator import SimResult, simulate
@@ -102,7 +102,7 @@ def _params(case: GeneralCase, rng: np.random.Generator, formulation: str) -> Co
     r = float(rng.uniform(1.0, 2.0))
     if case.dimension == 2:
         base = ConvoyParams(formulation=formulation, collision_radius=r)
-        return base.replace(sensing_radius=base.sensing_radius_between_bodies())
+        return base.replace(sensing_radius=derived_sensing_radius(base, base.lookahead))
     return PAPER_3D.replace(control_rate_hz=50.0, formulation=formulation, collision_radius=r,
                             sensing_radius=r + PAPER_3D.eta2, **TURNING_GAINS)
 

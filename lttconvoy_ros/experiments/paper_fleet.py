@@ -38,7 +38,7 @@ import numpy as np
 
 from ..core.errors import ScenarioError
 from ..core.geometry import Arena, Obstacle
-from ..core.params import ConvoyParams
+from ..core.params import ConvoyParams, derived_sensing_radius
 from ..core.qp.standoff import standoff_radii
 from ..core.scenarios import Breakdown, RobotSpec, Scenario, TargetMotion
 from ..core.vehicles import HUNTER_1, reference_offset
@@ -79,7 +79,7 @@ def paper_fleet_cases() -> list[PaperFleetCase]:
 
 def paper_fleet_params() -> ConvoyParams:
     params = ConvoyParams(formulation='standoff')
-    return params.replace(sensing_radius=params.sensing_radius_between_bodies())
+    return params.replace(sensing_radius=derived_sensing_radius(params, params.lookahead))
 
 
 def _radii(case: PaperFleetCase) -> tuple[float, float, float]:

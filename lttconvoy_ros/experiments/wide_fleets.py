@@ -20,7 +20,7 @@ import numpy as np
 
 from ..core.geometry import random_positions
 from ..core.network import NetworkModel
-from ..core.params import ConvoyParams
+from ..core.params import ConvoyParams, derived_sensing_radius
 from ..core.qp.standoff import standoff_radii
 from ..core.scenarios import RobotSpec, Scenario, TargetMotion
 from ..core.vehicles import reference_offset
@@ -59,7 +59,7 @@ def wide_cases(counts: tuple[int, ...] = tuple(_SUITE['counts'])) -> list[WideCa
 def _params() -> ConvoyParams:
     params = ConvoyParams(formulation='standoff')
     # Assumption 3 between the bodies of unicycles: R >= r + 2 lookahead + eta2.
-    return params.replace(sensing_radius=params.sensing_radius_between_bodies())
+    return params.replace(sensing_radius=derived_sensing_radius(params, params.lookahead))
 
 
 def build_wide(case: WideCase, seed: int) -> Scenario:

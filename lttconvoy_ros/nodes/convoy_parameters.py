@@ -12,7 +12,7 @@ from typing import Any, Mapping
 
 from rclpy.node import Node
 
-from ..core.errors import ConvoyError
+from ..core.errors import ConvoyError, at_least
 from ..core.full_rate import DEFAULT_MARGIN_M
 from ..core.geometry import Obstacle, obstacles_from_flat
 from ..core.params import NUMERIC_FIELDS, ConvoyParams, body_problems, from_mapping, spec
@@ -84,17 +84,15 @@ def settings_from_values(values: Mapping[str, Any], explicit: set[str], model: s
     or None and one sentence per problem. ``explicit``: the parameters given
     (at start-up or set since), as against defaults; in a fleet with planar
     robots (``models``: every robot's model by name, valid ones), a
-    sensing_radius not given defaults to r + 2 lookahead + eta2
-    (Assumption 3 between bodies), one given is checked, never changed."""
-    numbers = {name: values[name] for name in NUMERIC_FIELDS + ('dimension', 'formulation', 'qp_solver')}
+    sensing_radius not given is derived for the fleet's bodies
+    (:func:`..core.params.derived_sensing_radius`, as scenario files and the
+    simulator derive it), one given is checked, never changed."""
+    numbers = {name: values[name] for name in NUMERIC_FIELDS + ('dimension', 'formulation', 'qp_solver')
+               if name != 'sensing_radius' or name in explicit}
     offsets = {name: reference_offset(m, float(numbers['lookahead'])) for name, m in models.items()}
-    if any(offsets.values()) and 'sensing_radius' not in explicit:
-        body = ConvoyParams(collision_radius=float(numbers['collision_radius']), lookahead=float(numbers['lookahead']),
-                            eta2=float(numbers['eta2'])).sensing_radius_between_bodies()
-        numbers['sensing_radius'] = max(numbers['sensing_radius'], body)
     problems: list[str] = []
     try:
-        params = from_mapping(numbers)
+        params = from_mapping(numbers, body_offset=max(offsets.values(), default=0.0))
     except ConvoyError as exc:
         return None, [str(exc)]
     problems += body_problems(params, max(offsets.values(), default=0.0))
@@ -200,8 +198,8 @@ def limit_problems(limits: dict[str, float], period_s: float) -> list[str]:
     problems = []
     for name in ('odom_timeout_s', 'target_timeout_s', 'neighbour_timeout_s'):
         if not limits[name] >= 2 * period_s:
-            problems.append(f'{name}={limits[name]} s must be at least two control periods ({2 * period_s:g} s): '
-                            'raise it, e.g. to 0.5')
+            problems.append(f'{name}={limits[name]} s must be at least two control periods: '
+                            f'raise it to {at_least(2 * period_s)} s or more, e.g. {at_least(max(0.5, 4 * period_s))}')
     return problems
 
 
@@ -219,9 +217,12 @@ def transport_problems(transport: str, rate_hz: float, control_rate_hz: float,
         return [f'fleet_state_rate_hz={rate_hz} must be above 0 and at most control_rate_hz '
                 f'({control_rate_hz:g}): e.g. 10']
     if not neighbour_timeout_s >= 2 / rate_hz:
+        faster = (f' to {at_least(2 / neighbour_timeout_s)} Hz'
+                  if neighbour_timeout_s > 0 and 2 / neighbour_timeout_s <= control_rate_hz else '')
         return [f'neighbour_timeout_s={neighbour_timeout_s} s must be at least two fleet-state periods '
-                f'({2 / rate_hz:g} s at fleet_state_rate_hz={rate_hz:g}), or every neighbour goes stale between '
-                'two of its messages: raise it, or raise fleet_state_rate_hz']
+                f'({at_least(2 / rate_hz)} s at fleet_state_rate_hz={rate_hz:g}), or every neighbour goes stale '
+                f'between two of its messages: raise it to {at_least(2 / rate_hz)} s, or raise '
+                f'fleet_state_rate_hz{faster}']
     if not (summary_rate_hz == 0 or 0 < summary_rate_hz < rate_hz):
         return [f'fleet_summary_rate_hz={summary_rate_hz} must be 0 (no summary) or above 0 and below '
                 f'fleet_state_rate_hz ({rate_hz:g}): e.g. 2']

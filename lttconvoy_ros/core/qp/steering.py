@@ -18,14 +18,16 @@ control method for an autonomous mobile robot", 1990), towards a reference
 that moves with the target:
 
 - the reference position is the car's own controlled point moved by the
-  fleet's centroid error and clipped into a band around the standoff sphere
-  (no assigned slot: where the car is, is its place; the robots that can
-  move sideways arrange the rest of the hull around it);
+  fleet's centroid error (turned about the target by at most 60 degrees
+  from the car's own bearing, so that the way there never crosses the
+  keep-out) and put radially into a band around the standoff circle, or
+  onto it at a standing target (no assigned slot: where the car is, is its
+  place; the robots that can move sideways arrange the rest of the hull
+  around it);
 - the reference heading is the target's direction of travel (or the opposite
   one, driven backwards, when reversing is allowed and that is nearer); at
   a standing target, the bearing of the reference point, with v_r falling
-  with the distance to it (k_x times it, at most zeta), and the reference is
-  the nearest point of the standoff sphere, where the car parks;
+  with the distance to it (k_x times it, at most zeta), where the car parks;
 - (v, omega) = (v_r cos e_theta + k_x e_x, v_r (k_y e_y + k_theta sin e_theta)),
   the errors in the car's frame, v_r the target's speed; then |v| <= zeta and
   |omega| <= |v| / R_min, and u_ref = v e_theta + l omega e_perp.
@@ -70,6 +72,10 @@ WALL_ROOM_M = 0.05
 # place; the robots that can move sideways balance the hull around it.
 BAND_INNER_RATIO = 0.3
 BAND_OUTER_RATIO = 0.5
+# How far round the target (rad) a car's reference may be from the car's own
+# bearing: a centroid error larger than the ring would otherwise put it on
+# the far side, the way there through the target.
+MAX_REFERENCE_TURN_RAD = np.pi / 3
 
 
 @dataclass
@@ -115,19 +121,31 @@ def axes(headings: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.stack([c, s], axis=-1), np.stack([-s, c], axis=-1)
 
 
-def reference_points(given: TrackingInput, lookahead: float, shifted: np.ndarray | bool = True) -> np.ndarray:
+def reference_points(given: TrackingInput, lookahead: float, moving: np.ndarray | bool = True) -> np.ndarray:
     """(S, n) where each car should be: its own point shifted by the centroid
-    error and clipped radially into the band around the standoff sphere
-    (where ``shifted``, (S,) bool), else moved radially onto the sphere."""
-    shifted = np.broadcast_to(np.asarray(shifted, dtype=bool), given.points.shape[:1])
-    relative = given.points - given.centroid_errors * shifted[:, None] - given.targets
+    error, turned about the target by at most ``MAX_REFERENCE_TURN_RAD`` from
+    the car's own bearing, and moved radially into the band around the
+    standoff circle (``moving``, (S,) bool: the target moves) or onto it
+    (the target stands: there the car parks)."""
+    moving = np.broadcast_to(np.asarray(moving, dtype=bool), given.points.shape[:1])
+    own = given.points - given.targets
+    relative = own - given.centroid_errors
     distance = np.linalg.norm(relative, axis=1)
     rho = given.standoff_radius
-    # The band where the reference is shifted; the sphere itself where it is not.
-    clipped = np.clip(distance, np.where(shifted, 1 - BAND_INNER_RATIO, 1.0) * rho,
-                      np.where(shifted, 1 + BAND_OUTER_RATIO, 1.0) * rho)
-    scale = np.where(distance > 1e-9, clipped / np.maximum(distance, 1e-9), 0.0)
-    points = given.targets + relative * scale[:, None]
+    clipped = np.clip(distance, np.where(moving, 1 - BAND_INNER_RATIO, 1.0) * rho,
+                      np.where(moving, 1 + BAND_OUTER_RATIO, 1.0) * rho)
+    # The turn about the target, bounded: the straight way from a car outside
+    # the ring to its reference then passes the target no closer than the
+    # band's inner edge times cos(turn / 2) (0.61 rho, beyond the keep-out
+    # rho / 2), never through it.
+    own_bearing = np.arctan2(own[:, 1], own[:, 0])
+    turn = np.angle(np.exp(1j * (np.arctan2(relative[:, 1], relative[:, 0]) - own_bearing)))
+    bearing = own_bearing + np.clip(turn, -MAX_REFERENCE_TURN_RAD, MAX_REFERENCE_TURN_RAD)
+    points = given.targets.copy()
+    points[:, 0] += clipped * np.cos(bearing)
+    points[:, 1] += clipped * np.sin(bearing)
+    if points.shape[1] > 2:  # the planar law: out of the plane the reference keeps the car's height
+        points[:, 2:] = given.points[:, 2:]
     if given.arena is not None:
         points = inside_walls(points, given.arena, given.arena.margin + lookahead + WALL_ROOM_M)
     return points
@@ -153,11 +171,11 @@ def tracking_reference(steering: Steering, given: TrackingInput, lookahead: floa
     speed = np.linalg.norm(velocity, axis=1)
     moving = speed > STANDSTILL_MPS
     # A standing target has no direction of travel: the car drives to the
-    # sphere (the nearest point on it, not shifted by the centroid error: the
-    # robots that can move sideways balance the hull around a parked car),
-    # heading for it at a speed that falls with the distance, and parks there.
-    # (A car reaches a circle from any heading: the nearest point slides as
-    # it turns; a fixed point inside its turning circle it could only orbit.)
+    # circle, at its own bearing shifted by the centroid error (an all-car
+    # fleet has no other robot to balance the hull), heading for it at a
+    # speed that falls with the distance, and parks there. (While the
+    # centroid error shrinks, the reference slides as the car turns; a fixed
+    # point inside its turning circle it could only orbit.)
     error = (reference_points(given, lookahead, moving) - given.points)[:, :2]
     to_goal = np.linalg.norm(error, axis=1)
     has_goal = moving | (to_goal > 1e-9)
