@@ -4,6 +4,8 @@ import json
 import subprocess
 import sys
 
+import numpy as np
+
 
 def run_cli(*args):
     return subprocess.run([sys.executable, '-m', 'lttconvoy_ros.cli.sim', *args], capture_output=True,
@@ -57,3 +59,23 @@ def test_the_faithful_formulation_with_obstacles_is_warned_about():
     assert faithful.returncode == standoff.returncode == 0, faithful.stderr + standoff.stderr
     assert 'warning: formulation faithful with 2 obstacle(s)' in faithful.stderr
     assert 'obstacle' not in standoff.stderr
+
+
+def test_a_target_replayed_from_another_tools_recording(tmp_path):
+    """--target-recording: the scenario's target replaced by a tag's pose
+    stream (rosbags' writer), moved to the scenario's target start."""
+    from tag_bags import TAG, write_pose_bag
+    write_pose_bag(tmp_path / 'tag', 'SQLITE3', TAG)
+    out = tmp_path / 'run'
+    done = run_cli('--scenario', 'demo_2d', '--target-recording', str(tmp_path / 'tag'), '--target-topic', '/tag/pose',
+                   '--target-start', '45', '--duration', '20', '--json', '--no-progress', '--out', str(out))
+    assert done.returncode == 0, done.stderr
+    from lttconvoy_ros.analysis.replay import load_run
+    replayed = load_run(out).scenario.target
+    assert replayed.motion == 'recorded' and replayed.times_s[0] == 0.0
+    turned = np.array(replayed.position(10.0)) - np.array(replayed.position(0.0))
+    assert turned[0] > 0.015 and turned[1] > 0.015   # 45 s in: east, then north from 50 s on
+    missing = run_cli('--scenario', 'demo_2d', '--target-recording', str(tmp_path / 'tag'))
+    assert missing.returncode == 2 and '--target-topic' in missing.stderr and 'Traceback' not in missing.stderr
+    wrong = run_cli('--scenario', 'demo_2d', '--target-recording', str(tmp_path / 'tag'), '--target-topic', '/x')
+    assert wrong.returncode == 2 and 'no topic /x' in wrong.stderr

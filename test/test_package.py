@@ -65,7 +65,8 @@ def imported_modules(folder: Path) -> set[str]:
                 modules |= {alias.name.split('.')[0] for alias in node.names}
             elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
                 modules.add(node.module.split('.')[0])
-    return modules - set(sys.stdlib_module_names) - {'lttconvoy_ros', 'benchmarks', 'conftest', 'ros_harness'}
+    local = {'lttconvoy_ros', 'benchmarks', 'conftest', 'ros_harness', 'tag_bags'}
+    return modules - set(sys.stdlib_module_names) - local
 
 
 def test_every_dependency_key_resolves_with_rosdistro_or_the_shipped_rosdep_file():

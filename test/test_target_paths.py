@@ -5,9 +5,10 @@ import math
 
 import numpy as np
 import pytest
+from tag_bags import TAG, write_pose_bag
 
 from lttconvoy_ros.core.errors import ScenarioError
-from lttconvoy_ros.core.scenarios import scenario_from_dict, scenario_to_dict, target_motion
+from lttconvoy_ros.core.scenarios import scenario_from_dict, scenario_to_dict, target_motion, with_target
 from lttconvoy_ros.core.simulator import simulate
 from lttconvoy_ros.core.target_paths import recorded_track, waypoint_track
 
@@ -86,3 +87,41 @@ def test_a_recorded_path_in_a_scenario_file_round_trips():
     with pytest.raises(ScenarioError, match='cannot keep up'):
         scenario_from_dict({**FLEET, 'target': {'motion': 'recorded', 'times_s': [0.0, 1.0, 2.0],
                                                 'positions': [[0, 0], [0.5, 0], [1.0, 0]]}})
+
+
+@pytest.mark.parametrize('storage', ['MCAP', 'SQLITE3'])
+def test_a_target_path_replays_from_a_recording_the_package_did_not_write(tmp_path, storage):
+    from lttconvoy_ros.recording.target_path import recorded_target
+    bag = tmp_path / 'tag'
+    write_pose_bag(bag, storage, TAG)
+    motion = recorded_target(bag, '/tag/pose', start_s=10.0)
+    assert motion.motion == 'recorded' and len(motion.times_s) == 900 and motion.times_s[0] == 0.0
+    assert np.allclose(motion.positions[0], TAG[100][1:])                  # 10 s into the stream is t = 0
+    assert np.allclose(motion.position(25.0), [TAG[350][1], TAG[350][2]])  # time-shifted, at the header stamps
+    assert 0.03 < motion.speed_bound_inf() < 0.07 < motion.track.speed_bound_inf()  # sustained, not the noise
+    scenario = with_target(scenario_from_dict({**FLEET, 'target': {'motion': 'static', 'start': [0.0, 0.0]}}),
+                           motion)
+    assert np.allclose(scenario.target.position(0.0), [0.0, 0.0])           # moved to the scenario's start
+    result = simulate(scenario)
+    expected = np.array([motion.position(float(t)) for t in result.times]) - np.asarray(motion.positions[0])
+    assert np.allclose(result.target, expected)
+    assert result.evaluate().objectives['objective_3_collision_overlap_avoidance'].passed
+
+
+def test_a_recording_that_cannot_give_a_path_is_refused_with_the_reason(tmp_path):
+    from lttconvoy_ros.core.errors import RecordingError
+    from lttconvoy_ros.recording.target_path import recorded_target
+    bag = tmp_path / 'tag'
+    write_pose_bag(bag, 'MCAP', TAG[:50])
+    with pytest.raises(RecordingError, match=r'no topic /other; it holds /tag/pose \(geometry_msgs'):
+        recorded_target(bag, '/other')
+    with pytest.raises(RecordingError, match='carries geometry_msgs/msg/PoseWithCovarianceStamped, not'):
+        recorded_target(bag, '/tag/pose', 'geometry_msgs/msg/PoseStamped')
+    with pytest.raises(RecordingError, match='nothing to replay'):
+        recorded_target(bag, '/tag/pose', start_s=60.0)
+    mixed = tmp_path / 'mixed'
+    write_pose_bag(mixed, 'MCAP', TAG[:20], frame='odom')
+    with pytest.raises(RecordingError, match='frames'):
+        recorded_target(mixed, '/tag/pose', frame='map')
+    with pytest.raises(RecordingError, match='no such file'):
+        recorded_target(tmp_path / 'absent', '/tag/pose')

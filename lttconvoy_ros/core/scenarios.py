@@ -12,13 +12,19 @@ through the same parser as user files (:func:`load_scenario_file`). Schema::
       - {name: hunter, position: [0.5, 0.5], heading: 0.0, model: car_like}
     random_start: {count: 3, seed: 0, half_width: 6.0, min_separation: 1.6}
     target:
-      motion: line                   # static | line | circle
+      motion: line                   # static | line | circle | waypoints | recorded
       start: [1.0, 2.5]              # static, line: initial position (m)
       velocity: [0.06, 0.0]          # line (m/s)
       center: [6, 10, 0]             # circle: centre (m)
       radius: 2.0                    # circle: radius (m)
       angular_rate: 0.1              # circle: omega (rad/s), speed = radius * omega
       start_angle: 3.14159           # circle: initial angle (rad)
+      waypoints: [[0, 0], [4, 0]]    # waypoints: two or more (m), driven straight from one to the next
+      speeds: 0.05                   # waypoints: m/s, one for all legs or one per leg (default 0.05)
+      dwell_s: [10, 0]               # waypoints: s standing at each (the first: the start), or one for all
+      times_s: [0.0, 0.1, ...]       # recorded: sample times from the start (s), increasing
+      positions: [[0, 0], ...]       # recorded: sample positions (m); lttconvoy-sim --target-recording
+                                     # reads them from a rosbag2 recording (..recording.target_path)
     obstacles: [{center: [2, 8, 0], radius: 1.2}]
     arena: {vertices: [[0, 0], [5, 0], [5, 5], [0, 5]], margin: 0.3}   # convex polygon (x, y; m)
     breakdowns: [{robot: robot4, time_s: 0.5}]

@@ -24,7 +24,7 @@ import yaml
 from tqdm import tqdm
 
 from ..core.errors import ConvoyError, FleetError
-from ..core.scenarios import Scenario, scenario_to_dict
+from ..core.scenarios import Scenario, TargetMotion, scenario_to_dict
 from ..core.vehicles import HUNTER_1_ACTUATION, model_limits
 from ..core.vocabulary import RobotModel
 from ..recording import schema
@@ -105,13 +105,7 @@ def node_parameters(scenario: Scenario, output: Path,
                 fake['breakdown_time_s'] = float(b.time_s)
         result[f'convoy_{robot.name}'] = {'ros__parameters': convoy}
         result[f'fake_{robot.name}'] = {'ros__parameters': fake}
-    target = scenario.target
-    pad = lambda v: [float(x) for x in (list(v) + [0.0, 0.0, 0.0])[:3]]  # noqa: E731
-    result['virtual_target'] = {'ros__parameters': {
-        'motion': target.motion, 'start': pad(target.start), 'velocity': pad(target.velocity),
-        'center': pad(target.center), 'radius': float(target.radius),
-        'angular_rate': float(target.angular_rate), 'start_angle': float(target.start_angle),
-        'rate_hz': float(params.control_rate_hz)}}
+    result['virtual_target'] = {'ros__parameters': target_parameters(scenario.target, params.control_rate_hz)}
     scenario_yaml = yaml.safe_dump(scenario_to_dict(scenario), sort_keys=False)
     if recording == 'per_robot':
         result['recorder'] = {'ros__parameters': {'output': str(output / 'base'), 'fleet': [''],
@@ -126,6 +120,23 @@ def node_parameters(scenario: Scenario, output: Path,
     for node, values in (overrides or {}).items():
         result.setdefault(node, {'ros__parameters': {}})['ros__parameters'].update(values)
     return result
+
+
+def target_parameters(target: TargetMotion, rate_hz: float) -> dict[str, Any]:
+    """virtual_target's parameters for the scenario's path (3D: z = 0 in 2D)."""
+    pad = lambda v: [float(x) for x in (list(v) + [0.0, 0.0, 0.0])[:3]]  # noqa: E731
+    flat = lambda points: [x for point in points for x in pad(point)]  # noqa: E731
+    given: dict[str, Any] = {
+        'motion': target.motion, 'start': pad(target.start), 'velocity': pad(target.velocity),
+        'center': pad(target.center), 'radius': float(target.radius),
+        'angular_rate': float(target.angular_rate), 'start_angle': float(target.start_angle),
+        'rate_hz': float(rate_hz)}
+    if target.motion == 'waypoints':
+        given.update(waypoints=flat(target.waypoints), speeds=[float(v) for v in target.speeds],
+                     dwell_s=[float(d) for d in target.dwell_s])
+    if target.motion == 'recorded':
+        given.update(times_s=[float(t) for t in target.times_s], positions=flat(target.positions))
+    return given
 
 
 def recorder_of(robot: str) -> str:
