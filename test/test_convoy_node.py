@@ -279,3 +279,38 @@ def test_a_neighbour_parked_closer_than_r_is_reported_and_the_commands_stay_safe
     for c in list(commands):
         assert math.isfinite(c.linear.x) and math.isfinite(c.angular.z)
         assert c.linear.x <= 1e-9  # a faces +x (yaw 0), b is ahead: its base never moves towards b
+
+
+def test_the_imm_estimator_takes_the_targets_covariance_from_its_message(ros):
+    """target_estimator imm with a PoseWithCovarianceStamped target: each
+    measurement's variance is the mean of the covariance's x and y diagonal
+    entries (its z entry, a 2D localizer's 'unknown', is not used), and the
+    estimate follows the target."""
+    from geometry_msgs.msg import PoseWithCovarianceStamped
+
+    from lttconvoy_ros.core.kalman import ImmTargetEstimator
+    node = convoy_node(ros, target_estimator='imm', target_type='pose_with_covariance', target_topic='/tag/pose')
+    feeder = Feeder(ros, FLEET)
+    feeder.target_silent = True
+    assert isinstance(node.estimator, ImmTargetEstimator)
+    variances: list = []
+    update = node.estimator.update
+    node.estimator.update = lambda *a, **k: (variances.append(k.get('position_variance')), update(*a, **k))[1]
+    target = ros.probe.create_publisher(PoseWithCovarianceStamped, '/tag/pose', qos_profile_sensor_data)
+    started = ros.probe.get_clock().now()
+
+    def publish():
+        msg = PoseWithCovarianceStamped()
+        now = ros.probe.get_clock().now()
+        msg.header.stamp, msg.header.frame_id = now.to_msg(), 'map'
+        msg.pose.pose.position.x = 1.0 + 0.05 * (now - started).nanoseconds * 1e-9
+        msg.pose.pose.position.y, msg.pose.pose.orientation.w = 1.0, 1.0
+        covariance = [0.0] * 36
+        covariance[0], covariance[7], covariance[14] = 4e-4, 2e-4, 1e6
+        msg.pose.covariance = covariance
+        target.publish(msg)
+
+    ros.probe.create_timer(0.05, publish)
+    wait_for(lambda: len(variances) >= 80, what='80 target measurements', timeout_s=30.0)
+    assert all(v == pytest.approx(3e-4) for v in variances)
+    assert abs(node.estimator.velocity()[0] - 0.05) < 0.02 and abs(node.estimator.velocity()[1]) < 0.02

@@ -33,6 +33,8 @@ def cases(tmp_path: Path) -> dict[str, tuple[list[str], str]]:
         'robot_name not the namespace': (['-r', '__ns:=/fleet/a', '-p', 'robot_name:=b'], '/fleet/a'),
         'unknown pose type': (['-p', 'pose_type:=pose'], 'pose_type'),
         'unknown target type': (['-p', 'target_type:=twist'], 'target_type'),
+        'unknown target estimator': (['-p', 'target_estimator:=kalman'], 'target_estimator'),
+        'negative target noise': (['-p', 'target_position_noise:=-0.01'], 'target_position_noise'),
         'bad robot name': (['-p', 'robot_name:=a/b', '-p', 'fleet:=[a/b, c, d]'], 'fleet'),
         'misspelt key': (['--params-file', str(misspelt)], 'collision_radus'),
         'rate too low': (['-p', 'control_rate_hz:=1e-9'], 'control_rate_hz'),

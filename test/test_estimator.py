@@ -226,3 +226,64 @@ def test_the_turn_rate_is_the_targets_on_a_circle_and_nought_on_a_line(noise_m):
     standing = TargetVelocityEstimator(PAPER_2D)
     feed(standing, [k / 20 for k in range(100)], lambda t: np.array([1.0, 2.0]))
     assert standing.turn_rate() == 0.0
+
+
+# -- the IMM filter over Singer models (core.kalman) ---------------------------------
+
+def _kalman(params):
+    from lttconvoy_ros.core.kalman import ImmTargetEstimator
+    return ImmTargetEstimator(params)
+
+
+def test_target_estimator_names_the_observer_by_default_or_the_imm_filter():
+    from lttconvoy_ros.core.kalman import ImmTargetEstimator, make_target_estimator
+    assert type(make_target_estimator(PAPER_2D.replace(formulation='standoff'))) is TargetVelocityEstimator
+    assert type(make_target_estimator(PAPER_2D.replace(target_estimator='imm'))) is ImmTargetEstimator
+    from lttconvoy_ros.core.errors import ConvoyParamError
+    with pytest.raises(ConvoyParamError, match="target_estimator must be one of"):
+        PAPER_2D.replace(target_estimator='magic')
+
+
+def test_the_imm_estimator_follows_a_steady_acceleration_without_the_observers_lag():
+    """A target speeding up at a: the paper's observer lags by a / chi2, the
+    filter (whose model has an acceleration state) does not."""
+    params = PAPER_3D.replace(formulation='standoff', target_estimator='imm')
+    a = np.array([0.5, -0.2, 0.0])
+    kalman, observer = _kalman(params), TargetVelocityEstimator(params)
+    for k in range(0, 1501):
+        t = k * 0.02
+        for estimator in (kalman, observer):
+            estimator.update(int(round(t * NS)), 0.5 * a * t ** 2)
+    truth = a * 30.0
+    assert np.linalg.norm(kalman.raw_velocity() - truth) < 0.01
+    assert np.linalg.norm(observer.raw_velocity() - truth) > 0.4   # a / chi2 = 0.54 m/s
+    # (the Singer model lets an acceleration decay over tau = 4 s: a steady one reads a few % low)
+    assert np.allclose(kalman.acceleration(), a, atol=0.05)
+
+
+def test_the_imm_estimator_weighs_each_measurement_by_the_variance_the_message_gives():
+    """The same noisy stream: told its true variance the filter smooths
+    more (a smaller estimate error) than told it is exact to a millimetre."""
+    params = PAPER_2D.replace(formulation='standoff', target_estimator='imm')
+    errors = {}
+    for told in (0.05, 0.001):
+        rng, estimator, seen = np.random.default_rng(5), _kalman(params), []
+        for k in range(2400):
+            t = k * 0.05
+            estimator.update(int(round(t * NS)), np.array([0.05 * t, 0.0]) + rng.normal(0, 0.05, 2),
+                             position_variance=told ** 2)
+            if t > 30:
+                seen.append(estimator.raw_velocity() - [0.05, 0.0])
+        errors[told] = float(np.sqrt(np.mean(np.square(seen))))
+    assert errors[0.05] < 0.5 * errors[0.001]
+
+
+def test_the_imm_estimator_uses_a_published_velocity_and_survives_an_overflow():
+    params = PAPER_2D.replace(formulation='standoff', target_estimator='imm')
+    estimator = _kalman(params)
+    estimator.update(0, [1.0, 2.0], known_velocity=[0.05, 0.0])
+    estimator.update(NS // 10, [1.005, 2.0], known_velocity=[0.05, 0.0])
+    assert np.allclose(estimator.velocity(), [0.05, 0.0])
+    estimator.update(2 * NS // 10, [1e200, 2.0])
+    estimator.update(3 * NS // 10, [1.015, 2.0])
+    assert np.all(np.isfinite(estimator.raw_velocity())) and np.all(np.abs(estimator.velocity()) <= 0.19 + 1e-12)

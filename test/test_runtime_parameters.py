@@ -26,7 +26,8 @@ NEW_VALUES = {'collision_radius': 1.4, 'sensing_radius': 5.0, 'eta1': 1.5, 'eta2
               'estimate_limit_ratio': 0.9, 'standoff_radius': 2.5, 'keepout_radius': 1.0, 'centring_gain': 2.0,
               'spreading_gain': 0.2, 'detour_gain': 0.4, 'obstacles': [10.0, 10.0, 0.5], 'max_speed': 1.0,
               'max_yaw_rate': 1.0, 'min_turning_radius': 0.5, 'odom_timeout_s': 0.8, 'target_timeout_s': 0.8,
-              'neighbour_timeout_s': 1.5, 'max_plausible_speed': 3.0, 'future_tolerance_s': 0.3}
+              'neighbour_timeout_s': 1.5, 'max_plausible_speed': 3.0, 'future_tolerance_s': 0.3,
+              'target_max_speed': 0.15, 'target_max_acceleration': 0.02, 'target_position_noise': 0.02}
 
 
 def _call(ros, service_type, name, request):

@@ -55,6 +55,10 @@ def test_a_pose_reads_as_rclpy_wrote_it(layout):
             assert read.linear_velocity == (t.x, t.y, t.z)
         else:
             assert read.linear_velocity is None
+        if layout == 'pose':
+            assert read.position_variances is None
+        else:  # the position block's diagonal of the pose covariance (row-major 6 x 6)
+            assert read.position_variances == tuple(float(msg.pose.covariance[i]) for i in (0, 7, 14))
 
 
 def test_a_vector_reads_as_rclpy_wrote_it_and_nan_passes_through_to_the_node():

@@ -168,12 +168,15 @@ class TargetVelocityEstimator:
         self._recent: deque[tuple[int, np.ndarray]] = deque()  # (stamp ns, v_hat) over TURN_WINDOW_S
 
     @timed(ESTIMATOR)
-    def update(self, stamp_ns: int, position: object, known_velocity: object | None = None) -> bool:
+    def update(self, stamp_ns: int, position: object, known_velocity: object | None = None,
+               position_variance: float | None = None) -> bool:
         """Feed one measurement; returns False (and changes nothing) if its stamp
         is not newer than the last one (duplicate or out of order).
 
         ``known_velocity`` (m/s), when given, is used as the estimate instead of
-        the observer's (the target publishes its velocity).
+        the observer's (the target publishes its velocity);
+        ``position_variance`` (m^2): the measurement's, where the message
+        gives one (the IMM filter's; the paper's observer has no use for it).
         """
         n = self.params.dimension
         x_d = as_point(position, n, 'target position')
@@ -182,30 +185,41 @@ class TargetVelocityEstimator:
         if self._last_stamp_ns is not None and stamp_ns <= self._last_stamp_ns:
             return False
         if self._state is None or self._last_stamp_ns is None or self._last_position is None:
-            self._state = np.vstack([x_d, np.zeros((2, n))])
+            self._start(x_d, position_variance)
         else:
             step_ns = stamp_ns - self._last_stamp_ns
-            phi, gamma0, gamma1 = self._transition(step_ns)
             last = self._last_position
             if max(map(abs, self._state.ravel().tolist() + x_d.tolist() + last.tolist())) < UNGUARDED_MAGNITUDE:
-                slope = (x_d - last) / (step_ns * 1e-9)
-                self._state = phi @ self._state + gamma0 * last + gamma1 * slope
+                self._state = self._advance(step_ns, x_d, last, position_variance)
             else:
                 with np.errstate(all='ignore'):  # an overflow is caught below
-                    slope = (x_d - last) / (step_ns * 1e-9)
-                    state = phi @ self._state + gamma0 * last + gamma1 * slope
+                    state = self._advance(step_ns, x_d, last, position_variance)
                 # A state that overflowed (an absurd measurement got through) starts
                 # again from this measurement instead of poisoning every later step.
-                self._state = state if np.isfinite(state).all() else np.vstack([x_d, np.zeros((2, n))])
+                if np.isfinite(state).all():
+                    self._state = state
+                else:
+                    self._start(x_d, position_variance)
         self._last_position = x_d
         self._last_stamp_ns = stamp_ns
         self._known_velocity = velocity
         self._clamped = None
-        if n == 2:
+        if n == 2 and self._state is not None:
             self._recent.append((stamp_ns, self._state[1].copy()))
             while len(self._recent) > 2 and stamp_ns - self._recent[1][0] >= TURN_WINDOW_S * 1e9:
                 self._recent.popleft()
         return True
+
+    def _start(self, position: np.ndarray, variance: float | None) -> None:
+        """The state at the first measurement (or after an overflow): there, at rest."""
+        self._state = np.vstack([position, np.zeros((2, len(position)))])
+
+    def _advance(self, step_ns: int, position: np.ndarray, last: np.ndarray, variance: float | None) -> np.ndarray:
+        """The state at a new measurement ``step_ns`` ns after the last one
+        (the observer's exact first-order-hold step)."""
+        phi, gamma0, gamma1 = self._transition(step_ns)
+        slope = (position - last) / (step_ns * 1e-9)
+        return phi @ self._state + gamma0 * last + gamma1 * slope
 
     def _transition(self, step_ns: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(Phi, Gamma0, Gamma1) of a step of ``step_ns`` ns, the Gammas as

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 from typing import Any, Mapping
 
 from .errors import ConvoyParamError, at_least, at_most
-from .vocabulary import Formulation, QpSolver, choice
+from .vocabulary import Formulation, QpSolver, TargetEstimatorKind, choice
 
 
 @dataclass(frozen=True)
@@ -95,6 +95,17 @@ class ConvoyParams:
     detour_gain: float = _number(
         0.5, '-', 'standoff: least speed, as a fraction of zeta, at which a robot follows the boundary of a '
         'broken robot or obstacle in its way to the standoff sphere (0 = no detour)', positive=False)
+    target_estimator: str = TargetEstimatorKind.OBSERVER.value
+    """The target velocity estimator (:class:`~.vocabulary.TargetEstimatorKind`)."""
+    target_max_speed: float = _number(
+        0.0, 'm/s', "the target's speed bound, for the IMM estimator's model; 0 = estimate_limit_ratio * zeta",
+        positive=False)
+    target_max_acceleration: float = _number(
+        0.0, 'm/s^2', "the target's acceleration bound, for the IMM estimator's model; 0 = the speed bound "
+        'reached from rest in 4 s', positive=False)
+    target_position_noise: float = _number(
+        0.01, 'm', "standard deviation of the target's measured position, for the IMM estimator, where the "
+        'message carries no covariance')
     qp_solver: str = QpSolver.DAQP.value
     """The QP solver (:class:`~.vocabulary.QpSolver`): DAQP (dense, exact) or OSQP (certified)."""
 
@@ -161,7 +172,9 @@ def check(params: ConvoyParams, obstacle_count: int = 0) -> ParamCheck:
         problems.append(f'dimension must be 2 or 3, got {params.dimension!r}')
     problems += _assumption_problems(params)
     problems += [problem for problem in (choice(Formulation, params.formulation, 'formulation'),
-                                         choice(QpSolver, params.qp_solver, 'qp_solver')) if problem]
+                                         choice(QpSolver, params.qp_solver, 'qp_solver'),
+                                         choice(TargetEstimatorKind, params.target_estimator, 'target_estimator'))
+                 if problem]
     for name in _NON_NEGATIVE_FIELDS:
         value = getattr(params, name)
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
@@ -337,6 +350,8 @@ _CHOICES = {
     'dimension': '2 (ground robots) or 3 (aerial robots)',
     'formulation': "'faithful' (the paper's QP as written) or 'standoff' (docs/formulation.md)",
     'qp_solver': "'daqp' (dense active set, exact) or 'osqp' (ADMM, each answer certified exactly)",
+    'target_estimator': "'observer' (the paper's, gains chi1..chi3) or 'imm' (an interacting multiple model filter "
+                        'over Singer models: docs/estimator.md)',
 }
 
 

@@ -29,6 +29,7 @@ through the same parser as user files (:func:`load_scenario_file`). Schema::
     arena: {vertices: [[0, 0], [5, 0], [5, 5], [0, 5]], margin: 0.3}   # convex polygon (x, y; m)
     breakdowns: [{robot: robot4, time_s: 0.5}]
     network: {range_m: 4.4, fast_rate_hz: 10, summary_rate_hz: 1, loss: 0.1, delay_s: 0.05}   # simulator (.network)
+    target_noise_m: 0.01             # simulator: white noise (m) on the target's measured position
 
 With an arena, every robot's start (base_link) and the target's whole path
 must lie at least ``margin`` inside it; random starts are drawn inside it.
@@ -170,6 +171,8 @@ class Scenario:
     arena: Arena | None = None
     network: NetworkModel | None = None
     """What each robot hears of the others (the simulator; None: every position, at once)."""
+    target_noise_m: float = 0.0
+    """The simulator's target measurements: white noise of this standard deviation (m) on each axis."""
     random_start: Mapping[str, Any] | None = field(default=None, compare=False)
 
     @property
@@ -187,6 +190,13 @@ def _vector(value: Any, dimension: int, what: str) -> tuple[float, ...]:
     return vector
 
 
+def _non_negative(value: Any, what: str) -> float:
+    number = _number(value, what)
+    if number < 0:
+        raise ScenarioError(f'{what}: expected a finite number >= 0, got {value!r}')
+    return number
+
+
 def _number(value: Any, what: str, positive: bool = False) -> float:
     try:
         number = float(value)
@@ -199,7 +209,7 @@ def _number(value: Any, what: str, positive: bool = False) -> float:
 
 
 KNOWN_KEYS = {'name', 'description', 'duration_s', 'params', 'robot_model', 'robots',
-              'random_start', 'target', 'obstacles', 'breakdowns', 'arena', 'network'}
+              'random_start', 'target', 'obstacles', 'breakdowns', 'arena', 'network', 'target_noise_m'}
 
 
 def scenario_from_dict(data: Mapping[str, Any], seed: int | None = None, feasible: bool = True) -> Scenario:
@@ -246,7 +256,8 @@ def scenario_from_dict(data: Mapping[str, Any], seed: int | None = None, feasibl
     return Scenario(name=name, params=params, robots=tuple(robots), target=target,
                     duration_s=duration, obstacles=tuple(obstacles), breakdowns=tuple(breakdowns),
                     description=str(data.get('description', '')), random_start=random_start, arena=arena,
-                    network=network_from_dict(data.get('network')))
+                    network=network_from_dict(data.get('network')),
+                    target_noise_m=_non_negative(data.get('target_noise_m', 0.0), 'target_noise_m'))
 
 
 def _breakdowns(data: Any, names: Sequence[str]) -> list[Breakdown]:
@@ -474,4 +485,5 @@ def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
         **({'arena': {'vertices': [list(v) for v in scenario.arena.vertices], 'margin': scenario.arena.margin}}
            if scenario.arena is not None else {}),
         **({'network': scenario.network.to_dict()} if scenario.network is not None else {}),
+        **({'target_noise_m': scenario.target_noise_m} if scenario.target_noise_m else {}),
     }

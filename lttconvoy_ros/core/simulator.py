@@ -26,8 +26,8 @@ import numpy as np
 from tqdm import tqdm
 
 from .errors import ScenarioError
-from .estimator import TargetVelocityEstimator
 from .fleet_view import cooperating_centroid, neighbour_kinds, top_speed
+from .kalman import make_target_estimator
 from .metrics import Evaluation, Tolerances, evaluate
 from .network import FleetViews
 from .nid import integrate_unicycle, limit_command, lookahead_point, unicycle_command
@@ -151,10 +151,15 @@ class _Fleet:
              for robot in scenario.robots] for scenario in scenarios]).reshape(total)
         self.centres = np.array([robot.position for scenario in scenarios for robot in scenario.robots], dtype=float)
         self.headings = np.array([robot.heading for scenario in scenarios for robot in scenario.robots], dtype=float)
-        # One estimator per distinct target path (runs with the same target share it).
-        self.target_paths = list(dict.fromkeys(scenario.target for scenario in scenarios))
-        self.path_of_run = np.array([self.target_paths.index(scenario.target) for scenario in scenarios])
-        self.estimators = [TargetVelocityEstimator(self.params) for _ in self.target_paths]
+        # One estimator per distinct target path and measurement noise (runs that share both share it).
+        sensed = list(dict.fromkeys((scenario.target, scenario.target_noise_m) for scenario in scenarios))
+        self.target_paths = [path for path, _ in sensed]
+        self.path_of_run = np.array([sensed.index((scenario.target, scenario.target_noise_m))
+                                     for scenario in scenarios])
+        self.estimators = [make_target_estimator(self.params) for _ in sensed]
+        # The target's measured position: the path plus white noise of this many metres (seeded per path).
+        self.target_noise_m = np.array([noise for _, noise in sensed])
+        self.noise = [np.random.default_rng(index) for index in range(len(sensed))]
         networks = [scenario.network for scenario in scenarios]
         self.views = FleetViews(networks, self.count, self.params.control_period_s,  # type: ignore[arg-type]
                                 self.controlled_points()) if first.network is not None else None
@@ -282,8 +287,11 @@ def _step(fleet: _Fleet, controller: FleetController, series: _Series, k: int, l
     series.poses[k, :, :, n] = fleet.headings.reshape(runs, count)
     series.broken[k] = broken_now.reshape(runs, count)
     stamp_ns = int(round(t * 1e9))
-    for estimator, position in zip(fleet.estimators, path_positions, strict=True):
-        estimator.update(stamp_ns, position)
+    for estimator, position, noise_m, rng in zip(fleet.estimators, path_positions, fleet.target_noise_m, fleet.noise,
+                                                 strict=True):
+        # The simulated sensor reports its variance (0: exact), as a PoseWithCovarianceStamped does.
+        measured = position + rng.normal(0.0, noise_m, n) if noise_m else position
+        estimator.update(stamp_ns, measured, position_variance=noise_m ** 2)
     working = np.flatnonzero(~broken_now)
     if not len(working):
         return

@@ -29,6 +29,15 @@ class Formulation(Choice):
     """Standoff sphere, target keep-out, centring and spreading (docs/formulation.md)."""
 
 
+class TargetEstimatorKind(Choice):
+    """Which target velocity estimator a robot runs."""
+
+    OBSERVER = 'observer'
+    """The paper's position-only observer (gains chi1, chi2, chi3)."""
+    IMM = 'imm'
+    """An interacting multiple model filter over a steady and a manoeuvring Singer model (.kalman)."""
+
+
 class QpSolver(Choice):
     DAQP = 'daqp'
     OSQP = 'osqp'

@@ -34,6 +34,8 @@ class TargetSample:
     """(n,) m/s, the target's own twist when it publishes Odometry; None otherwise."""
     restart: bool
     """The target's stream was re-anchored (its track follows a new source): start the estimate again."""
+    position_variance: float | None = None
+    """m^2, the message's (its covariance's position block, mean of the diagonal); None when it gives none."""
 
 
 class MessageIntake:
@@ -103,4 +105,8 @@ class MessageIntake:
             restart = True
         track = self.view.tracks[TARGET]
         self.view.target_received_s = track.received_s
-        return TargetSample(track.stamp_ns, track.position[:n], velocity, restart)
+        # The covariance's position block in the robots' dimensions; all zeros (unknown, by ROS
+        # convention) or anything not finite: the estimator's own noise parameter.
+        variance = None if pose.position_variances is None else sum(pose.position_variances[:n]) / n
+        variance = variance if variance is not None and math.isfinite(variance) and variance > 0 else None
+        return TargetSample(track.stamp_ns, track.position[:n], velocity, restart, variance)

@@ -41,10 +41,10 @@ from rclpy.qos import qos_profile_sensor_data
 from std_msgs.msg import Bool
 
 from ..core.errors import ConvoyError, NodeStartError
-from ..core.estimator import TargetVelocityEstimator
 from ..core.fleet_view import FleetView, Track, ViewLimits
 from ..core.full_rate import FullRateRange
 from ..core.geometry import arena_from_flat
+from ..core.kalman import make_target_estimator
 from ..core.nid import lookahead_point, vehicle_command
 from ..core.params import check
 from ..core.qp import ConvoyController
@@ -226,7 +226,8 @@ class ConvoyNode(Node):
         if sample.restart:  # the target stream was re-anchored: start the estimate again
             self.estimator.reset()
         self.summary.target += 1
-        self.estimator.update(sample.stamp_ns, sample.position, known_velocity=sample.velocity)
+        self.estimator.update(sample.stamp_ns, sample.position, known_velocity=sample.velocity,
+                              position_variance=sample.position_variance)
 
     def _on_neighbour_command(self, name: str, u_star: tuple[float, float, float]) -> None:
         self._heard(name, u_star, self._now_s())
@@ -364,7 +365,7 @@ class ConvoyNode(Node):
                                            min_turning_radius=self.limits.min_turning_radius if car_like else 0.0,
                                            can_reverse=self.limits.can_reverse)
         # A new estimator starts again from the next target message.
-        self.estimator = TargetVelocityEstimator(self.params)
+        self.estimator = make_target_estimator(self.params)
         # Inside walls: the room (m, beyond the margin) the standoff ring needs around the target.
         self.ring_room = (ring_room(self.controller.standoff_radius, max(self.offsets.values()))
                           if self.arena is not None and self.params.standoff else None)

@@ -57,8 +57,10 @@ together with every other parameter first (a refusal says why), then
 applied from the next control tick on. Every other parameter is declared
 read-only: it shapes the node's subscriptions, timers or identity, and
 changes only with a restart."""
-SETTINGS_INPUTS = NUMERIC_FIELDS + ('dimension', 'formulation', 'qp_solver', 'allow_reversing', 'neighbour_transport',
-                                    'fleet_state_rate_hz', 'fleet_summary_rate_hz', 'full_rate_margin_m') \
+# The algorithm's parameters that are not numbers.
+CHOICE_FIELDS = ('dimension', 'formulation', 'qp_solver', 'target_estimator')
+SETTINGS_INPUTS = NUMERIC_FIELDS + CHOICE_FIELDS + ('allow_reversing', 'neighbour_transport', 'fleet_state_rate_hz',
+                                                   'fleet_summary_rate_hz', 'full_rate_margin_m') \
     + tuple(name for name in APPLIED_WHEN_SET if name not in NUMERIC_FIELDS)
 """Every parameter :func:`settings_from_values` reads."""
 
@@ -87,7 +89,7 @@ def settings_from_values(values: Mapping[str, Any], explicit: set[str], model: s
     sensing_radius not given is derived for the fleet's bodies
     (:func:`..core.params.derived_sensing_radius`, as scenario files and the
     simulator derive it), one given is checked, never changed."""
-    numbers = {name: values[name] for name in NUMERIC_FIELDS + ('dimension', 'formulation', 'qp_solver')
+    numbers = {name: values[name] for name in NUMERIC_FIELDS + CHOICE_FIELDS
                if name != 'sensing_radius' or name in explicit}
     offsets = {name: reference_offset(m, float(numbers['lookahead'])) for name, m in models.items()}
     problems: list[str] = []
@@ -118,35 +120,41 @@ def settings_from_values(values: Mapping[str, Any], explicit: set[str], model: s
     return NodeSettings(params, obstacles, limits, timeouts, offsets), []
 
 
+# The node's read-only parameters declared without a unit or a range: (name, default, meaning).
+READ_ONLY_CHOICES: list[tuple[str, Any, str]] = [
+    ('robot_name', '', "this robot's name, as in fleet; '' for the last part of the node's namespace "
+     '(the node runs in its robot\'s namespace, e.g. /scout2 or /fleet/scout2)'),
+    ('fleet', [''], 'names of every robot of the fleet, this one included'),
+    ('fleet_namespace', '', "the namespace the robots' namespaces are in; '' for the parent of this "
+     "node's (/fleet for /fleet/scout2)"),
+    ('world_frame', schema.WORLD_FRAME, 'shared world frame of every pose (REP 105 map); messages in '
+     'another frame are dropped'),
+    ('pose_type', 'odometry', "robots' poses: 'odometry' (nav_msgs/Odometry on odom) or "
+     "'pose_with_covariance' (geometry_msgs/PoseWithCovarianceStamped on pose)"),
+    ('neighbour_pose_topic', '', "the other robots' pose topic under their namespaces; '' for the own "
+     "one's (odom or pose)"),
+    ('neighbour_transport', 'odometry', "how the other robots are heard: 'odometry' (their pose topic and "
+     "convoy/desired_velocity) or 'fleet_state' (their convoy/fleet_state: pose and u* in one small "
+     'message at fleet_state_rate_hz, for WiFi; every robot of the fleet the same)'),
+    ('cmd_vel_stamped', False, 'publish geometry_msgs/TwistStamped instead of Twist'),
+    ('target_topic', '', "target pose topic; '' for <fleet_namespace>/target/pose"),
+    ('target_type', 'pose', "'pose' (PoseStamped), 'pose_with_covariance' (PoseWithCovarianceStamped) or "
+     "'odometry' (Odometry, its twist the known velocity)"),
+    ('start_enabled', False, 'command motion without waiting for true on convoy/enable'),
+    ('robot_model', RobotModel.UNICYCLE.value, 'one of ' + ', '.join(m.value for m in RobotModel)),
+    ('fleet_models', [''], "every robot's model, in the order of fleet; [''] when all are robot_model "
+     '(planar robots are kept lookahead further apart: r holds between bodies)'),
+    ('formulation', ConvoyParams.formulation, "'faithful' (the paper's QP) or 'standoff'"),
+    ('qp_solver', ConvoyParams.qp_solver, "'daqp' (dense exact, default) or 'osqp'"),
+    ('target_estimator', ConvoyParams.target_estimator, "'observer' (the paper's, gains chi1..chi3) or 'imm' (an "
+     'interacting multiple model filter over Singer models, its noise from target_max_speed, '
+     'target_max_acceleration, target_position_noise or the message covariance)')]
+
+
 def declare_parameters(node: Node) -> None:
     """Declare every parameter of the convoy node, with description, unit and range."""
     d = node.declare_parameter
-    fixed: list[tuple[str, Any, str]] = [
-        ('robot_name', '', "this robot's name, as in fleet; '' for the last part of the node's namespace "
-         '(the node runs in its robot\'s namespace, e.g. /scout2 or /fleet/scout2)'),
-        ('fleet', [''], 'names of every robot of the fleet, this one included'),
-        ('fleet_namespace', '', "the namespace the robots' namespaces are in; '' for the parent of this "
-         "node's (/fleet for /fleet/scout2)"),
-        ('world_frame', schema.WORLD_FRAME, 'shared world frame of every pose (REP 105 map); messages in '
-         'another frame are dropped'),
-        ('pose_type', 'odometry', "robots' poses: 'odometry' (nav_msgs/Odometry on odom) or "
-         "'pose_with_covariance' (geometry_msgs/PoseWithCovarianceStamped on pose)"),
-        ('neighbour_pose_topic', '', "the other robots' pose topic under their namespaces; '' for the own "
-         "one's (odom or pose)"),
-        ('neighbour_transport', 'odometry', "how the other robots are heard: 'odometry' (their pose topic and "
-         "convoy/desired_velocity) or 'fleet_state' (their convoy/fleet_state: pose and u* in one small "
-         'message at fleet_state_rate_hz, for WiFi; every robot of the fleet the same)'),
-        ('cmd_vel_stamped', False, 'publish geometry_msgs/TwistStamped instead of Twist'),
-        ('target_topic', '', "target pose topic; '' for <fleet_namespace>/target/pose"),
-        ('target_type', 'pose', "'pose' (PoseStamped), 'pose_with_covariance' (PoseWithCovarianceStamped) or "
-         "'odometry' (Odometry, its twist the known velocity)"),
-        ('start_enabled', False, 'command motion without waiting for true on convoy/enable'),
-        ('robot_model', RobotModel.UNICYCLE.value, 'one of ' + ', '.join(m.value for m in RobotModel)),
-        ('fleet_models', [''], "every robot's model, in the order of fleet; [''] when all are robot_model "
-         '(planar robots are kept lookahead further apart: r holds between bodies)'),
-        ('formulation', ConvoyParams.formulation, "'faithful' (the paper's QP) or 'standoff'"),
-        ('qp_solver', ConvoyParams.qp_solver, "'daqp' (dense exact, default) or 'osqp'")]
-    for name, default, text in fixed:
+    for name, default, text in READ_ONLY_CHOICES:
         d(name, default, descriptor(text, read_only=True))
     d('dimension', 2, descriptor('2 for ground robots, 3 for aerial', low=2, high=3, integer=True, read_only=True))
     d('frozen_odom_timeout_s', 1.0, descriptor('own odometry still for this long while the commands ask for '
@@ -299,7 +307,7 @@ def node_reference() -> str:
 
     recorder = Recorder()
     declare_parameters(recorder)  # type: ignore[arg-type]
-    algorithm = NUMERIC_FIELDS + ('dimension', 'formulation', 'qp_solver')
+    algorithm = NUMERIC_FIELDS + CHOICE_FIELDS
     read_only = [name for name, _, text in recorder.rows if name in algorithm and text.read_only]
     lines = ['`ros2 param set` applies a change from the next control tick on (checked first with every other '
              'parameter; a refusal says why), for every algorithm parameter above except '

@@ -41,6 +41,7 @@ _STAMP = {endian: struct.Struct(endian + 'iI') for endian in '<>'}
 _LENGTH = {endian: struct.Struct(endian + 'I') for endian in '<>'}
 _POSE = {endian: struct.Struct(endian + '7d') for endian in '<>'}
 _VECTOR = {endian: struct.Struct(endian + '3d') for endian in '<>'}
+_DOUBLE = {endian: struct.Struct(endian + 'd') for endian in '<>'}
 _LITTLE = b'\x00\x01\x00\x00'  # the encapsulation header this module writes
 _PADDING = bytes(8)
 
@@ -66,6 +67,9 @@ class WirePose(NamedTuple):
     orientation: Quaternion
     linear_velocity: tuple[float, float, float] | None
     """m/s, an Odometry's twist.twist.linear (None for the other layouts)."""
+    position_variances: tuple[float, float, float] | None = None
+    """m^2: the position covariance's x, y, z diagonal entries (an
+    Odometry's, a PoseWithCovarianceStamped's; None for a PoseStamped)."""
 
 
 class WireVector(NamedTuple):
@@ -86,7 +90,9 @@ def read_pose(data: bytes, layout: str) -> WirePose:
         offset = _aligned(offset, 8)
         values = _POSE[endian].unpack_from(data, offset)
         end = offset + _POSE_BYTES
-        velocity = None
+        velocity = variance = None
+        if layout in ('odometry', 'pose_with_covariance'):
+            variance = tuple(_DOUBLE[endian].unpack_from(data, end + 8 * index)[0] for index in (0, 7, 14))
         if layout == 'odometry':
             twist = end + _COVARIANCE_BYTES
             velocity = _VECTOR[endian].unpack_from(data, twist)
@@ -99,7 +105,7 @@ def read_pose(data: bytes, layout: str) -> WirePose:
         raise WireError(f'truncated {layout} message ({len(data)} bytes): {exc}') from None
     if len(data) < end:
         raise WireError(f'truncated {layout} message: {len(data)} bytes, at least {end} expected')
-    return WirePose(stamp_ns, frame_id, values[:3], Quaternion(*values[3:]), velocity)
+    return WirePose(stamp_ns, frame_id, values[:3], Quaternion(*values[3:]), velocity, variance)
 
 
 class WireFleetState(NamedTuple):
