@@ -106,3 +106,41 @@ def test_a_paper_fleet_case_with_a_post_of_each_seeds_own_runs_and_is_judged():
     assert [r['seed'] for r in records] == [0, 1]
     assert all({'ordering', 'collision', 'arena', 'steering'} <= set(r['checks']) for r in records)
     assert all(r['checks']['collision'] and r['checks']['arena'] for r in records)
+
+
+def test_the_target_paths_suite_draws_each_path_with_its_stops_turns_and_standing_phases():
+    """Every path starts and ends standing, stop-and-go stands at two stops
+    on the way, turns turn by the angle their name says, and a run of a 3D
+    figure-eight is judged with the standing-phase check."""
+    from lttconvoy_ros.experiments.batch import run_many
+    from lttconvoy_ros.experiments.target_paths import (
+        build_target_path,
+        settled_in_standing_phases,
+        standing_phases,
+        target_path_cases,
+    )
+    cases = target_path_cases()
+    assert {case.path for case in cases} == set(suites.load_suite('target_paths')['paths'])
+    for case in cases:
+        scenario = build_target_path(case, seed=3)
+        assert scenario == build_target_path(case, seed=3)
+        phases = standing_phases(scenario.target, scenario.duration_s)
+        assert len(phases) == (4 if case.path == 'stop_and_go' else 2), case.name
+        assert phases[0][0] == 0.0 and phases[-1][1] == scenario.duration_s
+        track = scenario.target.track
+        assert scenario.target.speed_bound_inf() < 0.9 * scenario.params.input_limit + 1e-9
+        if case.path in ('turn_90', 'u_turn'):
+            first = track.velocity(phases[0][1] + 1.0)
+            last = track.velocity(phases[-1][0] - 1.0)
+            cosine = first @ last / np.linalg.norm(first) / np.linalg.norm(last)
+            assert cosine == pytest.approx(0.0 if case.path == 'turn_90' else -1.0, abs=1e-6), case.name
+    scenario = build_target_path(cases[0], seed=0)
+    times = np.linspace(0.0, scenario.duration_s, 5001)
+    stop = standing_phases(scenario.target, scenario.duration_s)[1]
+    calm = np.where((times > stop[0]) & (times < stop[1] - 6.0), 1.0, 0.0)   # off early in a stop: fine
+    upset = np.where((times > stop[1] - 2.0) & (times < stop[1]), 1.0, 0.0)   # off in its last 5 s
+    assert settled_in_standing_phases(times, calm, scenario.target, scenario.duration_s, 0.075)
+    assert not settled_in_standing_phases(times, upset, scenario.target, scenario.duration_s, 0.075)
+    case = next(c for c in cases if c.dimension == 3 and c.path == 'figure_eight')
+    record = run_many(case, [0], 'standoff')[0]
+    assert 'standing' in record['checks'] and record['checks']['collision']

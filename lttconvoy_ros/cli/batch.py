@@ -28,11 +28,12 @@ from ..experiments.batch_table import group_table, markdown_table, summarize
 from ..experiments.depot import depot_cases
 from ..experiments.generalization import general_cases
 from ..experiments.paper_fleet import paper_fleet_cases
+from ..experiments.target_paths import target_path_cases
 from ..experiments.wide_fleets import wide_cases
 from .common import EXIT_INTERRUPTED, command, doc_text, write_doc
 
 FORMULATIONS = [f.value for f in Formulation]
-SUITES = ('paper', 'generalization', 'wide', 'depot', 'paper_fleet')
+SUITES = ('paper', 'generalization', 'wide', 'depot', 'paper_fleet', 'target_paths')
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -59,7 +60,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "standoff only); 'depot': fleets leaving where they were parked, bodies just over r apart "
                         "(lttconvoy_ros.experiments.depot; standoff only); 'paper_fleet': Hunters and Scouts, "
                         'all-car fleets, line, standing and circle targets, breakdowns, posts, walls '
-                        '(lttconvoy_ros.experiments.paper_fleet; standoff only)')
+                        "(lttconvoy_ros.experiments.paper_fleet; standoff only); 'target_paths': stop-and-go, turns, "
+                        'speed ramps, zigzags, figure-eights in 2D and 3D (lttconvoy_ros.experiments.target_paths; '
+                        'standoff only)')
     parser.add_argument('--doc', metavar='FILE', help='also write the table into FILE between its '
                         '"<!-- lttconvoy-batch: begin -->" and "<!-- lttconvoy-batch: end -->" lines')
     parser.add_argument('--list', action='store_true', help='list the cases and exit')
@@ -74,6 +77,8 @@ def _suite(args: argparse.Namespace) -> list:
         return depot_cases()
     if args.suite == 'paper_fleet':
         return paper_fleet_cases()
+    if args.suite == 'target_paths':
+        return target_path_cases()
     return general_cases() if args.suite == 'generalization' else all_cases(blocked=args.blocked)
 
 
@@ -83,7 +88,7 @@ def _run(args: argparse.Namespace) -> int:
         print('\n'.join(case.name for case in cases))
         return 0
     formulations = [f for f in args.formulations.split(',') if f]
-    if args.suite in ('wide', 'depot', 'paper_fleet') and formulations != ['standoff']:
+    if args.suite in ('wide', 'depot', 'paper_fleet', 'target_paths') and formulations != ['standoff']:
         raise ConvoyError(f'--suite {args.suite} is the standoff formulation\'s: give --formulations standoff')
     unknown = [f for f in formulations if f not in FORMULATIONS]
     if unknown or not cases or args.seeds < 1:

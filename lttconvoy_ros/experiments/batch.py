@@ -65,6 +65,7 @@ from .depot import DepotCase, build_depot, depot_duration_s
 from .generalization import GeneralCase, run_general
 from .paper_fleet import PaperFleetCase, build_paper_fleet, paper_fleet_duration_s
 from .suites import load_suite
+from .target_paths import PathCase, build_target_path, settled_in_standing_phases
 from .wide_fleets import WideCase, build_wide, wide_duration_s
 
 _SUITE = load_suite('benchmark')
@@ -250,7 +251,8 @@ def run_one(case: Case, seed: int, formulation: str,
     return run_many(case, [seed], formulation, criteria)[0]
 
 
-def run_many(case: Case | GeneralCase | WideCase | DepotCase | PaperFleetCase, seeds: Sequence[int], formulation: str,
+def run_many(case: Case | GeneralCase | WideCase | DepotCase | PaperFleetCase | PathCase, seeds: Sequence[int],
+             formulation: str,
              criteria: SuccessCriteria = SuccessCriteria()) -> list[dict[str, Any]]:
     """Simulate the runs of one case side by side (:func:`simulate_many`; each
     run is independent) and judge each; JSON-ready records in seed order.
@@ -264,10 +266,12 @@ def run_many(case: Case | GeneralCase | WideCase | DepotCase | PaperFleetCase, s
         scenarios = [build_depot(case, seed) for seed in seeds]
     elif isinstance(case, PaperFleetCase):
         scenarios = [build_paper_fleet(case, seed) for seed in seeds]
+    elif isinstance(case, PathCase):
+        scenarios = [build_target_path(case, seed) for seed in seeds]
     else:
         scenarios = [build_scenario(case, seed, formulation) for seed in seeds]
-    if isinstance(case, PaperFleetCase) and case.variant in ('post', 'walls'):
-        results = [simulate(scenario) for scenario in scenarios]  # a post and walls of each seed's own
+    if isinstance(case, PaperFleetCase) and case.variant in ('post', 'walls') or isinstance(case, PathCase):
+        results = [simulate(scenario) for scenario in scenarios]  # a post, walls, a path of each seed's own
     else:
         results = simulate_many(scenarios)
     return [judge(case.name, seed, formulation, result, criteria) for seed, result in zip(seeds, results, strict=True)]
@@ -334,6 +338,10 @@ def judge(case_name: str, seed: int, formulation: str, result: SimResult,
     for extra in ('arena', 'obstacles'):
         if extra in objectives:
             checks[extra] = objectives[extra].passed
+    if scenario.target.motion == 'waypoints':
+        # Where the target stands (its stops, the end), the formation has settled (.target_paths).
+        checks['standing'] = settled_in_standing_phases(result.times, errors, scenario.target, scenario.duration_s,
+                                                        criteria.error_ratio * r)
     cars = [i for i, robot in enumerate(scenario.robots) if robot.model == RobotModel.CAR_LIKE.value]
     if cars:
         # Every car-like base got commands it can execute: |omega| <= |v| / R_min.
@@ -384,7 +392,7 @@ def run_batch(cases: Sequence[Case | GeneralCase], seeds: Sequence[int], formula
     return [record for index in sorted(finished) for record in finished[index]]
 
 
-def _cost(case: Case | GeneralCase | WideCase | DepotCase | PaperFleetCase, formulation: str) -> float:
+def _cost(case: Case | GeneralCase | WideCase | DepotCase | PaperFleetCase | PathCase, formulation: str) -> float:
     """Robot-steps of one run, roughly (the generalization cases draw theirs)."""
     if isinstance(case, WideCase):
         return case.robots * wide_duration_s(case) * 20.0
@@ -392,6 +400,8 @@ def _cost(case: Case | GeneralCase | WideCase | DepotCase | PaperFleetCase, form
         return case.robots * depot_duration_s(case) * 20.0
     if isinstance(case, PaperFleetCase):
         return case.robots * paper_fleet_duration_s(case) * 20.0
+    if isinstance(case, PathCase):
+        return 6 * (400 * 20 if case.dimension == 2 else 60 * 50)
     if isinstance(case, GeneralCase):
         return 6 * (200 * 20 if case.dimension == 2 else 30 * 50)
     return case.robots * case_duration_s(case) * case_params(case, formulation).control_rate_hz

@@ -10,6 +10,7 @@ from .batch import all_cases
 from .depot import depot_cases
 from .generalization import general_cases
 from .paper_fleet import paper_fleet_cases
+from .target_paths import target_path_cases
 
 
 def summarize(records: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -47,7 +48,7 @@ def _failed_checks(runs: list[dict[str, Any]]) -> dict[str, int]:
 
 
 def _ordered_cases() -> list[Any]:
-    return [*all_cases(blocked=True), *general_cases(), *depot_cases(), *paper_fleet_cases()]
+    return [*all_cases(blocked=True), *general_cases(), *depot_cases(), *paper_fleet_cases(), *target_path_cases()]
 
 
 def group_table(records: Iterable[dict[str, Any]]) -> str:

@@ -22,6 +22,8 @@ SUITE_KEYS = {
     'paper_fleet': {'fleets', 'targets', 'speed_mps', 'circle_room_m', 'start_distance_m', 'start_box_m',
                     'spacing_extra_m', 'breakdown_s', 'post_s', 'post_radius_m', 'wall_room_m', 'wall_margin_m',
                     'settle_s'},
+    'target_paths': {'paths', 'fleets', 'speed_mps', 'leg_m', 'start_distance_m', 'stop_s', 'settle_s',
+                     'settled_window_s'},
 }
 """Each suite's keys."""
 
