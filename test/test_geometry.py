@@ -108,3 +108,13 @@ def test_walls_that_leave_the_ring_no_room_anywhere_are_said_with_the_room_it_ne
     assert room_problem(Arena(((0, 0), (5, 0), (5, 5), (0, 5)), 0.3), rho, offset) is None
     said = room_problem(Arena(((0, 0), (3.6, 0), (3.6, 3.6), (0, 3.6)), 0.3), rho, offset)
     assert said is not None and 'at most 1.50 m' in said and 'needs 1.52 m' in said
+
+
+def test_spaced_points_keep_their_spacing_and_clearance_and_widen_a_box_that_jams():
+    from lttconvoy_ros.core.geometry import spaced_points
+    rng = np.random.default_rng(0)
+    points = spaced_points(rng, 12, np.array([5.0, 0.0, 1.0]), 0.5, 1.0, np.zeros(3), 4.6)
+    gaps = np.linalg.norm(points[:, None] - points[None], axis=2) + np.eye(12) * 1e9
+    assert gaps.min() >= 1.0 and np.linalg.norm(points, axis=1).min() > 4.6   # a 1 m box could not hold 12
+    again = spaced_points(np.random.default_rng(0), 12, np.array([5.0, 0.0, 1.0]), 0.5, 1.0, np.zeros(3), 4.6)
+    assert np.array_equal(points, again)

@@ -264,3 +264,24 @@ def random_positions(count: int, center: np.ndarray, half_width: float, min_sepa
                 return np.array(points)
     raise ScenarioError(f'could not place {count} robots {min_separation} m apart in a box of '
                         f'half-width {half_width} m: enlarge half_width or lower min_separation')
+
+
+def spaced_points(rng: np.random.Generator, count: int, centre: np.ndarray, half_width: float, spacing: float,
+                  away_from: np.ndarray, clear_m: float) -> np.ndarray:
+    """(count, n) points uniform in ``centre`` +- ``half_width`` (m),
+    pairwise at least ``spacing`` apart and farther than ``clear_m`` from
+    ``away_from``, drawn from ``rng``; a box that jams (2000 draws without
+    placing them all) is drawn again 10 % wider."""
+    n = len(centre)
+    points: list[np.ndarray] = []
+    while len(points) < count:
+        points = []
+        for _ in range(2000):
+            candidate = centre + rng.uniform(-half_width, half_width, n)
+            if np.linalg.norm(candidate - away_from) > clear_m and \
+                    all(np.linalg.norm(candidate - p) >= spacing for p in points):
+                points.append(candidate)
+                if len(points) == count:
+                    break
+        half_width *= 1.1
+    return np.array(points)

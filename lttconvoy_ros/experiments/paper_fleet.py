@@ -37,7 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core.errors import ScenarioError
-from ..core.geometry import Arena, Obstacle
+from ..core.geometry import Arena, Obstacle, spaced_points
 from ..core.params import ConvoyParams, derived_sensing_radius
 from ..core.qp.standoff import standoff_radii
 from ..core.scenarios import Breakdown, RobotSpec, Scenario, TargetMotion
@@ -113,18 +113,7 @@ def _starts(case: PaperFleetCase, rng: np.random.Generator, spacing: float, clea
     jams (random placement stuck) is drawn again 10 % larger."""
     bearing = rng.uniform(0.0, 2 * math.pi)
     centre = float(rng.uniform(*_SUITE['start_distance_m'])) * np.array([math.cos(bearing), math.sin(bearing)])
-    half = 0.5 * float(_SUITE['start_box_m'])
-    points: list[np.ndarray] = []
-    while len(points) < case.robots:
-        points = []
-        for _ in range(2000):
-            candidate = centre + rng.uniform(-half, half, 2)
-            if np.linalg.norm(candidate) > clear_m and all(np.linalg.norm(candidate - p) >= spacing for p in points):
-                points.append(candidate)
-                if len(points) == case.robots:
-                    break
-        half *= 1.1
-    return np.array(points)
+    return spaced_points(rng, case.robots, centre, 0.5 * float(_SUITE['start_box_m']), spacing, np.zeros(2), clear_m)
 
 
 def _post(target: TargetMotion, bodies: np.ndarray, radius: float, clear_m: float,

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..core.geometry import spaced_points
 from ..core.params import PAPER_3D, ConvoyParams, derived_sensing_radius
 from ..core.scenarios import RobotSpec, Scenario, TargetMotion
 from ..core.vehicles import reference_offset
@@ -146,17 +147,7 @@ def _starts(case: PathCase, params: ConvoyParams, count: int, spacing: float, cl
     direction = rng.normal(size=n)
     centre = float(rng.uniform(*_SUITE['start_distance_m'][n])) * direction / np.linalg.norm(direction)
     half = 0.5 * spacing * math.ceil(count ** (1.0 / n)) * 1.5
-    points: list[np.ndarray] = []
-    while len(points) < count:
-        points = []
-        for _ in range(2000):
-            candidate = centre + rng.uniform(-half, half, n)
-            if np.linalg.norm(candidate) > clear_m and all(np.linalg.norm(candidate - p) >= spacing for p in points):
-                points.append(candidate)
-                if len(points) == count:
-                    break
-        half *= 1.1
-    return np.array(points)
+    return spaced_points(rng, count, centre, half, spacing, np.zeros(n), clear_m)
 
 
 def build_target_path(case: PathCase, seed: int) -> Scenario:
