@@ -17,7 +17,9 @@ leg_m: {2: [2.0, 4.0], 3: [15.0, 30.0]}
 start_distance_m: {2: [3.0, 6.0], 3: [8.0, 15.0]}
 stop_s: {2: 40.0, 3: 8.0}
 # The approach's standing phase: 1.5 times the farthest start's distance over
-# zeta, plus this (s); the last standing phase lasts this long too.
+# zeta, plus this (s); the last standing phase lasts this long too, long
+# enough that the batch's 'converged within 80 % of the run' falls after the
+# target has stopped (the default estimator lags a turn: docs/estimator.md).
 settle_s: {2: 90.0, 3: 60.0}
 # Judged: the centroid error over the last this many seconds of each standing phase.
 settled_window_s: 5.0
