@@ -235,10 +235,14 @@ def _kalman(params):
     return ImmTargetEstimator(params)
 
 
-def test_target_estimator_names_the_observer_by_default_or_the_imm_filter():
+def test_the_default_estimator_is_the_formulations_own_and_either_can_be_named():
     from lttconvoy_ros.core.kalman import ImmTargetEstimator, make_target_estimator
-    assert type(make_target_estimator(PAPER_2D.replace(formulation='standoff'))) is TargetVelocityEstimator
+    assert PAPER_2D.target_estimator == 'auto'
+    assert type(make_target_estimator(PAPER_2D)) is TargetVelocityEstimator          # faithful: the paper's
+    assert type(make_target_estimator(PAPER_2D.replace(formulation='standoff'))) is ImmTargetEstimator
     assert type(make_target_estimator(PAPER_2D.replace(target_estimator='imm'))) is ImmTargetEstimator
+    assert type(make_target_estimator(PAPER_3D.replace(formulation='standoff', target_estimator='observer'))) \
+        is TargetVelocityEstimator
     from lttconvoy_ros.core.errors import ConvoyParamError
     with pytest.raises(ConvoyParamError, match="target_estimator must be one of"):
         PAPER_2D.replace(target_estimator='magic')
@@ -287,3 +291,43 @@ def test_the_imm_estimator_uses_a_published_velocity_and_survives_an_overflow():
     estimator.update(2 * NS // 10, [1e200, 2.0])
     estimator.update(3 * NS // 10, [1.015, 2.0])
     assert np.all(np.isfinite(estimator.raw_velocity())) and np.all(np.abs(estimator.velocity()) <= 0.19 + 1e-12)
+
+
+@pytest.mark.parametrize('kind', ['observer', 'imm'])
+@pytest.mark.parametrize('params', [PAPER_2D, PAPER_3D], ids=['2D', '3D'])
+def test_a_batch_of_estimators_gives_each_target_what_its_own_estimator_gives(kind, params):
+    """The simulator's runs side by side: B targets (turning, speeding up,
+    noisy, each with its own variance) fed to one batch give every estimate,
+    acceleration and turn rate of B estimators fed one target each."""
+    from lttconvoy_ros.core.kalman import make_target_estimator
+    params = params.replace(formulation='standoff', target_estimator=kind)
+    n, count = params.dimension, 4
+    rng = np.random.default_rng(11)
+    rates, speeds = rng.uniform(-0.3, 0.3, count), rng.uniform(0.02, 0.15, count)
+    noises = np.array([0.0, 0.01, 0.05, 0.0])
+    batch, singles = make_target_estimator(params, batch=count), [make_target_estimator(params) for _ in range(count)]
+    for k in range(200):
+        t = k * 0.05
+        positions = np.zeros((count, n))
+        positions[:, 0] = speeds / rates * np.sin(rates * t)
+        positions[:, 1] = speeds / rates * (1 - np.cos(rates * t))
+        positions += rng.normal(0.0, 1.0, (count, n)) * noises[:, None]
+        stamp = int(round(t * NS)) + int(rng.integers(0, 2_000_000))      # jittered stamps
+        assert batch.update(stamp, positions, position_variance=noises ** 2)
+        for single, position, noise in zip(singles, positions, noises, strict=True):
+            single.update(stamp, position, position_variance=noise ** 2)
+        for got, want in ((batch.velocity(), [single.velocity() for single in singles]),
+                          (batch.acceleration(), [single.acceleration() for single in singles]),
+                          (batch.position(), [single.position() for single in singles]),
+                          (batch.turn_rate(), [single.turn_rate() for single in singles])):
+            # (to rounding: the batched matmuls round otherwise, and an exact measurement amplifies it)
+            assert np.allclose(got, want, rtol=1e-9, atol=1e-9)
+    assert n == 3 or np.abs(batch.turn_rate()).max() > 0.01      # the turns were seen
+
+
+def test_a_batch_of_estimators_refuses_a_wrong_number_of_targets():
+    from lttconvoy_ros.core.errors import ConvoyInputError
+    from lttconvoy_ros.core.kalman import make_target_estimator
+    batch = make_target_estimator(PAPER_2D.replace(formulation='standoff'), batch=3)
+    with pytest.raises(ConvoyInputError, match='a batch of 3 estimators takes 3 target positions'):
+        batch.update(0, np.zeros((2, 2)))

@@ -22,7 +22,6 @@ from lttconvoy_ros.experiments.batch import breaches_not_squeezed, judge
 from lttconvoy_ros.experiments.generalization import (
     PASS_CAP_S,
     SETTLE_S,
-    TURNING_GAINS,
     GeneralCase,
     build_general_scenario,
     general_cases,
@@ -156,17 +155,26 @@ def test_a_cluster_is_packed_and_far_from_the_target():
             assert np.linalg.norm(centre) > (7.0 if dimension == 2 else 9.0)
 
 
-def test_a_turning_target_is_followed_with_the_turning_target_estimator():
+# Fast observer gains with an acceleration state: they follow a target on a
+# circle up to about 0.5 m/s^2 in 3D.
+TURNING_GAINS = {'chi1': 8.0, 'chi2': 4.0, 'chi3': 2.0}
+
+
+def test_a_turning_target_is_followed_by_the_default_estimator_and_by_fast_observer_gains():
     """The paper's 3D start with its circle driven at omega = 0.45 rad/s
     (a = 0.41 m/s^2): the paper's constant-velocity estimator lags by about
-    0.1 m, beyond 0.05 r; the acceleration state with fast gains follows."""
+    0.1 m, beyond 0.05 r; the standoff formulation's default estimator (the
+    IMM filter) follows with no gain chosen, and so does the observer's
+    acceleration state with fast gains."""
     base = load_builtin('paper_3d_circle_a')
     fast = dataclasses.replace(base.target, angular_rate=0.45)
     records = {}
-    for label, gains in (('paper', {}), ('turning', TURNING_GAINS)):
+    for label, gains in (('paper', {'target_estimator': 'observer'}), ('default', {}),
+                         ('turning', {'target_estimator': 'observer', **TURNING_GAINS})):
         scenario = dataclasses.replace(base, target=fast, params=base.params.replace(formulation='standoff', **gains))
         records[label] = judge('turning', 0, 'standoff', simulate(scenario))
     assert not records['paper']['checks']['error']
+    assert records['default']['success'], records['default']
     assert records['turning']['success'], records['turning']
 
 

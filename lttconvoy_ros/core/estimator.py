@@ -36,7 +36,7 @@ from functools import lru_cache
 import numpy as np
 
 from .errors import ConvoyInputError
-from .geometry import as_point
+from .geometry import as_point, as_points
 from .params import ConvoyParams, validate
 from .profiling import ESTIMATOR, timed
 
@@ -54,15 +54,16 @@ TURN_MIN_SPEED_MPS = 0.01
 
 
 def small_expm(matrix: np.ndarray) -> np.ndarray:
-    """exp(matrix) of a small square matrix: scaling and squaring with an
-    18-term Taylor series (to double precision once the scaled norm is
-    <= 1/2; tested against scipy.linalg.expm). Importing scipy.linalg for
-    the estimator's 5 x 5 exponential took 40 % of a node's start-up."""
-    norm = float(np.abs(matrix).sum(axis=0).max())
+    """exp(matrix) of a small square matrix, or of each of a stack of them
+    (..., k, k): scaling and squaring with an 18-term Taylor series (to
+    double precision once the scaled norm is <= 1/2; tested against
+    scipy.linalg.expm). Importing scipy.linalg for the estimator's 5 x 5
+    exponential took 40 % of a node's start-up."""
+    norm = float(np.abs(matrix).sum(axis=-2).max())
     squarings = max(0, int(np.ceil(np.log2(norm / 0.5)))) if norm > 0.5 else 0
     scaled = matrix / (2.0 ** squarings)
-    result = np.eye(len(matrix))
-    term = np.eye(len(matrix))
+    identity = np.broadcast_to(np.eye(matrix.shape[-1]), matrix.shape)
+    result, term = identity.copy(), identity
     for k in range(1, 19):
         term = term @ scaled / k
         result = result + term
@@ -131,11 +132,17 @@ def _transition(chi1: float, chi2: float, chi3: float, step_ns: int) -> tuple[np
 
 
 class TargetVelocityEstimator:
-    """One robot's estimator of the target velocity from stamped positions."""
+    """One robot's estimator of the target velocity from stamped positions.
 
-    def __init__(self, params: ConvoyParams) -> None:
+    With ``batch`` = B, B independent estimators of B targets measured at
+    the same stamps, stepped together (the offline simulator's runs side by
+    side): positions, estimates and turn rates then carry a leading axis of
+    B; the arithmetic is the same, element by element."""
+
+    def __init__(self, params: ConvoyParams, batch: int | None = None) -> None:
         self.params = validate(params)
-        self._state: np.ndarray | None = None        # (3, n): rows x_hat, v_hat, a_hat
+        self.batch = batch
+        self._state: np.ndarray | None = None        # ([B,] 3, n): rows x_hat, v_hat, a_hat
         self._last_position: np.ndarray | None = None
         self._last_stamp_ns: int | None = None
         self._known_velocity: np.ndarray | None = None
@@ -179,8 +186,15 @@ class TargetVelocityEstimator:
         gives one (the IMM filter's; the paper's observer has no use for it).
         """
         n = self.params.dimension
-        x_d = as_point(position, n, 'target position')
-        velocity = None if known_velocity is None else as_point(known_velocity, n, 'target velocity')
+        if self.batch is None:
+            x_d = as_point(position, n, 'target position')
+            velocity = None if known_velocity is None else as_point(known_velocity, n, 'target velocity')
+        else:
+            x_d = as_points(position, n, 'target positions')
+            velocity = None if known_velocity is None else as_points(known_velocity, n, 'target velocities')
+            if len(x_d) != self.batch or (velocity is not None and velocity.shape != x_d.shape):
+                raise ConvoyInputError(f'a batch of {self.batch} estimators takes {self.batch} target positions '
+                                       f'(and velocities), got {len(x_d)}')
         stamp_ns = int(stamp_ns)
         if self._last_stamp_ns is not None and stamp_ns <= self._last_stamp_ns:
             return False
@@ -189,7 +203,8 @@ class TargetVelocityEstimator:
         else:
             step_ns = stamp_ns - self._last_stamp_ns
             last = self._last_position
-            if max(map(abs, self._state.ravel().tolist() + x_d.tolist() + last.tolist())) < UNGUARDED_MAGNITUDE:
+            if max(map(abs, self._state.ravel().tolist() + x_d.ravel().tolist() + last.ravel().tolist())) \
+                    < UNGUARDED_MAGNITUDE:
                 self._state = self._advance(step_ns, x_d, last, position_variance)
             else:
                 with np.errstate(all='ignore'):  # an overflow is caught below
@@ -205,21 +220,22 @@ class TargetVelocityEstimator:
         self._known_velocity = velocity
         self._clamped = None
         if n == 2 and self._state is not None:
-            self._recent.append((stamp_ns, self._state[1].copy()))
+            self._recent.append((stamp_ns, self._state[..., 1, :].copy()))
             while len(self._recent) > 2 and stamp_ns - self._recent[1][0] >= TURN_WINDOW_S * 1e9:
                 self._recent.popleft()
         return True
 
     def _start(self, position: np.ndarray, variance: float | None) -> None:
         """The state at the first measurement (or after an overflow): there, at rest."""
-        self._state = np.vstack([position, np.zeros((2, len(position)))])
+        self._state = np.zeros(position.shape[:-1] + (3, position.shape[-1]))
+        self._state[..., 0, :] = position
 
     def _advance(self, step_ns: int, position: np.ndarray, last: np.ndarray, variance: float | None) -> np.ndarray:
         """The state at a new measurement ``step_ns`` ns after the last one
         (the observer's exact first-order-hold step)."""
         phi, gamma0, gamma1 = self._transition(step_ns)
         slope = (position - last) / (step_ns * 1e-9)
-        return phi @ self._state + gamma0 * last + gamma1 * slope
+        return phi @ self._state + gamma0 * last[..., None, :] + gamma1 * slope[..., None, :]
 
     def _transition(self, step_ns: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(Phi, Gamma0, Gamma1) of a step of ``step_ns`` ns, the Gammas as
@@ -235,8 +251,13 @@ class TargetVelocityEstimator:
     def raw_velocity(self) -> np.ndarray:
         """The observer's unclamped v_hat (m/s); zeros before the first measurement."""
         if self._state is None:
-            return np.zeros(self.params.dimension)
-        return self._state[1].copy()
+            return self._zeros()
+        return self._state[..., 1, :].copy()
+
+    def _zeros(self) -> np.ndarray:
+        """A velocity or acceleration of 0 for each target."""
+        n = self.params.dimension
+        return np.zeros(n) if self.batch is None else np.zeros((self.batch, n))
 
     def velocity(self) -> np.ndarray:
         """The estimate for the controller: v_hat (or the known velocity), m/s,
@@ -246,9 +267,9 @@ class TargetVelocityEstimator:
         if self._known_velocity is not None:
             source = self._known_velocity
         elif self._state is not None:
-            source = self._state[1]
+            source = self._state[..., 1, :]
         else:
-            return np.zeros(self.params.dimension)
+            return self._zeros()
         limit = self._limit
         self._clamped = np.minimum(np.maximum(source, -limit), limit)  # np.clip, at a third of its cost
         return self._clamped.copy()
@@ -256,33 +277,36 @@ class TargetVelocityEstimator:
     def acceleration(self) -> np.ndarray:
         """The observer's a_hat (m/s^2); zeros with chi3 = 0 or before the first measurement."""
         if self._state is None or self._known_velocity is not None:
-            return np.zeros(self.params.dimension)
-        return self._state[2].copy()
+            return self._zeros()
+        return self._state[..., 2, :].copy()
 
-    def turn_rate(self) -> float:
+    def turn_rate(self) -> float | np.ndarray:
         """The target's estimated turn rate (rad/s, 2D, counter-clockwise
         positive): the least-squares slope of v_hat's direction over the last
         ``TURN_WINDOW_S`` of measurements (a fit over a window, not a
         per-step difference: the direction's change per step is mostly the
         measurement noise, amplified by 1 / |v_hat|). 0 in 3D, with a known
         velocity, below ``TURN_MIN_SPEED_MPS`` or before half a window of
-        measurements."""
+        measurements. A batch: (B,), each target's."""
+        none = 0.0 if self.batch is None else np.zeros(self.batch)
         if self.params.dimension != 2 or self._known_velocity is not None or len(self._recent) < 3:
-            return 0.0
+            return none
         stamps = np.array([stamp for stamp, _ in self._recent], dtype=float) * 1e-9
-        velocities = np.array([velocity for _, velocity in self._recent])
-        if stamps[-1] - stamps[0] < 0.5 * TURN_WINDOW_S or \
-                float(np.min(np.einsum('ij,ij->i', velocities, velocities))) < TURN_MIN_SPEED_MPS ** 2:
-            return 0.0
-        directions = np.unwrap(np.arctan2(velocities[:, 1], velocities[:, 0]))
+        velocities = np.array([velocity for _, velocity in self._recent])     # (K, [B,] 2)
+        if stamps[-1] - stamps[0] < 0.5 * TURN_WINDOW_S:
+            return none
+        slowest = np.min(np.sum(velocities * velocities, axis=-1), axis=0)
+        directions = np.unwrap(np.arctan2(velocities[..., 1], velocities[..., 0]), axis=0)
         t = stamps - stamps.mean()
-        return float(t @ (directions - directions.mean()) / (t @ t))
+        rates = t @ (directions - directions.mean(axis=0)) / (t @ t)
+        rates = np.where(slowest < TURN_MIN_SPEED_MPS ** 2, 0.0, rates)
+        return float(rates) if self.batch is None else rates
 
     def position(self) -> np.ndarray:
         """The observer's x_hat, metres."""
         if self._state is None:
             raise ConvoyInputError('no target measurement received yet')
-        return self._state[0].copy()
+        return self._state[..., 0, :].copy()
 
     def predicted_target(self, stamp_ns: int) -> np.ndarray:
         """Last measured target position moved on by v_hat (and a_hat) to

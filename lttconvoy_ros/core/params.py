@@ -95,8 +95,9 @@ class ConvoyParams:
     detour_gain: float = _number(
         0.5, '-', 'standoff: least speed, as a fraction of zeta, at which a robot follows the boundary of a '
         'broken robot or obstacle in its way to the standoff sphere (0 = no detour)', positive=False)
-    target_estimator: str = TargetEstimatorKind.OBSERVER.value
-    """The target velocity estimator (:class:`~.vocabulary.TargetEstimatorKind`)."""
+    target_estimator: str = TargetEstimatorKind.AUTO.value
+    """The target velocity estimator (:class:`~.vocabulary.TargetEstimatorKind`); 'auto': the formulation's
+    own (:attr:`estimator_kind`)."""
     target_max_speed: float = _number(
         0.0, 'm/s', "the target's speed bound, for the IMM estimator's model; 0 = estimate_limit_ratio * zeta",
         positive=False)
@@ -118,6 +119,17 @@ class ConvoyParams:
     def standoff(self) -> bool:
         """True for the standoff formulation."""
         return self.formulation == Formulation.STANDOFF
+
+    @property
+    def estimator_kind(self) -> TargetEstimatorKind:
+        """The estimator a robot runs: the one named, or for 'auto' the
+        formulation's own (the paper's observer for the paper's QP; the IMM
+        filter, which follows turning and accelerating targets without a gain
+        chosen by hand, for standoff)."""
+        kind = TargetEstimatorKind(self.target_estimator)
+        if kind is not TargetEstimatorKind.AUTO:
+            return kind
+        return TargetEstimatorKind.IMM if self.standoff else TargetEstimatorKind.OBSERVER
 
     @property
     def barrier_gain(self) -> float:
@@ -350,8 +362,9 @@ _CHOICES = {
     'dimension': '2 (ground robots) or 3 (aerial robots)',
     'formulation': "'faithful' (the paper's QP as written) or 'standoff' (docs/formulation.md)",
     'qp_solver': "'daqp' (dense active set, exact) or 'osqp' (ADMM, each answer certified exactly)",
-    'target_estimator': "'observer' (the paper's, gains chi1..chi3) or 'imm' (an interacting multiple model filter "
-                        'over Singer models: docs/estimator.md)',
+    'target_estimator': "'auto' (the formulation's own: 'imm' for standoff, 'observer' for faithful), 'observer' "
+                        "(the paper's, gains chi1..chi3) or 'imm' (an interacting multiple model filter over Singer "
+                        'models: docs/estimator.md)',
 }
 
 

@@ -151,14 +151,16 @@ class _Fleet:
              for robot in scenario.robots] for scenario in scenarios]).reshape(total)
         self.centres = np.array([robot.position for scenario in scenarios for robot in scenario.robots], dtype=float)
         self.headings = np.array([robot.heading for scenario in scenarios for robot in scenario.robots], dtype=float)
-        # One estimator per distinct target path and measurement noise (runs that share both share it).
+        # One estimate per distinct target path and measurement noise (runs that share both share it),
+        # all stepped together by one batch of estimators.
         sensed = list(dict.fromkeys((scenario.target, scenario.target_noise_m) for scenario in scenarios))
         self.target_paths = [path for path, _ in sensed]
         self.path_of_run = np.array([sensed.index((scenario.target, scenario.target_noise_m))
                                      for scenario in scenarios])
-        self.estimators = [make_target_estimator(self.params) for _ in sensed]
+        self.estimator = make_target_estimator(self.params, batch=len(sensed))
         # The target's measured position: the path plus white noise of this many metres (seeded per path).
         self.target_noise_m = np.array([noise for _, noise in sensed])
+        self.noisy = np.flatnonzero(self.target_noise_m)
         self.noise = [np.random.default_rng(index) for index in range(len(sensed))]
         networks = [scenario.network for scenario in scenarios]
         self.views = FleetViews(networks, self.count, self.params.control_period_s,  # type: ignore[arg-type]
@@ -286,17 +288,16 @@ def _step(fleet: _Fleet, controller: FleetController, series: _Series, k: int, l
     series.poses[k, :, :, :n] = fleet.centres.reshape(runs, count, n)
     series.poses[k, :, :, n] = fleet.headings.reshape(runs, count)
     series.broken[k] = broken_now.reshape(runs, count)
-    stamp_ns = int(round(t * 1e9))
-    for estimator, position, noise_m, rng in zip(fleet.estimators, path_positions, fleet.target_noise_m, fleet.noise,
-                                                 strict=True):
-        # The simulated sensor reports its variance (0: exact), as a PoseWithCovarianceStamped does.
-        measured = position + rng.normal(0.0, noise_m, n) if noise_m else position
-        estimator.update(stamp_ns, measured, position_variance=noise_m ** 2)
+    # The simulated sensor reports its variance (0: exact), as a PoseWithCovarianceStamped does.
+    measured = path_positions.copy()
+    for index in fleet.noisy:
+        measured[index] += fleet.noise[index].normal(0.0, fleet.target_noise_m[index], n)
+    fleet.estimator.update(int(round(t * 1e9)), measured, position_variance=fleet.target_noise_m ** 2)
     working = np.flatnonzero(~broken_now)
     if not len(working):
         return
     run_w = fleet.run_of[working]
-    v_hats = np.array([estimator.velocity() for estimator in fleet.estimators])[fleet.path_of_run[run_w]]
+    v_hats = fleet.estimator.velocity()[fleet.path_of_run[run_w]]
     others, kinds, centroid, body = _seen(fleet, k, working, points, broken_now, controller.body_offset > 0)
     velocities = None
     if params.standoff:
@@ -307,7 +308,7 @@ def _step(fleet: _Fleet, controller: FleetController, series: _Series, k: int, l
             velocities = velocities.reshape(runs, count, n)[run_w]
     steering = _steering(fleet, working)
     if steering is not None:
-        turn_rates = np.array([estimator.turn_rate() for estimator in fleet.estimators])[fleet.path_of_run[run_w]]
+        turn_rates = np.asarray(fleet.estimator.turn_rate())[fleet.path_of_run[run_w]]
         steering.turn_rates = turn_rates[steering.robots]
     result = controller.step(points[working], others, kinds, x_d[run_w], v_hats,
                              centroid=centroid, slots=working, body=body, steering=steering,

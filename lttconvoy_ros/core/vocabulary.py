@@ -32,10 +32,12 @@ class Formulation(Choice):
 class TargetEstimatorKind(Choice):
     """Which target velocity estimator a robot runs."""
 
+    AUTO = 'auto'
+    """The formulation's own: the IMM filter for standoff, the paper's observer for faithful."""
     OBSERVER = 'observer'
     """The paper's position-only observer (gains chi1, chi2, chi3)."""
     IMM = 'imm'
-    """An interacting multiple model filter over a steady and a manoeuvring Singer model (.kalman)."""
+    """An interacting multiple model filter over Singer models from steady to manoeuvring (.kalman)."""
 
 
 class QpSolver(Choice):

@@ -63,8 +63,6 @@ _SUITE = load_suite('generalization')
 LAYOUTS_2D = tuple(_SUITE['layouts'][2])
 LAYOUTS_3D = tuple(_SUITE['layouts'][3])
 VARIANTS = tuple(_SUITE['variants'])
-# The 3D cases' estimator: follows a target on a circle up to 0.5 m/s^2.
-TURNING_GAINS = {name: float(value) for name, value in _SUITE['turning_gains'].items()}
 # How long a run goes on after the last event (approach, breakdown, post), s.
 SETTLE_S = {int(dimension): float(value) for dimension, value in _SUITE['settle_s'].items()}
 # With breakdowns, at most this much longer (s): the time the formation
@@ -99,12 +97,15 @@ def general_cases() -> list[GeneralCase]:
 
 
 def _params(case: GeneralCase, rng: np.random.Generator, formulation: str) -> ConvoyParams:
+    """The node's defaults but for what a user sets: r, zeta (the paper's
+    3D 6 m/s) and, for aerial robots that fast, a 50 Hz control rate; R
+    derived as the node derives it."""
     r = float(rng.uniform(1.0, 2.0))
     if case.dimension == 2:
         base = ConvoyParams(formulation=formulation, collision_radius=r)
         return base.replace(sensing_radius=derived_sensing_radius(base, base.lookahead))
-    return PAPER_3D.replace(control_rate_hz=50.0, formulation=formulation, collision_radius=r,
-                            sensing_radius=r + PAPER_3D.eta2, **TURNING_GAINS)
+    base = PAPER_3D.replace(control_rate_hz=50.0, formulation=formulation, collision_radius=r)
+    return base.replace(sensing_radius=derived_sensing_radius(base, 0.0))
 
 
 def _direction(rng: np.random.Generator, n: int) -> np.ndarray:

@@ -15,7 +15,7 @@ from ..core.errors import ScenarioError
 
 SUITE_KEYS = {
     'benchmark': {'variants', 'opt_in_variant', 'families', 'mixed'},
-    'generalization': {'layouts', 'variants', 'turning_gains', 'settle_s', 'pass_cap_s'},
+    'generalization': {'layouts', 'variants', 'settle_s', 'pass_cap_s'},
     'wide': {'counts', 'target_speed_mps', 'settle_s', 'area_per_robot_m2', 'network'},
     'depot': {'robots', 'cars', 'layouts', 'headings', 'targets', 'gap_m', 'target_distance_m', 'target_speed_mps',
               'settle_s'},

@@ -146,9 +146,10 @@ READ_ONLY_CHOICES: list[tuple[str, Any, str]] = [
      '(planar robots are kept lookahead further apart: r holds between bodies)'),
     ('formulation', ConvoyParams.formulation, "'faithful' (the paper's QP) or 'standoff'"),
     ('qp_solver', ConvoyParams.qp_solver, "'daqp' (dense exact, default) or 'osqp'"),
-    ('target_estimator', ConvoyParams.target_estimator, "'observer' (the paper's, gains chi1..chi3) or 'imm' (an "
-     'interacting multiple model filter over Singer models, its noise from target_max_speed, '
-     'target_max_acceleration, target_position_noise or the message covariance)')]
+    ('target_estimator', ConvoyParams.target_estimator, "'auto' (the formulation's own: 'imm' for standoff, "
+     "'observer' for faithful), 'observer' (the paper's, gains chi1..chi3) or 'imm' (an interacting multiple "
+     'model filter over Singer models, its noise from target_max_speed, target_max_acceleration, '
+     'target_position_noise or the message covariance)')]
 
 
 def declare_parameters(node: Node) -> None:

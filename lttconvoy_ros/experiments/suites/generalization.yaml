@@ -6,8 +6,6 @@ layouts:
   2: [cluster, line, lattice]
   3: [cluster, line, lattice, coplanar]
 variants: [plain, post, breakdown]
-# The 3D cases' estimator gains (the 2D ones run the paper's).
-turning_gains: {chi1: 8.0, chi2: 4.0, chi3: 2.0}
 # How long a run goes on after the last event (approach, breakdown, post), s,
 # by dimension: the 2D fleets (zeta = 0.2 m/s) take minutes to settle their spacing.
 settle_s: {2: 120.0, 3: 20.0}
