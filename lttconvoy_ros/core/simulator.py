@@ -306,7 +306,7 @@ def _step(fleet: _Fleet, controller: FleetController, series: _Series, k: int, l
         velocities = fleet.point_velocities
         if others.ndim == 3:
             velocities = velocities.reshape(runs, count, n)[run_w]
-    steering = _steering(fleet, working)
+    steering = _steering(fleet, working) if params.standoff else None  # the paper's QP steers no car
     if steering is not None:
         turn_rates = np.asarray(fleet.estimator.turn_rate())[fleet.path_of_run[run_w]]
         steering.turn_rates = turn_rates[steering.robots]

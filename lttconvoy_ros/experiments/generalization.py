@@ -104,7 +104,7 @@ def _params(case: GeneralCase, rng: np.random.Generator, formulation: str) -> Co
     if case.dimension == 2:
         base = ConvoyParams(formulation=formulation, collision_radius=r)
         return base.replace(sensing_radius=derived_sensing_radius(base, base.lookahead))
-    base = PAPER_3D.replace(control_rate_hz=50.0, formulation=formulation, collision_radius=r)
+    base = replace(PAPER_3D, control_rate_hz=50.0, formulation=formulation, collision_radius=r)
     return base.replace(sensing_radius=derived_sensing_radius(base, 0.0))
 
 
