@@ -34,9 +34,11 @@ breakdowns also the time the target takes to carry the formation past a
 wreck left inside it, 2 (rho + R) / |v_d| (at most ``PASS_CAP_S``), and
 longer where the run shows a wreck that the target reaches later
 (:func:`simulate_general`); with a post (rho + R) / |v_d| after the target
-reaches it (the same cap). The 3D cases
-use the turning-target estimator gains (chi 8, 4, 2; docs/estimator.md),
-the 2D ones the paper's. Success is :func:`.batch.judge`.
+reaches it (the same cap). Every case runs on the node's defaults but for
+what a user sets: the fleet, r, zeta (3D: the paper's 6 m/s, at a 50 Hz
+control rate), R derived as the node derives it; the estimator is the
+standoff formulation's default (the IMM filter, docs/estimator.md).
+Success is :func:`.batch.judge`.
 """
 
 from __future__ import annotations
