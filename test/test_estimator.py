@@ -331,3 +331,17 @@ def test_a_batch_of_estimators_refuses_a_wrong_number_of_targets():
     batch = make_target_estimator(PAPER_2D.replace(formulation='standoff'), batch=3)
     with pytest.raises(ConvoyInputError, match='a batch of 3 estimators takes 3 target positions'):
         batch.update(0, np.zeros((2, 2)))
+
+
+def test_the_imm_transition_of_a_jittered_step_is_the_exact_one():
+    """A step of whole milliseconds plus a remainder, joined from the cached
+    grid part and a short series, is Van Loan's exact transition of the
+    whole step (F and Q, every model)."""
+    from lttconvoy_ros.core.kalman import _singer_van_loan, model_bounds, singer_transitions, target_bounds
+    speed, acceleration = target_bounds(PAPER_3D.replace(formulation='standoff'))
+    bounds = model_bounds(acceleration)
+    for step_ns in (50_000_000, 50_123_457, 49_999_999, 999_999, 20_000_001):
+        transitions, noises = singer_transitions(speed, bounds, step_ns)
+        exact_transitions, exact_noises = _singer_van_loan(speed, bounds, step_ns, lambda m: expm(m))
+        assert np.allclose(transitions, exact_transitions, rtol=1e-12, atol=0)
+        assert np.allclose(noises, exact_noises, rtol=1e-9, atol=1e-18)

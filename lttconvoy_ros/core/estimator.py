@@ -79,6 +79,21 @@ TRANSITION_GRID_NS = 1_000_000
 SHORT_SERIES_NORM = 0.01
 
 
+def short_expm(matrix: np.ndarray) -> np.ndarray:
+    """exp(matrix) of a small matrix (or stack) of a step's remainder: its
+    Taylor series to the fifth power while its 1-norm is at most
+    ``SHORT_SERIES_NORM`` (the error is below 1.4e-15 of it), else
+    :func:`small_expm`."""
+    if float(np.abs(matrix).sum(axis=-2).max()) > SHORT_SERIES_NORM:  # very large gains
+        return small_expm(matrix)
+    term = matrix
+    result = np.broadcast_to(np.eye(matrix.shape[-1]), matrix.shape) + matrix
+    for k in range(2, 6):
+        term = term @ matrix / k
+        result = result + term
+    return result
+
+
 @lru_cache(maxsize=16)
 def _augmented(chi1: float, chi2: float, chi3: float) -> np.ndarray:
     """The 5 x 5 matrix of the estimator with the first-order hold: the
@@ -90,12 +105,6 @@ def _augmented(chi1: float, chi2: float, chi3: float) -> np.ndarray:
     augmented[:3, 3] = gains
     augmented[3, 4] = 1.0
     return augmented
-
-
-@lru_cache(maxsize=16)
-def _norm(chi1: float, chi2: float, chi3: float) -> float:
-    """The 1-norm of :func:`_augmented` (its largest column sum)."""
-    return float(np.abs(_augmented(chi1, chi2, chi3)).sum(axis=0).max())
 
 
 @lru_cache(maxsize=256)
@@ -110,24 +119,12 @@ def _transition(chi1: float, chi2: float, chi3: float, step_ns: int) -> tuple[np
     z(t + h) = Phi z(t) + Gamma0 x_d(t) + Gamma1 * slope, with slope the
     target velocity along the segment (m/s) and z = [x_hat, v_hat, a_hat].
     Exact: exp(M (g + d)) = exp(M g) exp(M d) for the grid part g and the
-    remainder d < 1 ms, whose exponential is its Taylor series to the fifth
-    power while |M d| <= SHORT_SERIES_NORM (the error is below 1.4e-15 of
-    it), else :func:`small_expm`.
+    remainder d < 1 ms (:func:`short_expm`).
     """
     whole = step_ns - step_ns % TRANSITION_GRID_NS
     exponential = _grid_exponential(chi1, chi2, chi3, whole)
     if whole != step_ns:
-        augmented = _augmented(chi1, chi2, chi3)
-        scaled = augmented * ((step_ns - whole) * 1e-9)
-        if _norm(chi1, chi2, chi3) * ((step_ns - whole) * 1e-9) > SHORT_SERIES_NORM:  # very large gains
-            remainder = small_expm(scaled)
-        else:
-            term = scaled
-            remainder = np.eye(5) + scaled
-            for k in range(2, 6):
-                term = term @ scaled / k
-                remainder = remainder + term
-        exponential = exponential @ remainder
+        exponential = exponential @ short_expm(_augmented(chi1, chi2, chi3) * ((step_ns - whole) * 1e-9))
     return exponential[:3, :3], exponential[:3, 3], exponential[:3, 4]
 
 

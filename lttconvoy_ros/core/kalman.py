@@ -33,10 +33,11 @@ How close it comes to the best hand-tuned observer gains: docs/estimator.md.
 from __future__ import annotations
 
 from functools import lru_cache
+from typing import Callable
 
 import numpy as np
 
-from .estimator import TargetVelocityEstimator, small_expm
+from .estimator import TRANSITION_GRID_NS, TargetVelocityEstimator, short_expm, small_expm
 from .params import ConvoyParams
 from .vocabulary import TargetEstimatorKind
 
@@ -84,12 +85,31 @@ def _mode_chain(step_ns: int) -> np.ndarray:
     return chain
 
 
-@lru_cache(maxsize=256)
 def singer_transitions(speed_mps: float, bounds_mps2: tuple[float, ...], step_ns: int) -> tuple[np.ndarray, np.ndarray]:
     """(F, Q) of one step of ``step_ns`` ns of the Singer model at each
-    acceleration bound, stacked (M x 3 x 3): Van Loan's exponential of every
-    model in one batched series (a node's stamps jitter, so a step length
-    is often new)."""
+    acceleration bound, stacked (M x 3 x 3). As the observer's transition
+    (a node's stamps jitter, so a step length is often new): the whole
+    milliseconds from a cache, the remainder d from a short series, joined
+    exactly (F = F_d F_g, Q = F_d Q_g F_d^T + Q_d)."""
+    whole = step_ns - step_ns % TRANSITION_GRID_NS
+    transitions, noises = _singer_grid(speed_mps, bounds_mps2, whole)
+    if whole == step_ns:
+        return transitions, noises
+    rest_transitions, rest_noises = _singer_van_loan(speed_mps, bounds_mps2, step_ns - whole, short_expm)
+    return rest_transitions @ transitions, \
+        rest_transitions @ noises @ np.swapaxes(rest_transitions, 1, 2) + rest_noises
+
+
+@lru_cache(maxsize=256)
+def _singer_grid(speed_mps: float, bounds_mps2: tuple[float, ...], step_ns: int) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_singer_van_loan` of a whole number of milliseconds, cached."""
+    return _singer_van_loan(speed_mps, bounds_mps2, step_ns, small_expm)
+
+
+def _singer_van_loan(speed_mps: float, bounds_mps2: tuple[float, ...], step_ns: int,
+                     exponential_of: Callable[[np.ndarray], np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """(F, Q) of each model by Van Loan's method: every model's 6 x 6
+    exponential in one batched call of ``exponential_of``."""
     bounds = np.asarray(bounds_mps2, dtype=float)
     taus = speed_mps / bounds
     system = np.zeros((len(taus), 3, 3))
@@ -98,7 +118,7 @@ def singer_transitions(speed_mps: float, bounds_mps2: tuple[float, ...], step_ns
     van_loan = np.zeros((len(taus), 6, 6))
     van_loan[:, :3, :3], van_loan[:, 3:, 3:] = -system, np.swapaxes(system, 1, 2)
     van_loan[:, 2, 5] = 2.0 * bounds ** 2 / taus
-    exponential = small_expm(van_loan * (step_ns * 1e-9))
+    exponential = exponential_of(van_loan * (step_ns * 1e-9))
     transitions = np.swapaxes(exponential[:, 3:, 3:], 1, 2)
     covariances = transitions @ exponential[:, :3, 3:]
     return transitions, 0.5 * (covariances + np.swapaxes(covariances, 1, 2))
