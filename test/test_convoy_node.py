@@ -105,8 +105,15 @@ def test_twist_stamped_option(ros):
     stamped = wait_for(lambda: commands[-1] if commands else None, what='a TwistStamped')
     assert stamped.header.frame_id == 'a/base_link'
 
-def test_target_as_odometry_uses_its_twist_as_known_velocity(ros):
-    diagnostics = collect(ros, DiagnosticArray, '/a/convoy/state')
+@pytest.mark.parametrize('child_frame,expected', [('target/base_link', (0.0, 0.05)), ('map', (0.05, 0.0)),
+                                                  ('', None)])
+def test_target_as_odometry_uses_its_twist_in_the_world_frame_as_known_velocity(ros, child_frame, expected):
+    """An Odometry's twist is in its child_frame_id (nav_msgs): a target
+    facing +y that drives forward at 0.05 m/s in its own frame moves along
+    +y; a twist given in the world frame is taken as it is; with an empty
+    child_frame_id the twist's frame is unknown: the node estimates the
+    velocity from the positions (the target stands) and says why in the summary."""
+    diagnostics = collect(ros, DiagnosticArray, '/diagnostics')
     velocity = collect(ros, Vector3Stamped, '/a/convoy/target_velocity_estimate')
     convoy_node(ros, target_type='odometry', target_topic='/target/odom')
     feeder = Feeder(ros, FLEET)
@@ -114,13 +121,18 @@ def test_target_as_odometry_uses_its_twist_as_known_velocity(ros):
     target = ros.probe.create_publisher(Odometry, '/target/odom', qos_profile_sensor_data)
 
     def publish_target() -> None:
-        msg = odometry(ros.probe, 1.0, 1.0)
+        msg = odometry(ros.probe, 1.0, 1.0, yaw=math.pi / 2)
+        msg.child_frame_id = child_frame
         msg.twist.twist.linear.x = 0.05
         target.publish(msg)
     ros.probe.create_timer(0.05, publish_target)
-    wait_for(lambda: any(status_of(d).get('qp_status') == 'solved' for d in diagnostics), what='a solve')
-    estimate = wait_for(lambda: velocity[-1] if velocity else None, what='an estimate')
-    assert estimate.vector.x == pytest.approx(0.05) and estimate.vector.y == 0.0
+    estimate = wait_for(lambda: velocity[-1] if len(velocity) >= 5 else None, what='five estimates')
+    if expected is None:
+        assert abs(estimate.vector.x) < 0.02 and abs(estimate.vector.y) < 0.02  # estimated: it stands
+        wait_for(lambda: any('target twist not used' in status_of(d).get('last_fault', '') for d in diagnostics),
+                 what='the unused twist named in the summary')
+    else:
+        assert (estimate.vector.x, estimate.vector.y) == pytest.approx(expected, abs=1e-12)
 
 
 def test_standoff_formulation_in_the_node_treats_silent_robots_as_static(ros):

@@ -17,6 +17,7 @@ from lttconvoy_ros.core.geometry import (
     as_point,
     obstacles_from_flat,
     quaternion_problem,
+    rotated_by_quaternion,
     unit_vectors,
     yaw_of_quaternion,
 )
@@ -39,6 +40,24 @@ def test_yaw_of_a_planar_quaternion(yaw):
 def test_only_unit_quaternions_are_orientations(q, bad):
     problem = quaternion_problem(SimpleNamespace(x=q[0], y=q[1], z=q[2], w=q[3]))
     assert (problem is not None) == bad, problem
+
+
+def test_a_vector_rotated_by_a_quaternion_is_rotated_by_its_matrix():
+    """Against the rotation matrix of the same quaternion (the standard
+    formula), for random rotations, and a yaw of 90 degrees turning x into y."""
+    rng = np.random.default_rng(5)
+    for _ in range(50):
+        x, y, z, w = rng.normal(size=4) / 1.0
+        norm = math.sqrt(x * x + y * y + z * z + w * w)
+        x, y, z, w = x / norm, y / norm, z / norm, w / norm
+        matrix = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                           [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                           [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+        vector = tuple(rng.normal(size=3))
+        rotated = rotated_by_quaternion(SimpleNamespace(x=x, y=y, z=z, w=w), vector)
+        np.testing.assert_allclose(rotated, matrix @ np.array(vector), atol=1e-12)
+    quarter = SimpleNamespace(x=0.0, y=0.0, z=math.sin(math.pi / 4), w=math.cos(math.pi / 4))
+    np.testing.assert_allclose(rotated_by_quaternion(quarter, (0.05, 0.0, 0.0)), (0.0, 0.05, 0.0), atol=1e-15)
 
 
 def test_obstacles_from_a_flat_parameter_list():

@@ -52,9 +52,9 @@ def test_a_pose_reads_as_rclpy_wrote_it(layout):
         assert tuple(read.orientation) == (o.x, o.y, o.z, o.w) and read.orientation.w == o.w
         if layout == 'odometry':
             t = msg.twist.twist.linear
-            assert read.linear_velocity == (t.x, t.y, t.z)
+            assert read.linear_velocity == (t.x, t.y, t.z) and read.twist_frame_id == msg.child_frame_id
         else:
-            assert read.linear_velocity is None
+            assert read.linear_velocity is None and read.twist_frame_id is None
         if layout == 'pose':
             assert read.position_variances is None
         else:  # the position block's diagonal of the pose covariance (row-major 6 x 6)

@@ -92,6 +92,19 @@ def yaw_of_quaternion(q: object) -> float:
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
+def rotated_by_quaternion(q: object, vector: tuple[float, float, float]) -> tuple[float, float, float]:
+    """``vector`` rotated by the orientation ``q`` (fields x, y, z, w; taken
+    as a unit quaternion): from the frame ``q`` orients into its parent's."""
+    x, y, z, w = (float(getattr(q, name)) for name in 'xyzw')
+    norm = math.sqrt(x * x + y * y + z * z + w * w)
+    x, y, z, w = x / norm, y / norm, z / norm, w / norm
+    vx, vy, vz = vector
+    # v' = v + 2 w (q x v) + 2 q x (q x v), q the vector part.
+    cx, cy, cz = y * vz - z * vy, z * vx - x * vz, x * vy - y * vx
+    return (vx + 2.0 * (w * cx + y * cz - z * cy), vy + 2.0 * (w * cy + z * cx - x * cz),
+            vz + 2.0 * (w * cz + x * cy - y * cx))
+
+
 # A pose's orientation further than this from a unit quaternion is refused:
 # rounding leaves 1e-6, a zero or garbage quaternion does not.
 QUATERNION_NORM_TOLERANCE = 0.05

@@ -14,7 +14,7 @@ from typing import Any, Callable
 import numpy as np
 
 from ..core.fleet_view import FleetView, RefusalKind
-from ..core.geometry import quaternion_problem, yaw_of_quaternion
+from ..core.geometry import quaternion_problem, rotated_by_quaternion, yaw_of_quaternion
 from .convoy_reports import Summary
 from .wire import WirePose
 
@@ -31,7 +31,8 @@ class TargetSample:
     position: np.ndarray
     """(n,) m."""
     velocity: np.ndarray | None
-    """(n,) m/s, the target's own twist when it publishes Odometry; None otherwise."""
+    """(n,) m/s in the world frame, the target's own twist when it publishes Odometry (rotated out of its
+    child_frame_id); None otherwise."""
     restart: bool
     """The target's stream was re-anchored (its track follows a new source): start the estimate again."""
     position_variance: float | None = None
@@ -56,14 +57,18 @@ class MessageIntake:
 
     def drop(self, why: str) -> None:
         """Log (at most once per DROP_LOG_PERIOD_S) and report a dropped message."""
+        self._fault(f'dropped a message: {why}', f'dropped: {why}')
+
+    def _fault(self, logged: str, reported: str) -> None:
+        """Log ``logged`` (at most once per DROP_LOG_PERIOD_S) and report ``reported`` in the summary."""
         # The throttle is checked here: rclpy's own looks its caller up on the
         # disk on every call, about a millisecond, so that a flood of bad
         # messages would take a core from the node.
         now_s = monotonic()
         if now_s - self._drop_logged_s >= DROP_LOG_PERIOD_S:
             self._drop_logged_s = now_s
-            self.logger.warning(f'dropped a message: {why}')
-        self.summary.fault(f'dropped: {why}', self.clock_ns() * 1e-9)
+            self.logger.warning(logged)
+        self.summary.fault(reported, self.clock_ns() * 1e-9)
 
     def accept_pose(self, name: str, pose: WirePose, now_ns: int | None = None) -> bool:
         """Robot ``name``'s pose into the fleet view (True), or dropped and
@@ -89,10 +94,7 @@ class MessageIntake:
             self.refuse(f'target in frame {pose.frame_id!r}, expected {self.world_frame!r}')
             return None
         n = self.dimension
-        velocity = None
-        if self.target_type == 'odometry' and pose.linear_velocity is not None:
-            velocity = np.array(pose.linear_velocity[:n])
-            velocity = velocity if np.all(np.isfinite(velocity)) else None
+        velocity = self._target_velocity(pose)
         clock = self.clock_ns()
         padded = np.zeros(3)
         padded[:n] = pose.position[:n]
@@ -110,3 +112,25 @@ class MessageIntake:
         variance = None if pose.position_variances is None else sum(pose.position_variances[:n]) / n
         variance = variance if variance is not None and math.isfinite(variance) and variance > 0 else None
         return TargetSample(track.stamp_ns, track.position[:n], velocity, restart, variance)
+
+    def _target_velocity(self, pose: WirePose) -> np.ndarray | None:
+        """(n,) m/s in the world frame: the target's own velocity from an
+        Odometry's twist, or None (the estimator estimates it from the
+        positions): for the other message types, a twist not finite, or one
+        whose frame is unknown. nav_msgs/Odometry gives its twist in its
+        child_frame_id: rotated into the world frame by the pose's
+        orientation, unless child_frame_id is the world frame itself. An empty
+        child_frame_id, or an orientation that is no rotation, leaves the
+        twist's frame unknown: logged and reported (the summary's last fault)."""
+        if self.target_type != 'odometry' or pose.linear_velocity is None \
+                or not all(math.isfinite(v) for v in pose.linear_velocity):
+            return None
+        linear = pose.linear_velocity
+        if pose.twist_frame_id != self.world_frame:
+            problem = 'its child_frame_id is empty' if not pose.twist_frame_id else quaternion_problem(pose.orientation)
+            if problem is not None:
+                self._fault(f'target twist not used ({problem}): estimating its velocity from its positions',
+                            f'target twist not used: {problem}')
+                return None
+            linear = rotated_by_quaternion(pose.orientation, linear)
+        return np.array(linear[:self.dimension])

@@ -139,7 +139,7 @@ READ_ONLY_CHOICES: list[tuple[str, Any, str]] = [
     ('cmd_vel_stamped', False, 'publish geometry_msgs/TwistStamped instead of Twist'),
     ('target_topic', '', "target pose topic; '' for <fleet_namespace>/target/pose"),
     ('target_type', 'pose', "'pose' (PoseStamped), 'pose_with_covariance' (PoseWithCovarianceStamped) or "
-     "'odometry' (Odometry, its twist the known velocity)"),
+     "'odometry' (Odometry, its twist the known velocity, rotated out of its child_frame_id)"),
     ('start_enabled', False, 'command motion without waiting for true on convoy/enable'),
     ('robot_model', RobotModel.UNICYCLE.value, 'one of ' + ', '.join(m.value for m in RobotModel)),
     ('fleet_models', [''], "every robot's model, in the order of fleet; [''] when all are robot_model "

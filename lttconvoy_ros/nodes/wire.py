@@ -70,6 +70,8 @@ class WirePose(NamedTuple):
     position_variances: tuple[float, float, float] | None = None
     """m^2: the position covariance's x, y, z diagonal entries (an
     Odometry's, a PoseWithCovarianceStamped's; None for a PoseStamped)."""
+    twist_frame_id: str | None = None
+    """An Odometry's child_frame_id, the frame its twist is given in (None for the other layouts)."""
 
 
 class WireVector(NamedTuple):
@@ -85,8 +87,9 @@ def read_pose(data: bytes, layout: str) -> WirePose:
     endian = _endian(data)
     try:
         stamp_ns, frame_id, offset = _header(data, endian)
+        child_frame_id = None
         if layout == 'odometry':
-            offset = _string(data, offset, endian)[1]  # child_frame_id
+            child_frame_id, offset = _string(data, offset, endian)
         offset = _aligned(offset, 8)
         values = _POSE[endian].unpack_from(data, offset)
         end = offset + _POSE_BYTES
@@ -105,7 +108,7 @@ def read_pose(data: bytes, layout: str) -> WirePose:
         raise WireError(f'truncated {layout} message ({len(data)} bytes): {exc}') from None
     if len(data) < end:
         raise WireError(f'truncated {layout} message: {len(data)} bytes, at least {end} expected')
-    return WirePose(stamp_ns, frame_id, values[:3], Quaternion(*values[3:]), velocity, variance)
+    return WirePose(stamp_ns, frame_id, values[:3], Quaternion(*values[3:]), velocity, variance, child_frame_id)
 
 
 class WireFleetState(NamedTuple):
