@@ -71,3 +71,13 @@ def test_the_recorder_kill_counts_the_same_window_and_topics_in_both_recordings(
     assert loss['kept_messages'] == 65                    # /a at 2.0 .. 8.4 s
     assert loss['lost_messages'] == 6
     assert abs(loss['kept_until_s_before_kill'] - 0.6) < 1e-9
+
+
+def test_the_fleet_command_counts_a_node_that_ended_itself_in_a_hung_tear_down_as_clean():
+    """A node whose ROS tear-down hung inside DDS after its last work ends
+    itself with the defined signal (nodes.common): the run was complete, so
+    lttconvoy-fleet's exit status stays 0; any other non-zero end is not clean."""
+    from lttconvoy_ros.cli.fleet import _clean
+    from lttconvoy_ros.fleet import status
+    assert _clean(0) and _clean(-status.TEAR_DOWN_HUNG_SIGNAL)
+    assert not _clean(1) and not _clean(2) and not _clean(-9) and not _clean(-15)

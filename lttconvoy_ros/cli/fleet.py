@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from ..core.vocabulary import Formulation
+from ..fleet import status
 from ..fleet.isolation import ensure_isolated
 from ..fleet.runner import RECORDINGS, run_fleet
 from .common import command
@@ -66,7 +67,14 @@ def _run(args: argparse.Namespace) -> int:
         print(json.dumps(result))
     else:
         _print(result)
-    return 0 if all(v == 0 for v in result['exit_codes'].values()) else 1
+    return 0 if all(_clean(v) for v in result['exit_codes'].values()) else 1
+
+
+def _clean(exit_code: int) -> bool:
+    """0, or the defined end of a node whose ROS tear-down hung inside DDS
+    after its last work (nodes.common: it prints its stacks, the runner names
+    it on stderr): the run itself was complete."""
+    return exit_code == 0 or status.hung_in_tear_down(exit_code)
 
 
 def _report(recording: str, output: Path) -> dict[str, Any]:
@@ -81,7 +89,7 @@ def _report(recording: str, output: Path) -> dict[str, Any]:
 def _print(result: dict[str, Any]) -> None:
     if result['interrupted']:
         print('interrupted: the fleet was stopped early and the recording finalized')
-    bad = {k: v for k, v in result['exit_codes'].items() if v != 0}
+    bad = {k: v for k, v in result['exit_codes'].items() if not _clean(v)}
     print(f"recording: {result['recording']}  (node logs: {result['logs']})")
     if bad:
         print(f'processes that did not exit cleanly: {bad}')
