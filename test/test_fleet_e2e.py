@@ -27,11 +27,6 @@ pytestmark = dds_test
 BIN = Path(sys.executable).parent
 
 
-def clean_exit(code):
-    """0, or the defined end of a node whose ROS tear-down hung after its last work."""
-    return code == 0 or status.hung_in_tear_down(code)
-
-
 def commands(out, robot):
     """(v m/s, omega rad/s) of every cmd_vel of ``robot`` in the recording."""
     with Reader(out) as reader:
@@ -47,7 +42,7 @@ def test_fleet_of_three_convoys_the_target_safely(tmp_path):
                           capture_output=True, text=True, timeout=240)
     assert done.returncode == 0, done.stderr[-3000:]
     result = json.loads(done.stdout.strip().splitlines()[-1])
-    assert all(clean_exit(code) for code in result['exit_codes'].values()), result['exit_codes']
+    assert all(status.clean_end(code) for code in result['exit_codes'].values()), result['exit_codes']
     run = load_run(out)
     assert run.scenario_source == 'stored in the recording' and run.scenario.name == 'demo_2d'
     assert run.robots == ['robot1', 'robot2', 'robot3']
@@ -77,7 +72,7 @@ def test_a_mixed_fleet_inside_walls_keeps_its_bodies_apart_and_the_hunter_inside
                           capture_output=True, text=True, timeout=240)
     assert done.returncode == 0, done.stderr[-3000:]
     result = json.loads(done.stdout.strip().splitlines()[-1])
-    assert all(clean_exit(code) for code in result['exit_codes'].values()), result['exit_codes']
+    assert all(status.clean_end(code) for code in result['exit_codes'].values()), result['exit_codes']
     run = load_run(out, odom_pattern='/{robot}/ground_truth')
     assert run.scenario.arena is not None and run.times[-1] > 15.0
     # Bodies r apart and inside the walls (the analysis's events cover both).
@@ -170,7 +165,7 @@ def test_a_mixed_fleet_parked_nose_to_nose_leaves_its_depot_with_its_bodies_r_ap
                            '--no-progress', '--no-report', '--json'], capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr[-3000:]
     result = json.loads(done.stdout.strip().splitlines()[-1])
-    assert all(clean_exit(code) for code in result['exit_codes'].values()), result['exit_codes']
+    assert all(status.clean_end(code) for code in result['exit_codes'].values()), result['exit_codes']
     run = load_run(out, odom_pattern='/{robot}/ground_truth')
     assert run.times[-1] > 20.0
     bodies = run.centres

@@ -77,7 +77,8 @@ def test_the_fleet_command_counts_a_node_that_ended_itself_in_a_hung_tear_down_a
     """A node whose ROS tear-down hung inside DDS after its last work ends
     itself with the defined signal (nodes.common): the run was complete, so
     lttconvoy-fleet's exit status stays 0; any other non-zero end is not clean."""
-    from lttconvoy_ros.cli.fleet import _clean
+    from lttconvoy_ros.cli.fleet import exit_status
     from lttconvoy_ros.fleet import status
-    assert _clean(0) and _clean(-status.TEAR_DOWN_HUNG_SIGNAL)
-    assert not _clean(1) and not _clean(2) and not _clean(-9) and not _clean(-15)
+    assert exit_status({'convoy_robot1': 0, 'fake_robot1': -status.TEAR_DOWN_HUNG_SIGNAL}) == 0
+    for bad in (1, 2, -9, -15):
+        assert exit_status({'convoy_robot1': 0, 'fake_robot1': bad}) == 1, bad

@@ -74,7 +74,7 @@ class Processes:
             except subprocess.TimeoutExpired:
                 process.kill()
                 code = process.wait()
-            if not (code == 0 or status.hung_in_tear_down(code)):
+            if not status.clean_end(code):
                 bad.append(log.read_text()[-2000:])
         return bad
 

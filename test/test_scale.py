@@ -64,7 +64,7 @@ def test_the_wifi_set_up_convoys_safely_across_hosts_hears_far_robots_in_their_s
 
     robots = [f'robot{k}' for k in range(1, 13)]
     row = scale_run(len(robots), CONFIGURATIONS['wifi'], 25.0, tmp_path)
-    assert all(code == 0 or status.hung_in_tear_down(code) for code in row['exit_codes'].values()), row
+    assert all(status.clean_end(code) for code in row['exit_codes'].values()), row
     assert row['control_rate_min_hz'] > 0 and math.isfinite(row['discovery_s']) and row['discovery_s'] >= 0
     assert row['robot_bytes_per_s'] > 0 and row['robot_packets_per_s'] > 0
     # On the standoff circle of twelve, a robot's farthest are out of reach: heard in their summary only.

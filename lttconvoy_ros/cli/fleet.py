@@ -67,14 +67,13 @@ def _run(args: argparse.Namespace) -> int:
         print(json.dumps(result))
     else:
         _print(result)
-    return 0 if all(_clean(v) for v in result['exit_codes'].values()) else 1
+    return exit_status(result['exit_codes'])
 
 
-def _clean(exit_code: int) -> bool:
-    """0, or the defined end of a node whose ROS tear-down hung inside DDS
-    after its last work (nodes.common: it prints its stacks, the runner names
-    it on stderr): the run itself was complete."""
-    return exit_code == 0 or status.hung_in_tear_down(exit_code)
+def exit_status(exit_codes: dict[str, int]) -> int:
+    """The command's exit status: 0 when every node ended cleanly
+    (:func:`..fleet.status.clean_end`), else 1."""
+    return 0 if all(status.clean_end(code) for code in exit_codes.values()) else 1
 
 
 def _report(recording: str, output: Path) -> dict[str, Any]:
@@ -89,7 +88,7 @@ def _report(recording: str, output: Path) -> dict[str, Any]:
 def _print(result: dict[str, Any]) -> None:
     if result['interrupted']:
         print('interrupted: the fleet was stopped early and the recording finalized')
-    bad = {k: v for k, v in result['exit_codes'].items() if not _clean(v)}
+    bad = {k: v for k, v in result['exit_codes'].items() if not status.clean_end(v)}
     print(f"recording: {result['recording']}  (node logs: {result['logs']})")
     if bad:
         print(f'processes that did not exit cleanly: {bad}')

@@ -204,7 +204,7 @@ def run_fault(fault: FaultScenario, out: Path, quick: bool, hosts: bool,
     on_purpose = {'recorder'} if fault.kill_recorder else set()
     on_purpose |= {node for _, node, number in fault.signals(scenario) if number == signal.SIGKILL}
     codes = {name: code for name, code in result['exit_codes'].items() if name not in on_purpose}
-    crashed = {name: code for name, code in codes.items() if code != 0 and not status.hung_in_tear_down(code)}
+    crashed = {name: code for name, code in codes.items() if not status.clean_end(code)}
     hung = sorted(name for name, code in codes.items() if status.hung_in_tear_down(code))
     source = out / f'{fault.name}_reference' if fault.kill_recorder else output
     run = load_run(source, odom_pattern='/{robot}/ground_truth', target_topic=schema.TARGET_TRUTH_TOPIC)

@@ -28,6 +28,13 @@ def hung_in_tear_down(exit_code: int) -> bool:
     return exit_code == -TEAR_DOWN_HUNG_SIGNAL
 
 
+def clean_end(exit_code: int) -> bool:
+    """0, or the defined end of a node whose ROS tear-down hung inside DDS
+    after its last work (it prints its stacks, the runner names it on
+    stderr): the node's run itself was complete."""
+    return exit_code == 0 or hung_in_tear_down(exit_code)
+
+
 class Event(Choice):
     STARTED = 'started'
     """The node is constructed and spinning; ``wall_time_s`` is when."""
