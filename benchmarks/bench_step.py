@@ -359,13 +359,11 @@ def _breakdown(label: str, params: ConvoyParams, instances: list[Instance], quic
 
     def rows_only(instance: Instance) -> None:
         x, others, target, v_hat = instance
-        one_robot_rows(params, x, others, kinds[0], target, v_hat, fleet._obstacle_centers, fleet._obstacle_radii,
-                       None)
+        one_robot_rows(params, x, others, kinds[0], target, v_hat, fleet.surroundings, None)
 
     def batched_rows(instance: Instance) -> None:
         x, others, target, v_hat = instance
-        build_rows(params, x[None], others, kinds, target, v_hat[None], fleet._obstacle_centers,
-                   fleet._obstacle_radii, None)
+        build_rows(params, x[None], others, kinds, target, v_hat[None], fleet.surroundings, None)
 
     def batched(instance: Instance) -> None:
         x, others, target, v_hat = instance

@@ -5,6 +5,7 @@ import numpy as np
 from lttconvoy_ros.core.params import ConvoyParams
 from lttconvoy_ros.core.qp.detour import detoured_nominal
 from lttconvoy_ros.core.qp.rows import BodyOffsets, build_rows
+from lttconvoy_ros.core.qp.surroundings import Surroundings
 from lttconvoy_ros.core.vocabulary import NeighbourKind
 
 LOOKAHEAD_M = 0.2
@@ -20,7 +21,7 @@ def _detoured(position: np.ndarray, nominal: np.ndarray) -> np.ndarray:
     kinds = np.full((1, 2), NeighbourKind.STANDING, dtype=np.int8)
     body = BodyOffsets(np.array([LOOKAHEAD_M]), np.full(2, LOOKAHEAD_M))
     rows = build_rows(PARAMS, position[None, :], WRECKS, kinds, TARGET, np.zeros((1, 2)),
-                      np.zeros((0, 2)), np.zeros(0), (2.0, 1.0), body)
+                      Surroundings.one(2), (2.0, 1.0), body)
     return detoured_nominal(rows, position[None, :], TARGET, nominal[None, :], np.zeros((1, 2)),
                             2.0, PARAMS.collision_radius, 0.5 * PARAMS.input_limit)[0][0]
 
@@ -94,7 +95,7 @@ def test_a_robot_in_a_narrow_gap_keeps_one_way_through_it():
     for position in ([-0.731, -0.804], [-0.737, -0.800], [-0.734, -0.802]):
         position = np.array([position])
         rows = build_rows(params, position, np.array(wrecks), kinds, target, np.zeros((1, 2)),
-                          np.zeros((0, 2)), np.zeros(0), (2.5, 1.25), body)
+                          Surroundings.one(2), (2.5, 1.25), body)
         outputs.append(detoured_nominal(rows, position, target, nominal[None, :], np.zeros((1, 2)), 2.5,
                                         params.collision_radius, 0.5 * params.input_limit)[0][0])
     for a in outputs[1:]:

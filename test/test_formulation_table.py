@@ -8,12 +8,13 @@ from pathlib import Path
 
 import numpy as np
 
-from lttconvoy_ros.core.geometry import arena_from_flat
+from lttconvoy_ros.core.geometry import Obstacle, arena_from_flat
 from lttconvoy_ros.core.params import ConvoyParams
 from lttconvoy_ros.core.qp import liveness
 from lttconvoy_ros.core.qp.formulation import ROW_FAMILIES, markdown
 from lttconvoy_ros.core.qp.rows import build_rows
 from lttconvoy_ros.core.qp.steering import steering_rows
+from lttconvoy_ros.core.qp.surroundings import Surroundings
 from lttconvoy_ros.core.vocabulary import KIND_MOVING, KIND_STANDING, Formulation, RowKind
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -27,8 +28,9 @@ def _emitted(formulation: Formulation) -> set[RowKind]:
     kinds = np.array([[KIND_MOVING, KIND_STANDING]])
     standoff = (2.0, 1.0) if formulation is Formulation.STANDOFF else None
     rows = build_rows(params, positions, others, kinds, np.array([3.0, 3.0]), np.zeros((1, 2)),
-                      np.array([[-2.0, 0.0]]), np.array([0.5]), standoff,
-                      arena=arena_from_flat([-10.0, -10.0, 10.0, -10.0, 10.0, 10.0, -10.0, 10.0], 0.0))
+                      Surroundings.one(2, [Obstacle((-2.0, 0.0), 0.5)],
+                                       arena_from_flat([-10.0, -10.0, 10.0, -10.0, 10.0, 10.0, -10.0, 10.0], 0.0)),
+                      standoff)
     return {RowKind(kind) for kind in rows.kind.tolist()}
 
 

@@ -8,7 +8,8 @@ import pytest
 from lttconvoy_ros.core.geometry import Arena, Obstacle
 from lttconvoy_ros.core.params import PAPER_2D, PAPER_3D
 from lttconvoy_ros.core.qp.one_robot import SCREEN_WITH_NUMPY_FROM, one_robot_rows
-from lttconvoy_ros.core.qp.rows import BodyOffsets, build_rows, obstacle_arrays
+from lttconvoy_ros.core.qp.rows import BodyOffsets, build_rows
+from lttconvoy_ros.core.qp.surroundings import Surroundings
 from lttconvoy_ros.core.vocabulary import NeighbourKind, RowKind
 
 KINDS = [NeighbourKind.ABSENT, NeighbourKind.MOVING, NeighbourKind.STANDING, NeighbourKind.STEERED]
@@ -48,15 +49,14 @@ def test_the_one_robot_rows_are_the_batched_builders_rows(params, formulation, o
     for draw in range(60):
         x, points, kinds, target, v_hat, centers = _draw(rng, params, others, draw % 3, draw % 7 == 0, spread)
         obstacles = [Obstacle(tuple(c), float(rng.uniform(0.2, 1.0))) for c in centers]
-        obstacle_centers, obstacle_radii = obstacle_arrays(obstacles, params.dimension)
         standoff = (float(rng.uniform(1, 4)), float(rng.uniform(0.3, 0.9))) if params.standoff else None
         body = None if draw % 2 else BodyOffsets(np.array([0.1]), rng.uniform(0, 0.3, others))
         velocities = None if draw % 4 < 2 else rng.uniform(-0.3, 0.3, (others, params.dimension))
         arena = None if draw % 5 else Arena(((-20, -20), (20, -20), (20, 20), (-20, 20)), 0.2)
-        one = one_robot_rows(params, x, points, kinds, target, v_hat, obstacle_centers, obstacle_radii,
-                             standoff, body, velocities, arena)
-        batch = build_rows(params, x[None], points, kinds[None], target, v_hat[None], obstacle_centers,
-                           obstacle_radii, standoff, body, velocities, arena)
+        surroundings = Surroundings.one(params.dimension, obstacles, arena)
+        one = one_robot_rows(params, x, points, kinds, target, v_hat, surroundings, standoff, body, velocities)
+        batch = build_rows(params, x[None], points, kinds[None], target, v_hat[None], surroundings, standoff, body,
+                           velocities)
         _same(one, batch)
         most_within_r = max(most_within_r, int(np.isin(one.kind, (RowKind.NEIGHBOUR, RowKind.STATIC)).sum()))
     if spread < 3.0:  # many within R after the screen
@@ -69,7 +69,7 @@ def test_only_robots_within_the_sensing_radius_get_rows_in_both_screens():
         far = np.array([[params.sensing_radius + 0.01 + k, 0.0] for k in range(count)])
         far[0] = [params.sensing_radius - 0.01, 0.0]
         rows = one_robot_rows(params, np.zeros(2), far, np.full(count, NeighbourKind.MOVING, dtype=np.int8),
-                              np.array([0.0, 5.0]), np.zeros(2), np.zeros((0, 2)), np.zeros(0), None)
+                              np.array([0.0, 5.0]), np.zeros(2), Surroundings.one(2), None)
         assert rows.index.tolist() == [-1, 0]
         assert math.isclose(rows.barrier[1], params.sensing_radius - 0.01 - params.collision_radius)
 

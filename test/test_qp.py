@@ -9,6 +9,7 @@ from lttconvoy_ros.core.geometry import Obstacle
 from lttconvoy_ros.core.params import PAPER_2D, PAPER_3D
 from lttconvoy_ros.core.qp import ConvoyController, barrier_rows
 from lttconvoy_ros.core.qp.fallback import FallbackRule
+from lttconvoy_ros.core.qp.surroundings import Surroundings
 
 
 def reference_solve(params, constraints, v_hat):
@@ -292,8 +293,8 @@ def test_the_lone_robots_answer_check_refuses_a_nan_row_wherever_it_is(row):
     params = PAPER_2D.replace(formulation='faithful')
     controller = ConvoyController(params)
     rows = one_robot_rows(params, np.array([0.0, 0.0]), np.array([[2.0, 0.0], [0.0, 2.5]]),
-                          np.ones(2, dtype=np.int8), np.array([0.0, 5.0]), np.zeros(2), np.zeros((0, 2)),
-                          np.zeros(0), None)
+                          np.ones(2, dtype=np.int8), np.array([0.0, 5.0]), np.zeros(2), Surroundings.one(2),
+                          None)
     assert rows.upper.shape == (3,)
     z = np.zeros(3)
     z[2] = max(0.0, -rows.upper[0])  # the slack makes the target row hold at u = 0

@@ -81,3 +81,25 @@ def test_simulate_many_refuses_runs_that_cannot_share_a_step():
     a = load_builtin('demo_2d')
     with pytest.raises(ValueError, match='differs'):
         simulate_many([a, replace(a, name='other', duration_s=a.duration_s + 1)])
+
+
+@pytest.mark.parametrize('variant', ['post', 'walls'])
+def test_runs_with_their_own_posts_or_walls_side_by_side_equal_runs_one_at_a_time(variant):
+    """Seeds that each draw their own post or walls share one batch, each
+    robot's rows having its own run's obstacles and walls only: every run
+    follows the same scenario simulated alone, a car among its robots. Not
+    bit for bit: a batch's arrays have other shapes, numpy's reductions
+    round differently by the last bit, and the difference grows (to 1e-9 m
+    over these 20 s); a post or a wall of another run in a robot's rows
+    would move it by metres."""
+    from lttconvoy_ros.core.simulator import simulate_many
+    from lttconvoy_ros.experiments.paper_fleet import PaperFleetCase, build_paper_fleet
+    case = PaperFleetCase(4, 1, 'line', variant)
+    scenarios = [replace(build_paper_fleet(case, seed), duration_s=20.0) for seed in range(3)]
+    assert len({(scenario.obstacles, scenario.arena) for scenario in scenarios}) == 3  # each its own
+    together = simulate_many(scenarios)
+    for scenario, result in zip(scenarios, together, strict=True):
+        alone = simulate(scenario)
+        assert np.abs(alone.points - result.points).max() < 1e-6, scenario.name
+        assert np.abs(alone.u - result.u).max() < 1e-6, scenario.name
+        assert np.array_equal(alone.fallback, result.fallback), scenario.name

@@ -6,6 +6,7 @@ from lttconvoy_ros.core.params import ConvoyParams
 from lttconvoy_ros.core.qp.detour import detoured_nominal
 from lttconvoy_ros.core.qp.liveness import DEFAULT
 from lttconvoy_ros.core.qp.rows import BodyOffsets, build_rows
+from lttconvoy_ros.core.qp.surroundings import Surroundings
 from lttconvoy_ros.core.qp.way_round import DetourMemory, Followed
 from lttconvoy_ros.core.vocabulary import NeighbourKind
 
@@ -31,7 +32,7 @@ def _detour(memory: DetourMemory, robots: np.ndarray = ROBOTS) -> tuple[np.ndarr
     kinds = np.array([[absent, moving, standing, standing], [moving, absent, standing, standing]], dtype=np.int8)
     body = BodyOffsets(np.full(2, LOOKAHEAD_M), np.full(4, LOOKAHEAD_M))
     v_hat = np.tile(V_HAT, (2, 1))
-    rows = build_rows(PARAMS, robots, others, kinds, TARGET, v_hat, np.zeros((0, 2)), np.zeros(0),
+    rows = build_rows(PARAMS, robots, others, kinds, TARGET, v_hat, Surroundings.one(2),
                       (RHO, RHO / 2), body)
     out, _, memory = detoured_nominal(rows, robots, TARGET, NOMINAL, v_hat, RHO, PARAMS.collision_radius,
                                       0.5 * PARAMS.input_limit, memory=memory, slots=[0, 2])
@@ -100,7 +101,7 @@ def test_the_way_is_read_along_the_tangent_of_the_thing_followed():
     target = np.array([-8.0, 0.0])
     kinds = np.full((1, 2), NeighbourKind.STANDING, dtype=np.int8)
     body = BodyOffsets(np.array([LOOKAHEAD_M]), np.full(2, LOOKAHEAD_M))
-    rows = build_rows(params, position, wrecks, kinds, target, np.zeros((1, 2)), np.zeros((0, 2)), np.zeros(0),
+    rows = build_rows(params, position, wrecks, kinds, target, np.zeros((1, 2)), Surroundings.one(2),
                       (2.0, 1.0), body)
     standing = np.flatnonzero(rows.kind == 3)
     wall = Wall(rows, standing, position, target, 2.0, params.collision_radius, 2)
@@ -160,7 +161,7 @@ def _stalled_alone(wrecks: np.ndarray) -> tuple[np.ndarray, np.ndarray, DetourMe
     body = BodyOffsets(np.array([LOOKAHEAD_M]), np.full(len(wrecks), LOOKAHEAD_M))
     v_hat = np.zeros((1, 2))
     nominal = np.array([[0.0, 0.6]])
-    rows = build_rows(params, robot, wrecks, kinds, target, v_hat, np.zeros((0, 2)), np.zeros(0), (3.0, 1.5), body)
+    rows = build_rows(params, robot, wrecks, kinds, target, v_hat, Surroundings.one(2), (3.0, 1.5), body)
 
     def step(memory: DetourMemory) -> tuple[np.ndarray, DetourMemory]:
         out, _, memory = detoured_nominal(rows, robot, target, nominal, v_hat, 3.0, params.collision_radius, 0.3,

@@ -112,13 +112,12 @@ def _compatible(scenarios: Sequence[Scenario]) -> None:
     first = scenarios[0]
     for other in scenarios[1:]:
         same = (other.params == first.params and other.duration_s == first.duration_s
-                and other.obstacles == first.obstacles and other.arena == first.arena
                 and (other.network is first.network is None or
                      (first.network is not None and first.network.same_channel(other.network)))
                 and [r.model for r in other.robots] == [r.model for r in first.robots])
         if not same:
             raise ScenarioError(f'simulate_many: {other.name!r} differs from {first.name!r} in params, '
-                                'duration, obstacles, arena or robot models; run them separately')
+                                'duration, network or robot models; run them separately')
 
 
 class _Fleet:
@@ -165,6 +164,11 @@ class _Fleet:
         networks = [scenario.network for scenario in scenarios]
         self.views = FleetViews(networks, self.count, self.params.control_period_s,  # type: ignore[arg-type]
                                 self.controlled_points()) if first.network is not None else None
+        # The runs' obstacles and walls, one group per distinct pair (runs that share them share a group).
+        surroundings = list(dict.fromkeys((scenario.obstacles, scenario.arena) for scenario in scenarios))
+        self.surroundings = surroundings
+        self.group_of = np.array([surroundings.index((scenario.obstacles, scenario.arena))
+                                  for scenario in scenarios])[self.run_of]
 
     def controlled_points(self) -> np.ndarray:
         """(total, n) the points the controllers steer (the NID look-ahead of planar robots), m."""
@@ -239,8 +243,10 @@ class _Series:
 def simulate_many(scenarios: Sequence[Scenario], progress: bool = False) -> list[SimResult]:
     """Run several independent scenarios side by side, one result each.
 
-    They must share params, duration, obstacles and robot models (e.g. the
-    seeds of one benchmark case); starts, targets and breakdowns may differ.
+    They must share params, duration, network model and robot models (e.g.
+    the seeds of one benchmark case); starts, targets, breakdowns, obstacles
+    and walls may differ (each robot's rows have its own run's obstacles and
+    walls, :mod:`.qp.surroundings`).
     Each step solves every working robot's QP of every run in one batched
     call: the QPs stay independent (a robot sees only the robots of its own
     run), only the array work is shared. A run's estimator is shared by its
@@ -253,8 +259,8 @@ def simulate_many(scenarios: Sequence[Scenario], progress: bool = False) -> list
     steps = int(round(first.duration_s / params.control_period_s))
     fleet = _Fleet(scenarios)
     series = _Series.empty(steps, fleet.runs, fleet.count, params.dimension)
-    controller = FleetController(params, first.obstacles, fleet_size=fleet.count,
-                                 body_offset=float(fleet.offsets.max(initial=0.0)), arena=first.arena)
+    controller = FleetController(params, fleet_size=fleet.count, body_offset=float(fleet.offsets.max(initial=0.0)),
+                                 groups=fleet.surroundings)
     started = time.perf_counter()
     bar = tqdm(total=steps, desc=first.name if fleet.runs == 1 else f'{first.name} x{fleet.runs}', unit='step',
                disable=not progress, delay=2.0, leave=False)
@@ -312,7 +318,8 @@ def _step(fleet: _Fleet, controller: FleetController, series: _Series, k: int, l
         steering.turn_rates = turn_rates[steering.robots]
     result = controller.step(points[working], others, kinds, x_d[run_w], v_hats,
                              centroid=centroid, slots=working, body=body, steering=steering,
-                             other_velocities=velocities, bodies=_body_poses(fleet, working, others, body))
+                             other_velocities=velocities, bodies=_body_poses(fleet, working, others, body),
+                             groups=fleet.group_of[working])
     if steering is not None:
         fleet.directions[working[steering.robots]] = steering.directions
     _record(series, k, fleet, working, result, v_hats)

@@ -270,8 +270,8 @@ def run_many(case: Case | GeneralCase | WideCase | DepotCase | PaperFleetCase | 
         scenarios = [build_target_path(case, seed) for seed in seeds]
     else:
         scenarios = [build_scenario(case, seed, formulation) for seed in seeds]
-    if isinstance(case, PaperFleetCase) and case.variant in ('post', 'walls') or isinstance(case, PathCase):
-        results = [simulate(scenario) for scenario in scenarios]  # a post, walls, a path of each seed's own
+    if isinstance(case, PathCase):
+        results = [simulate(scenario) for scenario in scenarios]  # a path, and its duration, of each seed's own
     else:
         results = simulate_many(scenarios)
     return [judge(case.name, seed, formulation, result, criteria) for seed, result in zip(seeds, results, strict=True)]

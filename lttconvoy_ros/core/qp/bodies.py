@@ -51,11 +51,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..geometry import Arena, unit_vectors
+from ..geometry import unit_vectors
 from ..params import ConvoyParams
 from ..vocabulary import KIND_STANDING, ROW_ARENA, ROW_BODY, ROW_NEIGHBOUR, ROW_OBSTACLE, ROW_STATIC
 from .rows import BodyOffsets, ConstraintSet, RowBatch
 from .solvers import FEASIBILITY_TOL, INFINITY
+from .surroundings import Surroundings
 
 
 @dataclass(frozen=True)
@@ -141,34 +142,34 @@ def body_rows(params: ConvoyParams, rows: RowBatch, body: BodyOffsets, poses: Bo
 
 
 def standing_body_rows(params: ConvoyParams, rows: RowBatch, body: BodyOffsets, poses: BodyPoses,
-                       obstacles: tuple[np.ndarray, np.ndarray] | None = None, arena: Arena | None = None
-                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+                       surroundings: Surroundings) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(row (S,) the index of the obstacle or wall row in the batch, matrix
     (S, n + 1), upper (S,), barrier (S,) m) of the body rows of the obstacle
     and wall rows of planar owners whose point row is violated: a post or a
     wall stands, so the body row is -(n . e) (e . u) <= gamma (|p - c_k| - r_k)
-    for an obstacle (centres (O, n), radii (O,) m) and
-    (n_w . e) (e . u) <= gamma (o_w - margin - n_w . p) for a wall."""
+    for an obstacle and (n_w . e) (e . u) <= gamma (o_w - margin - n_w . p)
+    for a wall (a row's index is into ``surroundings``' arrays)."""
     n = rows.matrix.shape[1] - 1
     planar = body.own[rows.owner] > 0
     wanted = planar & (rows.barrier < 0.0)
-    on_posts = np.flatnonzero(wanted & (rows.kind == ROW_OBSTACLE)) if obstacles is not None else np.zeros(0, int)
-    on_walls = np.flatnonzero(wanted & (rows.kind == ROW_ARENA)) if arena is not None else np.zeros(0, int)
+    walls = surroundings.walls
+    on_posts = np.flatnonzero(wanted & (rows.kind == ROW_OBSTACLE)) if len(surroundings.radii) else np.zeros(0, int)
+    on_walls = np.flatnonzero(wanted & (rows.kind == ROW_ARENA)) if walls is not None else np.zeros(0, int)
     at = np.concatenate([on_posts, on_walls]).astype(int)
     owner = rows.owner[at]
     heading = np.stack([np.cos(poses.headings[owner]), np.sin(poses.headings[owner])], axis=1)
     outward = np.zeros((len(at), 2))
     barrier = np.zeros(len(at))
-    if len(on_posts) and obstacles is not None:
-        centres, radii = obstacles
+    if len(on_posts):
+        centres, radii = surroundings.centers, surroundings.radii
         k = rows.index[on_posts]
         distance, normal = unit_vectors(poses.own[rows.owner[on_posts]] - centres[k, :2])
         outward[:len(on_posts)], barrier[:len(on_posts)] = normal, distance - radii[k]
-    if len(on_walls) and arena is not None:
+    if len(on_walls) and walls is not None:
         w = rows.index[on_walls]
-        inward = -arena.normals[w]
+        inward = -walls.normals[w]
         outward[len(on_posts):] = inward
-        barrier[len(on_posts):] = arena.offsets[w] - arena.margin + np.einsum(
+        barrier[len(on_posts):] = walls.offsets[w] - walls.margins[w] + np.einsum(
             'ij,ij->i', inward, poses.own[rows.owner[on_walls], :2])
     along = np.einsum('ij,ij->i', outward, heading)
     matrix = np.zeros((len(at), n + 1))
@@ -178,7 +179,7 @@ def standing_body_rows(params: ConvoyParams, rows: RowBatch, body: BodyOffsets, 
 
 def with_body_rows(params: ConvoyParams, rows: RowBatch, body: BodyOffsets | None, poses: BodyPoses | None,
                    kinds: np.ndarray | None = None, other_velocities: np.ndarray | None = None,
-                   obstacles: tuple[np.ndarray, np.ndarray] | None = None, arena: Arena | None = None) -> RowBatch:
+                   surroundings: Surroundings | None = None) -> RowBatch:
     """``rows`` with every planar pair's body row kept aside (``rows.bodies``)
     and, for each pair, obstacle or wall whose point row is violated, the
     body row appended (kind BODY for a pair, the obstacle's or the wall's
@@ -192,7 +193,8 @@ def with_body_rows(params: ConvoyParams, rows: RowBatch, body: BodyOffsets | Non
     bodies = body_rows(params, rows, body, poses, kinds, other_velocities)
     rows.bodies = bodies
     joined = rows.barrier[bodies.pair] < 0.0
-    posts, post_matrix, post_upper, post_barrier = standing_body_rows(params, rows, body, poses, obstacles, arena)
+    posts, post_matrix, post_upper, post_barrier = standing_body_rows(
+        params, rows, body, poses, surroundings if surroundings is not None else Surroundings.one(params.dimension))
     if not joined.any() and not len(posts):
         return rows
     at = np.concatenate([bodies.pair[joined], posts]).astype(int)

@@ -43,11 +43,11 @@ from .rows import (
     RowBatch,
     build_rows,
     constraint_set,
-    obstacle_arrays,
 )
 from .solvers import FEASIBILITY_TOL, INFINITY, SOLVED, DenseSolver, OsqpWorkspace
 from .standoff import standoff_radii, working_radii
 from .steering import Steering, TrackingInput, steering_rows, tracking_reference
+from .surroundings import Surroundings
 from .way_round import DetourMemory
 
 # The closed-form relaxation is vectorized: it pays for batches of this many
@@ -94,16 +94,19 @@ def _check_finite(named: dict[str, np.ndarray | None]) -> None:
 
 
 class FleetController:
-    """The QP controller of any number of robots sharing parameters and obstacles.
+    """The QP controller of any number of robots sharing parameters.
 
     Each robot's QP is independent (decentralized: it uses only what that
     robot sees); batching them only shares the array work. The simulator
     steps every robot in one call; :class:`ConvoyController` is a batch of one.
+    The robots share the obstacles and the arena, or, with ``groups``, each
+    robot has its group's (:mod:`.surroundings`: the simulator's runs side by side).
     """
 
     def __init__(self, params: ConvoyParams, obstacles: Sequence[Obstacle] = (),
                  fleet_size: int = 3, body_offset: float = 0.0, arena: Arena | None = None,
-                 liveness: LivenessSettings = DEFAULT_LIVENESS) -> None:
+                 liveness: LivenessSettings = DEFAULT_LIVENESS,
+                 groups: Sequence[tuple[Sequence[Obstacle], Arena | None]] | None = None) -> None:
         """``fleet_size`` (N) sets the standoff radius when it is derived;
         ``body_offset`` (m) is the largest distance of a controlled point from
         its robot's body in the fleet (the NID look-ahead when there is a
@@ -111,7 +114,9 @@ class FleetController:
         radius r + 2 offset. Raises ConvoyParamError if it does not hold.
         ``arena``: walls every body stays inside (one hard row per wall).
         ``liveness``: the settings of the standoff formulation's liveness
-        parts (:mod:`.liveness`)."""
+        parts (:mod:`.liveness`). ``groups``: in place of ``obstacles`` and
+        ``arena``, those of each group of robots (:meth:`step`'s ``groups``
+        says each robot's)."""
         self.params = validate(params)
         self.liveness = liveness
         problems = body_problems(self.params, body_offset)
@@ -120,14 +125,12 @@ class FleetController:
         self.fleet_size = int(fleet_size)
         self.body_offset = float(body_offset)
         self.standoff_radius, self.keepout_radius = standoff_radii(self.params, self.fleet_size, self.body_offset)
+        if groups is not None and (obstacles or arena is not None):
+            raise ConvoyInputError('FleetController: give the obstacles and the arena, or groups of them, not both')
         self.obstacles = tuple(obstacles)
         self.arena = arena
-        for obstacle in self.obstacles:
-            if len(obstacle.center) != params.dimension:
-                raise ConvoyInputError(
-                    f'obstacle centre {obstacle.center} has {len(obstacle.center)} coordinates, '
-                    f'the controller works in dimension {params.dimension}')
-        self._obstacle_centers, self._obstacle_radii = obstacle_arrays(self.obstacles, params.dimension)
+        self.surroundings = Surroundings.of(params.dimension, [(self.obstacles, arena)] if groups is None
+                                            else [(tuple(o), a) for o, a in groups])
         n = params.dimension
         self._dense = DenseSolver(np.concatenate([np.full(n, 2.0), [2.0 * params.slack_weight]]),
                                   np.concatenate([np.full(n, -params.input_limit), [0.0]]),
@@ -215,7 +218,8 @@ class FleetController:
              velocity_estimates: np.ndarray, centroid: np.ndarray | None = None,
              slots: Sequence[int] | np.ndarray | None = None, check_inputs: bool = True,
              body: BodyOffsets | None = None, other_velocities: np.ndarray | None = None,
-             steering: Steering | None = None, bodies: BodyPoses | None = None) -> FleetStep:
+             steering: Steering | None = None, bodies: BodyPoses | None = None,
+             groups: np.ndarray | None = None) -> FleetStep:
         """Solve B robots' QPs.
 
         positions (B, n) controlled points, m; others (K, n) m and kinds (B, K)
@@ -228,8 +232,10 @@ class FleetController:
         are the bodies); steering: the car-like robots of the batch (their
         ``directions`` are updated in place; standoff formulation only);
         bodies: where the bodies are, for the planar robots' body rows
-        (.bodies). Raises ConvoyInputError on NaN or infinity
-        (``check_inputs=False``: the caller has checked).
+        (.bodies); groups: (B,) each robot's group of obstacles and walls
+        (the constructor's ``groups``; default all the one group 0). Raises
+        ConvoyInputError on NaN or infinity (``check_inputs=False``: the
+        caller has checked).
         """
         if check_inputs:
             _check_finite({'positions': positions, 'other robots': others, 'target': target,
@@ -237,7 +243,7 @@ class FleetController:
         standoff = self._working_radii(kinds)
         rho = None if standoff is None else standoff[0]
         rows = self._rows(positions, others, kinds, target, velocity_estimates, standoff, body, other_velocities,
-                          bodies)
+                          bodies, groups)
         nominal, relaxation, self._detours = self.nominal_velocity(rows, positions, others, kinds, target,
                                                                    velocity_estimates, centroid, rho, slots,
                                                                    self._detours, other_velocities)
@@ -255,7 +261,7 @@ class FleetController:
             # The paper's formulation stays as written: its car-like robots
             # get the NID's command clipped to what they can execute.
             self._steer(result, steering, self._tracking_input(steering, positions, target, velocity_estimates,
-                                                               centroid, rho), velocity_estimates)
+                                                               centroid, rho, groups), velocity_estimates)
         result.solve_time_s = time.perf_counter() - started
         if count > 1:
             np.minimum.at(result.min_barrier, rows.owner, rows.barrier)  # head rows have inf
@@ -295,25 +301,22 @@ class FleetController:
     def _rows(self, positions: np.ndarray, others: np.ndarray, kinds: np.ndarray, target: np.ndarray,
               velocity_estimates: np.ndarray, standoff: tuple[np.ndarray, np.ndarray] | None,
               body: BodyOffsets | None, other_velocities: np.ndarray | None,
-              bodies: BodyPoses | None = None) -> RowBatch:
-        """The batch's rows; one robot's (a node's) by the one-robot builder;
-        with ``bodies``, the planar robots' body rows (.bodies)."""
-        if len(positions) > 1 or others.ndim == 3:
+              bodies: BodyPoses | None = None, groups: np.ndarray | None = None) -> RowBatch:
+        """The batch's rows; one robot's (a node's: one group) by the one-robot
+        builder; with ``bodies``, the planar robots' body rows (.bodies)."""
+        if len(positions) > 1 or others.ndim == 3 or self.surroundings.groups > 1:
             rows = build_rows(self.params, positions, others, kinds, target, velocity_estimates,
-                              self._obstacle_centers, self._obstacle_radii, standoff, body, other_velocities,
-                              self.arena)
+                              self.surroundings, standoff, body, other_velocities, groups)
         else:
             if body is not None and body.others.ndim == 2:
                 body = BodyOffsets(body.own, body.others[0])
             if other_velocities is not None:
                 other_velocities = other_velocities.reshape(others.shape)
             rows = one_robot_rows(self.params, positions[0], others, kinds[0], target.reshape(-1),
-                                  velocity_estimates[0], self._obstacle_centers, self._obstacle_radii,
+                                  velocity_estimates[0], self.surroundings,
                                   None if standoff is None else (float(standoff[0][0]), float(standoff[1][0])), body,
-                                  other_velocities, self.arena)
-        return with_body_rows(self.params, rows, body, bodies, kinds, other_velocities,
-                              (self._obstacle_centers, self._obstacle_radii) if len(self._obstacle_radii) else None,
-                              self.arena)
+                                  other_velocities)
+        return with_body_rows(self.params, rows, body, bodies, kinds, other_velocities, self.surroundings)
 
     def _working_radii(self, kinds: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         """(rho, rho_min) (B,) m of the standoff formulation for the robots each
@@ -349,13 +352,14 @@ class FleetController:
 
     def _tracking_input(self, steering: Steering, positions: np.ndarray, target: np.ndarray,
                         velocity_estimates: np.ndarray, centroid: np.ndarray | None,
-                        rho: np.ndarray) -> TrackingInput:
+                        rho: np.ndarray, groups: np.ndarray | None) -> TrackingInput:
         cars = steering.robots
         targets = np.broadcast_to(target, positions.shape)[cars]
         errors = np.zeros_like(targets)
         if centroid is not None:
             errors = np.broadcast_to(centroid, positions.shape)[cars] - targets
-        return TrackingInput(positions[cars], targets, velocity_estimates[cars], errors, rho[cars], self.arena)
+        return TrackingInput(positions[cars], targets, velocity_estimates[cars], errors, rho[cars],
+                             self.surroundings.walls, None if groups is None else np.asarray(groups)[cars])
 
     def _steer(self, result: FleetStep, steering: Steering, given: TrackingInput,
                velocity_estimates: np.ndarray) -> None:

@@ -18,10 +18,11 @@ import operator
 
 import numpy as np
 
-from ..geometry import COINCIDENT_M, Arena
+from ..geometry import COINCIDENT_M
 from ..params import ConvoyParams
 from ..vocabulary import KIND_ABSENT, KIND_MOVING, ROW_KEEPOUT, ROW_NEIGHBOUR, ROW_OBSTACLE, ROW_STATIC, ROW_TARGET
 from .rows import BodyOffsets, RowBatch, reaction_margin, with_walls
+from .surroundings import Surroundings, robot_groups
 
 # From this many other robots on, the ones beyond R are screened out with
 # numpy first (one array pass beats a Python loop over all of them).
@@ -55,16 +56,15 @@ def _minus(p: list[float], q: list[float]) -> list[float]:
 
 
 def one_robot_rows(params: ConvoyParams, position: np.ndarray, others: np.ndarray, kinds: np.ndarray,
-                   target: np.ndarray, velocity_estimate: np.ndarray, obstacle_centers: np.ndarray,
-                   obstacle_radii: np.ndarray, standoff: tuple[float, float] | None,
-                   body: BodyOffsets | None = None, other_velocities: np.ndarray | None = None,
-                   arena: Arena | None = None) -> RowBatch:
+                   target: np.ndarray, velocity_estimate: np.ndarray, surroundings: Surroundings,
+                   standoff: tuple[float, float] | None,
+                   body: BodyOffsets | None = None, other_velocities: np.ndarray | None = None) -> RowBatch:
     """The rows of one robot's QP, in :func:`~.rows.build_rows`' meaning and
     order: position (n,) m; others (K, n) m and kinds (K,)
     :class:`NeighbourKind`; target (n,) m; velocity_estimate (n,) m/s;
-    obstacles (O, n), (O,) m; standoff (rho, rho_min) m, or None for the
-    paper's rows; body: own (1,) and others (K,) offsets, m;
-    other_velocities (K, n) m/s; arena: walls.
+    surroundings: the obstacles and walls (one group: a node's);
+    standoff (rho, rho_min) m, or None for the paper's rows; body: own (1,)
+    and others (K,) offsets, m; other_velocities (K, n) m/s.
 
     Long because it writes every kind of row, each in a few lines.
     """
@@ -124,7 +124,7 @@ def one_robot_rows(params: ConvoyParams, position: np.ndarray, others: np.ndarra
         index.append(j)
         barrier.append(h)
         radius.append(size)
-    for k, (center, size) in enumerate(zip(obstacle_centers.tolist(), obstacle_radii.tolist(), strict=True)):
+    for k, (center, size) in enumerate(zip(surroundings.centers.tolist(), surroundings.radii.tolist(), strict=True)):
         distance, e = _unit(_minus(x, center))
         size += own
         h = distance - size
@@ -139,6 +139,7 @@ def one_robot_rows(params: ConvoyParams, position: np.ndarray, others: np.ndarra
     rows = RowBatch(np.zeros(len(upper), dtype=np.intp), np.array(matrix), np.array(upper),
                     np.array(kind, dtype=np.int8), np.array(index, dtype=np.intp), np.array(barrier), 1,
                     np.array(radius), None if measured is None else np.array(measured))
-    return rows if arena is None else with_walls(params, rows, position[None], arena,
+    walls = surroundings.walls
+    return rows if walls is None else with_walls(params, rows, position[None], walls, robot_groups(None, 1),
                                                  None if body is None else body.own)
 

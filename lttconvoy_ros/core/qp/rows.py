@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
-from ..geometry import Arena, Obstacle, unit_vectors
+from ..geometry import Obstacle, unit_vectors
 from ..params import ConvoyParams
 from ..profiling import ROWS, timed
 from ..vocabulary import (
@@ -38,6 +38,7 @@ from ..vocabulary import (
     ROW_TARGET,
     RowKind,
 )
+from .surroundings import Surroundings, Walls, robot_groups
 
 if TYPE_CHECKING:
     from .bodies import BodyRows
@@ -149,9 +150,10 @@ def _grid_pairs(radius: float, positions: np.ndarray, others: np.ndarray,
 
 
 def _offsets(params: ConvoyParams, positions: np.ndarray, others: np.ndarray, kinds: np.ndarray,
-             target: np.ndarray, obstacle_centers: np.ndarray, obstacle_radii: np.ndarray,
+             target: np.ndarray, surroundings: Surroundings, groups: np.ndarray | None,
              body: BodyOffsets | None) -> _Offsets:
-    """The target first, then the neighbours within R (Lemma 1), then the obstacles."""
+    """The target first, then the neighbours within R (Lemma 1), then each
+    robot's obstacles (its group's)."""
     count, n = positions.shape
     owners = [np.arange(count)]
     offsets = [positions - target]
@@ -169,12 +171,13 @@ def _offsets(params: ConvoyParams, positions: np.ndarray, others: np.ndarray, ki
             radius = radius + body.own[owner] + (body.others[index] if body.others.ndim == 1
                                                    else body.others[owner, index])
         radii.append(radius)
-    if len(obstacle_radii):
-        owner, index = np.divmod(np.arange(count * len(obstacle_radii)), len(obstacle_radii))
+    if len(surroundings.radii):
+        owner, index = surroundings.obstacle_pairs(robot_groups(groups, count))
         owners.append(owner)
-        offsets.append((positions[:, None, :] - obstacle_centers[None, :, :]).reshape(-1, n))
+        offsets.append(positions[owner] - surroundings.centers[index])
         kinds_out.append(np.full(len(owner), ROW_OBSTACLE, dtype=np.int8))
         indices.append(index)
+        obstacle_radii = surroundings.radii
         radii.append(obstacle_radii[index] if body is None else obstacle_radii[index] + body.own[owner])
     return _Offsets(np.concatenate(owners), np.concatenate(offsets), np.concatenate(kinds_out),
                     indices, np.concatenate(radii))
@@ -196,17 +199,18 @@ class BodyOffsets:
 
 @timed(ROWS)
 def build_rows(params: ConvoyParams, positions: np.ndarray, others: np.ndarray, kinds: np.ndarray,
-               target: np.ndarray, velocity_estimates: np.ndarray, obstacle_centers: np.ndarray,
-               obstacle_radii: np.ndarray, standoff: tuple[float | np.ndarray, float | np.ndarray] | None,
+               target: np.ndarray, velocity_estimates: np.ndarray, surroundings: Surroundings,
+               standoff: tuple[float | np.ndarray, float | np.ndarray] | None,
                body: BodyOffsets | None = None, other_velocities: np.ndarray | None = None,
-               arena: Arena | None = None) -> RowBatch:
+               groups: np.ndarray | None = None) -> RowBatch:
     """Every row of B robots' QPs at once.
 
     positions (B, n) m; others (B, K, n) m, the robots each robot knows of
     (a (K, n) array is shared by all); kinds (B, K) :class:`NeighbourKind`
     as seen by each robot; target (n,) or (B, n) m; velocity_estimates
-    (B, n) m/s; obstacles (O, n), (O,) m; standoff: (rho, rho_min) m, or
-    None for the paper's rows.
+    (B, n) m/s; surroundings: the obstacles and walls, each robot's those
+    of its group (``groups`` (B,), default all the one group 0); standoff:
+    (rho, rho_min) m, or None for the paper's rows.
 
     Faithful: (b), (c) and the obstacle rows exactly as the paper writes them,
     relative to v_hat. Standoff: (b) attracts to the sphere |x - x_d| = rho, a
@@ -220,8 +224,8 @@ def build_rows(params: ConvoyParams, positions: np.ndarray, others: np.ndarray, 
     (-e . v_j above its own row's bound) has the pair taken in full against
     v_j, -e . u <= 2 gamma (h - margin) - e . v_j. With
     ``body`` offsets every radius grows by them, so that the guarantees hold
-    between the robots' bodies. With an ``arena``, one row per wall keeps
-    each body inside it (:func:`arena_rows`).
+    between the robots' bodies. With walls, one row per wall of its group
+    keeps each body inside them (:func:`arena_rows`).
 
     Long because every row is written in place into one array: this is the
     control step's hot path, and splitting it would copy the arrays.
@@ -229,7 +233,7 @@ def build_rows(params: ConvoyParams, positions: np.ndarray, others: np.ndarray, 
     count, n = positions.shape
     zeta, eta1, gamma = params.input_limit, params.eta1, params.barrier_gain
     head_count = 1 if standoff is None else 2
-    parts = _offsets(params, positions, others, kinds, target, obstacle_centers, obstacle_radii, body)
+    parts = _offsets(params, positions, others, kinds, target, surroundings, groups, body)
     owner, kind, radius = parts.owner, parts.kind, parts.radius
     distance, direction = unit_vectors(parts.offset)
     e_dot_v = np.einsum('ij,ij->i', direction, velocity_estimates[owner])
@@ -296,44 +300,46 @@ def build_rows(params: ConvoyParams, positions: np.ndarray, others: np.ndarray, 
     barriers = np.concatenate([np.full(first, math.inf), barrier])
     radii = np.concatenate([np.full(first, math.nan), radius[count:]])
     rows = RowBatch(owner, matrix, upper, kind, np.concatenate(indices), barriers, count, radii, measured_upper)
-    return rows if arena is None else with_walls(params, rows, positions, arena, None if body is None else body.own)
+    if surroundings.walls is None:
+        return rows
+    return with_walls(params, rows, positions, surroundings.walls, robot_groups(groups, count),
+                      None if body is None else body.own)
 
 
-def with_walls(params: ConvoyParams, rows: RowBatch, positions: np.ndarray, arena: Arena,
-               own_offsets: np.ndarray | None) -> RowBatch:
-    """``rows`` with one row per wall of the arena for each robot appended
-    (:func:`arena_rows`); own_offsets (B,) m, or None."""
-    count, walls = rows.count, len(arena.offsets)
-    wall_matrix, wall_upper, wall_barrier = arena_rows(params, positions, arena, own_offsets)
-    inset = arena.margin + (0.0 if own_offsets is None else own_offsets)
+def with_walls(params: ConvoyParams, rows: RowBatch, positions: np.ndarray, walls: Walls,
+               groups: np.ndarray, own_offsets: np.ndarray | None) -> RowBatch:
+    """``rows`` with one row per wall of its group (``groups`` (B,)) for
+    each robot appended (:func:`arena_rows`); own_offsets (B,) m, or None."""
+    robots, wall = walls.pairs(groups)
+    wall_matrix, wall_upper, wall_barrier, inset = arena_rows(params, positions, walls, robots, wall, own_offsets)
     radius = np.full(len(rows.upper), math.nan) if rows.radius is None else rows.radius
-    return RowBatch(np.concatenate([rows.owner, np.repeat(np.arange(count), walls)]),
+    return RowBatch(np.concatenate([rows.owner, robots]),
                     np.vstack([rows.matrix, wall_matrix]), np.concatenate([rows.upper, wall_upper]),
                     np.concatenate([rows.kind, np.full(len(wall_upper), ROW_ARENA, dtype=np.int8)]),
-                    np.concatenate([rows.index, np.tile(np.arange(walls), count)]),
-                    np.concatenate([rows.barrier, wall_barrier]), count,
-                    np.concatenate([radius, np.repeat(np.broadcast_to(inset, (count,)), walls)]),
+                    np.concatenate([rows.index, wall]),
+                    np.concatenate([rows.barrier, wall_barrier]), rows.count,
+                    np.concatenate([radius, inset]),
                     None if rows.measured_upper is None
                     else np.concatenate([rows.measured_upper, np.full(len(wall_upper), math.nan)]))
 
 
-def arena_rows(params: ConvoyParams, positions: np.ndarray, arena: Arena,
-               own_offsets: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(matrix (B E, n + 1), upper (B E,), barrier (B E,)) of the walls, robot by robot.
+def arena_rows(params: ConvoyParams, positions: np.ndarray, walls: Walls, robots: np.ndarray, wall: np.ndarray,
+               own_offsets: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(matrix (P, n + 1), upper (P,), barrier (P,), inset (P,) m) of the
+    wall rows of the pairs (robot, wall) (:meth:`.surroundings.Walls.pairs`).
 
     Wall e keeps the controlled point q_i at least margin + l_i inside:
     h = offset_e - margin - l_i - n_e . q_i >= 0 (then |x_i - q_i| = l_i keeps
     the body margin inside), with the CBF condition for something that
     stands, n_e . u <= gamma h. Walls bound x and y only.
     """
-    count, n = positions.shape
-    walls = len(arena.offsets)
+    n = positions.shape[1]
     gamma = params.barrier_gain
-    inset = arena.margin + (np.zeros(count) if own_offsets is None else own_offsets)
-    barrier = (arena.offsets[None, :] - inset[:, None] - positions[:, :2] @ arena.normals.T).reshape(-1)
-    matrix = np.zeros((count * walls, n + 1))
-    matrix[:, :2] = np.tile(arena.normals, (count, 1))
-    return matrix, gamma * barrier, barrier
+    inset = walls.margins[wall] + (0.0 if own_offsets is None else own_offsets[robots])
+    barrier = walls.offsets[wall] - inset - (positions[:, :2] @ walls.normals.T)[robots, wall]
+    matrix = np.zeros((len(robots), n + 1))
+    matrix[:, :2] = walls.normals[wall]
+    return matrix, gamma * barrier, barrier, inset
 
 
 @dataclass
@@ -394,14 +400,6 @@ def constraint_set(rows: RowBatch, robot: int, moving_count: int = 0) -> Constra
     return result
 
 
-def obstacle_arrays(obstacles: Sequence[Obstacle], dimension: int) -> tuple[np.ndarray, np.ndarray]:
-    """Centres (O, n) and radii (O,) in metres."""
-    if not obstacles:
-        return np.zeros((0, dimension)), np.zeros(0)
-    return (np.array([o.center for o in obstacles], dtype=float),
-            np.array([o.radius for o in obstacles], dtype=float))
-
-
 def barrier_rows(params: ConvoyParams, position: np.ndarray, neighbours: np.ndarray,
                  target: np.ndarray, velocity_estimate: np.ndarray,
                  obstacles: Sequence[Obstacle], static_neighbours: np.ndarray | None = None,
@@ -412,8 +410,7 @@ def barrier_rows(params: ConvoyParams, position: np.ndarray, neighbours: np.ndar
     static = np.zeros((0, n)) if static_neighbours is None else np.asarray(static_neighbours, float).reshape(-1, n)
     others = np.vstack([moving, static])
     kinds = np.concatenate([np.full(len(moving), KIND_MOVING), np.full(len(static), KIND_STANDING)])[None, :]
-    centers, radii = obstacle_arrays(obstacles, n)
     rows = build_rows(params, np.asarray(position, float)[None, :], others, kinds.astype(np.int8),
                       np.asarray(target, float), np.asarray(velocity_estimate, float)[None, :],
-                      centers, radii, standoff, body)
+                      Surroundings.one(n, obstacles), standoff, body)
     return constraint_set(rows, 0, len(moving))

@@ -46,8 +46,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..geometry import Arena
 from ..vocabulary import KIND_MOVING, KIND_STEERED
+from .surroundings import Walls
 
 # Reverse the direction of travel when the heading is more than this far
 # (cos of 120 degrees) from the reference: a hysteresis against cusps.
@@ -111,8 +111,10 @@ class TrackingInput:
     """(S, n) fleet centroid minus target, m (0 for the paper's formulation)."""
     standoff_radius: float | np.ndarray
     """rho, m (one, or (S,) one per car)."""
-    arena: Arena | None = None
-    """Walls the reference stays inside (with the margin, the look-ahead and ``WALL_ROOM_M``)."""
+    walls: Walls | None = None
+    """Walls the reference stays inside (with their margin, the look-ahead and ``WALL_ROOM_M``): each car's group's."""
+    groups: np.ndarray | None = None
+    """(S,) each car's group of ``walls`` (None: all the one group 0)."""
 
 
 def axes(headings: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -146,19 +148,24 @@ def reference_points(given: TrackingInput, lookahead: float, moving: np.ndarray 
     points[:, 1] += clipped * np.sin(bearing)
     if points.shape[1] > 2:  # the planar law: out of the plane the reference keeps the car's height
         points[:, 2:] = given.points[:, 2:]
-    if given.arena is not None:
-        points = inside_walls(points, given.arena, given.arena.margin + lookahead + WALL_ROOM_M)
+    if given.walls is not None:
+        groups = np.zeros(len(points), dtype=np.intp) if given.groups is None else given.groups
+        points = inside_walls(points, given.walls, groups, lookahead)
     return points
 
 
-def inside_walls(points: np.ndarray, arena: Arena, inset: float) -> np.ndarray:
-    """points (S, n) moved (x, y) to at least ``inset`` m inside every wall
-    (the walls taken in turn, twice: exact for a rectangle)."""
+def inside_walls(points: np.ndarray, walls: Walls, groups: np.ndarray, lookahead: float) -> np.ndarray:
+    """points (S, n) moved (x, y) to at least the margin, the look-ahead
+    (m) and ``WALL_ROOM_M`` inside every wall of their group (``groups``
+    (S,)): the walls taken in turn, twice (exact for a rectangle)."""
+    normals, offsets, margins = walls.by_slot(groups)
+    inset = margins + lookahead + WALL_ROOM_M
     moved = points.copy()
     for _ in range(2):
-        for normal, offset in zip(arena.normals, arena.offsets, strict=True):
-            excess = moved[:, :2] @ normal - (offset - inset)
-            moved[:, :2] -= np.maximum(excess, 0.0)[:, None] * normal[None, :]
+        for slot in range(normals.shape[1]):
+            normal = normals[:, slot]
+            excess = np.einsum('si,si->s', moved[:, :2], normal) - (offsets[:, slot] - inset[:, slot])
+            moved[:, :2] -= np.maximum(excess, 0.0)[:, None] * normal
     return moved
 
 
