@@ -204,3 +204,43 @@ def test_a_car_in_its_place_on_a_turning_target_turns_with_it():
                               rho)
         v, omega = unicycle_command(tracking_reference(steering, given, L, 0.2)[0], 0.0, L)
         assert v == pytest.approx(speed) and omega == pytest.approx(expected, abs=1e-12)
+
+
+def test_a_nodes_controller_counts_a_car_neighbour_as_working_as_the_simulator_does():
+    """A pair with a car is kept in full (STEERED), yet the car works: a node
+    hears it among its standing neighbours (the fleet view's ``steered``
+    flags), and its controller must take the simulator's step: the car
+    counted in the fleet's standoff radius (N = 4, not the 3 without it) and
+    in the spreading. Given as merely standing, the step would differ."""
+    from lttconvoy_ros.core.fleet_view import FleetView, ViewLimits, neighbour_kinds
+    from lttconvoy_ros.core.qp import FleetController
+    from lttconvoy_ros.core.qp.steering import car_like_pair_kinds
+    rng, differs = np.random.default_rng(11), 0
+    for _ in range(20):
+        position, target = rng.uniform(-1.0, 1.0, 2), np.zeros(2)
+        others = rng.uniform(-3.5, 3.5, (3, 2))                 # two unicycles, then the car
+        velocities = rng.uniform(-0.05, 0.05, (3, 2))
+        v_hat = rng.uniform(-0.05, 0.05, 2)
+        kinds = car_like_pair_kinds(neighbour_kinds(STANDOFF, np.zeros(3, dtype=bool))[None, :], False,
+                                    np.array([False, False, True]))
+        simulated = FleetController(STANDOFF, fleet_size=4).step(position[None], others, kinds, target, v_hat[None],
+                                                                  other_velocities=velocities)
+        node = ConvoyController(STANDOFF, neighbour_capacity=3, fleet_size=4)
+        given = dict(static_neighbours=others[2:], static_velocities=velocities[2:],
+                     neighbour_velocities=velocities[:2])
+        stepped = node.step(position, others[:2], target, v_hat, steered=[True], **given)
+        assert np.allclose(stepped.u, simulated.u[0], atol=1e-12), (stepped.u, simulated.u[0])
+        as_standing = ConvoyController(STANDOFF, neighbour_capacity=3, fleet_size=4).step(
+            position, others[:2], target, v_hat, **given)
+        differs += not np.allclose(as_standing.u, simulated.u[0], atol=1e-6)
+    assert differs >= 10, differs
+    # The fleet view says which of its standing neighbours are a car's pairs.
+    view = FleetView('robot1', ['robot1', 'robot2', 'robot3'], ViewLimits(), input_limit=STANDOFF.input_limit)
+    for name, x in (('robot1', 0.0), ('robot2', 2.0), ('robot3', -2.0)):
+        for k in range(3):  # heard, and heard moving: a cooperating robot's track
+            view.accept_odometry(name, 1_000_000_000 + k * 50_000_000, np.array([x, 0.0, 0.0]), 0.0,
+                                 1.0 + k * 0.05, 1_000_000_000 + k * 50_000_000)
+        view.heard_controller(name, np.zeros(2), 1.1, np.array([x, 0.0]))
+    seen = view.neighbours(STANDOFF, 1.1, {'robot2': np.array([2.0, 0.0]), 'robot3': np.array([-2.0, 0.0])},
+                           {'robot2': 0.0, 'robot3': 0.0}, car_like=frozenset({'robot3'}))
+    assert len(seen.moving) == 1 and len(seen.static) == 1 and seen.steered.tolist() == [True]

@@ -27,7 +27,7 @@ import numpy as np
 
 from .params import ConvoyParams
 from .qp.steering import car_like_pair_kinds
-from .vocabulary import KIND_MOVING, KIND_STANDING
+from .vocabulary import KIND_MOVING, KIND_STANDING, KIND_STEERED
 from .watchdogs import FrozenOdometryDetector
 
 # A jump gate allowance for odometry noise on top of speed x time, metres.
@@ -300,8 +300,8 @@ class FleetView:
         stale, top = self.stale_neighbours(now_s), top_speed(params.input_limit, n)
         # One pass in Python floats (a numpy call costs a microsecond or two
         # whatever its size): per group, moving or not, points, offsets, velocities.
-        seen: dict[bool, tuple[list, list, list, list, list, list]] = {True: ([], [], [], [], [], []),
-                                                                        False: ([], [], [], [], [], [])}
+        seen: dict[bool, tuple[list, list, list, list, list, list, list]] = {True: ([], [], [], [], [], [], []),
+                                                                              False: ([], [], [], [], [], [], [])}
         together = []
         for name, kind, cooperates in zip(known, kinds.tolist(), cooperating, strict=True):
             track, bound = self.tracks[name], self.limits.speed_bound(name)
@@ -311,21 +311,23 @@ class FleetView:
             point = points[name].tolist()
             if cooperates:
                 together.append(point)
-            points_of, offsets_of, velocities_of, bodies_of, reach_of, headings_of = seen[kind == KIND_MOVING]
+            points_of, offsets_of, velocities_of, bodies_of, reach_of, headings_of, steered_of = \
+                seen[kind == KIND_MOVING]
             points_of.append(point)
             offsets_of.append(offsets[name] + speed * age_s)
             velocities_of.append([0.0] * n if name in stale else velocity)
             bodies_of.append(track.position[:n].tolist())
             reach_of.append(speed * age_s)
             headings_of.append(track.yaw)
-        moving, moving_offsets, moving_velocities, moving_bodies, moving_reach, moving_headings = seen[True]
-        standing, standing_offsets, standing_velocities, standing_bodies, standing_reach, standing_headings = \
-            seen[False]
+            steered_of.append(kind == KIND_STEERED)
+        moving, moving_offsets, moving_velocities, moving_bodies, moving_reach, moving_headings, _ = seen[True]
+        standing, standing_offsets, standing_velocities, standing_bodies, standing_reach, standing_headings, \
+            steered = seen[False]
         return NeighbourSet(_rows(moving, n), _rows(standing, n), np.array(moving_offsets + standing_offsets, float),
                             _rows(standing_velocities, n), stale, passive, _rows(together, n),
                             _rows(moving_velocities, n), _rows(moving_bodies + standing_bodies, n),
                             np.array(moving_reach + standing_reach, float),
-                            np.array(moving_headings + standing_headings, float))
+                            np.array(moving_headings + standing_headings, float), np.array(steered, dtype=bool))
 
     def conflicts(self, now_s: float) -> list[str]:
         """Streams with CONFLICT_REFUSALS or more refused messages in the last
@@ -387,6 +389,10 @@ class NeighbourSet:
     """(M + S,) how far each may have moved since, m (the body rows' allowance)."""
     headings: np.ndarray | None = None
     """(M + S,) their headings as heard, rad."""
+    steered: np.ndarray | None = None
+    """(S,) bool: the standing ones that are a car's pairs with a cooperating
+    robot (KIND_STEERED: kept in full, yet the robot works; its QP counts it
+    as the simulator's does), default none."""
 
     def closest_body_m(self, own_body: np.ndarray) -> float:
         """How near the nearest neighbour's body may be to ``own_body`` (m):

@@ -460,7 +460,7 @@ class ConvoyNode(Node):
                                     static_velocities=seen.static_velocities, heading=own.yaw,
                                     neighbour_velocities=seen.moving_velocities, own_body=own.position,
                                     neighbour_bodies=seen.bodies, neighbour_reach=seen.reach,
-                                    neighbour_headings=seen.headings,
+                                    neighbour_headings=seen.headings, steered=seen.steered,
                                     # Only a car's tracking law uses it (a fit over 4 s of estimates).
                                     target_turn_rate=self.estimator.turn_rate() if self._car else 0.0)
 

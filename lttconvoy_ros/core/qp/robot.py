@@ -111,7 +111,7 @@ class ConvoyController:
         self.obstacles = self.fleet.obstacles
         self.fleet_size = self.fleet.fleet_size
         self.standoff_radius, self.keepout_radius = self.fleet.standoff_radius, self.fleet.keepout_radius
-        self._kinds: dict[tuple[int, int], np.ndarray] = {}
+        self._kinds: dict[tuple[int, int, tuple[bool, ...]], np.ndarray] = {}
 
     def step(self, position: object, neighbours: object, target: object,
              velocity_estimate: object, static_neighbours: object = (),
@@ -119,7 +119,8 @@ class ConvoyController:
              static_velocities: object | None = None, heading: float | None = None,
              neighbour_velocities: object | None = None, own_body: object | None = None,
              neighbour_bodies: object | None = None, neighbour_reach: object | None = None,
-             neighbour_headings: object | None = None, target_turn_rate: float = 0.0) -> StepResult:
+             neighbour_headings: object | None = None, target_turn_rate: float = 0.0,
+             steered: object | None = None) -> StepResult:
         """Solve the QP for one robot.
 
         position: (n,) own position, metres; neighbours: (K, n) other working
@@ -142,7 +143,11 @@ class ConvoyController:
         a planar robot's body rows (.bodies; default: none);
         target_turn_rate: rad/s, the target's estimated turn rate
         (TargetVelocityEstimator.turn_rate), a car-like robot's tracking
-        feed-forward. Raises ConvoyInputError on NaN/inf or wrong shapes.
+        feed-forward; steered: (S,) bool, the static neighbours that are a
+        car's pairs with a cooperating robot (the fleet view's
+        ``NeighbourSet.steered``): kept in full like a standing one, counted
+        as working (the standoff radius, the spreading) as in the simulator;
+        default none. Raises ConvoyInputError on NaN/inf or wrong shapes.
 
         Long because every argument is checked and shaped here, at the edge,
         before the batched step that trusts them.
@@ -158,11 +163,7 @@ class ConvoyController:
         x, moving, x_d, v_hat, *rest = as_checked(n, named)
         static = rest[0] if has_static else _NONE[n]
         c_bar = None if centroid is None else rest[-1][None, :]
-        key = (len(moving), len(static))
-        kinds = self._kinds.get(key)
-        if kinds is None:
-            kinds = self._kinds[key] = np.array([[NeighbourKind.MOVING] * key[0] + [NeighbourKind.STANDING] * key[1]],
-                                                dtype=np.int8)
+        kinds = self._neighbour_kinds(len(moving), len(static), steered)
         others = np.vstack([moving, static]) if len(static) else moving
         body = None
         if self.fleet.body_offset:
@@ -186,6 +187,20 @@ class ConvoyController:
                           out.min_barrier.item(), out.iterations.item(), out.solve_time_s,
                           out.max_violation.item() if fallback else 0.0, out.rules[0] if fallback else None,
                           out.rows, len(moving), self.params.input_limit)
+
+    def _neighbour_kinds(self, moving: int, static: int, steered: object | None) -> np.ndarray:
+        """(1, moving + static) the neighbours' kinds: moving, then standing
+        or, where ``steered``, a car's pair (cached: a node's few layouts)."""
+        flags = () if steered is None else tuple(bool(f) for f in np.asarray(steered, dtype=bool).reshape(-1).tolist())
+        if flags and len(flags) != static:
+            raise ConvoyInputError(f'steered: one flag per static neighbour ({static}), got {len(flags)}')
+        key = (moving, static, flags if any(flags) else ())
+        kinds = self._kinds.get(key)
+        if kinds is None:
+            static_kinds = [NeighbourKind.STEERED if key[2] and key[2][j] else NeighbourKind.STANDING
+                            for j in range(static)]
+            kinds = self._kinds[key] = np.array([[NeighbourKind.MOVING] * moving + static_kinds], dtype=np.int8)
+        return kinds
 
     def _body_poses(self, own_body: object | None, heading: float | None, neighbour_bodies: object | None,
                     neighbour_reach: object | None, neighbour_headings: object | None,
