@@ -251,7 +251,11 @@ def simulate_many(scenarios: Sequence[Scenario], progress: bool = False) -> list
     call: the QPs stay independent (a robot sees only the robots of its own
     run), only the array work is shared. A run's estimator is shared by its
     robots: they receive the same stamped target measurements here, so their
-    estimators would hold identical states.
+    estimators would hold identical states. Independent, not bit for bit:
+    runs of different targets share the estimators' batched arithmetic,
+    whose last bits depend on the batch's shape, and the difference can
+    grow (past 1e-6 m in 1 of 10 runs of 261 s measured): a run simulated
+    alone may part from the same run among others.
     """
     _compatible(scenarios)
     first = scenarios[0]
