@@ -126,6 +126,35 @@ LOAD_CASES = [(LOAD_NEIGHBOURS, {'transport': 'odometry'}), (LOAD_NEIGHBOURS, WI
               (FLEET_NEIGHBOURS, {'transport': 'odometry'}), (FLEET_NEIGHBOURS, WIFI_LOAD)]
 """(neighbours, node_load keyword arguments) of the node-load rows; ``floor``:
 the transport floor (:mod:`.node_floor`) in the convoy node's place."""
+# The CPU goal's rows (the WiFi set-up with LOAD_NEIGHBOURS, the node and its
+# floor) are measured in this many windows, taking turns: on a shared machine
+# one window's figure moves by a percent of a core from one run to the next.
+CPU_GOAL_WINDOWS = 3
+
+
+def goal_rows(cases: list[tuple[int, dict[str, Any]]]) -> list[int]:
+    """The indices in ``cases`` of the CPU goal's rows (CPU_GOAL_WINDOWS windows each)."""
+    return [index for index, (count, how) in enumerate(cases)
+            if count == LOAD_NEIGHBOURS and how.get('transport') == WIFI_LOAD['transport']
+            and how.get('state_rate_hz') == WIFI_LOAD['state_rate_hz']]
+
+
+def merged_windows(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """One node-load row of several windows of the same case: the median
+    window's figures (by CPU), and every window's CPU (``cpu_windows``)."""
+    measured = [row for row in rows if 'cpu_fraction' in row]
+    if not measured:
+        return rows[0]
+    ordered = sorted(measured, key=lambda row: row['cpu_fraction'])
+    return {**ordered[(len(ordered) - 1) // 2], 'cpu_windows': [row['cpu_fraction'] for row in measured]}
+
+
+def _windows(row: dict[str, Any]) -> str:
+    """' (median of 3 windows: 4.5-5.5 %)', or '' for one window."""
+    windows = row.get('cpu_windows') or []
+    if len(windows) < 2:
+        return ''
+    return f' (median of {len(windows)} windows: {100 * min(windows):.1f}-{100 * max(windows):.1f} %)'
 
 
 def _wifi(row: dict[str, Any]) -> bool:
@@ -192,10 +221,11 @@ def goals(report: dict[str, Any]) -> list[str]:
             cause = ''
             if floors and count == LOAD_NEIGHBOURS:
                 rclpy_share = 100 * floors[0]['cpu_fraction']
-                cause = (f'the transport floor (rclpy and DDS, the same messages): {rclpy_share:.1f} % of a core; '
+                cause = (f'the transport floor (rclpy and DDS, the same messages): {rclpy_share:.1f} % of a core'
+                         f'{_windows(floors[0])}; '
                          f"the package's Python in the callbacks: the other {cpu - rclpy_share:.1f} %")
             rows.append((f'convoy node < {goal:g} % of a core at 20 Hz, {count} neighbours (WiFi set-up)',
-                         f'{cpu:.1f} %', cpu < goal, cause))
+                         f'{cpu:.1f} %{_windows(loads[count])}', cpu < goal, cause))
     lines = ['| goal | measured | | measured cause of a shortfall |', '|---|---|---|---|']
     lines += [f"| {goal} | {measured} | {'met' if met else 'not met'} | {'' if met else cause} |"
               for goal, measured, met, cause in rows]
@@ -357,6 +387,6 @@ def _node_load_lines(loads: list[dict[str, Any]]) -> list[str]:
             lines.append(f"| {row['neighbours']} | {transport} | failed: {row.get('error', '')[:200]} | | |")
             continue
         lines.append(f"| {row['neighbours']} | {transport} | {row['commands_per_s']:.1f} "
-                     f"| {100 * row['cpu_fraction']:.1f} "
+                     f"| {100 * row['cpu_fraction']:.1f}{_windows(row)} "
                      f"| {row['latency_p50_ms']:.2f} / {row['latency_p99_ms']:.2f} / {row['latency_max_ms']:.2f} |")
     return lines

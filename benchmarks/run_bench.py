@@ -16,10 +16,19 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import Any
 
 from lttconvoy_ros.cli.common import command, doc_text, publish_results
 
-from .bench import LOAD_CASES, markdown, simulator_throughput, trajectory_digests
+from .bench import (
+    CPU_GOAL_WINDOWS,
+    LOAD_CASES,
+    goal_rows,
+    markdown,
+    merged_windows,
+    simulator_throughput,
+    trajectory_digests,
+)
 from .bench_sim_parts import simulator_parts
 from .bench_step import control_step_groups, step_breakdown
 from .node_load import node_load
@@ -55,10 +64,21 @@ def _run(args: argparse.Namespace) -> int:
               'digests': trajectory_digests()}
     if not args.no_fleet:
         seconds = 10.0 if args.quick else 20.0
-        report['node_load'] = [node_load(neighbours, seconds, **how) for neighbours, how in LOAD_CASES]
+        report['node_load'] = node_loads(seconds)
         report['fleet'] = fleet_timing(10.0 if args.quick else 30.0)
     publish_results(Path(args.out), 'bench', report, markdown(report), args.doc, 'lttconvoy-bench')
     return 0
+
+
+def node_loads(seconds: float) -> list[dict[str, Any]]:
+    """Every node-load row, the CPU goal's in CPU_GOAL_WINDOWS windows taking turns."""
+    windows: list[list[dict[str, Any]]] = [[node_load(neighbours, seconds, **how)] for neighbours, how in LOAD_CASES]
+    goal = goal_rows(LOAD_CASES)
+    for _ in range(CPU_GOAL_WINDOWS - 1):
+        for index in goal:
+            neighbours, how = LOAD_CASES[index]
+            windows[index].append(node_load(neighbours, seconds, **how))
+    return [merged_windows(rows) for rows in windows]
 
 
 main = command(build_parser, _run)

@@ -161,3 +161,22 @@ def test_trajectory_digests_are_reproducible_and_see_a_changed_trajectory(monkey
     first, again = trajectory_digests(1.0), trajectory_digests(1.0)
     assert first == again and set(first) == {'demo_2d'} and len(first['demo_2d']) == 16
     assert trajectory_digests(1.5)['demo_2d'] != first['demo_2d']  # a longer run: other trajectories
+
+
+def test_the_cpu_goal_is_judged_on_the_median_of_its_windows_and_shows_their_spread():
+    from benchmarks.bench import LOAD_CASES, goal_rows, merged_windows
+    # The goal's rows are the WiFi set-up's node and floor with 6 neighbours, nothing else.
+    assert [LOAD_CASES[i][1].get('floor', False) for i in goal_rows(LOAD_CASES)] == [False, True]
+    windows = [{'neighbours': 6, 'cpu_fraction': cpu, 'latency_p50_ms': p50, 'latency_p99_ms': 2.0, **WIFI_LOAD}
+               for cpu, p50 in ((0.055, 1.0), (0.045, 2.0), (0.048, 3.0))]
+    node = merged_windows(windows)
+    assert node['cpu_fraction'] == 0.048 and node['latency_p50_ms'] == 3.0   # the median window's figures
+    assert merged_windows([{'neighbours': 6, 'error': 'no commands'}])['error'] == 'no commands'
+    floor = merged_windows([{'neighbours': 6, 'cpu_fraction': cpu, 'latency_p50_ms': 0.9, 'latency_p99_ms': 2.0,
+                             **WIFI_LOAD, 'floor': True} for cpu in (0.016, 0.015, 0.014)])
+    report = {'control_step': [_group(30.0, 20.0)], 'imports': {'convoy_node': 0.2},
+              'simulator': [{'case': 'paper 2D (demo_2d), one run', 'robot_steps_per_cpu_s': 60_000.0}],
+              'node_load': [node, floor]}
+    rows = {line.split(' | ')[0].lstrip('| '): line for line in goals(report)}
+    cpu = rows['convoy node < 5 % of a core at 20 Hz, 6 neighbours (WiFi set-up)']
+    assert '| 4.8 % (median of 3 windows: 4.5-5.5 %) | met |' in cpu
