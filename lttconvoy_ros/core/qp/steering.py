@@ -47,7 +47,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..vocabulary import KIND_MOVING, KIND_STEERED
-from .surroundings import Walls
+from .surroundings import Walls, robot_groups
 
 # Reverse the direction of travel when the heading is more than this far
 # (cos of 120 degrees) from the reference: a hysteresis against cusps.
@@ -149,8 +149,7 @@ def reference_points(given: TrackingInput, lookahead: float, moving: np.ndarray 
     if points.shape[1] > 2:  # the planar law: out of the plane the reference keeps the car's height
         points[:, 2:] = given.points[:, 2:]
     if given.walls is not None:
-        groups = np.zeros(len(points), dtype=np.intp) if given.groups is None else given.groups
-        points = inside_walls(points, given.walls, groups, lookahead)
+        points = inside_walls(points, given.walls, robot_groups(given.groups, len(points)), lookahead)
     return points
 
 
