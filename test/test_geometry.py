@@ -129,6 +129,33 @@ def test_walls_that_leave_the_ring_no_room_anywhere_are_said_with_the_room_it_ne
     assert said is not None and 'at most 1.50 m' in said and 'needs 1.52 m' in said
 
 
+def test_a_target_moving_towards_a_wall_needs_the_barriers_stopping_room_too():
+    """The ring holds its shape while every robot can move at the target's
+    velocity: a wall's row n . u <= gamma h lets a robot move towards it at
+    v_n only while h >= v_n / gamma, so the room needed there grows by that."""
+    from lttconvoy_ros.core.geometry import Arena
+    from lttconvoy_ros.core.qp.standoff import path_room_problem, ring_room, wall_room
+    rho, offset, gamma = 1.316, 0.2, 0.16
+    arena = Arena(((0, 0), (5, 0), (5, 5), (0, 5)), 0.3)
+    room, needed = wall_room(arena, np.array([2.5, 2.5]), np.zeros(2), rho, offset, gamma)
+    assert room == pytest.approx(2.2) and needed == pytest.approx(ring_room(rho, offset))
+    room, needed = wall_room(arena, np.array([3.0, 2.5]), np.array([0.06, 0.0]), rho, offset, gamma)
+    assert room == pytest.approx(1.7) and needed == pytest.approx(1.516 + 0.06 / gamma)
+    # Moving away from the nearest wall: the wall behind needs no more than the ring.
+    room, needed = wall_room(arena, np.array([3.0, 2.5]), np.array([-0.06, 0.0]), rho, offset, gamma)
+    assert needed == pytest.approx(1.516)
+    # Batched: (T, 2) points and velocities.
+    room, needed = wall_room(arena, np.array([[2.5, 2.5], [3.0, 2.5]]), np.array([[0.0, 0.0], [0.06, 0.0]]),
+                             rho, offset, gamma)
+    assert room.shape == needed.shape == (2,)
+    # The paper's case 1 path: the room short at its start (the west wall) and towards its end (the east).
+    times = np.arange(0.0, 40.05, 0.05)
+    path = np.stack([0.8 + 0.06 * times, np.full_like(times, 2.5)], axis=1)
+    said = path_room_problem(arena, rho, offset, gamma, times, path)
+    assert said is not None and '0.0-16.9 s, 33.5-40.0 s' in said and '0.50 m to a wall' in said
+    assert path_room_problem(arena, rho, offset, gamma, times[:100], path[:100] + [1.4, 0.0]) is None  # 2.2-2.5 m
+
+
 def test_spaced_points_keep_their_spacing_and_clearance_and_widen_a_box_that_jams():
     from lttconvoy_ros.core.geometry import spaced_points
     rng = np.random.default_rng(0)

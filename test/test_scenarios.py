@@ -12,6 +12,8 @@ from lttconvoy_ros.core.scenarios import (
     load_scenario_file,
     scenario_from_dict,
     scenario_to_dict,
+    scenario_warnings,
+    with_overrides,
 )
 from lttconvoy_ros.core.simulator import simulate
 
@@ -187,3 +189,15 @@ def test_overrides_meet_the_same_checks():
     with pytest.raises(ScenarioError, match='leaves the arena'):
         with_overrides(load_builtin('paper_2d_case1'), duration_s=80.0)
     assert with_overrides(load_builtin('demo_2d'), duration_s=5.0).duration_s == 5.0
+
+
+def test_a_scenario_says_where_its_target_path_leaves_the_ring_too_little_room():
+    """The paper's case 1 arena: the target starts 0.5 m from the west wall
+    and drives east at 0.06 m/s for 40 s; the ring needs 1.52 m, and towards
+    the east wall 0.375 m more. Case 2 has no walls; the paper's QP has no ring."""
+    said = [w for w in scenario_warnings(with_overrides(load_builtin('paper_2d_case1'), formulation='standoff'))
+            if 'too little room' in w]
+    assert len(said) == 1 and '0.0-16.9 s, 33.5-40.0 s' in said[0]
+    assert not [w for w in scenario_warnings(with_overrides(load_builtin('paper_2d_case2'), formulation='standoff'))
+                if 'too little room' in w]
+    assert not [w for w in scenario_warnings(load_builtin('paper_2d_case1')) if 'too little room' in w]

@@ -64,6 +64,7 @@ def test_the_paper_fleet_suite_draws_every_fleet_target_and_variant_the_way_it_s
     ring's room around the whole path."""
     from lttconvoy_ros.core.geometry import Arena
     from lttconvoy_ros.core.qp.standoff import ring_room, standoff_radii
+    from lttconvoy_ros.core.scenarios import scenario_warnings
     from lttconvoy_ros.core.vehicles import HUNTER_1
     from lttconvoy_ros.experiments.paper_fleet import build_paper_fleet, paper_fleet_cases, paper_fleet_params
 
@@ -93,6 +94,8 @@ def test_the_paper_fleet_suite_draws_every_fleet_target_and_variant_the_way_it_s
             assert isinstance(scenario.arena, Arena)
             path = np.array([target.position(t)[:2] for t in np.linspace(0, scenario.duration_s, 50)])
             assert scenario.arena.clearance(path).min() >= ring_room(rho, params.lookahead)
+            # ... with the room the barrier needs to let the ring move at the target's speed.
+            assert not [w for w in scenario_warnings(scenario) if 'too little room' in w]
 
 
 def test_a_paper_fleet_case_with_a_post_of_each_seeds_own_runs_and_is_judged():

@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from ..core.scenarios import scenario_warnings
 from ..core.vocabulary import Formulation
 from ..fleet import status
 from ..fleet.isolation import ensure_isolated
@@ -55,6 +56,8 @@ def build_parser() -> argparse.ArgumentParser:
 def _run(args: argparse.Namespace) -> int:
     ensure_isolated()
     scenario = load_scenario(args)
+    for warning in scenario_warnings(scenario):  # the nodes log their parameters' own; the path is known here
+        print(f'lttconvoy-fleet: warning: {warning}', file=sys.stderr)
     output = Path(args.out or f'runs/{scenario.name}')
     transport = {'neighbour_transport': args.neighbour_transport, 'fleet_state_rate_hz': args.fleet_state_rate,
                  'fleet_summary_rate_hz': args.fleet_summary_rate}

@@ -8,13 +8,13 @@ import sys
 from typing import Any
 
 from ..core.errors import ConvoyError
-from ..core.params import check
 from ..core.scenarios import (
     Scenario,
     builtin_names,
     describe,
     load_builtin,
     load_scenario_file,
+    scenario_warnings,
     with_overrides,
     with_target,
 )
@@ -121,7 +121,7 @@ def _run(args: argparse.Namespace) -> int:
         return 0
     scenario = load_scenario(args)
     # The warnings a convoy node logs at start-up for the same parameters.
-    for warning in check(scenario.params, len(scenario.obstacles)).warnings:
+    for warning in scenario_warnings(scenario):
         print(f'lttconvoy-sim: warning: {warning}', file=sys.stderr)
     if args.out:
         from ..recording.bag import prepare_output

@@ -283,6 +283,26 @@ def _arena(data: Any) -> Arena | None:
         raise ScenarioError(f'arena: {exc}') from None
 
 
+def scenario_warnings(scenario: Scenario) -> list[str]:
+    """What a convoy node would warn of at start-up for the scenario's
+    parameters (:func:`.params.check`), and, the target's path being known
+    here, where it leaves the standoff ring too little room inside the walls
+    (:func:`.qp.standoff.path_room_problem`; a node, not knowing the path,
+    says so in its diagnostics once the target is there)."""
+    from .params import check
+    from .qp.standoff import path_room_problem, standoff_radii
+    warnings = list(check(scenario.params, len(scenario.obstacles)).warnings)
+    if scenario.arena is not None and scenario.params.standoff and scenario.params.dimension == 2:
+        offset = max(reference_offset(robot.model, scenario.params.lookahead) for robot in scenario.robots)
+        rho = standoff_radii(scenario.params, len(scenario.robots), offset)[0]
+        period_s = scenario.params.control_period_s
+        times = np.arange(0.0, scenario.duration_s + period_s / 2, period_s)
+        problem = path_room_problem(scenario.arena, rho, offset, scenario.params.barrier_gain, times,
+                                    np.array([scenario.target.position(t) for t in times]))
+        warnings += [] if problem is None else [problem]
+    return warnings
+
+
 def _check_inside(arena: Arena, robots: Sequence[RobotSpec], target: TargetMotion, duration_s: float,
                   period_s: float) -> None:
     """Every start and the target's path at least the margin inside the arena."""

@@ -48,7 +48,7 @@ from ..core.kalman import make_target_estimator
 from ..core.nid import lookahead_point, vehicle_command
 from ..core.params import check
 from ..core.qp import ConvoyController
-from ..core.qp.standoff import ring_room, room_problem
+from ..core.qp.standoff import ring_room, room_problem, wall_room
 from ..core.vocabulary import RobotModel
 from ..core.watchdogs import FrozenOdometryDetector, PublishSchedule, StartupWait, StepSchedule
 from ..recording import schema
@@ -433,7 +433,10 @@ class ConvoyNode(Node):
         if self._report_due:
             self.out.v_hat.publish(write_vector(stamp, self.world_frame, _padded(v_hat)))
         closest = seen.closest_body_m(own.position)
-        room = None if self.ring_room is None or self.arena is None else float(self.arena.clearance(target))
+        room = needed = None
+        if self.ring_room is not None and self.arena is not None:  # the worst wall's room, and what the ring needs
+            room, needed = (float(x) for x in wall_room(self.arena, target, v_hat, self.controller.standoff_radius,
+                                                        max(self.offsets.values()), self.params.barrier_gain))
 
         def values() -> dict[str, str]:  # built only when published
             return {**schema.diagnostic_values(result.slack, result.min_barrier, result.fallback, result.reason,
@@ -448,7 +451,7 @@ class ConvoyNode(Node):
                     **({Key.FULL_RATE: ','.join(self.link.full_rate),
                         Key.FULL_RATE_SUBSCRIBERS: str(self.link.state_pub.get_subscription_count())}
                        if self.link.state_pub is not None and self.transport.summary_period_s else {})}
-        verdict = self._verdict(result.fallback, result.reason, closest, stale, room)
+        verdict = self._verdict(result.fallback, result.reason, closest, stale, room, needed)
         self._report(*verdict, ages, result.fallback, values)
 
     def _control_step(self, own: Track, position: np.ndarray, seen: Any, target: np.ndarray,
@@ -465,19 +468,20 @@ class ConvoyNode(Node):
                                     target_turn_rate=self.estimator.turn_rate() if self._car else 0.0)
 
     def _verdict(self, fallback: bool, reason: str, closest_body_m: float,
-                 stale: list[str], room_m: float | None) -> tuple[DiagnosticLevel, str]:
+                 stale: list[str], room_m: float | None, needed_m: float | None) -> tuple[DiagnosticLevel, str]:
         """A running tick's level and message: a fallback's reason first, then
         bodies closer than r (parked too close, or after a lag: the body rows
         ask the bases to part), then a target too near the walls for the
-        standoff ring, then stale neighbours."""
+        standoff ring (``room_m`` against ``needed_m``: .qp.standoff.wall_room),
+        then stale neighbours."""
         r = self.params.collision_radius
         if fallback:
             return DiagnosticLevel.WARN, reason
         if closest_body_m < r:
             return DiagnosticLevel.WARN, f'bodies closer than r = {r} m: {closest_body_m:.3f} m, moving apart'
-        if room_m is not None and self.ring_room is not None and room_m < self.ring_room:
+        if room_m is not None and needed_m is not None and room_m < needed_m:
             return DiagnosticLevel.WARN, (f'too little room: the target is {room_m:.2f} m from a wall (beyond '
-                                          f'arena_margin), the formation needs {self.ring_room:.2f} m')
+                                          f'arena_margin), the formation needs {needed_m:.2f} m')
         if stale:
             return DiagnosticLevel.WARN, f'stale neighbours: {stale}'
         return DiagnosticLevel.OK, 'ok'

@@ -88,3 +88,47 @@ def room_problem(arena: Arena, rho: float, body_offset: float) -> str | None:
             f'the standoff ring needs {needed:.2f} m around the target (rho {rho:.2f} m + {body_offset:g} m from a '
             'controlled point to its body): no target path inside them gives the formation room; enlarge the '
             'arena, or lower collision_radius or standoff_radius')
+
+
+
+def wall_room(arena: Arena, points: np.ndarray, velocities: np.ndarray, rho: float, body_offset: float,
+              barrier_gain: float) -> tuple[np.ndarray, np.ndarray]:
+    """(room, needed) (...,) m at the wall where the ring is shortest of
+    room, for targets at ``points`` (..., >= 2) m moving at ``velocities``
+    (..., >= 2) m/s: that wall's distance from the target beyond the margin,
+    and the room the ring needs there, :func:`ring_room` plus v_n / gamma
+    for a target moving towards the wall at v_n. A robot holding its place
+    on the ring moves at the target's velocity, and the wall's row
+    n . u <= gamma h allows that only while h >= v_n / gamma; nearer, the
+    wall holds the robot back while the target comes on."""
+    xy = np.asarray(points, dtype=float)[..., :2]
+    towards = np.maximum(0.0, np.asarray(velocities, dtype=float)[..., :2] @ arena.normals.T)
+    room = arena.offsets - xy @ arena.normals.T - arena.margin
+    needed = ring_room(rho, body_offset) + towards / barrier_gain
+    worst = np.argmin(room - needed, axis=-1)[..., None]
+    return np.take_along_axis(room, worst, -1)[..., 0], np.take_along_axis(needed, worst, -1)[..., 0]
+
+
+def path_room_problem(arena: Arena, rho: float, body_offset: float, barrier_gain: float, times_s: np.ndarray,
+                      positions: np.ndarray) -> str | None:
+    """Where a known target path (``positions`` (T, >= 2) m at ``times_s``
+    (T,) s) leaves the standoff ring less room than it needs
+    (:func:`wall_room`, the target's velocity from the path): a sentence
+    with the spans of time, the least room left against the room needed,
+    or None. There the wall rows bend the ring, and the formation cannot
+    hold a steady shape round the target."""
+    positions = np.asarray(positions, dtype=float)
+    velocities = np.gradient(positions, times_s, axis=0) if len(times_s) > 1 else np.zeros_like(positions)
+    room, needed = wall_room(arena, positions, velocities, rho, body_offset, barrier_gain)
+    short = room < needed
+    if not short.any():
+        return None
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], short.astype(np.int8), [0]])))
+    spans = [f'{times_s[start]:.1f}-{times_s[end - 1]:.1f} s' for start, end in zip(edges[::2], edges[1::2],
+                                                                                    strict=True)]
+    worst = int(np.argmin(room - needed))
+    return (f"the target's path leaves the standoff ring too little room at {', '.join(spans)}: at worst "
+            f'{room[worst]:.2f} m to a wall (beyond arena_margin {arena.margin:g} m) where the ring needs '
+            f'{needed[worst]:.2f} m (rho {rho:.2f} m + {body_offset:g} m from a controlled point to its body, + the '
+            "target's speed towards the wall / the barrier gain); there the walls bend the formation and it "
+            'cannot hold a steady shape; move the path or the walls, or lower collision_radius or standoff_radius')
