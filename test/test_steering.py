@@ -244,3 +244,59 @@ def test_a_nodes_controller_counts_a_car_neighbour_as_working_as_the_simulator_d
     seen = view.neighbours(STANDOFF, 1.1, {'robot2': np.array([2.0, 0.0]), 'robot3': np.array([-2.0, 0.0])},
                            {'robot2': 0.0, 'robot3': 0.0}, car_like=frozenset({'robot3'}))
     assert len(seen.moving) == 1 and len(seen.static) == 1 and seen.steered.tolist() == [True]
+
+
+def test_the_cars_of_a_fleet_of_cars_alone_take_evenly_spaced_places_in_their_order():
+    """Each car works the arrangement out from what it sees (itself and the
+    others): the places are 2 pi / N apart in the cars' cyclic order, turned
+    to be nearest their bearings, so their centroid is on the target."""
+    from lttconvoy_ros.core.qp.steering import ring_slot_bearings
+    rng = np.random.default_rng(5)
+    for count in (3, 4, 5):
+        for _ in range(20):
+            bearings = np.sort(rng.uniform(-math.pi, math.pi, count))
+            points = 2.0 * np.stack([np.cos(bearings), np.sin(bearings)], axis=1)
+            slots = np.empty(count)
+            for i in range(count):
+                others = np.delete(points, i, axis=0)
+                slots[i] = ring_slot_bearings(points[i:i + 1], np.zeros((1, 2)), others[None],
+                                              np.ones((1, count - 1), dtype=bool))[0]
+            gaps = np.mod(np.diff(np.append(slots, slots[0])), 2 * math.pi)
+            assert np.allclose(gaps, 2 * math.pi / count, atol=1e-9), (bearings, slots)
+            assert np.allclose(np.exp(1j * slots).sum(), 0.0, atol=1e-9)   # balanced round the target
+            # The nearest such spacing: the circular mean of the cars' offsets from their places is 0.
+            assert np.angle(np.exp(1j * (bearings - slots)).sum()) == pytest.approx(0.0, abs=1e-9)
+    # Robots not seen working are left out of the arrangement.
+    at = np.radians([60.0, 120.0, 200.0])
+    others = 2.0 * np.stack([np.cos(at), np.sin(at)], axis=1)[None]
+    points, targets = np.array([[2.0, 0.0]]), np.zeros((1, 2))
+    without = ring_slot_bearings(points, targets, others, np.array([[True, False, True]]))
+    assert without == pytest.approx(ring_slot_bearings(points, targets, others[:, [0, 2]], np.ones((1, 2), bool)))
+    assert abs(without[0] - ring_slot_bearings(points, targets, others, np.ones((1, 3), bool))[0]) > 0.1
+
+
+def test_a_car_takes_its_place_in_the_order_only_in_a_fleet_of_cars_alone():
+    """With a unicycle in the fleet the car's reference keeps its own bearing
+    (the unicycles balance round it); among cars alone it turns towards its
+    place in the order: in the fleet's controller (the simulator's) and in
+    a node's, each command inside what the car executes."""
+    from lttconvoy_ros.core.qp import FleetController
+    from lttconvoy_ros.core.vocabulary import KIND_STEERED
+    target, v_hat = np.zeros(2), np.array([0.05, 0.0])
+    at = np.radians([10.0, 75.0, 200.0])           # two cars near each other: the ring is unbalanced
+    position, others = 2.2 * np.array([math.cos(at[0]), math.sin(at[0])]), 2.2 * np.stack([np.cos(at[1:]),
+                                                                                          np.sin(at[1:])], axis=1)
+    kinds = np.full((1, 2), KIND_STEERED, dtype=np.int8)
+    simulated, stepped = {}, {}
+    for cars_only in (False, True):
+        steering = Steering(np.arange(1), np.array([0.0]), np.full(1, L / R_MIN), np.ones(1, dtype=bool), np.ones(1),
+                            cars_only=np.array([cars_only]))
+        fleet = FleetController(STANDOFF, fleet_size=3, body_offset=L)
+        simulated[cars_only] = fleet.step(position[None], others, kinds, target, v_hat[None], steering=steering).u[0]
+        node = ConvoyController(STANDOFF, neighbour_capacity=2, fleet_size=3, own_offset=L,
+                                min_turning_radius=R_MIN, cars_only=cars_only)
+        stepped[cars_only] = node.step(position, np.zeros((0, 2)), target, v_hat, static_neighbours=others,
+                                       steered=[True, True], heading=0.0).u
+        assert executable(simulated[cars_only], 0.0) and executable(stepped[cars_only], 0.0)
+    assert not np.allclose(simulated[False], simulated[True], atol=1e-6)
+    assert not np.allclose(stepped[False], stepped[True], atol=1e-6)

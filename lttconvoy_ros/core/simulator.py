@@ -138,6 +138,8 @@ class _Fleet:
                              for model in MODEL_LIMITS if model in models}
         # Car-like robots: what they can execute, and the direction each drives in (+1 forward).
         self.car_like = np.array([model is RobotModel.CAR_LIKE for model in models])
+        # A run whose robots are all car-like: its cars take places in their cyclic order (.qp.steering).
+        self.cars_only = np.full(total, all(model is RobotModel.CAR_LIKE for model in models))
         car = MODEL_LIMITS[RobotModel.CAR_LIKE]
         self.steering_slope = self.params.lookahead / car.min_turning_radius
         self.can_reverse = car.can_reverse
@@ -414,4 +416,5 @@ def _steering(fleet: _Fleet, working: np.ndarray) -> Steering | None:
     if not len(cars):
         return None
     return Steering(cars, fleet.headings[working[cars]], np.full(len(cars), fleet.steering_slope),
-                    np.full(len(cars), fleet.can_reverse), fleet.directions[working[cars]].copy())
+                    np.full(len(cars), fleet.can_reverse), fleet.directions[working[cars]].copy(),
+                    cars_only=fleet.cars_only[working[cars]])

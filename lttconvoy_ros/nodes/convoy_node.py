@@ -363,7 +363,8 @@ class ConvoyNode(Node):
                                            fleet_size=len(self.fleet), own_offset=self.offsets[self.robot],
                                            body_offset=max(self.offsets.values()), arena=self.arena,
                                            min_turning_radius=self.limits.min_turning_radius if car_like else 0.0,
-                                           can_reverse=self.limits.can_reverse)
+                                           can_reverse=self.limits.can_reverse,
+                                           cars_only=all(m == RobotModel.CAR_LIKE for m in self.models.values()))
         # A new estimator starts again from the next target message.
         self.estimator = make_target_estimator(self.params)
         # Inside walls: the room (m, beyond the margin) the standoff ring needs around the target.

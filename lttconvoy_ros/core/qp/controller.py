@@ -46,7 +46,7 @@ from .rows import (
 )
 from .solvers import FEASIBILITY_TOL, INFINITY, SOLVED, DenseSolver, OsqpWorkspace
 from .standoff import standoff_radii, working_radii
-from .steering import Steering, TrackingInput, steering_rows, tracking_reference
+from .steering import Steering, TrackingInput, ring_slot_bearings, steering_rows, tracking_reference
 from .surroundings import Surroundings
 from .way_round import DetourMemory
 
@@ -260,8 +260,9 @@ class FleetController:
         if steering is not None and len(steering.robots) and rho is not None:
             # The paper's formulation stays as written: its car-like robots
             # get the NID's command clipped to what they can execute.
-            self._steer(result, steering, self._tracking_input(steering, positions, target, velocity_estimates,
-                                                               centroid, rho, groups), velocity_estimates)
+            self._steer(result, steering, self._tracking_input(steering, positions, others, kinds, target,
+                                                               velocity_estimates, centroid, rho, groups),
+                        velocity_estimates)
         result.solve_time_s = time.perf_counter() - started
         if count > 1:
             np.minimum.at(result.min_barrier, rows.owner, rows.barrier)  # head rows have inf
@@ -350,16 +351,22 @@ class FleetController:
             return pending & ~self._feasible(rows, result.u, result.slack)
         return pending
 
-    def _tracking_input(self, steering: Steering, positions: np.ndarray, target: np.ndarray,
-                        velocity_estimates: np.ndarray, centroid: np.ndarray | None,
+    def _tracking_input(self, steering: Steering, positions: np.ndarray, others: np.ndarray, kinds: np.ndarray,
+                        target: np.ndarray, velocity_estimates: np.ndarray, centroid: np.ndarray | None,
                         rho: np.ndarray, groups: np.ndarray | None) -> TrackingInput:
         cars = steering.robots
         targets = np.broadcast_to(target, positions.shape)[cars]
         errors = np.zeros_like(targets)
         if centroid is not None:
             errors = np.broadcast_to(centroid, positions.shape)[cars] - targets
+        slots = None
+        if steering.cars_only is not None and steering.cars_only.any():
+            # A fleet of cars alone: each car's place among the cars it sees working.
+            seen = np.broadcast_to(others, (len(positions),) + others.shape[-2:])[cars]
+            slots = np.where(steering.cars_only, ring_slot_bearings(positions[cars], targets, seen,
+                                                                    np.isin(kinds[cars], _COOPERATING)), np.nan)
         return TrackingInput(positions[cars], targets, velocity_estimates[cars], errors, rho[cars],
-                             self.surroundings.walls, None if groups is None else np.asarray(groups)[cars])
+                             self.surroundings.walls, None if groups is None else np.asarray(groups)[cars], slots)
 
     def _steer(self, result: FleetStep, steering: Steering, given: TrackingInput,
                velocity_estimates: np.ndarray) -> None:

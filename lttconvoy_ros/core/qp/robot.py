@@ -89,7 +89,7 @@ class ConvoyController:
     def __init__(self, params: ConvoyParams, obstacles: Sequence[Obstacle] = (),
                  neighbour_capacity: int = 8, fleet_size: int | None = None, own_offset: float = 0.0,
                  body_offset: float | None = None, arena: Arena | None = None,
-                 min_turning_radius: float = 0.0, can_reverse: bool = True) -> None:
+                 min_turning_radius: float = 0.0, can_reverse: bool = True, cars_only: bool = False) -> None:
         """``fleet_size`` (N, this robot included) sets the standoff radius
         when it is derived (formulation 'standoff'); default neighbour_capacity + 1.
         ``own_offset``: this robot's controlled point's distance from its body
@@ -97,7 +97,8 @@ class ConvoyController:
         ``arena``: walls the body stays inside. ``min_turning_radius`` (m):
         a car-like robot's (> 0; then ``step`` needs its heading), whose
         commands stay inside what it can execute, backwards too if
-        ``can_reverse``."""
+        ``can_reverse``; ``cars_only``: every robot of its fleet is car-like
+        (its place then from the fleet's cyclic order, .steering)."""
         self.own_offset = float(own_offset)
         self.fleet = FleetController(params, obstacles,
                                      int(fleet_size if fleet_size is not None else neighbour_capacity + 1),
@@ -106,7 +107,8 @@ class ConvoyController:
         if min_turning_radius > 0:
             self._steering = Steering(np.zeros(1, dtype=int), np.zeros(1),
                                       np.array([self.fleet.params.lookahead / min_turning_radius]),
-                                      np.array([bool(can_reverse)]), np.ones(1))
+                                      np.array([bool(can_reverse)]), np.ones(1),
+                                      cars_only=np.array([bool(cars_only)]))
         self.params = self.fleet.params
         self.obstacles = self.fleet.obstacles
         self.fleet_size = self.fleet.fleet_size

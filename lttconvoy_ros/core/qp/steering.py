@@ -23,7 +23,9 @@ that moves with the target:
   keep-out) and put radially into a band around the standoff circle, or
   onto it at a standing target (no assigned slot: where the car is, is its
   place; the robots that can move sideways arrange the rest of the hull
-  around it);
+  around it); in a fleet of cars alone, which has no such robot, each car's
+  bearing is instead its place in the fleet's cyclic order, evenly spaced
+  round the target (:func:`ring_slot_bearings`), at the same distance;
 - the reference heading is the target's direction of travel (or the opposite
   one, driven backwards, when reversing is allowed and that is nearer); at
   a standing target, the bearing of the reference point, with v_r falling
@@ -95,6 +97,9 @@ class Steering:
     turn_rates: np.ndarray | None = None
     """(S,) rad/s: the target's estimated turn rate (.estimator), the
     tracking law's feed-forward omega_r; None for 0."""
+    cars_only: np.ndarray | None = None
+    """(S,) bool: the car belongs to a fleet of cars alone (its places from
+    :func:`ring_slot_bearings`); None: none does."""
 
 
 @dataclass(frozen=True)
@@ -115,6 +120,9 @@ class TrackingInput:
     """Walls the reference stays inside (with their margin, the look-ahead and ``WALL_ROOM_M``): each car's group's."""
     groups: np.ndarray | None = None
     """(S,) each car's group of ``walls`` (None: all the one group 0)."""
+    slot_bearings: np.ndarray | None = None
+    """(S,) rad: a car's place on the ring as a bearing round the target
+    (:func:`ring_slot_bearings`), NaN for a car that takes its own bearing; None: all do."""
 
 
 def axes(headings: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -123,12 +131,40 @@ def axes(headings: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.stack([c, s], axis=-1), np.stack([-s, c], axis=-1)
 
 
+def ring_slot_bearings(points: np.ndarray, targets: np.ndarray, others: np.ndarray,
+                       members: np.ndarray) -> np.ndarray:
+    """(S,) rad: each car's place on the ring, as a bearing round the target.
+
+    The robots a car sees working (``members`` (S, K) of ``others`` (S, K,
+    n), and the car itself), in their cyclic order of bearing round the
+    target, evenly spaced at 2 pi / N in that order, the spacing turned to
+    be nearest their bearings (the circular mean of bearing_k - 2 pi k / N,
+    rank k from the car's 0): the phase arrangement of the balanced
+    circular formation (R. Sepulchre, D. A. Paley and N. E. Leonard,
+    "Stabilization of planar collective motion: all-to-all communication",
+    IEEE Trans. AC, 2007), the order kept as it is. Every car computes the
+    same arrangement from the same positions, so the places are apart and
+    their centroid is on the target. Planar: the x, y plane."""
+    own = points[:, :2] - targets[:, :2]
+    own_bearing = np.arctan2(own[:, 1], own[:, 0])
+    away = others[..., :2] - targets[:, None, :2]
+    bearings = np.arctan2(away[..., 1], away[..., 0])                       # (S, K)
+    ahead = np.where(members, np.mod(bearings - own_bearing[:, None], 2 * np.pi), np.inf)
+    count = 1 + members.sum(axis=1)
+    rank = 1 + np.argsort(np.argsort(ahead, axis=1, kind='stable'), axis=1)   # members first, in order
+    phase = np.where(members, bearings - 2 * np.pi * rank / count[:, None], 0.0)
+    sine = np.sin(own_bearing) + np.where(members, np.sin(phase), 0.0).sum(axis=1)
+    cosine = np.cos(own_bearing) + np.where(members, np.cos(phase), 0.0).sum(axis=1)
+    return np.arctan2(sine, cosine)
+
+
 def reference_points(given: TrackingInput, lookahead: float, moving: np.ndarray | bool = True) -> np.ndarray:
     """(S, n) where each car should be: its own point shifted by the centroid
     error, turned about the target by at most ``MAX_REFERENCE_TURN_RAD`` from
-    the car's own bearing, and moved radially into the band around the
-    standoff circle (``moving``, (S,) bool: the target moves) or onto it
-    (the target stands: there the car parks)."""
+    the car's own bearing (towards its ``slot_bearings`` where it has one),
+    and moved radially into the band around the standoff circle
+    (``moving``, (S,) bool: the target moves) or onto it (the target
+    stands: there the car parks)."""
     moving = np.broadcast_to(np.asarray(moving, dtype=bool), given.points.shape[:1])
     own = given.points - given.targets
     relative = own - given.centroid_errors
@@ -141,7 +177,10 @@ def reference_points(given: TrackingInput, lookahead: float, moving: np.ndarray 
     # band's inner edge times cos(turn / 2) (0.61 rho, beyond the keep-out
     # rho / 2), never through it.
     own_bearing = np.arctan2(own[:, 1], own[:, 0])
-    turn = np.angle(np.exp(1j * (np.arctan2(relative[:, 1], relative[:, 0]) - own_bearing)))
+    wanted = np.arctan2(relative[:, 1], relative[:, 0])
+    if given.slot_bearings is not None:
+        wanted = np.where(np.isfinite(given.slot_bearings), given.slot_bearings, wanted)
+    turn = np.angle(np.exp(1j * (wanted - own_bearing)))
     bearing = own_bearing + np.clip(turn, -MAX_REFERENCE_TURN_RAD, MAX_REFERENCE_TURN_RAD)
     points = given.targets.copy()
     points[:, 0] += clipped * np.cos(bearing)
