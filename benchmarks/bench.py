@@ -244,8 +244,11 @@ def _step_cause(report: dict[str, Any]) -> str:
             f"{few[FLOOR_ROWS_PART]:.0f} us), the rest the solve, the check of the answer and the result objects")
     if len(groups) > 1:
         many = groups[1]['median_us']
-        text += (f"; {groups[1]['instances']}: the node's rows {many[NODE_ROWS_PART]:.0f} us against the floor's "
-                 f"{many[FLOOR_ROWS_PART]:.0f} us, a Python loop over the neighbours within R")
+        text += (f"; {groups[1]['instances']}: the QP step {many[QP_STEP_PART]:.0f} us, of which the rows "
+                 f"{many[NODE_ROWS_PART]:.0f} us against the floor's {many[FLOOR_ROWS_PART]:.0f} us (numpy from 10 "
+                 "neighbours within R, each row also with its pair's kind, the pair in full and its bound against "
+                 f"the measured velocity), the estimator {many[ESTIMATOR_PART]:.0f} us, "
+                 f"the NID {many[NID_PART]:.0f} us")
     return text
 
 

@@ -104,7 +104,8 @@ def test_a_goal_not_met_comes_with_its_cause_as_the_run_measured_it():
     rows = {line.split(' | ')[0].lstrip('| '): line for line in goals(report)}
     step = rows['node step median <= 2x the floor']
     assert "| not met | five: over the floor's 40 us, the estimator's part of a tick 11 us, the NID's 3 us" in step
-    assert "thirty: the node's rows 50 us against the floor's 25 us" in step
+    assert "thirty: the QP step 60 us, of which the rows 50 us against the floor's 25 us" in step
+    assert 'the estimator 11 us, the NID 3 us' in step
     tail = rows['node step p99 < 300 us (idle machine)']
     assert "p99 is up to 3.0x its median in the same passes: the tail is the machine's (1-minute load 0.90" in tail
     assert ('140 us per robot-step (the goal leaves 20): the DAQP solves 15 us, the rows 35 us, the rest of the QP '
