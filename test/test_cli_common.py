@@ -36,3 +36,21 @@ def test_a_tool_started_with_sigint_ignored_still_stops_on_sigint():
     process.send_signal(signal.SIGINT)
     assert process.wait(timeout=30) == 130
     assert 'tool: interrupted' in process.stderr.read()
+
+
+def test_a_reader_that_stops_reading_ends_the_tool_without_a_traceback():
+    """``lttconvoy-sim --json | head -c 10``: the pipe closes under the
+    tool's output; it ends with exit 1 and says nothing on stderr."""
+    import subprocess
+    import sys
+    code = ('from lttconvoy_ros.cli.common import run_cli\n'
+            'def body():\n'
+            "    for _ in range(100000):\n"
+            "        print('x' * 100)\n"
+            '    return 0\n'
+            "raise SystemExit(run_cli('tool', body))\n")
+    process = subprocess.Popen([sys.executable, '-c', code], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    assert process.stdout.read(10) == b'x' * 10
+    process.stdout.close()   # the reader goes away with 10 MB still to come
+    assert process.wait(timeout=60) == 1
+    assert process.stderr.read() == b''

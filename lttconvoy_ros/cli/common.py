@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import signal
 import sys
 from pathlib import Path
@@ -13,11 +14,13 @@ from ..core.errors import ConvoyError
 
 EXIT_ERROR = 2       # a ConvoyError: bad input, said in one line
 EXIT_INTERRUPTED = 130
+EXIT_BROKEN_PIPE = 1  # the reader of stdout went away
 
 
 def run_cli(prog: str, body: Callable[[], int]) -> int:
     """Run a tool's body: a :class:`ConvoyError` becomes one line on stderr
-    and exit code 2, Ctrl-C exit code 130 (no traceback for either)."""
+    and exit code 2, Ctrl-C exit code 130, a reader that stops reading
+    (``| head``) exit code 1 (no traceback for any)."""
     # A tool started in the background of a script inherits SIGINT ignored;
     # sent one (by a supervisor, a test, kill -INT), it still stops cleanly.
     signal.signal(signal.SIGINT, signal.default_int_handler)
@@ -29,6 +32,11 @@ def run_cli(prog: str, body: Callable[[], int]) -> int:
     except KeyboardInterrupt:
         print(f'{prog}: interrupted', file=sys.stderr)
         return EXIT_INTERRUPTED
+    except BrokenPipeError:
+        # As the Python docs advise for SIGPIPE: point stdout at /dev/null so
+        # that the interpreter's own flush at exit does not fail again.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_BROKEN_PIPE
 
 
 def command(build_parser: Callable[[], argparse.ArgumentParser],
