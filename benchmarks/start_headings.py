@@ -17,13 +17,14 @@ two can be set side by side.
 from __future__ import annotations
 
 import argparse
-import json
+import copy
 import math
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
+from lttconvoy_ros.cli.common import doc_text, publish_results
 from lttconvoy_ros.core.scenarios import Scenario, load_builtin, scenario_from_dict, scenario_to_dict, with_overrides
 from lttconvoy_ros.core.vocabulary import RobotModel
 
@@ -44,7 +45,7 @@ def heading_variants(scenario: Scenario, count: int) -> list[tuple[float, Scenar
     variants = []
     for k in range(count):
         heading = -math.pi + 2.0 * math.pi * k / count
-        changed = json.loads(json.dumps(data))
+        changed = copy.deepcopy(data)
         for i in cars:
             changed['robots'][i]['heading'] = heading
         changed['name'] = f'{scenario.name}_heading_{round(math.degrees(heading)):+04d}'
@@ -102,19 +103,10 @@ def markdown(rows: list[dict[str, Any]], elapsed_s: float) -> str:
     for row in rows:
         lines.append(f"| {row['case']} | {row['heading_deg']:+.0f} | {_cell(row['offline'])} | "
                      f"{_cell(row['dds'])} |")
-    return '\n'.join(lines) + '\n'
+    return '\n'.join(lines)
 
 
-BEGIN, END = '<!-- start_headings: begin -->', '<!-- start_headings: end -->'
-
-
-def write_doc(path: Path, table: str) -> None:
-    """Replace the table between the markers of ``path`` (the file must have them)."""
-    text = path.read_text()
-    if BEGIN not in text or END not in text:
-        raise SystemExit(f'{path}: no {BEGIN} ... {END} markers to write the table between')
-    head, rest = text.split(BEGIN, 1)
-    path.write_text(f'{head}{BEGIN}\n{table}{END}{rest.split(END, 1)[1]}')
+TOOL = 'start_headings'
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -123,8 +115,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--cases', nargs='+', default=list(CASES), help=f'scenarios (default {" ".join(CASES)})')
     parser.add_argument('--offline-only', action='store_true', help='no DDS runs')
     parser.add_argument('--out', default='runs/start_headings', help='recordings and analyses (DDS runs)')
-    parser.add_argument('--doc', type=Path, help='write the table into this markdown file, between its markers')
+    parser.add_argument('--doc', type=Path, help=f'write the table into this markdown file, between its '
+                        f'"<!-- {TOOL}: begin -->" and "<!-- {TOOL}: end -->" lines')
     args = parser.parse_args(argv)
+    if args.doc:
+        doc_text(args.doc, TOOL)  # its begin and end lines there, before the long run
     if not args.offline_only:
         from lttconvoy_ros.fleet.isolation import ensure_isolated
         ensure_isolated()
@@ -139,13 +134,8 @@ def main(argv: list[str] | None = None) -> int:
         rows.append(row)
         print(f'[{done}/{len(variants)}] {scenario.name}: offline {_cell(row["offline"])}; DDS {_cell(row["dds"])}',
               file=sys.stderr, flush=True)
-    table = markdown(rows, time.monotonic() - started)
-    print(table)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / 'start_headings.json').write_text(json.dumps(rows, indent=1))
-    if args.doc:
-        write_doc(args.doc, table)
+    publish_results(Path(args.out), TOOL, rows, markdown(rows, time.monotonic() - started),
+                    None if args.doc is None else str(args.doc), TOOL)
     return 0
 
 

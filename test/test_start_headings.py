@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from benchmarks.start_headings import BEGIN, END, heading_variants, markdown, offline, verdict, write_doc
+from benchmarks.start_headings import heading_variants, main, markdown, offline, verdict
 from lttconvoy_ros.core.scenarios import load_builtin, with_overrides
 from lttconvoy_ros.core.vocabulary import RobotModel
 
@@ -55,11 +55,17 @@ def test_the_table_counts_passes_per_side_and_a_node_that_did_not_end_cleanly_fa
     assert 'a node did not end cleanly' in table and 'not run' in table
 
 
-def test_the_table_is_written_between_the_markers_only(tmp_path):
+def test_the_table_is_written_between_the_doc_lines_and_a_doc_without_them_is_refused_first(tmp_path):
+    from lttconvoy_ros.core.errors import ConvoyError
     doc = tmp_path / 'doc.md'
-    doc.write_text(f'head\n{BEGIN}\nold\n{END}\ntail\n')
-    write_doc(doc, 'new\n')
-    assert doc.read_text() == f'head\n{BEGIN}\nnew\n{END}\ntail\n'
+    doc.write_text('head\n<!-- start_headings: begin -->\nold\n<!-- start_headings: end -->\ntail\n')
+    main(['--offline-only', '--headings', '1', '--cases', 'paper_2d_case2', '--out', str(tmp_path / 'out'),
+          '--doc', str(doc)])
+    text = doc.read_text()
+    assert text.startswith('head\n<!-- start_headings: begin -->\n1 start headings in ') and 'old' not in text
+    assert '| paper_2d_case2 | -180 |' in text and text.endswith('|\n<!-- start_headings: end -->\ntail\n')
+    assert (tmp_path / 'out' / 'start_headings.json').exists()
     (tmp_path / 'bare.md').write_text('no markers')
-    with pytest.raises(SystemExit, match='markers'):
-        write_doc(tmp_path / 'bare.md', 'x')
+    with pytest.raises(ConvoyError, match='no "<!-- start_headings: begin -->"'):
+        main(['--offline-only', '--out', str(tmp_path / 'never'), '--doc', str(tmp_path / 'bare.md')])
+    assert not (tmp_path / 'never').exists()   # refused before any run
