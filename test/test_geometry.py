@@ -137,16 +137,16 @@ def test_a_target_moving_towards_a_wall_needs_the_barriers_stopping_room_too():
     from lttconvoy_ros.core.qp.standoff import path_room_problem, ring_room, wall_room
     rho, offset, gamma = 1.316, 0.2, 0.16
     arena = Arena(((0, 0), (5, 0), (5, 5), (0, 5)), 0.3)
-    room, needed = wall_room(arena, np.array([2.5, 2.5]), np.zeros(2), rho, offset, gamma)
+    room, needed = wall_room(arena, np.array([2.5, 2.5]), np.zeros(2), ring_room(rho, offset), gamma)
     assert room == pytest.approx(2.2) and needed == pytest.approx(ring_room(rho, offset))
-    room, needed = wall_room(arena, np.array([3.0, 2.5]), np.array([0.06, 0.0]), rho, offset, gamma)
+    room, needed = wall_room(arena, np.array([3.0, 2.5]), np.array([0.06, 0.0]), ring_room(rho, offset), gamma)
     assert room == pytest.approx(1.7) and needed == pytest.approx(1.516 + 0.06 / gamma)
     # Moving away from the nearest wall: the wall behind needs no more than the ring.
-    room, needed = wall_room(arena, np.array([3.0, 2.5]), np.array([-0.06, 0.0]), rho, offset, gamma)
+    room, needed = wall_room(arena, np.array([3.0, 2.5]), np.array([-0.06, 0.0]), ring_room(rho, offset), gamma)
     assert needed == pytest.approx(1.516)
     # Batched: (T, 2) points and velocities.
     room, needed = wall_room(arena, np.array([[2.5, 2.5], [3.0, 2.5]]), np.array([[0.0, 0.0], [0.06, 0.0]]),
-                             rho, offset, gamma)
+                             ring_room(rho, offset), gamma)
     assert room.shape == needed.shape == (2,)
     # The paper's case 1 path: the room short at its start (the west wall) and towards its end (the east).
     times = np.arange(0.0, 40.05, 0.05)

@@ -436,8 +436,8 @@ class ConvoyNode(Node):
         closest = seen.closest_body_m(own.position)
         room = needed = None
         if self.ring_room is not None and self.arena is not None:  # the worst wall's room, and what the ring needs
-            room, needed = (float(x) for x in wall_room(self.arena, target, v_hat, self.controller.standoff_radius,
-                                                        max(self.offsets.values()), self.params.barrier_gain))
+            room, needed = (float(x) for x in wall_room(self.arena, target, v_hat, self.ring_room,
+                                                        self.params.barrier_gain))
 
         def values() -> dict[str, str]:  # built only when published
             return {**schema.diagnostic_values(result.slack, result.min_barrier, result.fallback, result.reason,

@@ -91,12 +91,12 @@ def room_problem(arena: Arena, rho: float, body_offset: float) -> str | None:
 
 
 
-def wall_room(arena: Arena, points: np.ndarray, velocities: np.ndarray, rho: float, body_offset: float,
+def wall_room(arena: Arena, points: np.ndarray, velocities: np.ndarray, ring_room_m: float,
               barrier_gain: float) -> tuple[np.ndarray, np.ndarray]:
     """(room, needed) (...,) m at the wall where the ring is shortest of
     room, for targets at ``points`` (..., >= 2) m moving at ``velocities``
     (..., >= 2) m/s: that wall's distance from the target beyond the margin,
-    and the room the ring needs there, :func:`ring_room` plus v_n / gamma
+    and the room the ring needs there, ``ring_room_m`` (:func:`ring_room`) plus v_n / gamma
     for a target moving towards the wall at v_n. A robot holding its place
     on the ring moves at the target's velocity, and the wall's row
     n . u <= gamma h allows that only while h >= v_n / gamma; nearer, the
@@ -104,7 +104,7 @@ def wall_room(arena: Arena, points: np.ndarray, velocities: np.ndarray, rho: flo
     xy = np.asarray(points, dtype=float)[..., :2]
     towards = np.maximum(0.0, np.asarray(velocities, dtype=float)[..., :2] @ arena.normals.T)
     room = arena.offsets - xy @ arena.normals.T - arena.margin
-    needed = ring_room(rho, body_offset) + towards / barrier_gain
+    needed = ring_room_m + towards / barrier_gain
     worst = np.argmin(room - needed, axis=-1)[..., None]
     return np.take_along_axis(room, worst, -1)[..., 0], np.take_along_axis(needed, worst, -1)[..., 0]
 
@@ -119,7 +119,7 @@ def path_room_problem(arena: Arena, rho: float, body_offset: float, barrier_gain
     hold a steady shape round the target."""
     positions = np.asarray(positions, dtype=float)
     velocities = np.gradient(positions, times_s, axis=0) if len(times_s) > 1 else np.zeros_like(positions)
-    room, needed = wall_room(arena, positions, velocities, rho, body_offset, barrier_gain)
+    room, needed = wall_room(arena, positions, velocities, ring_room(rho, body_offset), barrier_gain)
     short = room < needed
     if not short.any():
         return None
