@@ -7,7 +7,7 @@ Each built-in scenario of the paper's experiment (paper_2d_case1 and
 paper_2d_case2: one Hunter, two Scouts, inside the 5 m x 5 m walls) is run
 with every car-like robot's start heading set in turn to each of ``--headings``
 directions evenly spaced round the circle, everything else as the scenario
-has it, on the standoff formulation. Each run is judged by the package's
+has it, on the node's defaults (the standoff formulation). Each run is judged by the package's
 checks of the paper's three objectives, the input bound and the walls
 (:func:`lttconvoy_ros.core.metrics.evaluate`), offline from the simulator's
 series and over DDS from the recording (``analysis.replay``), so that the
@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from lttconvoy_ros.cli.common import doc_text, publish_results
-from lttconvoy_ros.core.scenarios import Scenario, load_builtin, scenario_from_dict, scenario_to_dict, with_overrides
+from lttconvoy_ros.core.scenarios import Scenario, load_builtin, scenario_from_dict, scenario_to_dict
 from lttconvoy_ros.core.vocabulary import RobotModel
 
 CASES = ('paper_2d_case1', 'paper_2d_case2')
@@ -126,7 +126,7 @@ def main(argv: list[str] | None = None) -> int:
     started = time.monotonic()
     rows = []
     variants = [(case, heading, scenario) for case in args.cases
-                for heading, scenario in heading_variants(with_overrides(load_builtin(case), formulation='standoff'),
+                for heading, scenario in heading_variants(load_builtin(case),
                                                           args.headings)]
     for done, (case, heading, scenario) in enumerate(variants, 1):
         row = {'case': case, 'heading_deg': math.degrees(heading), 'offline': offline(scenario),

@@ -127,9 +127,12 @@ def test_the_simulator_parts_add_up_to_the_run_and_the_timers_stop_after_it():
     from benchmarks.bench_sim_parts import SOLVES, simulator_parts
     from lttconvoy_ros.core import profiling
 
-    for case in simulator_parts(quick=True):
+    cases = simulator_parts(quick=True)
+    # The 3-robot batch goes to DAQP; the larger one may find the closed-form relaxation exact throughout.
+    assert cases[0]['us_per_robot_step'][SOLVES] > 0
+    for case in cases:
         us = case['us_per_robot_step']
-        assert case['robot_steps'] > 0 and us[SOLVES] > 0
+        assert case['robot_steps'] > 0 and us[SOLVES] >= 0
         assert sum(us.values()) == pytest.approx(case['total_us'])
         assert all(value >= 0 for name, value in us.items() if not name.startswith('rest of the step'))
     assert profiling._totals is None  # no longer collecting: marked calls cost only their check

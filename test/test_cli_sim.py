@@ -53,9 +53,9 @@ def test_bad_scenario_files_and_arguments_give_one_line_and_exit_2(tmp_path):
 
 
 def test_the_faithful_formulation_with_obstacles_is_warned_about():
-    faithful = run_cli('--scenario', 'paper_3d_obstacles', '--duration', '0.1', '--no-progress')
-    standoff = run_cli('--scenario', 'paper_3d_obstacles', '--duration', '0.1', '--no-progress',
-                       '--formulation', 'standoff')
+    faithful = run_cli('--scenario', 'paper_3d_obstacles', '--duration', '0.1', '--no-progress',
+                       '--formulation', 'faithful')
+    standoff = run_cli('--scenario', 'paper_3d_obstacles', '--duration', '0.1', '--no-progress')  # the default
     assert faithful.returncode == standoff.returncode == 0, faithful.stderr + standoff.stderr
     assert 'warning: formulation faithful with 2 obstacle(s)' in faithful.stderr
     assert 'obstacle' not in standoff.stderr

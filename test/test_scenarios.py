@@ -195,9 +195,8 @@ def test_a_scenario_says_where_its_target_path_leaves_the_ring_too_little_room()
     """The paper's case 1 arena: the target starts 0.5 m from the west wall
     and drives east at 0.06 m/s for 40 s; the ring needs 1.52 m, and towards
     the east wall 0.375 m more. Case 2 has no walls; the paper's QP has no ring."""
-    said = [w for w in scenario_warnings(with_overrides(load_builtin('paper_2d_case1'), formulation='standoff'))
-            if 'too little room' in w]
+    said = [w for w in scenario_warnings(load_builtin('paper_2d_case1')) if 'too little room' in w]  # standoff
     assert len(said) == 1 and '0.0-16.9 s, 33.5-40.0 s' in said[0]
-    assert not [w for w in scenario_warnings(with_overrides(load_builtin('paper_2d_case2'), formulation='standoff'))
+    assert not [w for w in scenario_warnings(load_builtin('paper_2d_case2')) if 'too little room' in w]
+    assert not [w for w in scenario_warnings(with_overrides(load_builtin('paper_2d_case1'), formulation='faithful'))
                 if 'too little room' in w]
-    assert not [w for w in scenario_warnings(load_builtin('paper_2d_case1')) if 'too little room' in w]

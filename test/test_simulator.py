@@ -11,7 +11,8 @@ from lttconvoy_ros.core.simulator import simulate
 def test_faithful_controller_is_safe_on_the_paper_3d_scenarios(name):
     """What the paper's controller reaches here (not tuned): safety holds, the
     convoy error does not vanish (docs/formulation.md)."""
-    scenario = load_builtin(name)
+    default = load_builtin(name)
+    scenario = replace(default, params=default.params.replace(formulation='faithful'))
     result = simulate(scenario)
     metrics = result.evaluate()
     r = scenario.params.collision_radius

@@ -80,8 +80,10 @@ class ConvoyParams:
     control_rate_hz: float = _number(20.0, 'Hz', 'rate of the control step')
     estimate_limit_ratio: float = _number(
         0.95, '-', 'v_hat is clamped to this fraction of zeta (Assumption 2: < 1)')
-    formulation: str = Formulation.FAITHFUL.value
-    """QP formulation (:class:`~.vocabulary.Formulation`)."""
+    formulation: str = Formulation.STANDOFF.value
+    """QP formulation (:class:`~.vocabulary.Formulation`): 'standoff' (the
+    default: it reaches the paper's three objectives from generic starts) or
+    'faithful' (the paper's QP as written, which does not: docs/formulation.md)."""
     standoff_radius: float = _number(
         0.0, 'm', 'standoff: radius of the sphere robots settle on around the target; 0 = derived from N and r',
         positive=False)
@@ -338,9 +340,10 @@ def from_mapping(values: Mapping[str, Any], base: ConvoyParams | None = None,
     return validate(dataclasses.replace(base, **coerced))
 
 
-# The paper's 3D simulations: the same r, R, eta1, eta2 and zeta = 6 m/s.
-PAPER_2D = ConvoyParams()
-PAPER_3D = ConvoyParams(dimension=3, input_limit=6.0)
+# The paper's parameters and its QP as written (formulation faithful); its
+# 3D simulations: the same r, R, eta1, eta2 and zeta = 6 m/s.
+PAPER_2D = ConvoyParams(formulation=Formulation.FAITHFUL.value)
+PAPER_3D = ConvoyParams(dimension=3, input_limit=6.0, formulation=Formulation.FAITHFUL.value)
 
 
 def markdown_reference() -> str:
@@ -360,7 +363,8 @@ def markdown_reference() -> str:
 
 _CHOICES = {
     'dimension': '2 (ground robots) or 3 (aerial robots)',
-    'formulation': "'faithful' (the paper's QP as written) or 'standoff' (docs/formulation.md)",
+    'formulation': "'standoff' (reaches the paper's three objectives: docs/formulation.md) or 'faithful' "
+                   "(the paper's QP as written)",
     'qp_solver': "'daqp' (dense active set, exact) or 'osqp' (ADMM, each answer certified exactly)",
     'target_estimator': "'auto' (the formulation's own: 'imm' for standoff, 'observer' for faithful), 'observer' "
                         "(the paper's, gains chi1..chi3) or 'imm' (an interacting multiple model filter over Singer "

@@ -78,7 +78,7 @@ def paper_fleet_cases() -> list[PaperFleetCase]:
 
 
 def paper_fleet_params() -> ConvoyParams:
-    params = ConvoyParams(formulation='standoff')
+    params = ConvoyParams()  # the node's defaults: the standoff formulation, its IMM estimator
     return params.replace(sensing_radius=derived_sensing_radius(params, params.lookahead))
 
 

@@ -144,7 +144,8 @@ READ_ONLY_CHOICES: list[tuple[str, Any, str]] = [
     ('robot_model', RobotModel.UNICYCLE.value, 'one of ' + ', '.join(m.value for m in RobotModel)),
     ('fleet_models', [''], "every robot's model, in the order of fleet; [''] when all are robot_model "
      '(planar robots are kept lookahead further apart: r holds between bodies)'),
-    ('formulation', ConvoyParams.formulation, "'faithful' (the paper's QP) or 'standoff'"),
+    ('formulation', ConvoyParams.formulation, "'standoff' (reaches the paper's three objectives) or 'faithful' "
+     "(the paper's QP as written)"),
     ('qp_solver', ConvoyParams.qp_solver, "'daqp' (dense exact, default) or 'osqp'"),
     ('target_estimator', ConvoyParams.target_estimator, "'auto' (the formulation's own: 'imm' for standoff, "
      "'observer' for faithful), 'observer' (the paper's, gains chi1..chi3) or 'imm' (an interacting multiple "
