@@ -223,13 +223,32 @@ def goals(report: dict[str, Any]) -> list[str]:
                 rclpy_share = 100 * floors[0]['cpu_fraction']
                 cause = (f'the transport floor (rclpy and DDS, the same messages): {rclpy_share:.1f} % of a core'
                          f'{_windows(floors[0])}; '
-                         f"the package's Python in the callbacks: the other {cpu - rclpy_share:.1f} %")
+                         f"the package's Python in the callbacks: the other {cpu - rclpy_share:.1f} %"
+                         + _callbacks_cause(report.get('node_callbacks')))
             rows.append((f'convoy node < {goal:g} % of a core at 20 Hz, {count} neighbours (WiFi set-up)',
                          f'{cpu:.1f} %{_windows(loads[count])}', cpu < goal, cause))
     lines = ['| goal | measured | | measured cause of a shortfall |', '|---|---|---|---|']
     lines += [f"| {goal} | {measured} | {'met' if met else 'not met'} | {'' if met else cause} |"
               for goal, measured, met, cause in rows]
     return lines
+
+
+# The callbacks a node-load cause names, most CPU first.
+CALLBACKS_NAMED = 3
+
+
+def _callbacks_cause(instrumented: dict[str, Any] | None) -> str:
+    """The instrumented window's callbacks (benchmarks.node_callbacks), most CPU first."""
+    if not instrumented or not instrumented.get('callbacks'):
+        return ''
+    rows = instrumented['callbacks']
+    named = '; '.join(f"{row['callback']}: {row['median_us']:.0f} us per call, {row['core_percent']:.2f} %"
+                      for row in rows[:CALLBACKS_NAMED])
+    rest = sum(row['core_percent'] for row in rows[CALLBACKS_NAMED:])
+    return (f". Each callback's thread CPU in the running node (one more window, "
+            f"{100 * instrumented['cpu_fraction']:.1f} % in all): {named}; the other {len(rows) - CALLBACKS_NAMED} "
+            f"callbacks {rest:.2f} %. Woken every 50 ms among other processes, the node's code and data are out of "
+            "the CPU's caches: a tick costs several times the node step measured in a loop above")
 
 
 def _step_cause(report: dict[str, Any]) -> str:
@@ -318,7 +337,8 @@ def markdown(report: dict[str, Any]) -> str:
     for row in report['simulator']:
         lines.append(f"| {row['case']} | {row['robots']} | {row['robot_steps_per_cpu_s']:.0f} "
                      f"| {row['us_per_robot_step']:.1f} | {row['load_average']:.2f} |")
-    lines += _digest_lines(report.get('digests', {})) + _node_load_lines(report.get('node_load', []))
+    lines += _digest_lines(report.get('digests', {})) + _node_load_lines(report.get('node_load', [])) \
+        + _callback_lines(report.get('node_callbacks'))
     fleet = report.get('fleet')
     if fleet and 'error' not in fleet:
         lines += ['', f"ROS fleet: {fleet['nodes']} convoy nodes at 20 Hz over DDS for {fleet['duration_s']:.0f} s "
@@ -368,6 +388,19 @@ def _digest_lines(digests: dict[str, str]) -> list[str]:
                  'controlled points, the target and the estimates, first 16 hex digits; '
                  '`scripts/bench --digests` prints them alone):', '', '| scenario | digest |', '|---|---|']
     return lines + [f'| {name} | `{digest}` |' for name, digest in digests.items()]
+
+
+def _callback_lines(instrumented: dict[str, Any] | None) -> list[str]:
+    if not instrumented or not instrumented.get('callbacks'):
+        return []
+    lines = ['', f"Where the convoy node's CPU goes ({LOAD_NEIGHBOURS} neighbours, WiFi set-up; one more window, "
+                 f"{100 * instrumented['cpu_fraction']:.1f} % of a core in all): each subscription's and timer's "
+                 'callback timed by the CPU time of the thread that runs it (benchmarks/node_callbacks.py); '
+                 'the rest of the process is rclpy\'s executor and the DDS threads.', '',
+             '| callback | calls | median per call (us) | p90 (us) | % of a core |', '|---|---|---|---|---|']
+    lines += [f"| {row['callback']} | {row['calls']} | {row['median_us']:.0f} | {row['p90_us']:.0f} "
+              f"| {row['core_percent']:.2f} |" for row in instrumented['callbacks']]
+    return lines
 
 
 def _node_load_lines(loads: list[dict[str, Any]]) -> list[str]:

@@ -23,6 +23,7 @@ import math
 import os
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -55,16 +56,20 @@ def ring(neighbours: int) -> np.ndarray:
 
 def node_load(neighbours: int, duration_s: float, rate_hz: float = 20.0, warmup_s: float = 5.0,
               transport: str = 'odometry', fleet_state_rate_hz: float = 10.0,
-              state_rate_hz: float = 0.0, fleet_summary_rate_hz: float = 0.0, floor: bool = False) -> dict[str, Any]:
+              state_rate_hz: float = 0.0, fleet_summary_rate_hz: float = 0.0, floor: bool = False,
+              callbacks: bool = False) -> dict[str, Any]:
     """The convoy node's CPU and the probe's latency with ``neighbours``
     simulated neighbours at ``rate_hz``, heard by ``transport`` (the node's
     neighbour_transport; fleet_state at ``fleet_state_rate_hz``, and a
     summary at ``fleet_summary_rate_hz`` if > 0), its state published at
     ``state_rate_hz`` (0: every tick). ``floor``: the transport floor
-    (:mod:`.node_floor`, fleet_state only) in its place. Must run network-isolated."""
+    (:mod:`.node_floor`, fleet_state only) in its place; ``callbacks``: the
+    node started through :mod:`.node_callbacks`, each callback's CPU in the
+    result's 'callbacks'. Must run network-isolated."""
     from lttconvoy_ros.core.errors import FleetError
     from lttconvoy_ros.fleet.isolation import is_isolated
 
+    from . import node_callbacks
     from .node_timing import LatencyProbe, command_latencies_ms
 
     if not is_isolated():
@@ -81,6 +86,10 @@ def node_load(neighbours: int, duration_s: float, rate_hz: float = 20.0, warmup_
     if floor:
         node_command = [sys.executable, '-m', 'benchmarks.node_floor', str(neighbours), str(rate_hz),
                         str(fleet_state_rate_hz), str(fleet_summary_rate_hz), str(state_rate_hz)]
+    scratch = tempfile.TemporaryDirectory(prefix='lttconvoy-callbacks-')
+    callback_file = Path(scratch.name) / 'callbacks.json'
+    if callbacks:
+        node_command = [sys.executable, '-m', 'benchmarks.node_callbacks', str(callback_file)] + node_command[1:]
     feeder_command = [sys.executable, '-m', 'benchmarks.node_load', str(neighbours), str(rate_hz),
                       str(duration_s + warmup_s + 5.0), transport, str(fleet_state_rate_hz), str(fleet_summary_rate_hz)]
     quiet = dict(stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
@@ -93,6 +102,8 @@ def node_load(neighbours: int, duration_s: float, rate_hz: float = 20.0, warmup_
             first_command = len(probe.command_ns)
             time.sleep(duration_s)
             cpu_end, wall_end = _cpu_s(node.pid), time.monotonic()
+            if callbacks:  # the window's last calls written out before the node stops
+                time.sleep(1.5 * node_callbacks.WRITE_PERIOD_S)
             commands = list(probe.command_ns[first_command:])
             odometry = list(probe.odometry_ns)
         finally:
@@ -100,7 +111,10 @@ def node_load(neighbours: int, duration_s: float, rate_hz: float = 20.0, warmup_
                 process.send_signal(2)
             errors = [process.communicate(timeout=20)[1] for process in (node, feeder)]
     wire = command_latencies_ms(odometry, commands)
-    if not len(wire) or cpu_start is None or cpu_end is None:
+    by_callback = node_callbacks.summary(callback_file, wall_start, wall_end) \
+        if callbacks and callback_file.exists() else None
+    scratch.cleanup()
+    if not len(wire) or cpu_start is None or cpu_end is None or (callbacks and by_callback is None):
         return {'neighbours': neighbours, 'transport': transport,
                 'error': 'no commands measured: ' + ' | '.join(e[-500:] for e in errors)}
     window = wall_end - wall_start
@@ -110,7 +124,7 @@ def node_load(neighbours: int, duration_s: float, rate_hz: float = 20.0, warmup_
             'rate_hz': rate_hz, 'duration_s': round(window, 2),
             'cpu_fraction': (cpu_end - cpu_start) / window, 'commands_per_s': len(commands) / window,
             'latency_p50_ms': float(np.percentile(wire, 50)), 'latency_p99_ms': float(np.percentile(wire, 99)),
-            'latency_max_ms': float(np.max(wire))}
+            'latency_max_ms': float(np.max(wire)), **({'callbacks': by_callback} if callbacks else {})}
 
 
 def _cpu_s(pid: int) -> float | None:

@@ -23,6 +23,8 @@ from lttconvoy_ros.cli.common import command, doc_text, publish_results
 from .bench import (
     CPU_GOAL_WINDOWS,
     LOAD_CASES,
+    LOAD_NEIGHBOURS,
+    WIFI_LOAD,
     goal_rows,
     markdown,
     merged_windows,
@@ -65,6 +67,8 @@ def _run(args: argparse.Namespace) -> int:
     if not args.no_fleet:
         seconds = 10.0 if args.quick else 20.0
         report['node_load'] = node_loads(seconds)
+        # One more window of the CPU goal's case, every callback timed (benchmarks.node_callbacks).
+        report['node_callbacks'] = node_load(LOAD_NEIGHBOURS, seconds, **WIFI_LOAD, callbacks=True)
         report['fleet'] = fleet_timing(10.0 if args.quick else 30.0)
     publish_results(Path(args.out), 'bench', report, markdown(report), args.doc, 'lttconvoy-bench')
     return 0

@@ -184,3 +184,81 @@ def test_the_cpu_goal_is_judged_on_the_median_of_its_windows_and_shows_their_spr
     rows = {line.split(' | ')[0].lstrip('| '): line for line in goals(report)}
     cpu = rows['convoy node < 5 % of a core at 20 Hz, 6 neighbours (WiFi set-up)']
     assert '| 4.8 % (median of 3 windows: 4.5-5.5 %) | met |' in cpu
+
+
+def test_a_callbacks_cpu_is_its_threads_not_the_time_it_waits():
+    import time
+
+    from benchmarks.node_callbacks import CallbackTimes
+
+    times = CallbackTimes()
+
+    def busy() -> None:  # 20 ms of this thread's CPU, however long that takes on a busy machine
+        started = time.thread_time_ns()
+        while time.thread_time_ns() - started < 20_000_000:
+            pass
+
+    times.timed('busy', busy)()
+    times.timed('waits', lambda: time.sleep(0.05))()
+    (at_busy, busy_ns), = times.calls['busy']
+    (_, waits_ns), = times.calls['waits']
+    assert busy_ns >= 20_000_000 and waits_ns < 10_000_000 and at_busy <= time.monotonic_ns()
+
+
+def test_the_callbacks_are_summed_over_the_measured_window_only_and_named_in_the_cause(tmp_path):
+    import json
+
+    from benchmarks.node_callbacks import summary
+
+    out = tmp_path / 'callbacks.json'
+    second = 1_000_000_000
+    out.write_text(json.dumps({
+        'subscription odom': [[k * second // 20, 1_000_000] for k in range(400)],          # 20 s at 20 Hz, 1 ms each
+        'subscription /target/pose': [[k * second // 20, 500_000] for k in range(400)],
+        'timer 1 s _check_publishers': [[k * second, 200_000] for k in range(20)]}))
+    rows = summary(out, 10.0, 20.0)                                                      # the last 10 s
+    assert [row['callback'] for row in rows] == ['subscription odom', 'subscription /target/pose',
+                                                 'timer 1 s _check_publishers']
+    assert rows[0]['calls'] == 200 and rows[0]['median_us'] == pytest.approx(1000.0)
+    assert rows[0]['core_percent'] == pytest.approx(2.0) and rows[2]['core_percent'] == pytest.approx(0.02)
+    report = {'control_step': [_group(30.0, 20.0)], 'simulator': [],
+              'node_load': [{'neighbours': 6, 'cpu_fraction': 0.062, 'latency_p50_ms': 1.2, 'latency_p99_ms': 5.2,
+                             **WIFI_LOAD},
+                            {'neighbours': 6, 'cpu_fraction': 0.016, 'latency_p50_ms': 0.9, 'latency_p99_ms': 2.8,
+                             **WIFI_LOAD, 'floor': True}],
+              'node_callbacks': {'cpu_fraction': 0.065, 'callbacks': rows}}
+    cpu = {line.split(' | ')[0].lstrip('| '): line for line in goals(report)}[
+        'convoy node < 5 % of a core at 20 Hz, 6 neighbours (WiFi set-up)']
+    assert ("subscription odom: 1000 us per call, 2.00 %; subscription /target/pose: 500 us per call, 1.00 %; "
+            'timer 1 s _check_publishers: 200 us per call, 0.02 %; the other 0 callbacks 0.00 %') in cpu
+
+
+def test_every_timer_and_subscription_of_a_node_made_after_instrumenting_is_timed(monkeypatch):
+    from rclpy.node import Node
+    from ros_harness import Ros, wait_for
+    from std_msgs.msg import Bool
+
+    from benchmarks.node_callbacks import CallbackTimes, instrument
+
+    # instrument() replaces Node's methods for the process: put them back after the test.
+    monkeypatch.setattr(Node, 'create_subscription', Node.create_subscription)
+    monkeypatch.setattr(Node, 'create_timer', Node.create_timer)
+    times = CallbackTimes()
+    instrument(times)
+    ros = Ros()
+    try:
+        heard: list[bool] = []
+        node = ros.add(Node('instrumented', context=ros.context))
+
+        def tick() -> None:
+            pass
+
+        node.create_timer(0.01, tick)
+        node.create_subscription(Bool, '/instrumented/in', lambda msg: heard.append(msg.data), 10)
+        publisher = ros.probe.create_publisher(Bool, '/instrumented/in', 10)
+        wait_for(lambda: publisher.get_subscription_count() > 0, what='the subscription matched')
+        publisher.publish(Bool(data=True))
+        wait_for(lambda: heard and len(times.calls.get('timer 0.01 s tick', [])) >= 3, what='timed calls')
+        assert len(times.calls['subscription /instrumented/in']) == len(heard) >= 1
+    finally:
+        ros.close()
