@@ -247,8 +247,8 @@ def _callbacks_cause(instrumented: dict[str, Any] | None) -> str:
     rest = sum(row['core_percent'] for row in rows[CALLBACKS_NAMED:])
     return (f". Each callback's thread CPU in the running node (one more window, "
             f"{100 * instrumented['cpu_fraction']:.1f} % in all): {named}; the other {len(rows) - CALLBACKS_NAMED} "
-            f"callbacks {rest:.2f} %. Woken every 50 ms among other processes, the node's code and data are out of "
-            "the CPU's caches: a tick costs several times the node step measured in a loop above")
+            f"callbacks {rest:.2f} %. The node runs its defaults, the standoff formulation and its IMM filter; "
+            "the node-step rows above time the paper's QP and its observer, the floor's QP")
 
 
 def _step_cause(report: dict[str, Any]) -> str:

@@ -8,10 +8,9 @@ and timer's callback timed by the CPU time of the thread that runs it
 it waited). Each callback's times go to OUT.json once a second, so that
 nothing depends on how the node's process ends (it ends with ``os._exit``).
 
-Timed in the running node, a callback costs what it costs there: woken
-every 50 ms among other processes, its code and data are no longer in the
-CPU's caches, and the same code costs several times what it costs in a loop
-(the node step's table).
+Timed in the running node, a callback costs what it costs there, woken
+every 50 ms among other processes (its code and data may have left the
+CPU's caches), not what it costs called again and again in a loop.
 """
 
 from __future__ import annotations

@@ -230,7 +230,8 @@ def test_the_callbacks_are_summed_over_the_measured_window_only_and_named_in_the
     cpu = {line.split(' | ')[0].lstrip('| '): line for line in goals(report)}[
         'convoy node < 5 % of a core at 20 Hz, 6 neighbours (WiFi set-up)']
     assert ("subscription odom: 1000 us per call, 2.00 %; subscription /target/pose: 500 us per call, 1.00 %; "
-            'timer 1 s _check_publishers: 200 us per call, 0.02 %; the other 0 callbacks 0.00 %') in cpu
+            'timer 1 s _check_publishers: 200 us per call, 0.02 %; the other 0 callbacks 0.00 %. The node runs its '
+            'defaults, the standoff formulation') in cpu
 
 
 def test_every_timer_and_subscription_of_a_node_made_after_instrumenting_is_timed(monkeypatch):
