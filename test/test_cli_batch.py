@@ -59,5 +59,12 @@ def test_the_wide_suite_lists_both_sizes_both_networks_and_is_the_standoff_formu
                                              '2D N=30 uni line plain (everyone, at once)',
                                              '2D N=100 uni line plain (range-limited, lossy)',
                                              '2D N=100 uni line plain (everyone, at once)']
-    refused = run_cli('--suite', 'wide', '--seeds', '1')
+    refused = run_cli('--suite', 'wide', '--seeds', '1', '--formulations', 'faithful')
     assert refused.returncode == 2 and '--formulations standoff' in refused.stderr
+
+
+def test_a_standoff_suite_runs_the_standoff_formulation_when_none_is_given(tmp_path):
+    done = run_cli('--suite', 'paper_fleet', '--cases', 'N=3 cars standing', '--seeds', '1', '--workers', '1',
+                   '--no-progress', '--out', str(tmp_path))
+    assert done.returncode == 0, done.stderr
+    assert '1 runs (1 cases x 1 seeds x 1 formulations)' in done.stdout and '| standoff |' in done.stdout

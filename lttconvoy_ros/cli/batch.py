@@ -36,13 +36,18 @@ FORMULATIONS = [f.value for f in Formulation]
 SUITES = ('paper', 'generalization', 'wide', 'depot', 'paper_fleet', 'target_paths')
 
 
+# The suites built for the standoff formulation alone (their cases need its liveness parts).
+STANDOFF_SUITES = ('wide', 'depot', 'paper_fleet', 'target_paths')
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog='lttconvoy-batch', description=__doc__.split('\n')[0])
     parser.add_argument('--seeds', type=int, default=20, help='random starts per case (default 20)')
     parser.add_argument('--first-seed', type=int, default=0)
     parser.add_argument('--cases', metavar='WORDS', help='only cases whose name contains these words, '
                         'e.g. "3D", "2D N=5 uni", "breakdown"')
-    parser.add_argument('--formulations', default=','.join(FORMULATIONS), help='comma-separated')
+    parser.add_argument('--formulations', help='comma-separated (default: both; standoff, the default '
+                        'formulation, alone for the suites that are its own: wide, depot, paper_fleet, target_paths)')
     parser.add_argument('--workers', type=int, default=os.cpu_count() or 1, help='local worker processes '
                         '(default: one per core)')
     parser.add_argument('--scheduler', metavar='ADDRESS', help='run on the Dask cluster whose scheduler is at '
@@ -87,9 +92,13 @@ def _run(args: argparse.Namespace) -> int:
     if args.list:
         print('\n'.join(case.name for case in cases))
         return 0
-    formulations = [f for f in args.formulations.split(',') if f]
-    if args.suite in ('wide', 'depot', 'paper_fleet', 'target_paths') and formulations != ['standoff']:
-        raise ConvoyError(f'--suite {args.suite} is the standoff formulation\'s: give --formulations standoff')
+    standoff_only = args.suite in STANDOFF_SUITES
+    given = args.formulations if args.formulations is not None else ('standoff' if standoff_only
+                                                                     else ','.join(FORMULATIONS))
+    formulations = [f for f in given.split(',') if f]
+    if standoff_only and formulations != ['standoff']:
+        raise ConvoyError(f'--suite {args.suite} is the standoff formulation\'s: give --formulations standoff '
+                          '(or leave it out)')
     unknown = [f for f in formulations if f not in FORMULATIONS]
     if unknown or not cases or args.seeds < 1:
         raise ConvoyError(f'nothing to run (unknown formulations {unknown}, '
