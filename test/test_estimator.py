@@ -164,6 +164,22 @@ def test_a_jittered_step_is_discretized_exactly(gains):
                            atol=1e-12 * np.abs(exact).max())
 
 
+@pytest.mark.parametrize('scale', [1.0, 1e3])
+def test_a_remainders_exponential_is_the_exact_one_with_small_and_very_large_gains(scale):
+    """The cached series of a remainder under a millisecond, and with gains
+    so large that the series would not be exact (1e3 / s: its norm over a
+    millisecond above the series' bound), the full exponential in its place."""
+    from lttconvoy_ros.core.estimator import RemainderExponential
+
+    rng = np.random.default_rng(7)
+    rate = rng.normal(size=(2, 5, 5)) * scale
+    remainder = RemainderExponential(rate)
+    assert (remainder.terms is None) == (scale > 1.0)
+    for seconds in (0.0, 1e-9, 3.7e-4, 9.99999e-4):
+        exact = np.stack([expm(matrix * seconds) for matrix in rate])
+        assert np.allclose(remainder(seconds), exact, rtol=1e-13, atol=1e-13)
+
+
 def test_an_overflowing_measurement_restarts_the_estimate(recwarn):
     """Two finite positions at opposite ends of the float range: the state
     update overflows; the estimate starts again from the last measurement
@@ -337,11 +353,18 @@ def test_the_imm_transition_of_a_jittered_step_is_the_exact_one():
     """A step of whole milliseconds plus a remainder, joined from the cached
     grid part and a short series, is Van Loan's exact transition of the
     whole step (F and Q, every model)."""
-    from lttconvoy_ros.core.kalman import _singer_van_loan, model_bounds, singer_transitions, target_bounds
+    from lttconvoy_ros.core.kalman import (
+        _from_van_loan,
+        _singer_van_loan_matrix,
+        model_bounds,
+        singer_transitions,
+        target_bounds,
+    )
     speed, acceleration = target_bounds(PAPER_3D.replace(formulation='standoff'))
     bounds = model_bounds(acceleration)
-    for step_ns in (50_000_000, 50_123_457, 49_999_999, 999_999, 20_000_001):
+    for step_ns in (50_000_000, 50_123_457, 49_999_999, 999_999, 20_000_001, 1):
         transitions, noises = singer_transitions(speed, bounds, step_ns)
-        exact_transitions, exact_noises = _singer_van_loan(speed, bounds, step_ns, lambda m: expm(m))
+        van_loan = _singer_van_loan_matrix(speed, bounds) * (step_ns * 1e-9)
+        exact_transitions, exact_noises = _from_van_loan(np.stack([expm(matrix) for matrix in van_loan]))
         assert np.allclose(transitions, exact_transitions, rtol=1e-12, atol=0)
         assert np.allclose(noises, exact_noises, rtol=1e-9, atol=1e-18)

@@ -79,19 +79,38 @@ TRANSITION_GRID_NS = 1_000_000
 SHORT_SERIES_NORM = 0.01
 
 
-def short_expm(matrix: np.ndarray) -> np.ndarray:
-    """exp(matrix) of a small matrix (or stack) of a step's remainder: its
-    Taylor series to the fifth power while its 1-norm is at most
-    ``SHORT_SERIES_NORM`` (the error is below 1.4e-15 of it), else
-    :func:`small_expm`."""
-    if float(np.abs(matrix).sum(axis=-2).max()) > SHORT_SERIES_NORM:  # very large gains
-        return small_expm(matrix)
-    term = matrix
-    result = np.broadcast_to(np.eye(matrix.shape[-1]), matrix.shape) + matrix
-    for k in range(2, 6):
-        term = term @ matrix / k
-        result = result + term
-    return result
+# The remainder's series: powers 0 to SERIES_ORDER of the matrix.
+SERIES_ORDER = 5
+
+
+class RemainderExponential:
+    """exp(A d) of a fixed matrix A (per second; or a stack of them) for
+    remainders d of under ``TRANSITION_GRID_NS``: its Taylor series to the
+    fifth power, sum_k (A^k / k!) d^k, with the terms A^k / k! computed
+    once, so that a step costs one product of the powers of d with them.
+    The series is exact to rounding while the 1-norm of A d is at most
+    ``SHORT_SERIES_NORM`` (the error is below 1.4e-15 of it); for a matrix
+    whose norm over a whole grid step exceeds it (very large gains),
+    :func:`small_expm` of A d instead."""
+
+    def __init__(self, rate_matrix: np.ndarray) -> None:
+        self.rate_matrix = np.asarray(rate_matrix, dtype=float)
+        grid_norm = float(np.abs(self.rate_matrix).sum(axis=-2).max()) * TRANSITION_GRID_NS * 1e-9
+        self.terms: np.ndarray | None = None
+        if grid_norm <= SHORT_SERIES_NORM:
+            term = np.broadcast_to(np.eye(self.rate_matrix.shape[-1]), self.rate_matrix.shape)
+            terms = [term]
+            for k in range(1, SERIES_ORDER + 1):
+                term = term @ self.rate_matrix / k
+                terms.append(term)
+            self.terms = np.stack(terms).reshape(SERIES_ORDER + 1, -1)   # (k, every entry)
+
+    def __call__(self, seconds: float) -> np.ndarray:
+        """exp(A seconds), for 0 <= seconds < the grid step."""
+        if self.terms is None:
+            return small_expm(self.rate_matrix * seconds)
+        powers = seconds ** np.arange(SERIES_ORDER + 1)
+        return (powers @ self.terms).reshape(self.rate_matrix.shape)
 
 
 @lru_cache(maxsize=16)
@@ -113,18 +132,23 @@ def _grid_exponential(chi1: float, chi2: float, chi3: float, step_ns: int) -> np
     return small_expm(_augmented(chi1, chi2, chi3) * (step_ns * 1e-9))
 
 
+@lru_cache(maxsize=16)
+def _remainder_exponential(chi1: float, chi2: float, chi3: float) -> RemainderExponential:
+    return RemainderExponential(_augmented(chi1, chi2, chi3))
+
+
 def _transition(chi1: float, chi2: float, chi3: float, step_ns: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(Phi, Gamma0, Gamma1) of one first-order-hold step of ``step_ns`` nanoseconds.
 
     z(t + h) = Phi z(t) + Gamma0 x_d(t) + Gamma1 * slope, with slope the
     target velocity along the segment (m/s) and z = [x_hat, v_hat, a_hat].
     Exact: exp(M (g + d)) = exp(M g) exp(M d) for the grid part g and the
-    remainder d < 1 ms (:func:`short_expm`).
+    remainder d < 1 ms (:class:`RemainderExponential`).
     """
     whole = step_ns - step_ns % TRANSITION_GRID_NS
     exponential = _grid_exponential(chi1, chi2, chi3, whole)
     if whole != step_ns:
-        exponential = exponential @ short_expm(_augmented(chi1, chi2, chi3) * ((step_ns - whole) * 1e-9))
+        exponential = exponential @ _remainder_exponential(chi1, chi2, chi3)((step_ns - whole) * 1e-9)
     return exponential[:3, :3], exponential[:3, 3], exponential[:3, 4]
 
 

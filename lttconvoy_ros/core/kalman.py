@@ -33,11 +33,10 @@ How close it comes to the best hand-tuned observer gains: docs/estimator.md.
 from __future__ import annotations
 
 from functools import lru_cache
-from typing import Callable
 
 import numpy as np
 
-from .estimator import TRANSITION_GRID_NS, TargetVelocityEstimator, short_expm, small_expm
+from .estimator import TRANSITION_GRID_NS, RemainderExponential, TargetVelocityEstimator, small_expm
 from .params import ConvoyParams
 from .vocabulary import TargetEstimatorKind
 
@@ -95,21 +94,26 @@ def singer_transitions(speed_mps: float, bounds_mps2: tuple[float, ...], step_ns
     transitions, noises = _singer_grid(speed_mps, bounds_mps2, whole)
     if whole == step_ns:
         return transitions, noises
-    rest_transitions, rest_noises = _singer_van_loan(speed_mps, bounds_mps2, step_ns - whole, short_expm)
+    rest_transitions, rest_noises = _from_van_loan(_singer_remainder(speed_mps, bounds_mps2)((step_ns - whole) * 1e-9))
     return rest_transitions @ transitions, \
-        rest_transitions @ noises @ np.swapaxes(rest_transitions, 1, 2) + rest_noises
+        rest_transitions @ noises @ rest_transitions.swapaxes(1, 2) + rest_noises
 
 
 @lru_cache(maxsize=256)
 def _singer_grid(speed_mps: float, bounds_mps2: tuple[float, ...], step_ns: int) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`_singer_van_loan` of a whole number of milliseconds, cached."""
-    return _singer_van_loan(speed_mps, bounds_mps2, step_ns, small_expm)
+    """(F, Q) of each model over a whole number of milliseconds (``step_ns``), cached."""
+    return _from_van_loan(small_expm(_singer_van_loan_matrix(speed_mps, bounds_mps2) * (step_ns * 1e-9)))
 
 
-def _singer_van_loan(speed_mps: float, bounds_mps2: tuple[float, ...], step_ns: int,
-                     exponential_of: Callable[[np.ndarray], np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-    """(F, Q) of each model by Van Loan's method: every model's 6 x 6
-    exponential in one batched call of ``exponential_of``."""
+@lru_cache(maxsize=16)
+def _singer_remainder(speed_mps: float, bounds_mps2: tuple[float, ...]) -> RemainderExponential:
+    """The Van Loan exponential of each model over a remainder under a millisecond."""
+    return RemainderExponential(_singer_van_loan_matrix(speed_mps, bounds_mps2))
+
+
+def _singer_van_loan_matrix(speed_mps: float, bounds_mps2: tuple[float, ...]) -> np.ndarray:
+    """(M, 6, 6) per second: Van Loan's matrix [[-A, W], [0, A^T]] of each
+    model (A its system matrix, W its process noise's spectral density)."""
     bounds = np.asarray(bounds_mps2, dtype=float)
     taus = speed_mps / bounds
     system = np.zeros((len(taus), 3, 3))
@@ -118,10 +122,14 @@ def _singer_van_loan(speed_mps: float, bounds_mps2: tuple[float, ...], step_ns: 
     van_loan = np.zeros((len(taus), 6, 6))
     van_loan[:, :3, :3], van_loan[:, 3:, 3:] = -system, np.swapaxes(system, 1, 2)
     van_loan[:, 2, 5] = 2.0 * bounds ** 2 / taus
-    exponential = exponential_of(van_loan * (step_ns * 1e-9))
-    transitions = np.swapaxes(exponential[:, 3:, 3:], 1, 2)
+    return van_loan
+
+
+def _from_van_loan(exponential: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(F, Q) of each model from the exponential of its Van Loan matrix times the step."""
+    transitions = exponential[:, 3:, 3:].swapaxes(1, 2)
     covariances = transitions @ exponential[:, :3, 3:]
-    return transitions, 0.5 * (covariances + np.swapaxes(covariances, 1, 2))
+    return transitions, 0.5 * (covariances + covariances.swapaxes(1, 2))
 
 
 class ImmTargetEstimator(TargetVelocityEstimator):
@@ -188,29 +196,29 @@ class ImmTargetEstimator(TargetVelocityEstimator):
         # how likely the target switched from them within the step.
         chain = _mode_chain(step_ns)                                                # [from, to]
         predicted_modes = probabilities @ chain
-        weights_to = np.swapaxes(chain * (probabilities[..., :, None] / predicted_modes[..., None, :]), -1, -2)
+        weights_to = (chain * (probabilities[..., :, None] / predicted_modes[..., None, :])).swapaxes(-1, -2)
         flat = states.shape[:-2] + (-1,)
         mixed = (weights_to @ states.reshape(flat)).reshape(states.shape)
         # The spread of the estimates mixed in, ([B,] to, n, from, 3): its weighted outer products in one matmul.
-        spread = np.swapaxes(np.swapaxes(states[..., None, :, :, :] - mixed[..., :, None, :, :], -1, -2), -3, -2)
+        spread = (states[..., None, :, :, :] - mixed[..., :, None, :, :]).swapaxes(-1, -2).swapaxes(-3, -2)
         mixed_covariances = (weights_to @ covariances.reshape(covariances.shape[:-3] + (-1,))) \
-            .reshape(covariances.shape) + np.swapaxes(spread * weights_to[..., :, None, :, None], -1, -2) @ spread
+            .reshape(covariances.shape) + (spread * weights_to[..., :, None, :, None]).swapaxes(-1, -2) @ spread
         # Every model's Kalman step at once: transitions (M, 3, 3).
         transitions, noises = singer_transitions(self._speed, self._bounds, step_ns)
         states = transitions @ mixed
-        covariances = transitions[:, None] @ mixed_covariances @ np.swapaxes(transitions, 1, 2)[:, None] \
+        covariances = transitions[:, None] @ mixed_covariances @ transitions.swapaxes(1, 2)[:, None] \
             + noises[:, None]
         innovations = position[..., None, :] - states[..., 0, :]                    # ([B,] M, n)
         innovation_variances = covariances[..., 0, 0] + measured                    # ([B,] M, n)
         gains = covariances[..., :, 0] / innovation_variances[..., None]            # ([B,] M, n, 3)
-        states = states + np.swapaxes(gains, -1, -2) * innovations[..., None, :]
+        states = states + gains.swapaxes(-1, -2) * innovations[..., None, :]
         # Joseph's form: the covariances stay symmetric and positive.
         keep = np.broadcast_to(np.eye(3), covariances.shape).copy()
         keep[..., :, 0] -= gains
-        covariances = keep @ covariances @ np.swapaxes(keep, -1, -2) \
+        covariances = keep @ covariances @ keep.swapaxes(-1, -2) \
             + measured[..., None, None] * gains[..., :, None] * gains[..., None, :]
-        log_likelihood = -0.5 * np.sum(innovations ** 2 / innovation_variances
-                                       + np.log(2.0 * np.pi * innovation_variances), axis=-1)
+        log_likelihood = -0.5 * (innovations ** 2 / innovation_variances
+                                 + np.log(2.0 * np.pi * innovation_variances)).sum(axis=-1)
         posterior = np.log(np.maximum(predicted_modes, 1e-300)) + log_likelihood
         posterior = np.exp(posterior - posterior.max(axis=-1, keepdims=True))
         probabilities = np.maximum(posterior / posterior.sum(axis=-1, keepdims=True), PROBABILITY_FLOOR)
