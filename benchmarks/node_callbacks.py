@@ -5,7 +5,7 @@
 Starts the convoy node as its executable would, with every subscription's
 and timer's callback timed by the CPU time of the thread that runs it
 (``time.thread_time_ns``: what the callback costs the machine, not the time
-it waited). Each callback's times go to OUT.json once a second, so that
+it waited). Each second's calls are appended to OUT.json as one JSON line, so that
 nothing depends on how the node's process ends (it ends with ``os._exit``).
 
 Timed in the running node, a callback costs what it costs there, woken
@@ -33,6 +33,7 @@ class CallbackTimes:
 
     def __init__(self) -> None:
         self.calls: dict[str, list[tuple[int, int]]] = {}
+        self._written: dict[str, int] = {}
         self._lock = threading.Lock()
 
     def timed(self, name: str, callback: Callable[..., Any]) -> Callable[..., Any]:
@@ -50,9 +51,13 @@ class CallbackTimes:
         return run
 
     def write(self, path: Path) -> None:
+        """Append the calls made since the last write to ``path``, one JSON
+        line (a write costs what one second's calls cost, not the run's)."""
         with self._lock:
-            snapshot = {name: list(times) for name, times in self.calls.items()}
-        path.write_text(json.dumps(snapshot))
+            new = {name: calls[self._written.get(name, 0):] for name, calls in self.calls.items()}
+            self._written = {name: len(calls) for name, calls in self.calls.items()}
+        with path.open('a') as out:
+            out.write(json.dumps(new) + '\n')
 
 
 def instrument(times: CallbackTimes) -> None:
@@ -78,7 +83,11 @@ def summary(path: Path, start_s: float, end_s: float) -> list[dict[str, Any]]:
     median and p90 per call (us) and the share of a core."""
     window_ns = (int(start_s * 1e9), int(end_s * 1e9))
     rows = []
-    for name, calls in json.loads(path.read_text()).items():
+    merged: dict[str, list[list[int]]] = {}
+    for line in path.read_text().splitlines():
+        for name, calls in json.loads(line).items():
+            merged.setdefault(name, []).extend(calls)
+    for name, calls in merged.items():
         kept = np.array([spent for at, spent in calls if window_ns[0] <= at < window_ns[1]], dtype=float) / 1e3
         if len(kept):
             rows.append({'callback': name, 'calls': int(len(kept)), 'median_us': float(np.median(kept)),

@@ -102,10 +102,10 @@ def node_load(neighbours: int, duration_s: float, rate_hz: float = 20.0, warmup_
             first_command = len(probe.command_ns)
             time.sleep(duration_s)
             cpu_end, wall_end = _cpu_s(node.pid), time.monotonic()
-            if callbacks:  # the window's last calls written out before the node stops
-                time.sleep(1.5 * node_callbacks.WRITE_PERIOD_S)
             commands = list(probe.command_ns[first_command:])
             odometry = list(probe.odometry_ns)
+            if callbacks:  # the window's last calls written out before the node stops
+                time.sleep(1.5 * node_callbacks.WRITE_PERIOD_S)
         finally:
             for process in (node, feeder):
                 process.send_signal(2)

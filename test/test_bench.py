@@ -206,16 +206,19 @@ def test_a_callbacks_cpu_is_its_threads_not_the_time_it_waits():
 
 
 def test_the_callbacks_are_summed_over_the_measured_window_only_and_named_in_the_cause(tmp_path):
-    import json
 
-    from benchmarks.node_callbacks import summary
+    from benchmarks.node_callbacks import CallbackTimes, summary
 
     out = tmp_path / 'callbacks.json'
     second = 1_000_000_000
-    out.write_text(json.dumps({
-        'subscription odom': [[k * second // 20, 1_000_000] for k in range(400)],          # 20 s at 20 Hz, 1 ms each
-        'subscription /target/pose': [[k * second // 20, 500_000] for k in range(400)],
-        'timer 1 s _check_publishers': [[k * second, 200_000] for k in range(20)]}))
+    calls = {'subscription odom': [[k * second // 20, 1_000_000] for k in range(400)],  # 20 s at 20 Hz, 1 ms each
+             'subscription /target/pose': [[k * second // 20, 500_000] for k in range(400)],
+             'timer 1 s _check_publishers': [[k * second, 200_000] for k in range(20)]}
+    times = CallbackTimes()
+    times.calls = {name: entries[:200] for name, entries in calls.items()}
+    times.write(out)                                                  # the first 10 s, then the rest
+    times.calls = calls
+    times.write(out)
     rows = summary(out, 10.0, 20.0)                                                      # the last 10 s
     assert [row['callback'] for row in rows] == ['subscription odom', 'subscription /target/pose',
                                                  'timer 1 s _check_publishers']

@@ -152,6 +152,8 @@ def standing_body_rows(params: ConvoyParams, rows: RowBatch, body: BodyOffsets, 
     n = rows.matrix.shape[1] - 1
     planar = body.own[rows.owner] > 0
     wanted = planar & (rows.barrier < 0.0)
+    if not wanted.any():  # (the common case: nothing to add)
+        return np.zeros(0, dtype=int), np.zeros((0, n + 1)), np.zeros(0), np.zeros(0)
     walls = surroundings.walls
     on_posts = np.flatnonzero(wanted & (rows.kind == ROW_OBSTACLE)) if len(surroundings.radii) else np.zeros(0, int)
     on_walls = np.flatnonzero(wanted & (rows.kind == ROW_ARENA)) if walls is not None else np.zeros(0, int)
