@@ -34,7 +34,6 @@ from lttconvoy_ros.core.params import ConvoyParams
 from lttconvoy_ros.core.qp.standoff import standoff_radii
 from lttconvoy_ros.recording import schema
 
-FORMULATION = 'standoff'
 SENSING_RADIUS_M = 4.4
 INPUT_LIMIT = 0.2
 
@@ -46,7 +45,7 @@ def robot_names(neighbours: int) -> list[str]:
 def ring(neighbours: int) -> np.ndarray:
     """(N + 1, 2) starts, m: everyone on the standoff circle of N + 1 robots
     around the target at the origin, robot1 0.5 m outside its place."""
-    params = ConvoyParams(sensing_radius=SENSING_RADIUS_M, input_limit=INPUT_LIMIT, formulation=FORMULATION)
+    params = ConvoyParams(sensing_radius=SENSING_RADIUS_M, input_limit=INPUT_LIMIT)  # the node's defaults else
     rho, _ = standoff_radii(params, neighbours + 1)
     angles = 2 * math.pi * np.arange(neighbours + 1) / (neighbours + 1)
     points = rho * np.stack([np.cos(angles), np.sin(angles)], axis=1)
@@ -77,7 +76,7 @@ def node_load(neighbours: int, duration_s: float, rate_hz: float = 20.0, warmup_
     names = robot_names(neighbours)
     binary = Path(sys.executable).parent / 'convoy_node'
     node_command = [str(binary), '--ros-args', '-r', '__ns:=/robot1', '-p', f'fleet:=[{",".join(names)}]',
-                    '-p', 'start_enabled:=true', '-p', f'formulation:={FORMULATION}',
+                    '-p', 'start_enabled:=true',
                     '-p', f'sensing_radius:={SENSING_RADIUS_M}', '-p', f'input_limit:={INPUT_LIMIT}',
                     '-p', f'control_rate_hz:={rate_hz}', '-p', 'startup_wait_s:=2.0',
                     '-p', f'neighbour_transport:={transport}', '-p', f'fleet_state_rate_hz:={fleet_state_rate_hz}',
@@ -86,9 +85,9 @@ def node_load(neighbours: int, duration_s: float, rate_hz: float = 20.0, warmup_
     if floor:
         node_command = [sys.executable, '-m', 'benchmarks.node_floor', str(neighbours), str(rate_hz),
                         str(fleet_state_rate_hz), str(fleet_summary_rate_hz), str(state_rate_hz)]
-    scratch = tempfile.TemporaryDirectory(prefix='lttconvoy-callbacks-')
-    callback_file = Path(scratch.name) / 'callbacks.json'
-    if callbacks:
+    scratch = tempfile.TemporaryDirectory(prefix='lttconvoy-callbacks-') if callbacks else None
+    callback_file = None if scratch is None else Path(scratch.name) / 'callbacks.json'
+    if callback_file is not None:
         node_command = [sys.executable, '-m', 'benchmarks.node_callbacks', str(callback_file)] + node_command[1:]
     feeder_command = [sys.executable, '-m', 'benchmarks.node_load', str(neighbours), str(rate_hz),
                       str(duration_s + warmup_s + 5.0), transport, str(fleet_state_rate_hz), str(fleet_summary_rate_hz)]
@@ -111,9 +110,10 @@ def node_load(neighbours: int, duration_s: float, rate_hz: float = 20.0, warmup_
                 process.send_signal(2)
             errors = [process.communicate(timeout=20)[1] for process in (node, feeder)]
     wire = command_latencies_ms(odometry, commands)
-    by_callback = node_callbacks.summary(callback_file, wall_start, wall_end) \
-        if callbacks and callback_file.exists() else None
-    scratch.cleanup()
+    by_callback = None
+    if scratch is not None and callback_file is not None:
+        by_callback = node_callbacks.summary(callback_file, wall_start, wall_end) if callback_file.exists() else None
+        scratch.cleanup()
     if not len(wire) or cpu_start is None or cpu_end is None or (callbacks and by_callback is None):
         return {'neighbours': neighbours, 'transport': transport,
                 'error': 'no commands measured: ' + ' | '.join(e[-500:] for e in errors)}

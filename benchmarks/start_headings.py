@@ -126,8 +126,7 @@ def main(argv: list[str] | None = None) -> int:
     started = time.monotonic()
     rows = []
     variants = [(case, heading, scenario) for case in args.cases
-                for heading, scenario in heading_variants(load_builtin(case),
-                                                          args.headings)]
+                for heading, scenario in heading_variants(load_builtin(case), args.headings)]
     for done, (case, heading, scenario) in enumerate(variants, 1):
         row = {'case': case, 'heading_deg': math.degrees(heading), 'offline': offline(scenario),
                'dds': None if args.offline_only else over_dds(scenario, Path(args.out))}

@@ -47,7 +47,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--cases', metavar='WORDS', help='only cases whose name contains these words, '
                         'e.g. "3D", "2D N=5 uni", "breakdown"')
     parser.add_argument('--formulations', help='comma-separated (default: both; standoff, the default '
-                        'formulation, alone for the suites that are its own: wide, depot, paper_fleet, target_paths)')
+                        f'formulation, alone for the suites that are its own: {", ".join(STANDOFF_SUITES)})')
     parser.add_argument('--workers', type=int, default=os.cpu_count() or 1, help='local worker processes '
                         '(default: one per core)')
     parser.add_argument('--scheduler', metavar='ADDRESS', help='run on the Dask cluster whose scheduler is at '
