@@ -59,7 +59,7 @@ def test_the_formulation_doc_carries_the_generated_tables():
 def test_every_liveness_setting_is_read_by_its_part():
     """No setting in the table that the code does not use (the part's module reads each field)."""
     modules = {'boundary_following': ('detour.py', 'wall.py'), 'way_round': ('way_round.py',),
-               'wavefront': ('wayfinding.py',), 'lift': ('lift.py',)}
+               'wavefront': ('wayfinding.py',), 'lift': ('lift.py',), 'backing_out': ('backing_out.py',)}
     package = ROOT / 'lttconvoy_ros' / 'core' / 'qp'
     for part in dataclasses.fields(liveness.LivenessSettings):
         source = ''.join((package / name).read_text() for name in modules[part.name])

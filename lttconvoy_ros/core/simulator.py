@@ -33,6 +33,7 @@ from .network import FleetViews
 from .nid import integrate_unicycle, limit_command, lookahead_point, unicycle_command
 from .profiling import MOVE, RECORD, SEEN, timed
 from .qp import FleetController
+from .qp.backing_out import Stalls
 from .qp.bodies import BodyPoses
 from .qp.rows import BodyOffsets
 from .qp.steering import Steering, car_like_pair_kinds
@@ -144,6 +145,7 @@ class _Fleet:
         self.steering_slope = self.params.lookahead / car.min_turning_radius
         self.can_reverse = car.can_reverse
         self.directions = np.ones(total)
+        self.stalls = Stalls.fresh(total)  # each car's backing out of a standstill (.qp.backing_out)
         self.point_velocities = np.zeros((total, self.params.dimension))
         # A car-like base's speed (m/s) and steering angle (rad) lag their commands.
         self.car_speed, self.car_steering = np.zeros(total), np.zeros(total)
@@ -328,6 +330,8 @@ def _step(fleet: _Fleet, controller: FleetController, series: _Series, k: int, l
                              groups=fleet.group_of[working])
     if steering is not None:
         fleet.directions[working[steering.robots]] = steering.directions
+        if steering.stalls is not None:
+            fleet.stalls.put(working[steering.robots], steering.stalls)
     _record(series, k, fleet, working, result, v_hats)
     if last:
         return
@@ -417,4 +421,4 @@ def _steering(fleet: _Fleet, working: np.ndarray) -> Steering | None:
         return None
     return Steering(cars, fleet.headings[working[cars]], np.full(len(cars), fleet.steering_slope),
                     np.full(len(cars), fleet.can_reverse), fleet.directions[working[cars]].copy(),
-                    cars_only=fleet.cars_only[working[cars]])
+                    cars_only=fleet.cars_only[working[cars]], stalls=fleet.stalls.take(working[cars]))

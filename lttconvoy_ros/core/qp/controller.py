@@ -28,7 +28,18 @@ from ..errors import ConvoyInputError, ConvoyParamError
 from ..geometry import Arena, Obstacle
 from ..params import ConvoyParams, body_problems, validate
 from ..profiling import STEP, timed
-from ..vocabulary import KIND_MOVING, KIND_STEERED, ROW_NEIGHBOUR, ROW_STATIC, ROW_STEERING, ROW_TARGET, QpSolver
+from ..vocabulary import (
+    KIND_MOVING,
+    KIND_STANDING,
+    KIND_STEERED,
+    ROW_NEIGHBOUR,
+    ROW_OBSTACLE,
+    ROW_STATIC,
+    ROW_STEERING,
+    ROW_TARGET,
+    QpSolver,
+)
+from .backing_out import backing_out_references, watch
 from .bodies import BodyPoses, bodies_let_closer, slid_along_contacts, with_body_rows
 from .detour import detoured_nominal, standing_rows
 from .fallback import FallbackRule, fallback_command, hard_violation
@@ -46,9 +57,16 @@ from .rows import (
 )
 from .solvers import FEASIBILITY_TOL, INFINITY, SOLVED, DenseSolver, OsqpWorkspace
 from .standoff import standoff_radii, working_radii
-from .steering import Steering, TrackingInput, ring_slot_bearings, steering_rows, tracking_reference
+from .steering import (
+    TURN_SPEED_RATIO,
+    Steering,
+    TrackingInput,
+    ring_slot_bearings,
+    steering_rows,
+    tracking_reference,
+)
 from .surroundings import Surroundings
-from .way_round import DetourMemory
+from .way_round import DetourMemory, thing_of
 
 # The closed-form relaxation is vectorized: it pays for batches of this many
 # robots (the simulator), and always in front of OSQP. A lone robot's QP goes
@@ -262,7 +280,7 @@ class FleetController:
             # get the NID's command clipped to what they can execute.
             self._steer(result, steering, self._tracking_input(steering, positions, others, kinds, target,
                                                                velocity_estimates, centroid, rho, groups),
-                        velocity_estimates)
+                        velocity_estimates, self._detouring(steering, nominal, kinds, slots))
         result.solve_time_s = time.perf_counter() - started
         if count > 1:
             np.minimum.at(result.min_barrier, rows.owner, rows.barrier)  # head rows have inf
@@ -368,14 +386,42 @@ class FleetController:
         return TrackingInput(positions[cars], targets, velocity_estimates[cars], errors, rho[cars],
                              self.surroundings.walls, None if groups is None else np.asarray(groups)[cars], slots)
 
+    def _detouring(self, steering: Steering, nominal: np.ndarray, kinds: np.ndarray,
+                   slots: Sequence[int] | np.ndarray | None) -> np.ndarray | None:
+        """(S, n) m/s: the nominal velocity of each car going round something
+        that stands for good in its way this step (.detour: a post, or a robot
+        seen standing; not a car measured slow, which moves on), NaN rows for
+        the others; or None."""
+        followed = self._detours.followed
+        if not followed:
+            return None
+        ids = steering.robots if slots is None else np.asarray(slots)[steering.robots]
+        going_round = np.zeros(len(ids), dtype=bool)
+        for s, (robot, slot) in enumerate(zip(steering.robots.tolist(), ids.tolist(), strict=True)):
+            thing = followed.get(int(slot))
+            if thing is not None:
+                row_kind, index = thing_of(thing.thing)
+                going_round[s] = row_kind == ROW_OBSTACLE or (row_kind == ROW_STATIC
+                                                              and kinds[robot, index] == KIND_STANDING)
+        if not going_round.any():
+            return None
+        return np.where(going_round[:, None], nominal[steering.robots], np.nan)
+
     def _steer(self, result: FleetStep, steering: Steering, given: TrackingInput,
-               velocity_estimates: np.ndarray) -> None:
+               velocity_estimates: np.ndarray, detours: np.ndarray | None = None) -> None:
         """Car-like robots: the barrier-filtered command of the tracking law
         (:mod:`.steering`), in place of their QP answer. When the nappe the
         law drives in leaves no safe command and the car may reverse, the
         other nappe is tried before the fallback (a car cannot step aside)."""
         n = self.params.dimension
-        references = tracking_reference(steering, given, self.params.lookahead, self.params.input_limit)
+        laws = tracking_reference(steering, given, self.params.lookahead, self.params.input_limit, detours)
+        references, stalls = laws, steering.stalls
+        if stalls is not None and stalls.left.any():  # cars backing out of a standstill (.backing_out)
+            backing = stalls.left > 0
+            references = laws.copy()
+            references[backing, :2], steering.directions[backing] = backing_out_references(
+                stalls.take(backing), steering.headings[backing], steering.slope[backing], self.params.lookahead,
+                self.params.input_limit, TURN_SPEED_RATIO)
         for s, robot in enumerate(steering.robots.tolist()):
             base = constraint_set(result.rows, robot)
             direction = float(steering.directions[s])
@@ -394,6 +440,10 @@ class FleetController:
                 self._fall_back(result, robot, velocity_estimates[robot], references[s],
                                 self._nappe_rows(base, float(steering.headings[s]), float(steering.slope[s]),
                                                  direction))
+        if stalls is not None:
+            watch(stalls, given.points[:, :2], laws[:, :2], result.u[steering.robots, :2], steering.headings,
+                  steering.directions, steering.can_reverse, self.params.control_period_s, self.liveness.way_round,
+                  self.liveness.backing_out)
 
     @staticmethod
     def _nappe_rows(base: ConstraintSet, heading: float, slope: float, direction: float) -> ConstraintSet:

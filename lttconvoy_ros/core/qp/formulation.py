@@ -161,6 +161,16 @@ NOMINAL_TERMS: tuple[NominalTerm, ...] = (
                 "the projection a point row's QP makes, done for the body row, which bounds only the speed along "
                 'the heading', 'a planar robot in body contact turns along it instead of into it, and does not '
                 'stand at h = 0 for good (measured on depot starts)', 'bodies.slid_along_contacts'),
+    NominalTerm('a car going round', 'detour_gain', "a car-like robot's tracking reference: the heading and speed "
+                'of its detoured u_nom, no position error, while its detour follows a post or a robot that stands',
+                'the boundary following above, through the tracking law a car can execute',
+                'a car goes round a post or a wreck between it and its place instead of being held at it '
+                '(tested: held for good without it)', 'steering.tracking_reference'),
+    NominalTerm('a car backing out', 'back_out_s', "a car-like robot's tracking reference after its filter held it "
+                'still for stall_s while its law asked to move: the other way on full lock for back_out_s',
+                'escape from an equilibrium the safety filter itself makes (Reis, Aguiar and Tabuada 2021): a '
+                'multi-point turn', 'a car nose-on to a wall or a thing turns out of it; every barrier row still '
+                "holds (the command is still the filter's)", 'backing_out.watch'),
 )
 """The standoff formulation's liveness terms (the faithful one's u_nom is v_hat alone)."""
 

@@ -31,6 +31,11 @@ barrier away. Each is a named method:
   (along a fixed axis of the shared frame: both reach the same verdict from
   their bearings alone) goes round the other way for a while; a robot
   stalled in a pocket follows the navigation function downhill for a while.
+- **backing out** (car-like robots; :mod:`.backing_out`): a car that its
+  safety filter holds still while its tracking law asks it to move (an
+  equilibrium the filter itself makes: Reis, Aguiar and Tabuada, IEEE
+  L-CSS 2021) drives the other way on full lock for a while, its heading
+  turning towards where the law leads: a multi-point turn.
 
 Every part's numbers are fields of a frozen dataclass here, with unit and
 meaning; ``docs/formulation.md`` carries their table (:func:`markdown`).
@@ -83,6 +88,15 @@ class WayRound:
 
 
 @dataclass(frozen=True)
+class BackingOut:
+    """A car backing out of a standstill its filter holds it in (:mod:`.backing_out`); on while back_out_s > 0."""
+
+    back_out_s: float = _knob(4.0, 's', 'how long a car that its filter held still for stall_s (the way '
+                              "round's still_mps and stall_s) while its tracking law asked it to move drives the "
+                              'other way on full lock')
+
+
+@dataclass(frozen=True)
 class Wavefront:
     """The NF1 navigation function's grid (:mod:`.wayfinding`)."""
 
@@ -107,6 +121,7 @@ class LivenessSettings:
 
     boundary_following: BoundaryFollowing = BoundaryFollowing()
     way_round: WayRound = WayRound()
+    backing_out: BackingOut = BackingOut()
     wavefront: Wavefront = Wavefront()
     lift: Lift = Lift()
 

@@ -12,9 +12,12 @@ from ..errors import ConvoyInputError
 from ..geometry import Arena, Obstacle, as_checked, as_points
 from ..params import ConvoyParams
 from ..vocabulary import ROW_NEIGHBOUR, NeighbourKind
+from .backing_out import Stalls
 from .bodies import BodyPoses
 from .controller import FleetController
 from .fallback import FallbackRule
+from .liveness import DEFAULT as DEFAULT_LIVENESS
+from .liveness import LivenessSettings
 from .rows import BodyOffsets, RowBatch, row_label
 from .solvers import ACTIVE_TOL
 from .steering import Steering
@@ -89,7 +92,8 @@ class ConvoyController:
     def __init__(self, params: ConvoyParams, obstacles: Sequence[Obstacle] = (),
                  neighbour_capacity: int = 8, fleet_size: int | None = None, own_offset: float = 0.0,
                  body_offset: float | None = None, arena: Arena | None = None,
-                 min_turning_radius: float = 0.0, can_reverse: bool = True, cars_only: bool = False) -> None:
+                 min_turning_radius: float = 0.0, can_reverse: bool = True, cars_only: bool = False,
+                 liveness: LivenessSettings = DEFAULT_LIVENESS) -> None:
         """``fleet_size`` (N, this robot included) sets the standoff radius
         when it is derived (formulation 'standoff'); default neighbour_capacity + 1.
         ``own_offset``: this robot's controlled point's distance from its body
@@ -98,17 +102,19 @@ class ConvoyController:
         a car-like robot's (> 0; then ``step`` needs its heading), whose
         commands stay inside what it can execute, backwards too if
         ``can_reverse``; ``cars_only``: every robot of its fleet is car-like
-        (its place then from the fleet's cyclic order, .steering)."""
+        (its place then from the fleet's cyclic order, .steering);
+        ``liveness``: the standoff formulation's liveness settings (.liveness)."""
         self.own_offset = float(own_offset)
         self.fleet = FleetController(params, obstacles,
                                      int(fleet_size if fleet_size is not None else neighbour_capacity + 1),
-                                     self.own_offset if body_offset is None else float(body_offset), arena)
+                                     self.own_offset if body_offset is None else float(body_offset), arena,
+                                     liveness)
         self._steering: Steering | None = None
         if min_turning_radius > 0:
             self._steering = Steering(np.zeros(1, dtype=int), np.zeros(1),
                                       np.array([self.fleet.params.lookahead / min_turning_radius]),
                                       np.array([bool(can_reverse)]), np.ones(1),
-                                      cars_only=np.array([bool(cars_only)]))
+                                      cars_only=np.array([bool(cars_only)]), stalls=Stalls.fresh(1))
         self.params = self.fleet.params
         self.obstacles = self.fleet.obstacles
         self.fleet_size = self.fleet.fleet_size

@@ -49,6 +49,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..vocabulary import KIND_MOVING, KIND_STEERED
+from .backing_out import Stalls
 from .surroundings import Walls, robot_groups
 
 # Reverse the direction of travel when the heading is more than this far
@@ -100,6 +101,9 @@ class Steering:
     cars_only: np.ndarray | None = None
     """(S,) bool: the car belongs to a fleet of cars alone (its places from
     :func:`ring_slot_bearings`); None: none does."""
+    stalls: Stalls | None = None
+    """What each car's backing out of a standstill carries between steps
+    (:mod:`.backing_out`), updated in place; None: no car backs out."""
 
 
 @dataclass(frozen=True)
@@ -208,9 +212,13 @@ def inside_walls(points: np.ndarray, walls: Walls, groups: np.ndarray, lookahead
 
 
 def tracking_reference(steering: Steering, given: TrackingInput, lookahead: float,
-                       speed_limit: float) -> np.ndarray:
+                       speed_limit: float, detours: np.ndarray | None = None) -> np.ndarray:
     """(S, n) the controlled-point velocity u_ref of the tracking law (module
-    docstring), inside what each car can execute; sets ``directions``."""
+    docstring), inside what each car can execute; sets ``directions``.
+    ``detours`` (S, n) m/s: for a car going round something that stands in
+    its way, the boundary following's velocity (.detour; NaN for the others):
+    its reference heading and speed are that velocity's, with no position
+    error (the way round, not the place, is what it follows there)."""
     headings = steering.headings
     velocity = given.target_velocities[:, :2]
     speed = np.linalg.norm(velocity, axis=1)
@@ -227,6 +235,16 @@ def tracking_reference(steering: Steering, given: TrackingInput, lookahead: floa
     reference_heading = np.where(moving, np.arctan2(velocity[:, 1], velocity[:, 0]),
                                  np.where(has_goal, np.arctan2(error[:, 1], error[:, 0]), headings))
     reference_speed = np.where(moving, speed, np.minimum(speed_limit, ALONG_GAIN_PER_S * to_goal))
+    following = np.zeros(len(headings), dtype=bool)
+    if detours is not None:
+        way = detours[:, :2]
+        following = np.isfinite(way[:, 0]) & (np.linalg.norm(np.nan_to_num(way), axis=1) > STANDSTILL_MPS)
+        if following.any():
+            error = np.where(following[:, None], 0.0, error)
+            reference_heading = np.where(following, np.arctan2(way[:, 1], way[:, 0]), reference_heading)
+            reference_speed = np.where(following, np.minimum(np.linalg.norm(np.nan_to_num(way), axis=1),
+                                                             speed_limit), reference_speed)
+            moving, has_goal = moving | following, has_goal | following
     # Driving backwards is a car heading the other way: mirror, track, mirror back.
     mirrored = steering.directions < 0
     travel = headings + np.where(mirrored, np.pi, 0.0)
@@ -248,7 +266,7 @@ def tracking_reference(steering: Steering, given: TrackingInput, lookahead: floa
     v = np.where(v < 0, np.minimum(v, -turning), np.maximum(v, turning))
     # Kanayama's omega_r: the reference turns with the target, so a car on a
     # turning target holds its place without a standing heading error.
-    feed_forward = 0.0 if steering.turn_rates is None else np.where(moving, steering.turn_rates, 0.0)
+    feed_forward = 0.0 if steering.turn_rates is None else np.where(moving & ~following, steering.turn_rates, 0.0)
     omega = feed_forward + reference_speed * (ACROSS_GAIN_TIMES_RMIN_SQ * across / radius ** 2
                                               + HEADING_GAIN_TIMES_RMIN * np.sin(heading_error) / radius)
     v = np.clip(v, np.where(steering.can_reverse, -speed_limit, 0.0), speed_limit)

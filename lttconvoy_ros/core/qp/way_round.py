@@ -168,6 +168,11 @@ def thing_key(kind: np.ndarray, index: np.ndarray) -> np.ndarray:
     return np.asarray(kind, dtype=np.int64) * (1 << 32) + np.asarray(index, dtype=np.int64)
 
 
+def thing_of(key: int) -> tuple[int, int]:
+    """(row kind, index) of a :func:`thing_key`."""
+    return int(key) >> 32, int(key) & 0xFFFFFFFF
+
+
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """(rows,) the z component of a x b for rows of 2D vectors."""
     return a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
