@@ -65,10 +65,10 @@ def test_a_car_does_not_back_out_unless_held_still_against_its_law(case):
 
 def _drive(controller, heading, position, target, seconds, post=None, arena=None):
     """The car on the controller's commands (exact NID kinematics at the
-    control period) at a standing target: its controlled points, and the
-    least clearance of its body (m) from the post's surface or inside the
-    arena's margin."""
-    clearance = math.inf
+    control period) at a standing target: its controlled points, the least
+    clearance of its body (m) from the post's surface or inside the arena's
+    margin, and whether it ever backed out (as the node's diagnostics say)."""
+    clearance, backed_out = math.inf, False
     points = []
     for _ in range(round(seconds / PERIOD_S)):
         result = controller.step(position, np.zeros((0, 2)), target, np.zeros(2), heading=heading, centroid=target)
@@ -83,7 +83,8 @@ def _drive(controller, heading, position, target, seconds, post=None, arena=None
         heading += PERIOD_S * omega
         position = base + L * np.array([math.cos(heading), math.sin(heading)])
         points.append(position)
-    return np.array(points), clearance
+        backed_out = backed_out or controller.backing_out
+    return np.array(points), clearance, backed_out
 
 
 NO_BACKING_OUT = LivenessSettings(backing_out=BackingOut(back_out_s=0.0))
@@ -104,12 +105,13 @@ def test_a_car_nose_on_to_a_wall_with_its_place_beside_it_backs_out_and_gets_the
         controller = ConvoyController(STANDOFF, fleet_size=3, own_offset=L, min_turning_radius=R_MIN,
                                       liveness=liveness, arena=arena)
         runs[name] = _drive(controller, 0.0, np.array([0.0, 0.0]), target, 120.0, arena=arena)
-    held, _ = runs['alone']
+    held, _, backed_out = runs['alone']
+    assert not backed_out
     assert np.ptp(held[-round(60 / PERIOD_S):], axis=0).max() < 0.01  # stands for the last minute
     assert np.linalg.norm(held[-1] - target) > RHO + 1.0                # far from its place
-    points, clearance = runs['backing']
+    points, clearance, backed_out = runs['backing']
     assert abs(np.linalg.norm(points[-1] - target) - RHO) < 0.05
-    assert clearance >= -1e-6
+    assert clearance >= -1e-6 and backed_out
 
 
 def test_a_car_goes_round_a_post_between_it_and_its_place():
@@ -123,8 +125,8 @@ def test_a_car_goes_round_a_post_between_it_and_its_place():
         controller = ConvoyController(params, obstacles=[post], fleet_size=3, own_offset=L,
                                       min_turning_radius=R_MIN, liveness=NO_BACKING_OUT)
         runs[name] = _drive(controller, 0.0, np.array([0.0, 0.0]), target, 240.0, post=post)
-    held, _ = runs['no detour']
+    held, _, _ = runs['no detour']
     assert np.ptp(held[-round(60 / PERIOD_S):], axis=0).max() < 0.01 and held[-1, 0] < post.center[0]
-    points, clearance = runs['detour']
+    points, clearance, _ = runs['detour']
     assert abs(np.linalg.norm(points[-1] - target) - RHO) < 0.3 * RHO
     assert clearance >= -1e-6

@@ -20,11 +20,19 @@ from rosbags.rosbag2 import Reader
 from lttconvoy_ros.analysis.replay import evaluate_run, load_run, safety_events
 from lttconvoy_ros.core.vehicles import HUNTER_1
 from lttconvoy_ros.fleet import status
-from lttconvoy_ros.recording.schema import TYPESTORE
+from lttconvoy_ros.recording.schema import TYPESTORE, DiagnosticKey, NodeState
 
 pytestmark = dds_test
 
 BIN = Path(sys.executable).parent
+
+
+def state_values(out, robot):
+    """The key-values of every per-tick state report of ``robot``'s convoy node in the recording."""
+    with Reader(out) as reader:
+        state = [c for c in reader.connections if c.topic == f'/{robot}/convoy/state']
+        reports = [TYPESTORE.deserialize_cdr(raw, c.msgtype) for c, _, raw in reader.messages(connections=state)]
+    return [{kv.key: kv.value for kv in status.values} for report in reports for status in report.status]
 
 
 def commands(out, robot):
@@ -83,6 +91,10 @@ def test_a_mixed_fleet_inside_walls_keeps_its_bodies_apart_and_the_hunter_inside
     assert len(hunter) > 15 * 20 and np.all(np.isfinite(hunter))
     assert np.all(np.abs(hunter[:, 1]) <= np.abs(hunter[:, 0]) / HUNTER_1.min_turning_radius + 1e-6)
     assert np.abs(hunter[:, 0]).max() <= 0.2 * 2 ** 0.5 + 1e-9
+    # The Hunter's node says whether it is backing out of a standstill; the Scouts' have no such key.
+    running = [v for v in state_values(out, 'robot1') if v.get(DiagnosticKey.STATE) == NodeState.RUNNING.value]
+    assert running and all(v.get(DiagnosticKey.BACKING_OUT) in ('true', 'false') for v in running)
+    assert all(DiagnosticKey.BACKING_OUT not in v for v in state_values(out, 'robot2'))
 
 
 @pytest.mark.parametrize('program', ['convoy_node', 'fake_robot', 'virtual_target', 'recorder'])

@@ -446,6 +446,7 @@ class ConvoyNode(Node):
                     **({Key.TARGET_ROOM_M: f'{room:.3f}'} if room is not None else {}),
                     Key.STALE_NEIGHBOURS: ','.join(stale), Key.NOT_COOPERATING: ','.join(passive),
                     Key.ACTIVE: ','.join(result.active), Key.SOLVE_TIME_US: f'{result.solve_time_s * 1e6:.1f}',
+                    **({Key.BACKING_OUT: 'true' if self.controller.backing_out else 'false'} if self._car else {}),
                     # This tick's compute time, and how old the own odometry it used was when the command left.
                     Key.TICK_US: f'{(sent_s - now_s) * 1e6:.1f}',
                     Key.ODOM_TO_CMD_MS: f'{(sent_s - own.received_s) * 1e3:.3f}',

@@ -180,6 +180,8 @@ class DiagnosticKey:
     """Inside walls: how far the target is from the nearest wall beyond arena_margin (m); below what the
     standoff ring needs (rho + the look-ahead) it is reported."""
     ACTIVE = 'active'
+    BACKING_OUT = 'backing_out'
+    """A car-like robot: 'true' while it backs out of a standstill its barriers held it in (core/qp/backing_out)."""
     SOLVE_TIME_US = 'solve_time_us'
     TICK_US = 'tick_us'
     ODOM_TO_CMD_MS = 'odom_to_cmd_ms'

@@ -196,6 +196,12 @@ class ConvoyController:
                           out.max_violation.item() if fallback else 0.0, out.rules[0] if fallback else None,
                           out.rows, len(moving), self.params.input_limit)
 
+    @property
+    def backing_out(self) -> bool:
+        """A car-like robot backing out of a standstill its barriers held it in (.backing_out)."""
+        stalls = None if self._steering is None else self._steering.stalls
+        return stalls is not None and bool(stalls.left[0] > 0)
+
     def _neighbour_kinds(self, moving: int, static: int, steered: object | None) -> np.ndarray:
         """(1, moving + static) the neighbours' kinds: moving, then standing
         or, where ``steered``, a car's pair (cached: a node's few layouts)."""
