@@ -409,7 +409,6 @@ class ConvoyNode(Node):
         position = self._point(self.robot)
         points = {name: self._point(name) for name in self.view.known_neighbours()}
         seen = self.view.neighbours(self.params, now_s, points, self.offsets, self.car_like)
-        stale, passive = seen.stale, seen.passive
         stamp = self.get_clock().now().nanoseconds
         v_hat = self.estimator.velocity()
         target = self.estimator.predicted_target(stamp)
@@ -444,17 +443,21 @@ class ConvoyNode(Node):
                                                result.status),
                     Key.CLOSEST_BODY_M: f'{closest:.4f}',
                     **({Key.TARGET_ROOM_M: f'{room:.3f}'} if room is not None else {}),
-                    Key.STALE_NEIGHBOURS: ','.join(stale), Key.NOT_COOPERATING: ','.join(passive),
+                    Key.STALE_NEIGHBOURS: ','.join(seen.stale), Key.NOT_COOPERATING: ','.join(seen.passive),
                     Key.ACTIVE: ','.join(result.active), Key.SOLVE_TIME_US: f'{result.solve_time_s * 1e6:.1f}',
-                    **({Key.BACKING_OUT: 'true' if self.controller.backing_out else 'false'} if self._car else {}),
+                    **self._manoeuvre(),
                     # This tick's compute time, and how old the own odometry it used was when the command left.
                     Key.TICK_US: f'{(sent_s - now_s) * 1e6:.1f}',
                     Key.ODOM_TO_CMD_MS: f'{(sent_s - own.received_s) * 1e3:.3f}',
                     **({Key.FULL_RATE: ','.join(self.link.full_rate),
                         Key.FULL_RATE_SUBSCRIBERS: str(self.link.state_pub.get_subscription_count())}
                        if self.link.state_pub is not None and self.transport.summary_period_s else {})}
-        verdict = self._verdict(result.fallback, result.reason, closest, stale, room, needed)
+        verdict = self._verdict(result.fallback, result.reason, closest, seen.stale, room, needed)
         self._report(*verdict, ages, result.fallback, values)
+
+    def _manoeuvre(self) -> dict[str, str]:
+        """A car's: whether it is backing out of a standstill (.core.qp.backing_out); nothing for other robots."""
+        return {Key.BACKING_OUT: 'true' if self.controller.backing_out else 'false'} if self._car else {}
 
     def _control_step(self, own: Track, position: np.ndarray, seen: Any, target: np.ndarray,
                       v_hat: np.ndarray) -> Any:

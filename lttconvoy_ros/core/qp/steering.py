@@ -218,7 +218,9 @@ def tracking_reference(steering: Steering, given: TrackingInput, lookahead: floa
     ``detours`` (S, n) m/s: for a car going round something that stands in
     its way, the boundary following's velocity (.detour; NaN for the others):
     its reference heading and speed are that velocity's, with no position
-    error (the way round, not the place, is what it follows there)."""
+    error (the way round, not the place, is what it follows there).
+    Long because the law is one piece of arithmetic over every car: its
+    errors, the way it drives, the turning floor, the feed-forward, the limits."""
     headings = steering.headings
     velocity = given.target_velocities[:, :2]
     speed = np.linalg.norm(velocity, axis=1)
@@ -237,14 +239,9 @@ def tracking_reference(steering: Steering, given: TrackingInput, lookahead: floa
     reference_speed = np.where(moving, speed, np.minimum(speed_limit, ALONG_GAIN_PER_S * to_goal))
     following = np.zeros(len(headings), dtype=bool)
     if detours is not None:
-        way = detours[:, :2]
-        following = np.isfinite(way[:, 0]) & (np.linalg.norm(np.nan_to_num(way), axis=1) > STANDSTILL_MPS)
-        if following.any():
-            error = np.where(following[:, None], 0.0, error)
-            reference_heading = np.where(following, np.arctan2(way[:, 1], way[:, 0]), reference_heading)
-            reference_speed = np.where(following, np.minimum(np.linalg.norm(np.nan_to_num(way), axis=1),
-                                                             speed_limit), reference_speed)
-            moving, has_goal = moving | following, has_goal | following
+        following, (error, reference_heading, reference_speed) = _following(
+            detours, speed_limit, error, reference_heading, reference_speed)
+        moving, has_goal = moving | following, has_goal | following
     # Driving backwards is a car heading the other way: mirror, track, mirror back.
     mirrored = steering.directions < 0
     travel = headings + np.where(mirrored, np.pi, 0.0)
@@ -279,6 +276,20 @@ def tracking_reference(steering: Steering, given: TrackingInput, lookahead: floa
     reference = np.zeros_like(given.points)
     reference[:, :2] = base_speed[:, None] * body_forward + (lookahead * omega)[:, None] * body_side
     return reference
+
+
+def _following(detours: np.ndarray, speed_limit: float, error: np.ndarray, heading: np.ndarray,
+               speed: np.ndarray) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """(S,) bool: the cars following a detour's velocity (``detours`` (S, n),
+    NaN rows for the others), and the law's position error (S, 2), reference
+    heading and speed (S,) with theirs in place: no position error, the
+    velocity's heading, its speed (at most ``speed_limit``)."""
+    way = np.nan_to_num(detours[:, :2])
+    way_speed = np.linalg.norm(way, axis=1)
+    following = np.isfinite(detours[:, 0]) & (way_speed > STANDSTILL_MPS)
+    return following, (np.where(following[:, None], 0.0, error),
+                       np.where(following, np.arctan2(way[:, 1], way[:, 0]), heading),
+                       np.where(following, np.minimum(way_speed, speed_limit), speed))
 
 
 def steering_rows(heading: float, slope: float, direction: float, dimension: int) -> np.ndarray:
