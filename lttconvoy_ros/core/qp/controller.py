@@ -412,7 +412,10 @@ class FleetController:
         """Car-like robots: the barrier-filtered command of the tracking law
         (:mod:`.steering`), in place of their QP answer. When the nappe the
         law drives in leaves no safe command and the car may reverse, the
-        other nappe is tried before the fallback (a car cannot step aside)."""
+        other nappe is tried before the fallback (a car cannot step aside).
+        ``detours``: the velocities of the cars going round what stands
+        (:meth:`_detouring`), which their laws follow; a car its filter has
+        held still backs out instead (.backing_out)."""
         n = self.params.dimension
         laws = tracking_reference(steering, given, self.params.lookahead, self.params.input_limit, detours)
         references, stalls = laws, steering.stalls

@@ -58,10 +58,16 @@ REVERSE_COS = -0.5
 # Below this target speed (m/s) there is no direction of travel to align with.
 STANDSTILL_MPS = 1e-3
 # Gains of the tracking law: k_x (1/s); k_y (1/m^2) and k_theta (1/m) in
-# units of the minimum turning radius.
+# units of the minimum turning radius. Linearised about its reference, a
+# car's lateral and heading errors follow s^2 + k_theta v s + k_y v^2 = 0
+# (v the target's speed): k_y = (c / R_min)^2 and k_theta = 2 c / R_min make
+# them critically damped, with the time constant R_min / (c v); larger
+# errors turn the car at full lock. c = 2: 14 s at 0.05 m/s (c = 1 took
+# 27 s, and fleets of cars alone were still settling when their runs ended:
+# docs/paper_fleet.md).
 ALONG_GAIN_PER_S = 0.5
-ACROSS_GAIN_TIMES_RMIN_SQ = 1.0
-HEADING_GAIN_TIMES_RMIN = 2.0
+ACROSS_GAIN_TIMES_RMIN_SQ = 4.0
+HEADING_GAIN_TIMES_RMIN = 4.0
 # While the heading is off, the car drives at least this fraction of zeta
 # (times the sine of the heading error) so that it turns in seconds, not minutes.
 TURN_SPEED_RATIO = 0.5
